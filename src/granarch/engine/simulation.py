@@ -1,0 +1,564 @@
+"""The :class:`Simulation`: validated state around the compiled time loop.
+
+The Python layer validates and documents; :mod:`granarch.engine.kernel` does the work in
+chunks of many steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import kernel as K
+from .params import Box, ContactParams
+
+TAP_OMEGA = 2.0  # w = 2 sqrt(g/d), Sec. IV
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot go on: non-finite values, a disk that left the box, ..."""
+
+
+class NotSettledError(SimulationError):
+    """``settle`` reached ``max_time`` with supports still changing."""
+
+
+@dataclass(frozen=True)
+class SettleReport:
+    """What a call to :meth:`Simulation.settle` did.
+
+    Attributes
+    ----------
+    steps : int
+        Steps run.
+    sim_time : float
+        Simulated time [sqrt(d/g)].
+    wall_seconds : float
+        Wall-clock time [s].
+    unsupported : numpy.ndarray
+        Disks that do not have two supports at the end.
+    """
+
+    steps: int
+    sim_time: float
+    wall_seconds: float
+    unsupported: np.ndarray
+
+
+@dataclass(frozen=True)
+class TapReport:
+    """One tap: the lift (half a sine period) and the settling after it."""
+
+    gamma: float
+    amplitude: float
+    lift_steps: int
+    settle: SettleReport
+
+    @property
+    def steps(self) -> int:
+        return self.lift_steps + self.settle.steps
+
+
+def _as_array(name: str, a, shape: tuple, dtype=np.float64) -> np.ndarray:
+    arr = np.array(a, dtype=dtype, copy=True)
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr.reshape(len(arr), -1)).all(axis=1))[0])
+        raise ValueError(f"{name} has a non-finite value at disk {bad}")
+    return np.ascontiguousarray(arr)
+
+
+class Simulation:
+    """A 2D bed of frictional soft disks in a box with a flat base and side walls.
+
+    Build one with :meth:`from_arrays` (or :func:`granarch.random_initial`,
+    :func:`granarch.deposit`). Units: lengths [d], masses [m], time [sqrt(d/g)].
+
+    Attributes
+    ----------
+    positions, velocities : (N, 2) arrays
+        Centres [d] and velocities [sqrt(g d)] (views of the live state).
+    omega : (N,) array
+        Spins [sqrt(g/d)], counter-clockwise positive.
+    radii, masses : (N,) arrays
+        Radii [d] and masses [m].
+    left, right : (N,) int64 arrays
+        Supporting contacts (the paper's nL, nR): disk index, -1 wall or base, -2 undefined.
+    """
+
+    def __init__(self) -> None:  # use from_arrays / from_state
+        raise TypeError("use Simulation.from_arrays(...) or Simulation.from_state(...)")
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_arrays(
+        cls,
+        positions,
+        velocities=None,
+        radii=None,
+        omega=None,
+        *,
+        box: Box | None = None,
+        params: ContactParams | None = None,
+        dt: float = 1.0e-4,
+        gravity: float = 1.0,
+        masses=None,
+        skin: float = 0.3,
+        track_supports: bool = True,
+        settle_window: int = 10_000,
+        air_speed: float = 0.1,
+        overlap_tol: float = 1.0e-2,
+    ) -> Simulation:
+        """Build a simulation from arrays, validating everything.
+
+        Parameters
+        ----------
+        positions : (N, 2) array_like
+            Disk centres [d].
+        velocities : (N, 2) array_like, optional
+            [sqrt(g d)]; zero by default.
+        radii : (N,) array_like or float, optional
+            [d]; 0.5 (monodisperse, diameter 1) by default.
+        omega : (N,) array_like, optional
+            Spins [sqrt(g/d)]; zero by default.
+        box : Box, optional
+            Container; the paper's by default.
+        params : ContactParams, optional
+            Contact law; the paper's by default.
+        dt : float
+            Time step [sqrt(d/g)]. Must be at most 1/20 of the contact time implied by
+            ``params`` and the smallest mass. Paper: 1e-4.
+        gravity : float
+            Gravitational acceleration [g] (1 in reduced units; 0 switches it off).
+        masses : (N,) array_like, optional
+            [m]; by default proportional to the disk area, ``(2 r)^2`` (1 for d = 1).
+            Moments of inertia are those of disks, ``m r^2 / 2``.
+        skin : float
+            Verlet-list skin [d].
+        track_supports : bool
+            Run the support protocol of Sec. III after every step (needed by ``settle``).
+        settle_window : int
+            Steps with unchanged supports that define rest. Paper: 10^4.
+        air_speed : float
+            [sqrt(g d)] A disk with no support at all that moves faster than this keeps the
+            settling clock at zero (a bed in flight is not at rest).
+        overlap_tol : float
+            Largest overlap [d] of two initial disks (or a disk and a wall) accepted.
+        """
+        box = Box() if box is None else box
+        params = ContactParams() if params is None else params
+        if not isinstance(box, Box):
+            raise TypeError(f"box must be a granarch.Box, got {type(box).__name__}")
+        if not isinstance(params, ContactParams):
+            raise TypeError(f"params must be a granarch.ContactParams, got {type(params).__name__}")
+        pos = np.asarray(positions, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[1] != 2 or pos.shape[0] < 1:
+            raise ValueError(f"positions must have shape (N, 2) with N >= 1, got {pos.shape}")
+        n = pos.shape[0]
+        pos = _as_array("positions", pos, (n, 2))
+        vel = (np.zeros((n, 2)) if velocities is None
+               else _as_array("velocities", velocities, (n, 2)))
+        if radii is None:
+            rad = np.full(n, 0.5)
+        elif np.ndim(radii) == 0:
+            rad = np.full(n, float(radii))
+        else:
+            rad = _as_array("radii", radii, (n,))
+        if np.any(rad <= 0):
+            raise ValueError(f"radii must be > 0 (disk {int(np.flatnonzero(rad <= 0)[0])})")
+        om = np.zeros(n) if omega is None else _as_array("omega", omega, (n,))
+        mass = 4.0 * rad**2 if masses is None else _as_array("masses", masses, (n,))
+        if np.any(mass <= 0):
+            raise ValueError(f"masses must be > 0 (disk {int(np.flatnonzero(mass <= 0)[0])})")
+        for name, v in (("dt", dt), ("gravity", gravity), ("skin", skin),
+                        ("air_speed", air_speed), ("overlap_tol", overlap_tol)):
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        if dt <= 0:
+            raise ValueError(f"dt must be > 0, got {dt!r}")
+        if skin <= 0:
+            raise ValueError(f"skin must be > 0, got {skin!r}")
+        if int(settle_window) < 1:
+            raise ValueError(f"settle_window must be >= 1, got {settle_window!r}")
+        mmin = float(mass.min())
+        tc = min(params.contact_time(mmin), params.contact_time(mmin, wall=True))
+        if dt > tc / 20.0:
+            raise ValueError(
+                f"dt = {dt:g} is larger than 1/20 of the contact time {tc:.4g} implied by "
+                f"kn = {params.kn:g}, gamma_n = {params.gamma_n:g} and the smallest mass "
+                f"{mmin:g}: use dt <= {tc / 20:.3g}"
+            )
+        _check_overlaps(pos, rad, overlap_tol)
+        _check_inside(pos, rad, box, overlap_tol)
+
+        self = object.__new__(cls)
+        self.box = box
+        self.params = params
+        self.dt = float(dt)
+        self.gravity = float(gravity)
+        self.skin = float(skin)
+        self.track_supports = bool(track_supports)
+        self.settle_window = int(settle_window)
+        self.air_speed = float(air_speed)
+        self._pos, self._vel, self._omega, self._radius, self._mass = pos, vel, om, rad, mass
+        self._alloc()
+        self._first_forces()
+        return self
+
+    def _alloc(self) -> None:
+        n = len(self._radius)
+        self._inv_mass = 1.0 / self._mass
+        self._inv_inertia = 1.0 / (0.5 * self._mass * self._radius**2)
+        self._force = np.zeros((n, 2))
+        self._torque = np.zeros(n)
+        self._ref = self._pos.copy()
+        rmin, rmax = float(self._radius.min()), float(self._radius.max())
+        cap = int(math.pi / math.asin(rmin / (rmin + rmax))) + 4
+        self._con_n = np.zeros(n, np.int64)
+        self._con_j = np.zeros((n, cap), np.int64)
+        self._con_t0 = np.zeros((n, cap), np.int64)
+        self._wall_zeta = np.zeros((n, 3))
+        self._wall_t0 = np.full((n, 3), -1, np.int64)
+        self._left = np.full(n, -2, np.int64)
+        self._right = np.full(n, -2, np.int64)
+        self._istate = np.zeros(7, np.int64)
+        self._nb = (np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0),
+                    np.zeros(0, np.int64))
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        self._nb = K.build_verlet(self._pos, self._radius, self.skin, *self._nb)
+        self._ref[:] = self._pos
+        self._istate[2] += 1
+
+    def _fpar(self, amp: float = 0.0) -> np.ndarray:
+        p, b = self.params, self.box
+        return np.array([self.dt, self.gravity, p.kn, p.gamma_n, p.ks, p.gamma_s, p.mu,
+                         b.width, b.base_y, b.ceiling, self.skin, amp, TAP_OMEGA,
+                         self.air_speed])
+
+    def _ipar(self, track: bool, stop: bool, tap0: int = -1, tap1: int = -2,
+              rebuild: bool = False) -> np.ndarray:
+        b = self.box
+        return np.array([b.has_base, b.has_left, b.has_right, track, stop, self.settle_window,
+                         tap0, tap1, rebuild], np.int64)
+
+    def _first_forces(self) -> None:
+        # dt_hist = 0: evaluating forces of a new state must not integrate shear history
+        K.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
+                         self._radius, *self._nb, self._wall_zeta, self._wall_t0, self._con_n,
+                         self._con_j, self._con_t0, self._istate[0], 0.0, self._fpar(),
+                         self._ipar(self.track_supports, False), self.box.base_y, 0.0,
+                         self._istate)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def n(self) -> int:
+        """Number of disks."""
+        return len(self._radius)
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self._pos
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._vel
+
+    @property
+    def omega(self) -> np.ndarray:
+        return self._omega
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._radius
+
+    @property
+    def masses(self) -> np.ndarray:
+        return self._mass
+
+    @property
+    def left(self) -> np.ndarray:
+        return self._left
+
+    @property
+    def right(self) -> np.ndarray:
+        return self._right
+
+    @property
+    def forces(self) -> np.ndarray:
+        """Contact forces [mg] on each disk at the current state (gravity excluded)."""
+        return self._force
+
+    @property
+    def torques(self) -> np.ndarray:
+        return self._torque
+
+    @property
+    def step_count(self) -> int:
+        return int(self._istate[0])
+
+    @property
+    def time(self) -> float:
+        """Simulated time [sqrt(d/g)]."""
+        return self._istate[0] * self.dt
+
+    @property
+    def stable_steps(self) -> int:
+        """Consecutive steps (so far) with unchanged supports."""
+        return int(self._istate[1])
+
+    @property
+    def rebuilds(self) -> int:
+        return int(self._istate[2])
+
+    def unsupported(self) -> np.ndarray:
+        """Disks that do not have two supports."""
+        return np.flatnonzero((self._left == -2) | (self._right == -2))
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy [m g d]."""
+        inertia = 0.5 * self._mass * self._radius**2
+        return float(0.5 * (self._mass * (self._vel**2).sum(1)).sum()
+                     + 0.5 * (inertia * self._omega**2).sum())
+
+    def contacts(self) -> dict:
+        """Current contacts.
+
+        Returns
+        -------
+        dict
+            ``i, j`` (M,) disk pairs with ``i < j`` in contact, ``overlap`` (M,) [d],
+            ``zeta`` (M,) shear displacement [d], ``since`` (M,) step at which each contact
+            began; ``wall_disk`` (K,) and ``wall`` (K,) disks touching a wall (0 base, 1 left,
+            2 right) with ``wall_overlap`` [d].
+        """
+        start, nbr, zeta, t0 = self._nb
+        rows = np.repeat(np.arange(self.n), np.diff(start))
+        d = np.linalg.norm(self._pos[rows] - self._pos[nbr], axis=1)
+        ov = self._radius[rows] + self._radius[nbr] - d
+        m = ov > 0
+        wd, wk = np.nonzero(self._wall_t0 >= 0)
+        wov = np.where(wk == 0, self._radius[wd] - (self._pos[wd, 1] - self.box.base_y),
+                       np.where(wk == 1, self._radius[wd] - self._pos[wd, 0],
+                                self._radius[wd] - (self.box.width - self._pos[wd, 0])))
+        return {"i": rows[m], "j": nbr[m], "overlap": ov[m], "zeta": zeta[m], "since": t0[m],
+                "wall_disk": wd, "wall": wk, "wall_overlap": wov}
+
+    # ------------------------------------------------------------------ running
+    def _kernel(self, nsteps: int, *, track: bool, stop: bool, amp: float = 0.0,
+                tap0: int = -1, tap1: int = -2, rebuild: bool = False) -> int:
+        out = K.run_steps(self._pos, self._vel, self._omega, self._force, self._torque,
+                          self._radius, self._inv_mass, self._inv_inertia, self._ref,
+                          *self._nb, self._wall_zeta, self._wall_t0, self._con_n, self._con_j,
+                          self._con_t0, self._left, self._right, self._istate,
+                          self._fpar(amp), self._ipar(track, stop, tap0, tap1, rebuild),
+                          int(nsteps))
+        self._nb = out[:4]
+        self._raise_on_error()
+        return int(out[4])
+
+    def _raise_on_error(self) -> None:
+        code, disk, step = (int(v) for v in self._istate[3:6])
+        if code == K.ERR_NONE:
+            return
+        self._istate[3] = K.ERR_NONE
+        x, y = self._pos[disk]
+        where = f"at step {step} (t = {step * self.dt:.6g}), disk {disk} at ({x:.6g}, {y:.6g})"
+        if code == K.ERR_NONFINITE:
+            raise SimulationError(
+                f"the simulation blew up {where}: non-finite position or spin "
+                "(time step too large for the contact law, or bad input)")
+        if code == K.ERR_ESCAPED:
+            raise SimulationError(f"a disk left the box {where}")
+        raise SimulationError(
+            f"disk {disk} has more than {self._con_j.shape[1]} contacts {where}: "
+            "unphysical overlaps (the simulation is blowing up)")
+
+    def run(self, steps: int, *, chunk: int = 50_000,
+            progress: Callable[[int], None] | None = None) -> None:
+        """Advance ``steps`` time steps with the base and walls at rest.
+
+        Raises
+        ------
+        SimulationError
+            On a non-finite value or a disk leaving the box, naming the step and the disk.
+        """
+        steps = int(steps)
+        if steps < 0:
+            raise ValueError(f"steps must be >= 0, got {steps}")
+        done = 0
+        while done < steps:
+            k = self._kernel(min(chunk, steps - done), track=self.track_supports, stop=False)
+            done += k
+            if progress is not None:
+                progress(k)
+
+    def settle(self, max_time: float = 200.0, *, chunk: int = 20_000,
+               progress: Callable[[int], None] | None = None) -> SettleReport:
+        """Run until the supports have not changed for ``settle_window`` steps (the paper's
+        rest criterion), with the base and walls at rest.
+
+        Parameters
+        ----------
+        max_time : float
+            Give up after this much simulated time [sqrt(d/g)].
+
+        Raises
+        ------
+        NotSettledError
+            ``max_time`` passed first; the message says how many disks still change
+            supports and how many lack two supports.
+        """
+        if not self.track_supports:
+            raise SimulationError("settle needs support tracking (track_supports=True)")
+        t_wall = _time.perf_counter()
+        max_steps = int(round(max_time / self.dt))
+        done = 0
+        while self._istate[1] < self.settle_window and done < max_steps:
+            k = self._kernel(min(chunk, max_steps - done), track=True, stop=True)
+            done += k
+            if progress is not None:
+                progress(k)
+        if self._istate[1] < self.settle_window:
+            raise NotSettledError(
+                f"not settled after t = {max_time:g}: {int(self._istate[6])} disks changed "
+                f"supports in the last step, supports unchanged for only "
+                f"{int(self._istate[1])} of {self.settle_window} steps, "
+                f"{len(self.unsupported())} disks without two supports")
+        return SettleReport(done, done * self.dt, _time.perf_counter() - t_wall,
+                            self.unsupported())
+
+    def lift(self, gamma: float, *, progress: Callable[[int], None] | None = None) -> int:
+        """Move base and walls up and down along half a sine period, ``y = A sin(w t)`` for
+        ``0 <= t <= pi/w``, ``w = 2 sqrt(g/d)``, ``Gamma = A w^2`` [g]; returns steps run."""
+        if not math.isfinite(gamma) or gamma < 0:
+            raise ValueError(f"gamma must be finite and >= 0, got {gamma!r}")
+        amp = gamma / TAP_OMEGA**2
+        nsteps = int(round(math.pi / TAP_OMEGA / self.dt))
+        tap0 = int(self._istate[0])
+        # a rebuild at every tap makes a resumed run repeat the uninterrupted one bit for bit
+        k = self._kernel(nsteps, track=self.track_supports, stop=False, amp=amp, tap0=tap0,
+                         tap1=tap0 + nsteps, rebuild=True)
+        if progress is not None:
+            progress(k)
+        return k
+
+    def tap(self, gamma: float, *, settle: bool = True, max_time: float = 200.0,
+            progress: Callable[[int], None] | None = None) -> TapReport:
+        """One tap of the paper's protocol: the half-sine lift at peak acceleration
+        ``gamma`` [g], then (``settle=True``) settling to rest.
+
+        Returns
+        -------
+        TapReport
+        """
+        t_wall = _time.perf_counter()
+        lift_steps = self.lift(gamma, progress=progress)
+        if settle and self.track_supports:
+            self._istate[1] = 0  # the rest clock starts when the base is back at rest
+            rep = self.settle(max_time, progress=progress)
+        else:
+            rep = SettleReport(0, 0.0, _time.perf_counter() - t_wall, self.unsupported())
+        return TapReport(float(gamma), gamma / TAP_OMEGA**2, lift_steps, rep)
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict:
+        """Full state as plain arrays and numbers: enough to continue bit-identically."""
+        c = self.contacts()
+        return {
+            "positions": self._pos.copy(), "velocities": self._vel.copy(),
+            "omega": self._omega.copy(), "radii": self._radius.copy(),
+            "masses": self._mass.copy(), "force": self._force.copy(),
+            "torque": self._torque.copy(), "pair_i": c["i"], "pair_j": c["j"],
+            "pair_zeta": c["zeta"], "pair_since": c["since"],
+            "wall_zeta": self._wall_zeta.copy(), "wall_since": self._wall_t0.copy(),
+            "left": self._left.copy(), "right": self._right.copy(),
+            "istate": self._istate.copy(),
+            "settings": {"dt": self.dt, "gravity": self.gravity, "skin": self.skin,
+                         "track_supports": self.track_supports,
+                         "settle_window": self.settle_window, "air_speed": self.air_speed},
+            "box": self.box.to_dict(), "params": self.params.to_dict(),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict) -> Simulation:
+        """Rebuild a simulation from :meth:`state_dict` (no overlap checks: a settled bed
+        overlaps a little)."""
+        self = object.__new__(cls)
+        self.box = Box(**state["box"])
+        self.params = ContactParams(**state["params"])
+        s = state["settings"]
+        self.dt = float(s["dt"])
+        self.gravity = float(s["gravity"])
+        self.skin = float(s["skin"])
+        self.track_supports = bool(s["track_supports"])
+        self.settle_window = int(s["settle_window"])
+        self.air_speed = float(s["air_speed"])
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)
+        self._pos, self._vel = f64(state["positions"]).copy(), f64(state["velocities"]).copy()
+        self._omega, self._radius = f64(state["omega"]).copy(), f64(state["radii"]).copy()
+        self._mass = f64(state["masses"]).copy()
+        n = len(self._radius)
+        self._alloc()
+        # inject the saved pair history into a list holding exactly the saved contacts
+        pi = np.asarray(state["pair_i"], np.int64)
+        order = np.lexsort((np.asarray(state["pair_j"]), pi))
+        start = np.zeros(n + 1, np.int64)
+        np.add.at(start, pi + 1, 1)
+        old = (np.cumsum(start), np.asarray(state["pair_j"], np.int64)[order],
+               f64(state["pair_zeta"])[order], np.asarray(state["pair_since"], np.int64)[order])
+        self._nb = K.build_verlet(self._pos, self._radius, self.skin, *old)
+        self._wall_zeta[:] = state["wall_zeta"]
+        self._wall_t0[:] = state["wall_since"]
+        self._left[:] = state["left"]
+        self._right[:] = state["right"]
+        self._istate[:] = state["istate"]
+        self._force[:] = state["force"]
+        self._torque[:] = state["torque"]
+        return self
+
+    def copy(self) -> Simulation:
+        return Simulation.from_state(self.state_dict())
+
+    def __repr__(self) -> str:
+        return (f"Simulation(n={self.n}, t={self.time:.4g}, width={self.box.width:g}, "
+                f"unsupported={len(self.unsupported())})")
+
+
+def _check_overlaps(pos: np.ndarray, rad: np.ndarray, tol: float) -> None:
+    tree = cKDTree(pos)
+    pairs = tree.query_pairs(2.0 * float(rad.max()), output_type="ndarray")
+    if len(pairs) == 0:
+        return
+    i, j = pairs[:, 0], pairs[:, 1]
+    ov = rad[i] + rad[j] - np.linalg.norm(pos[i] - pos[j], axis=1)
+    bad = np.flatnonzero(ov > tol)
+    if len(bad):
+        k = bad[np.argmax(ov[bad])]
+        raise ValueError(
+            f"initial disks {int(i[k])} and {int(j[k])} overlap by {ov[k]:.4g} d "
+            f"(more than overlap_tol = {tol:g}); {len(bad)} overlapping pairs in all")
+
+
+def _check_inside(pos: np.ndarray, rad: np.ndarray, box: Box, tol: float) -> None:
+    checks = []
+    if box.has_base:
+        checks.append(("below the base", pos[:, 1] - rad < box.base_y - tol))
+    if box.has_left:
+        checks.append(("beyond the left wall (x = 0)", pos[:, 0] - rad < -tol))
+    if box.has_right:
+        checks.append((f"beyond the right wall (x = {box.width:g})",
+                       pos[:, 0] + rad > box.width + tol))
+    checks.append((f"above the ceiling (y = {box.ceiling:g})", pos[:, 1] > box.ceiling))
+    for what, mask in checks:
+        if mask.any():
+            k = int(np.flatnonzero(mask)[0])
+            raise ValueError(f"disk {k} at ({pos[k, 0]:.6g}, {pos[k, 1]:.6g}) with radius "
+                             f"{rad[k]:.4g} is {what}; {int(mask.sum())} disks outside the box")

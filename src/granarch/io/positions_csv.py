@@ -1,0 +1,195 @@
+"""Read disk positions from a CSV file (measured or exported packings).
+
+Format
+------
+- Blank lines and lines starting with ``#`` are skipped (they still count for line numbers).
+- The first other line is the header. It must name columns ``x`` and ``y``, and may name
+  ``radius`` (or ``r``); names are case-insensitive, surrounding spaces ignored; other
+  columns are ignored.
+- One disk per following line, values in units of the disk diameter d.
+
+Positions are shifted into the box frame: ``x -> x - left_x`` (left wall at x = 0) and
+``y -> y - base_y`` (base at y = 0). The box width is ``right_x - left_x`` or ``width``.
+
+Every problem raises :class:`PositionsFileError` (a ``ValueError``) whose message starts
+with ``path:line:``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..engine.params import Box
+
+__all__ = ["PositionsFileError", "read_positions_csv"]
+
+
+class PositionsFileError(ValueError):
+    """A malformed positions file; ``path`` and ``line`` (1-based, or None) name the place."""
+
+    def __init__(self, path, line: int | None, problem: str):
+        self.path = str(path)
+        self.line = line
+        self.problem = problem
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {problem}")
+
+
+def read_positions_csv(
+    path: str | os.PathLike,
+    radius: float = 0.5,
+    left_x: float = 0.0,
+    right_x: float | None = None,
+    base_y: float = 0.0,
+    overlap_tol: float = 0.05,
+    *,
+    width: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, Box]:
+    """Read disk centres (and radii) from a CSV file.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file.
+    radius : float
+        [d] Radius of every disk when the file has no ``radius``/``r`` column.
+    left_x : float
+        [d] x of the left wall in the file's frame.
+    right_x : float, optional
+        [d] x of the right wall in the file's frame. Give this or ``width``.
+    base_y : float
+        [d] y of the base in the file's frame.
+    overlap_tol : float
+        [d] Largest overlap accepted between two disks, or of a disk past a wall or the base.
+    width : float, optional
+        [d] Box width, instead of ``right_x``.
+
+    Returns
+    -------
+    positions : ndarray, shape (N, 2)
+        Centres [d] in the box frame.
+    radii : ndarray, shape (N,)
+        [d]
+    box : granarch.Box
+        Walls and base present, ``base_y = 0``.
+
+    Raises
+    ------
+    PositionsFileError
+        Missing header or columns, non-numeric, NaN or infinite values, non-positive radius,
+        two disks overlapping by more than ``overlap_tol`` (both lines named), a disk outside
+        the box, or no disk at all.
+    ValueError
+        Neither or both of ``right_x`` and ``width``, or a non-positive width.
+    """
+    path = Path(path)
+    if (right_x is None) == (width is None):
+        raise ValueError("give exactly one of right_x and width (the box width is needed)")
+    W = float(width) if width is not None else float(right_x) - float(left_x)
+    if not (math.isfinite(W) and W > 0):
+        raise ValueError(f"box width must be finite and > 0, got {W!r}")
+
+    header: list[str] | None = None
+    header_line = None
+    rows: list[tuple[int, list[str]]] = []
+    with open(path, newline="") as fh:
+        for lineno, fields in _numbered_rows(fh):
+            if not fields or all(not f.strip() for f in fields):
+                continue
+            if fields[0].lstrip().startswith("#"):
+                continue
+            if header is None:
+                header = [f.strip().lower() for f in fields]
+                header_line = lineno
+                continue
+            rows.append((lineno, fields))
+    if header is None:
+        raise PositionsFileError(path, None, "empty file: no header line naming columns x, y")
+    for name in ("x", "y"):
+        if name not in header:
+            raise PositionsFileError(
+                path, header_line,
+                f"header has no column {name!r} (found {header}); a header naming x, y and "
+                "optionally radius is required",
+            )
+    rcols = [c for c in ("radius", "r") if c in header]
+    if len(rcols) == 2:
+        raise PositionsFileError(path, header_line, "header names both 'radius' and 'r'")
+    ix, iy = header.index("x"), header.index("y")
+    ir = header.index(rcols[0]) if rcols else None
+    if not rows:
+        raise PositionsFileError(path, header_line, "no disks after the header")
+
+    n = len(rows)
+    pos = np.empty((n, 2))
+    rad = np.empty(n)
+    lines = np.empty(n, dtype=np.int64)
+    for k, (lineno, fields) in enumerate(rows):
+        lines[k] = lineno
+        need = max(ix, iy, ir if ir is not None else 0) + 1
+        if len(fields) < need:
+            raise PositionsFileError(
+                path, lineno, f"expected at least {need} fields, found {len(fields)}"
+            )
+        cols = [("x", ix), ("y", iy)] + ([(header[ir], ir)] if ir is not None else [])
+        vals = []
+        for name, c in cols:
+            text = fields[c].strip()
+            try:
+                v = float(text)
+            except ValueError:
+                raise PositionsFileError(
+                    path, lineno, f"column {name!r}: {text!r} is not a number"
+                ) from None
+            if not math.isfinite(v):
+                raise PositionsFileError(path, lineno, f"column {name!r}: {text!r} is not finite")
+            vals.append(v)
+        pos[k] = vals[0] - left_x, vals[1] - base_y
+        rad[k] = vals[2] if ir is not None else radius
+        if not rad[k] > 0:
+            raise PositionsFileError(path, lineno, f"radius must be > 0, got {rad[k]!r}")
+
+    tol = float(overlap_tol)
+    x, y = pos[:, 0], pos[:, 1]
+    for k in range(n):
+        if x[k] - rad[k] < -tol:
+            problem = f"disk at x = {x[k]:g} (box frame) crosses the left wall at x = 0"
+        elif x[k] + rad[k] > W + tol:
+            problem = f"disk at x = {x[k]:g} (box frame) crosses the right wall at x = {W:g}"
+        elif y[k] - rad[k] < -tol:
+            problem = f"disk at y = {y[k]:g} (box frame) is below the base at y = 0"
+        else:
+            continue
+        raise PositionsFileError(path, int(lines[k]), problem + " (outside the box)")
+    if n >= 2:
+        tree = cKDTree(pos)
+        pairs = tree.query_pairs(2.0 * rad.max(), output_type="ndarray")
+        if pairs.size:
+            i, j = pairs[:, 0], pairs[:, 1]
+            ov = rad[i] + rad[j] - np.hypot(x[j] - x[i], y[j] - y[i])
+            bad = np.flatnonzero(ov > tol)
+            if bad.size:
+                b = bad[np.argmin(np.minimum(lines[i[bad]], lines[j[bad]]))]
+                a, c = sorted((int(lines[i[b]]), int(lines[j[b]])))
+                raise PositionsFileError(
+                    path, a,
+                    f"disks on lines {a} and {c} overlap by {ov[b]:.4g} d (> overlap_tol = "
+                    f"{tol:g})",
+                )
+    return pos, rad, Box(width=W, walls=True, base=True, base_y=0.0)
+
+
+def _numbered_rows(fh):
+    """Yield (physical line number, fields) for every record of a CSV stream."""
+    reader = csv.reader(fh)
+    prev_end = 0
+    for fields in reader:
+        start = prev_end + 1
+        prev_end = reader.line_num
+        yield start, fields

@@ -1,0 +1,278 @@
+"""The supporting-contact protocol of Sec. III (the paper's nL/nR arrays), as a kernel.
+
+``left[i]``/``right[i]`` hold the left/right supporting disk of disk ``i``; ``-1`` is a wall or
+the base (``left = right = -1``: the base alone; ``-1`` on one side only: that side wall),
+``-2`` undefined. All start at ``-2``. The rules are cases (a)-(e) of
+``shared/spec/support-protocol.md``; the code names each case where it applies it.
+
+The rules for disk ``i`` read only ``i``'s own support state, the positions and the contacts
+of ``i`` (never another disk's supports), so "repeat the sweep until nothing changes" is
+exactly "repeat the rules for each disk until its state is a fixed point": the kernel does
+that disk by disk, in one pass, which gives the same result as repeated global sweeps.
+
+Choices where the paper is silent (also in ``docs/supports.md``):
+
+- "``k`` right of ``i``" is ``x_k > x_i``; "left of" is its negation, ``x_k <= x_i``, so a
+  disk exactly above another is on its left and no rule can swap sides back and forth.
+- (c1)/(e2) several candidates: the oldest contact wins (smallest contact start step), then
+  the lowest index; a wall counts with index -1.
+- (c) a disk with one disk support that touches the base goes to (a): the base alone is
+  stable, and otherwise a disk that slides from one support down to the floor would never
+  be counted as supported.
+- (b4) when *both* supports changed side they are swapped (the chord is checked next round).
+- (b5) equal heights: the right support is dropped.
+- (f) ``-1`` on one side with ``-2`` on the other never arises from the rules; if a user sets
+  it, both become ``-2``.
+- Kernel layout: the rules are a pure function of plain numbers (:func:`_rule`); the two
+  searches that need the contact list, (c1) and (e2), run in the calling loop. Helpers that
+  take arrays keep reference counting in the hot loop (measured: several times slower).
+- A disk whose rules do not reach a fixed point in 8 rounds keeps its last state (never seen;
+  guards against an endless loop on degenerate geometry).
+"""
+
+from __future__ import annotations
+
+from ..engine.jit import jit
+from .geometry import stable_on_disks, stable_on_wall_and_disk
+
+UNDEFINED = -2
+WALL = -1
+MAX_ROUNDS = 8
+
+# what _rule asks the caller to do next
+DONE, SEARCH_LEFT, SEARCH_RIGHT, SEARCH_BELOW, TO_BASE = 0, 1, 2, 3, 4
+
+
+@jit(inline="always")
+def _chord_ok(xi, yi, ri, lft, rgt, xl, yl, rl, xr, yr, rr, width):
+    """Chord test on (lft, rgt); either may be a side wall (-1)."""
+    if lft >= 0 and rgt >= 0:
+        return stable_on_disks(xi, yi, ri, xl, yl, rl, xr, yr, rr)
+    if lft == WALL:
+        return stable_on_wall_and_disk(xi, yi, ri, xr, yr, rr, 0.0, True)
+    return stable_on_wall_and_disk(xi, yi, ri, xl, yl, rl, width, False)
+
+
+@jit(inline="always")
+def _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
+          tl, xl, yl, rl, tr, xr, yr, rr, width):
+    """One application of the rule of the current case, on plain numbers.
+
+    ``tl``/``tr``: the current left/right support (a disk) is still touching; ``xl, yl, rl``
+    and ``xr, yr, rr``: its centre and radius (meaningless when the support is not a disk);
+    ``t_lw``/``t_rw``: touching the left/right wall; ``on_base``: touching the base.
+
+    Returns ``(action, left, right)``: ``DONE`` with the new state, or a search the caller
+    must run: ``SEARCH_LEFT``/``SEARCH_RIGHT`` (c1: the second support on that side),
+    ``SEARCH_BELOW`` (e2).
+    """
+    # (a) on the base
+    if lft == WALL and rgt == WALL:
+        if on_base:
+            return DONE, lft, rgt
+        return DONE, UNDEFINED, UNDEFINED
+    # (b) two disks
+    if lft >= 0 and rgt >= 0:
+        if not tl and not tr:  # (b2)
+            return DONE, UNDEFINED, UNDEFINED
+        if tl != tr:  # (b3) one lost; the other must still be on its side and below
+            if tr:
+                if xr > xi and yr < yi:
+                    return DONE, UNDEFINED, rgt
+                return DONE, UNDEFINED, UNDEFINED
+            if not (xl > xi) and yl < yi:
+                return DONE, lft, UNDEFINED
+            return DONE, UNDEFINED, UNDEFINED
+        r_ok = xr > xi
+        l_ok = not (xl > xi)
+        if r_ok and l_ok:
+            if _chord_ok(xi, yi, ri, lft, rgt, xl, yl, rl, xr, yr, rr, width):  # (b1)
+                return DONE, lft, rgt
+            if yr >= yl:  # (b5) drop the higher
+                return DONE, lft, UNDEFINED
+            return DONE, UNDEFINED, rgt
+        if l_ok:  # (b4) both on the left: keep the lower
+            if yr < yl:
+                return DONE, rgt, UNDEFINED
+            return DONE, lft, UNDEFINED
+        if r_ok:  # (b4) mirrored: both on the right
+            if yl < yr:
+                return DONE, UNDEFINED, lft
+            return DONE, UNDEFINED, rgt
+        return DONE, rgt, lft  # (b4) both changed side: swap
+    # (d) right wall and a left disk
+    if rgt == WALL and lft >= 0:
+        if not tl:  # (d2), (d3) disk lost: a wall is never a first support
+            return DONE, UNDEFINED, UNDEFINED
+        if not t_rw:  # (d3) wall lost
+            if not (xl > xi) and yl < yi:
+                return DONE, lft, UNDEFINED
+            return DONE, UNDEFINED, UNDEFINED
+        if xl > xi:  # (d4)
+            return DONE, UNDEFINED, lft
+        if _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, width):  # (d1)
+            return DONE, lft, rgt
+        return DONE, UNDEFINED, UNDEFINED  # (d5)
+    # (d) mirrored: left wall and a right disk
+    if lft == WALL and rgt >= 0:
+        if not tr:
+            return DONE, UNDEFINED, UNDEFINED
+        if not t_lw:
+            if xr > xi and yr < yi:
+                return DONE, UNDEFINED, rgt
+            return DONE, UNDEFINED, UNDEFINED
+        if not (xr > xi):
+            return DONE, rgt, UNDEFINED
+        if _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, width):
+            return DONE, lft, rgt
+        return DONE, UNDEFINED, UNDEFINED
+    # (c) one disk, on the right
+    if rgt >= 0 and lft == UNDEFINED:
+        if not tr:  # (c3)
+            return DONE, UNDEFINED, UNDEFINED
+        if not (xr > xi):  # (c2)
+            return DONE, rgt, UNDEFINED
+        if on_base:  # choice: the base alone is stable
+            return DONE, WALL, WALL
+        return SEARCH_LEFT, lft, rgt  # (c1)
+    # (c) mirrored: one disk, on the left
+    if lft >= 0 and rgt == UNDEFINED:
+        if not tl:
+            return DONE, UNDEFINED, UNDEFINED
+        if xl > xi:
+            return DONE, UNDEFINED, lft
+        if on_base:
+            return DONE, WALL, WALL
+        return SEARCH_RIGHT, lft, rgt
+    # (e) in the air, only on the way down
+    if lft == UNDEFINED and rgt == UNDEFINED:
+        if not (vy < 0.0):
+            return DONE, lft, rgt
+        if on_base:  # (e1)
+            return DONE, WALL, WALL
+        return SEARCH_BELOW, lft, rgt  # (e2)
+    # (f) never arises from the rules
+    return DONE, UNDEFINED, UNDEFINED
+
+
+@jit
+def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right, width):
+    """Apply the protocol to every disk until each disk's state is a fixed point.
+
+    Parameters
+    ----------
+    pos, vel : (N, 2) float arrays
+        Current centres [d] and velocities [sqrt(g d)].
+    radius : (N,) float array
+    con_n, con_j, con_t0 : arrays
+        Per-disk contact lists of the current step: count (N,), partner (N, C), start step
+        of the contact (N, C).
+    wall_t0 : (N, 3) int array
+        Start step of the contact with the base, left wall, right wall (-1: not touching).
+    left, right : (N,) int64 arrays
+        Support state, updated in place.
+    width : float
+        Position of the right wall [d].
+
+    Returns
+    -------
+    int
+        Number of disks whose supports changed.
+    """
+    changed = 0
+    for i in range(pos.shape[0]):
+        l0 = left[i]
+        r0 = right[i]
+        lft = l0
+        rgt = r0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ri = radius[i]
+        vy = vel[i, 1]
+        on_base = wall_t0[i, 0] >= 0
+        t_lw = wall_t0[i, 1] >= 0
+        t_rw = wall_t0[i, 2] >= 0
+        nc = con_n[i]
+        for _ in range(MAX_ROUNDS):
+            xl = yl = rl = xr = yr = rr = 0.0
+            tl = tr = False
+            if lft >= 0:
+                xl = pos[lft, 0]
+                yl = pos[lft, 1]
+                rl = radius[lft]
+                for c in range(nc):
+                    if con_j[i, c] == lft:
+                        tl = True
+                        break
+            if rgt >= 0:
+                xr = pos[rgt, 0]
+                yr = pos[rgt, 1]
+                rr = radius[rgt]
+                for c in range(nc):
+                    if con_j[i, c] == rgt:
+                        tr = True
+                        break
+            action, nl, nr = _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
+                                   tl, xl, yl, rl, tr, xr, yr, rr, width)
+            if action == SEARCH_LEFT or action == SEARCH_RIGHT:
+                # (c1): oldest contact on the other side that passes the chord test, then the
+                # lowest index; the side wall has index -1 and wins ties of age
+                k_right = action == SEARCH_LEFT
+                best = UNDEFINED
+                best_age = -1
+                wall_k = 1 if k_right else 2
+                if wall_t0[i, wall_k] >= 0:
+                    if k_right:
+                        ok = _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, width)
+                    else:
+                        ok = _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, width)
+                    if ok:
+                        best = WALL
+                        best_age = wall_t0[i, wall_k]
+                for c in range(nc):
+                    j = con_j[i, c]
+                    xj = pos[j, 0]
+                    if j == lft or j == rgt or (xj > xi) == k_right:
+                        continue
+                    age = con_t0[i, c]
+                    if best != UNDEFINED and (age > best_age or (age == best_age and j > best)):
+                        continue
+                    yj = pos[j, 1]
+                    rj = radius[j]
+                    if k_right:
+                        ok = stable_on_disks(xi, yi, ri, xj, yj, rj, xr, yr, rr)
+                    else:
+                        ok = stable_on_disks(xi, yi, ri, xl, yl, rl, xj, yj, rj)
+                    if ok:
+                        best = j
+                        best_age = age
+                if k_right:
+                    nl = best
+                else:
+                    nr = best
+            elif action == SEARCH_BELOW:
+                # (e2): the oldest contact with a disk below i, then the lowest index
+                best = UNDEFINED
+                best_age = -1
+                for c in range(nc):
+                    j = con_j[i, c]
+                    if not (pos[j, 1] < yi):
+                        continue
+                    age = con_t0[i, c]
+                    if best == UNDEFINED or age < best_age or (age == best_age and j < best):
+                        best = j
+                        best_age = age
+                if best >= 0:
+                    if pos[best, 0] > xi:
+                        nr = best
+                    else:
+                        nl = best
+            if nl == lft and nr == rgt:
+                break
+            lft = nl
+            rgt = nr
+        if lft != l0 or rgt != r0:
+            left[i] = lft
+            right[i] = rgt
+            changed += 1
+    return changed

@@ -1,0 +1,319 @@
+"""Static criteria (paper Sec. V) on configurations whose supports are worked out by hand."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from granarch import Box
+from granarch.analysis.arches import arch_labels, arch_table, mutual_pairs, size_distribution
+from granarch.analysis.compare import compare_supports
+from granarch.analysis.static import stabilizing_pairs, static_supports
+from granarch.analysis.structure import structure
+from granarch.experiments.static_file import analyze_positions_file
+
+H = math.sqrt(3.0) / 2.0
+SC = 0.999  # lattice spacing: neighbours overlap by 0.001 d
+
+
+def triangular_stack(n=10, rows=8, eps=1e-6):
+    """Triangular stack of unit disks on the base in a box of width ``n * SC``.
+
+    Row ``k`` (k = 0 at the bottom) holds ``n`` disks at ``x = (c + 1/2) SC`` touching both
+    walls when ``k`` is even, ``n - 1`` disks at ``x = c SC`` (c = 1..n-1) when ``k`` is odd.
+    Disks are indexed by the half-unit column ``u = 2 x / SC`` (odd in even rows, even in odd
+    rows): neighbours of ``(k, u)`` are ``(k, u +- 2)`` in the row and ``(k -+ 1, u +- 1)``
+    below/above.
+
+    Why ``eps``: in a perfect lattice a disk's lower-left and upper-right neighbours (and
+    lower-right/upper-left, and left/right) are diametrically opposite, so their contact
+    chord passes *exactly* through its centre. "Strictly above" then fails in exact
+    arithmetic but floating-point round-off decides it at random (tried: ~10 % of lattice
+    sites pass). Row heights ``y_k = (1/2 + k sqrt(3)/2) SC + eps k^2`` stretch the stack by
+    at most 1e-4 d; the chord of two opposite neighbours in rows ``k -+ 1`` then passes
+    ``eps / 2`` *above* the centre of a disk in row ``k`` (heights of the contact midpoints
+    average to ``y_k + eps/2``), so those pairs fail strictly, as in exact arithmetic.
+    Same-row pairs keep identical heights, so their chord is exactly horizontal through the
+    centre and fails exactly.
+    """
+    xs, ys, keys = [], [], []
+    for k in range(rows):
+        us = range(1, 2 * n, 2) if k % 2 == 0 else range(2, 2 * n - 1, 2)
+        for u in us:
+            xs.append(u * SC / 2)
+            ys.append((0.5 + k * H) * SC + eps * k * k)
+            keys.append((k, u))
+    index = {key: i for i, key in enumerate(keys)}
+    return np.column_stack([xs, ys]), Box(width=n * SC), keys, index
+
+
+def lattice_pairs_by_hand(keys, index, n):
+    """Stabilizing pairs of each lattice disk, from the geometry (not from the code).
+
+    Elevations: a disk is stable on a left neighbour at elevation e_l and a right one at e_r
+    exactly when e_l + e_r < 0 (equal disks, contacts at the midpoints: the chord passes
+    below the centre by sin(e_l + e_r)-sign). Lattice neighbours sit at elevations 0 and
+    +-60 degrees, so the pairs are (LL, LR) [-120], (LL, R) and (L, LR) [-60]; pairs with
+    sum 0 are degenerate and fail (see ``triangular_stack``); pairs with an upper neighbour
+    and sum > 0 fail. A wall's contact point is at the disk's height (elevation 0), so the
+    wall pairs with the lower neighbour on the other side only. Bottom row: the base alone
+    (its neighbours are all at elevation >= 0).
+    """
+    out = []
+    for k, u in keys:
+        if k == 0:
+            out.append({(-1, -1)})
+            continue
+        LL, LR = index.get((k - 1, u - 1)), index.get((k - 1, u + 1))
+        L, R = index.get((k, u - 2)), index.get((k, u + 2))
+        if u == 1:
+            out.append({(-1, LR)})
+        elif u == 2 * n - 1:
+            out.append({(LL, -1)})
+        else:
+            s = {(LL, LR)}
+            if R is not None:
+                s.add((LL, R))
+            if L is not None:
+                s.add((L, LR))
+            out.append(s)
+    return out
+
+
+def test_triangular_stack_stabilizing_pairs_match_geometry():
+    pos, box, keys, index = triangular_stack()
+    sp = stabilizing_pairs(pos, 0.5, box)
+    expect = lattice_pairs_by_hand(keys, index, 10)
+    for i in range(len(keys)):
+        a, b = sp.offsets[i], sp.offsets[i + 1]
+        got = set(zip(sp.left[a:b].tolist(), sp.right[a:b].tolist(), strict=True))
+        assert got == expect[i], (i, keys[i])
+
+
+def test_triangular_stack_has_no_arches_with_lowest_pair():
+    """Lowest criterion: the pair (LL, LR) has c.m. y_i - sqrt(3)/2 SC, lower than the
+    (LL, R)/(L, LR) pairs (y_i - sqrt(3)/4 SC), so every inner disk rests on its two lower
+    neighbours, wall disks on the wall and their lower neighbour, the bottom row on the base.
+    Every support is lower than the disk it supports, so no pair of disks support each
+    other: no arches, n(1) = N."""
+    pos, box, keys, index = triangular_stack()
+    left, right = static_supports(pos, 0.5, box, criterion="lowest")
+    for i, (k, u) in enumerate(keys):
+        LL, LR = index.get((k - 1, u - 1), -1), index.get((k - 1, u + 1), -1)
+        assert (left[i], right[i]) == ((-1, -1) if k == 0 else (LL, LR)), keys[i]
+    labels = arch_labels(left, right)
+    assert mutual_pairs(left, right).shape == (0, 2)
+    assert size_distribution(labels).tolist() == [len(keys)]
+
+
+def test_triangular_stack_random_pair_makes_only_same_row_two_disk_arches():
+    """Random criterion: the brief expected no arches; the geometry says otherwise.
+
+    No disk can be supported by a disk above it (every pair containing an upper neighbour
+    has elevation sum >= 0), so no arch crosses rows and a support is never above. But two
+    neighbours i, j = R(i) in one row are mutually stable when i draws (LL_i, j) and j draws
+    (i, LR_j): i then leans on j and its lower-left neighbour, j on i and its lower-right
+    one, both chords pass below the centres (by sqrt(3)/12 SC). A chain of three would need
+    its middle disk on (L, R), whose chord is horizontal through the centre: it fails. So
+    arches exist, all of size 2, horizontal, span SC. Their mean number per draw is
+    sum over row neighbours of P(i draws (LL_i, j)) P(j draws (i, LR_j)) = 1/(n_i n_j).
+    """
+    pos, box, keys, index = triangular_stack()
+    cand = lattice_pairs_by_hand(keys, index, 10)
+    p = []
+    for i, (k, u) in enumerate(keys):
+        j = index.get((k, u + 2))
+        if j is None or k == 0:
+            continue
+        LL, LR = index.get((k - 1, u - 1)), index.get((k - 1, u + 1 + 2))
+        pi = ((LL, j) in cand[i]) / len(cand[i])
+        pj = ((i, LR) in cand[j]) / len(cand[j])
+        p.append(pi * pj)
+    p = np.array(p)
+    seeds = range(30)
+    total = 0
+    for seed in seeds:
+        left, right = static_supports(pos, 0.5, box, criterion="random", seed=seed)
+        for i in range(len(keys)):
+            assert (left[i], right[i]) in cand[i]
+            for s in (left[i], right[i]):
+                assert s < 0 or pos[s, 1] <= pos[i, 1]  # never supported from above
+        labels = arch_labels(left, right)
+        t = arch_table(labels, pos, left, right)
+        assert np.all(t["size"] == 2)
+        for d in t["disks"]:
+            assert pos[d[0], 1] == pos[d[1], 1]
+        assert np.allclose(t["span"], SC)
+        total += t["size"].size
+    mean = len(seeds) * p.sum()
+    sd = math.sqrt(len(seeds) * np.sum(p * (1 - p)))  # upper bound: events are exclusive
+    assert total > 0
+    assert abs(total - mean) < 4 * sd + 1, (total, mean, sd)
+
+
+def _leaning_pair():
+    """Disks 0 and 3 on the base (centres y = 0.4995, 0.0005 overlap), x = 1.0 and 3.0.
+    Disks 1 and 2 lean on each other above the gap: x = 1.5005 and 2.4995 (centre distance
+    0.999, touching), each at distance 0.999 from its lower disk
+    (dy = sqrt(0.999^2 - 0.5005^2) = 0.8646).
+
+    Disk 1 touches only 0 (lower left, elevation -60 deg) and 2 (right, elevation 0):
+    chord from the midpoint (1.25025, 0.9318) to (2.0, 1.3641), at x = 1.5005 it is at
+    0.9318 + 0.4323 * 0.25025 / 0.74975 = 1.0761 < 1.3641: stable; it is the only pair, so
+    both criteria choose it. Disk 2 mirrors it. Disks 0, 3 touch the base (and are 0.5 d
+    from the walls): the base alone. 1 and 2 support each other: one arch of two disks,
+    span 0.999, bases 0 and 3.
+    """
+    dy = math.sqrt(SC**2 - 0.5005**2)
+    y0 = 0.4995
+    pos = np.array([[1.0, y0], [1.5005, y0 + dy], [2.4995, y0 + dy], [3.0, y0]])
+    return pos, Box(width=4.0)
+
+
+@pytest.mark.parametrize("criterion", ["random", "lowest"])
+def test_two_disks_leaning_on_each_other_form_one_arch(criterion):
+    pos, box = _leaning_pair()
+    left, right = static_supports(pos, 0.5, box, criterion=criterion, seed=3)
+    assert left.tolist() == [-1, 0, 1, -1]
+    assert right.tolist() == [-1, 2, 3, -1]
+    labels = arch_labels(left, right)
+    t = arch_table(labels, pos, left, right)
+    assert t["size"].tolist() == [2]
+    assert (t["left_end"][0], t["right_end"][0]) == (1, 2)
+    assert (t["left_base"][0], t["right_base"][0]) == (0, 3)
+    assert t["span"][0] == pytest.approx(0.999)
+    assert size_distribution(labels).tolist() == [2, 1]
+
+
+def test_disk_against_a_side_wall_rests_on_wall_and_disk():
+    """Disk 0 sits on the base at x = 1.2. Disk 1 touches the left wall (x = 0.4995) and
+    disk 0 (distance 0.999, dy = sqrt(0.999^2 - 0.7005^2) = 0.7123): the contact with 0 is
+    below its centre, the wall contact at its height, so it is stable on (wall, 0):
+    (-1, 0). The mirror image against the right wall gives (0, -1)."""
+    dy = math.sqrt(SC**2 - 0.7005**2)
+    pos = np.array([[1.2, 0.4995], [0.4995, 0.4995 + dy]])
+    box = Box(width=5.0)
+    for criterion in ("random", "lowest"):
+        left, right = static_supports(pos, 0.5, box, criterion=criterion)
+        assert left.tolist() == [-1, -1] and right.tolist() == [-1, 0]
+        mirrored = np.column_stack([5.0 - pos[:, 0], pos[:, 1]])
+        left, right = static_supports(mirrored, 0.5, box, criterion=criterion)
+        assert left.tolist() == [-1, 0] and right.tolist() == [-1, -1]
+
+
+def test_disk_without_stabilizing_pair_gets_minus_two():
+    """Disk 1 touches only disk 0 (straight below it, neither side): no pair at all."""
+    pos = np.array([[2.0, 0.4995], [2.0, 1.4985]])
+    left, right = static_supports(pos, 0.5, Box(width=5.0), criterion="lowest")
+    assert left.tolist() == [-1, -2] and right.tolist() == [-1, -2]
+
+
+def test_lowest_pair_prefers_the_lower_centre_of_mass():
+    """Disk 4 touches lower-left 0 and lower-right 1 (c.m. = their mean height 0.4995) and
+    also left 2 (0.1 below its centre) and right 3 (0.15 above): with elevations about
+    -60, -60, -5.7 and +8.6 degrees, the pairs (0, 1), (0, 3), (2, 1) have negative
+    elevation sums and pass the chord test, (2, 3) does not. C.m.: 0.4995 for (0, 1), about
+    0.93 and 1.07 for the others: the lowest criterion takes (0, 1)."""
+    yc = 0.4995 + math.sqrt(SC**2 - 0.4995**2)
+    pos = np.array([[2.0, 0.4995], [2.999, 0.4995], [1.5, yc - 0.1], [3.5, yc + 0.15],
+                    [2.4995, yc]])
+    pos[2, 0] = 2.4995 - math.sqrt(SC**2 - 0.1**2)
+    pos[3, 0] = 2.4995 + math.sqrt(SC**2 - 0.15**2)
+    box = Box(width=6.0)
+    left, right = static_supports(pos, 0.5, box, criterion="lowest")
+    assert (left[4], right[4]) == (0, 1)
+    sp = stabilizing_pairs(pos, 0.5, box)
+    a, b = sp.offsets[4], sp.offsets[5]
+    got = set(zip(sp.left[a:b].tolist(), sp.right[a:b].tolist(), strict=True))
+    assert got == {(0, 1), (0, 3), (2, 1)}
+
+
+def test_unknown_criterion_names_the_allowed_ones():
+    pos, box = _leaning_pair()
+    with pytest.raises(ValueError, match="random.*lowest"):
+        static_supports(pos, 0.5, box, criterion="highest")
+
+
+def test_random_criterion_is_deterministic_in_the_seed():
+    pos, box, _, _ = triangular_stack()
+    a = static_supports(pos, 0.5, box, "random", seed=7)
+    b = static_supports(pos, 0.5, box, "random", seed=7)
+    c = static_supports(pos, 0.5, box, "random", seed=8)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert not (np.array_equal(a[0], c[0]) and np.array_equal(a[1], c[1]))
+
+
+def test_compare_supports_against_itself_and_lowest():
+    pos, box, keys, _ = triangular_stack()
+    tl, tr = static_supports(pos, 0.5, box, "random", seed=1)
+    same = compare_supports(tl, tr, tl, tr)
+    assert same["fraction_exact"] == 1.0 and same["precision"] == 1.0
+    assert same["recall"] == 1.0 and same["fraction_arches_found"] == 1.0
+    gl, gr = static_supports(pos, 0.5, box, "lowest")
+    c = compare_supports(tl, tr, gl, gr)
+    assert c["n_mutual_guess"] == 0 and c["n_mutual_common"] == 0
+    assert math.isnan(c["precision"]) and c["recall"] == 0.0
+    assert c["n_s_true"].size == c["n_s_guess"].size == c["s"].size
+    assert c["n_s_guess"][0] == len(keys) and c["n_s_guess"][1:].sum() == 0
+    exact = np.mean([{a, b} == {x, y} for a, b, x, y in zip(tl, tr, gl, gr, strict=True)])
+    assert c["fraction_exact"] == pytest.approx(exact)
+
+
+def test_structure_on_lattice_eq1_matches_direct_count():
+    """Every lattice disk has two supports and every support is a contact: the direct
+    support count equals Eq. (1) for both criteria; with the lowest criterion there are no
+    arches, so z_support = 2 (1 + N/N) = 4."""
+    pos, box, _, _ = triangular_stack()
+    for criterion in ("lowest", "random"):
+        left, right = static_supports(pos, 0.5, box, criterion, seed=2)
+        s = structure(positions=pos, radii=0.5, left=left, right=right, box=box)
+        assert s["n_without_two_supports"] == 0
+        assert s["support_contacts"]["supports_not_in_contacts"] == 0
+        assert s["z_support_direct"] == pytest.approx(s["z_support_eq1"])
+        assert s["z_support_direct"] <= s["z_mean"]
+        if criterion == "lowest":
+            assert s["z_support_eq1"] == pytest.approx(4.0)
+
+
+def test_analyze_positions_file_writes_tables(tmp_path):
+    pos, box = _leaning_pair()
+    f = tmp_path / "bed.csv"
+    with open(f, "w") as fh:
+        fh.write("x,y\n")
+        for x, y in pos:
+            # file frame: left wall at x = 10, base at y = 2
+            fh.write(f"{float(x) + 10.0!r},{float(y) + 2.0!r}\n")
+    out = tmp_path / "out"
+    summ = analyze_positions_file(f, width=4.0, outdir=out, criterion="lowest",
+                                  contact_tol=0.0, left_x=10.0, base_y=2.0)
+    assert summ["n_disks"] == 4 and summ["n_arches"] == 1 and summ["n_s"] == [2, 1]
+    with open(out / "arches.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 1 and rows[0]["disks"] == "1 2" and rows[0]["size"] == "2"
+    assert float(rows[0]["span"]) == pytest.approx(0.999)
+    with open(out / "disks.csv") as fh:
+        drows = list(csv.DictReader(fh))
+    assert [int(r["arch"]) for r in drows] == [0, 1, 1, 0]
+    assert [int(r["left"]) for r in drows] == [-1, 0, 1, -1]
+    assert float(drows[0]["x"]) == pytest.approx(1.0)
+    js = json.loads((out / "structure.json").read_text())
+    assert js["structure"]["n_arches"] == 1
+    assert js["structure"]["z_support_eq1"] == pytest.approx(2 * (1 + 3 / 4))
+    assert js["inputs"]["criterion"] == "lowest"
+
+
+def test_static_supports_handle_1e5_disks_in_seconds():
+    pos, box, _, _ = triangular_stack(n=320, rows=320, eps=0.0)
+    pos = pos + np.random.default_rng(0).normal(0.0, 0.003, pos.shape)
+    static_supports(pos[:100], 0.5, box)  # compile
+    t0 = time.perf_counter()
+    left, right = static_supports(pos, 0.5, box, "random", contact_tol=0.02)
+    dt = time.perf_counter() - t0
+    assert pos.shape[0] > 1e5
+    assert dt < 5.0
+    assert np.count_nonzero(left == -2) < 0.01 * pos.shape[0]
