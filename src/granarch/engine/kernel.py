@@ -19,7 +19,8 @@ Integer state ``istate`` (int64 array, updated in place):
 
 Float parameters ``fpar``: dt, gravity, kn, gamma_n, ks, gamma_s, mu, width, base_y,
 ceiling, skin, tap amplitude A, tap angular frequency w, air speed. Integer flags
-``ipar``: has_base, has_left, has_right, track supports, stop when settled, settle window, tap start step,
+``ipar``: has_base, has_left, has_right, track supports, stop when settled, settle window,
+tap start step,
 tap end step, force a rebuild now.
 """
 
