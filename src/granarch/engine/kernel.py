@@ -11,7 +11,7 @@ Integer state ``istate`` (int64 array, updated in place):
 0     step counter (time = step * dt)
 1     steps since the supports last changed (settling counter)
 2     number of Verlet-list rebuilds
-3     error code: 0 none, 1 non-finite value, 2 disk left the box, 3 too many contacts
+3     error code: 0 none, 1 non-finite value, 2 disk left the box
 4     disk of the error
 5     step of the error
 6     disks whose supports changed in the last step
@@ -20,14 +20,14 @@ Integer state ``istate`` (int64 array, updated in place):
 Float parameters ``fpar``: dt, gravity, kn, gamma_n, ks, gamma_s, mu, width, base_y,
 ceiling, skin, tap amplitude A, tap angular frequency w, air speed. Integer flags
 ``ipar``: has_base, has_left, has_right, track supports, stop when settled, settle window,
-tap start step,
-tap end step, force a rebuild now.
+tap start step, tap end step, force a rebuild now, threads of the force loop (1: serial).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from ..supports.protocol import update_supports
@@ -35,12 +35,13 @@ from .contact import contact_force
 from .jit import jit
 from .neighbours import build_verlet
 
-ERR_NONE, ERR_NONFINITE, ERR_ESCAPED, ERR_CONTACTS = 0, 1, 2, 3
+ERR_NONE, ERR_NONFINITE, ERR_ESCAPED = 0, 1, 2
 
 # indices into fpar / ipar
 (F_DT, F_G, F_KN, F_GN, F_KS, F_GS, F_MU, F_W, F_BASE, F_CEIL, F_SKIN, F_AMP, F_OMEGA,
  F_AIRV) = range(14)
-I_BASE, I_LEFT, I_RIGHT, I_TRACK, I_STOP, I_WINDOW, I_TAP0, I_TAP1, I_REBUILD = range(9)
+(I_BASE, I_LEFT, I_RIGHT, I_TRACK, I_STOP, I_WINDOW, I_TAP0, I_TAP1, I_REBUILD,
+ I_THREADS) = range(10)
 
 
 @jit(inline="always")
@@ -54,36 +55,32 @@ def wall_motion(step, dt, amp, w, tap0, tap1):
 
 
 @jit
-def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta, nb_t0,
-                   wall_zeta, wall_t0, con_n, con_j, con_t0, step, dt_hist, fpar, ipar,
-                   wall_y, wall_v, istate):
-    """Contact forces [mg] and torques [mg d] at the current positions (gravity excluded).
+def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta,
+                nb_t0, wall_zeta, wall_t0, step, dt_hist, fpar, ipar, wall_y, wall_v):
+    """Contact forces [mg] and torques [mg d] of the pairs in rows ``lo:hi`` of the half
+    Verlet list and of the walls on disks ``lo:hi`` (gravity excluded).
+
+    The reaction on a partner ``j >= hi`` (another thread's disk) goes to ``cross[p]``
+    instead of ``force[j]``, so threads never write the same disk.
 
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
-    loop, 0 for the first evaluation of a new state). Records per-disk contact lists for the
-    support protocol when tracking is on. Returns False on contact-list overflow.
+    loop, 0 for the first evaluation of a new state). Updates the pair and wall history
+    (shear displacement, contact start step) in place.
     """
-    n = pos.shape[0]
     kn = fpar[F_KN]
     gn = fpar[F_GN]
     ks = fpar[F_KS]
     gs = fpar[F_GS]
     mu = fpar[F_MU]
     width = fpar[F_W]
-    track = ipar[I_TRACK] != 0
     has_base = ipar[I_BASE] != 0
     has_left = ipar[I_LEFT] != 0
     has_right = ipar[I_RIGHT] != 0
-    cap = con_j.shape[1]
-    ok = True
-    for i in range(n):
+    for i in range(lo, hi):
         force[i, 0] = 0.0
         force[i, 1] = 0.0
         torque[i] = 0.0
-    if track:
-        for i in range(n):
-            con_n[i] = 0
-    for i in range(n):
+    for i in range(lo, hi):
         xi = pos[i, 0]
         yi = pos[i, 1]
         ri = radius[i]
@@ -118,25 +115,22 @@ def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_ze
                 fxi += fx
                 fyi += fy
                 ti -= ri * ft
-                force[j, 0] -= fx
-                force[j, 1] -= fy
-                torque[j] -= rj * ft
-                if track:
-                    ci = con_n[i]
-                    cj = con_n[j]
-                    if ci < cap and cj < cap:
-                        con_j[i, ci] = j
-                        con_t0[i, ci] = nb_t0[p]
-                        con_n[i] = ci + 1
-                        con_j[j, cj] = i
-                        con_t0[j, cj] = nb_t0[p]
-                        con_n[j] = cj + 1
-                    else:
-                        ok = False
-                        istate[4] = i
-            elif nb_t0[p] >= 0:
-                nb_t0[p] = -1
-                nb_zeta[p] = 0.0
+                if j < hi:
+                    force[j, 0] -= fx
+                    force[j, 1] -= fy
+                    torque[j] -= rj * ft
+                else:
+                    cross[p, 0] = fx
+                    cross[p, 1] = fy
+                    cross[p, 2] = rj * ft
+            else:
+                if nb_t0[p] >= 0:
+                    nb_t0[p] = -1
+                    nb_zeta[p] = 0.0
+                if j >= hi:
+                    cross[p, 0] = 0.0
+                    cross[p, 1] = 0.0
+                    cross[p, 2] = 0.0
         # walls: infinite mass and diameter, same contact law; normal n points into the disk
         if has_base:
             ov = ri - (yi - wall_y)
@@ -189,17 +183,82 @@ def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_ze
         force[i, 0] += fxi
         force[i, 1] += fyi
         torque[i] += ti
-    return ok
+
+
+@jit
+def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta, nb_t0,
+                   wall_zeta, wall_t0, step, dt_hist, fpar, ipar, wall_y, wall_v):
+    """All contact forces [mg] and torques [mg d] at the current positions, one thread.
+
+    ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
+    loop, 0 for the first evaluation of a new state).
+    """
+    cross = np.empty((0, 3))
+    _force_rows(0, pos.shape[0], cross, pos, vel, omega, force, torque, radius, nb_start,
+                nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, step, dt_hist, fpar, ipar, wall_y,
+                wall_v)
+
+
+@jit
+def partition(nb_start, nb_j, nthreads):
+    """Split the rows of the half list into ``nthreads`` blocks of about equal pair counts,
+    and list the pairs whose partner lies in a later block (their reactions are added after
+    the parallel loop)."""
+    n = nb_start.shape[0] - 1
+    m = nb_start[n]
+    bounds = np.empty(nthreads + 1, np.int64)
+    bounds[0] = 0
+    t = 1
+    for i in range(n):
+        if t < nthreads and nb_start[i] >= (m * t) // nthreads:
+            bounds[t] = i
+            t += 1
+    while t <= nthreads:
+        bounds[t] = n
+        t += 1
+    ncross = 0
+    for b in range(nthreads):
+        for p in range(nb_start[bounds[b]], nb_start[bounds[b + 1]]):
+            if nb_j[p] >= bounds[b + 1]:
+                ncross += 1
+    cross_p = np.empty(ncross, np.int64)
+    k = 0
+    for b in range(nthreads):
+        for p in range(nb_start[bounds[b]], nb_start[bounds[b + 1]]):
+            if nb_j[p] >= bounds[b + 1]:
+                cross_p[k] = p
+                k += 1
+    return bounds, cross_p
+
+
+@jit(parallel=True)
+def compute_forces_parallel(bounds, cross_p, cross, pos, vel, omega, force, torque, radius,
+                            nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, step, dt_hist,
+                            fpar, ipar, wall_y, wall_v):
+    """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
+    floating-point sums)."""
+    nt = bounds.shape[0] - 1
+    for t in numba.prange(nt):
+        _force_rows(bounds[t], bounds[t + 1], cross, pos, vel, omega, force, torque, radius,
+                    nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, step, dt_hist, fpar,
+                    ipar, wall_y, wall_v)
+    for k in range(cross_p.shape[0]):
+        p = cross_p[k]
+        j = nb_j[p]
+        force[j, 0] -= cross[p, 0]
+        force[j, 1] -= cross[p, 1]
+        torque[j] -= cross[p, 2]
 
 
 @jit
 def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos,
-              nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, con_n, con_j, con_t0,
+              nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p, wall_zeta, wall_t0,
               left, right, istate, fpar, ipar, nsteps):
     """Advance ``nsteps`` velocity-Verlet steps (fewer if settled or on error).
 
     All arrays are updated in place except the Verlet list, which a rebuild replaces: the
-    (possibly new) list is returned as ``(nb_start, nb_j, nb_zeta, nb_t0, steps_done)``.
+    (possibly new) list is returned as the seven arrays of
+    :func:`~granarch.engine.neighbours.build_verlet` followed by the number of steps done.
     """
     n = pos.shape[0]
     dt = fpar[F_DT]
@@ -221,20 +280,21 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     half = 0.5 * dt
     airv2 = fpar[F_AIRV] ** 2
     trigger = (0.5 * skin) ** 2
-    xlo = -np.inf
-    xhi = np.inf
     done = 0
+    nthreads = ipar[I_THREADS]
     if ipar[I_REBUILD] != 0:
-        nb_start, nb_j, nb_zeta, nb_t0 = build_verlet(pos, radius, skin, nb_start, nb_j,
-                                                     nb_zeta, nb_t0)
+        nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p = build_verlet(
+            pos, radius, skin, nb_start, nb_j, nb_zeta, nb_t0)
         ref_pos[:, :] = pos
         istate[2] += 1
+    bounds, cross_p = partition(nb_start, nb_j, max(nthreads, 1))
+    cross = np.zeros((nb_j.shape[0], 3))
     for _ in range(nsteps):
         step = istate[0] + 1
         wall_y, wall_v = wall_motion(step, dt, amp, w, tap0, tap1)
         wall_y += base0
         maxd = 0.0
-        bad = -1
+        acc = 0.0
         for i in range(n):
             vx = vel[i, 0] + half * force[i, 0] * inv_mass[i]
             vy = vel[i, 1] + half * (force[i, 1] * inv_mass[i] - g)
@@ -248,53 +308,60 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             ddx = x - ref_pos[i, 0]
             ddy = y - ref_pos[i, 1]
             dd = ddx * ddx + ddy * ddy
+            acc += dd
             if dd > maxd:
                 maxd = dd
-            ri = radius[i]
-            if has_left:
-                xlo = -ri
-            if has_right:
-                xhi = width + ri
-            inside = x > xlo and x < xhi and y < ceiling
-            if has_base:
-                inside = inside and y > wall_y - ri
-            if not inside and bad < 0:
-                bad = i
-        if bad >= 0 or not (maxd < np.inf):
+        bad = -1
+        code = ERR_NONE
+        if not (acc < np.inf):  # a NaN or an infinity anywhere poisons the sum
+            code = ERR_NONFINITE
             for i in range(n):
                 if not (math.isfinite(pos[i, 0]) and math.isfinite(pos[i, 1])
                         and math.isfinite(omega[i])):
-                    istate[3] = ERR_NONFINITE
-                    istate[4] = i
+                    bad = i
                     break
-            if istate[3] == ERR_NONE:
-                istate[3] = ERR_ESCAPED
-                istate[4] = bad
+        elif maxd > trigger:
+            # a disk can only leave the box by moving more than skin/2: check at rebuilds
+            for i in range(n):
+                x = pos[i, 0]
+                y = pos[i, 1]
+                ri = radius[i]
+                if ((has_left and x < -ri) or (has_right and x > width + ri) or y > ceiling
+                        or (has_base and y < wall_y - ri)):
+                    bad = i
+                    code = ERR_ESCAPED
+                    break
+        if bad >= 0:
+            istate[3] = code
+            istate[4] = bad
             istate[5] = step
             istate[0] = step
             done += 1
             break
         if maxd > trigger:
-            nb_start, nb_j, nb_zeta, nb_t0 = build_verlet(pos, radius, skin, nb_start, nb_j,
-                                                         nb_zeta, nb_t0)
+            nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p = build_verlet(
+                pos, radius, skin, nb_start, nb_j, nb_zeta, nb_t0)
             ref_pos[:, :] = pos
             istate[2] += 1
-        ok = compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta,
-                            nb_t0, wall_zeta, wall_t0, con_n, con_j, con_t0, step, dt, fpar,
-                            ipar, wall_y, wall_v, istate)
+            if nthreads > 1:
+                bounds, cross_p = partition(nb_start, nb_j, nthreads)
+                cross = np.zeros((nb_j.shape[0], 3))
+        if nthreads > 1:
+            compute_forces_parallel(bounds, cross_p, cross, pos, vel, omega, force, torque,
+                                    radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                                    step, dt, fpar, ipar, wall_y, wall_v)
+        else:
+            compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta,
+                           nb_t0, wall_zeta, wall_t0, step, dt, fpar, ipar, wall_y, wall_v)
         for i in range(n):
             vel[i, 0] += half * force[i, 0] * inv_mass[i]
             vel[i, 1] += half * (force[i, 1] * inv_mass[i] - g)
             omega[i] += half * torque[i] * inv_inertia[i]
         istate[0] = step
         done += 1
-        if not ok:
-            istate[3] = ERR_CONTACTS
-            istate[5] = step
-            break
         if track:
-            changed = update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left,
-                                      right, width)
+            changed = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                      wall_t0, left, right, width)
             istate[6] = changed
             if changed == 0:
                 # a disk with no support at all that still flies keeps the clock at zero, so
@@ -310,4 +377,4 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                 istate[1] += 1
             if stop and istate[1] >= window:
                 break
-    return nb_start, nb_j, nb_zeta, nb_t0, done
+    return nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p, done

@@ -37,6 +37,12 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
     nbr : (M,) int64
     zeta : (M,) float64
     t0 : (M,) int64
+    full_start : (N+1,) int64
+    full_j : (2M,) int64
+    full_p : (2M,) int64
+        The same pairs as a symmetric list (every partner of ``i``, both ways), each entry
+        pointing to its pair ``p`` in the half list: the support protocol searches the
+        contacts of one disk there.
     """
     n = pos.shape[0]
     rmax = 0.0
@@ -132,7 +138,26 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
                         zeta[p] = old_zeta[q]
                         t0[p] = old_t0[q]
                     break
-    return start, nbr, zeta, t0
+    full_start = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        full_start[i + 1] += start[i + 1] - start[i]
+        for p in range(start[i], start[i + 1]):
+            full_start[nbr[p] + 1] += 1
+    for i in range(n):
+        full_start[i + 1] += full_start[i]
+    fill = full_start[:-1].copy()
+    full_j = np.empty(2 * m, np.int64)
+    full_p = np.empty(2 * m, np.int64)
+    for i in range(n):
+        for p in range(start[i], start[i + 1]):
+            j = nbr[p]
+            full_j[fill[i]] = j
+            full_p[fill[i]] = p
+            fill[i] += 1
+            full_j[fill[j]] = i
+            full_p[fill[j]] = p
+            fill[j] += 1
+    return start, nbr, zeta, t0, full_start, full_j, full_p
 
 
 def brute_force_pairs(pos: np.ndarray, radius: np.ndarray, cutoff_extra: float) -> set:

@@ -11,6 +11,7 @@ import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -90,6 +91,10 @@ class Simulation:
         Radii [d] and masses [m].
     left, right : (N,) int64 arrays
         Supporting contacts (the paper's nL, nR): disk index, -1 wall or base, -2 undefined.
+    threads : int
+        Threads of the force loop (default 1). Worth it from about 10^4 disks. A run is
+        deterministic for a given thread count; different counts differ in the last bits
+        (the order of floating-point sums).
     """
 
     def __init__(self) -> None:  # use from_arrays / from_state
@@ -206,6 +211,7 @@ class Simulation:
         self.track_supports = bool(track_supports)
         self.settle_window = int(settle_window)
         self.air_speed = float(air_speed)
+        self.threads = 1
         self._pos, self._vel, self._omega, self._radius, self._mass = pos, vel, om, rad, mass
         self._alloc()
         self._first_forces()
@@ -218,22 +224,17 @@ class Simulation:
         self._force = np.zeros((n, 2))
         self._torque = np.zeros(n)
         self._ref = self._pos.copy()
-        rmin, rmax = float(self._radius.min()), float(self._radius.max())
-        cap = int(math.pi / math.asin(rmin / (rmin + rmax))) + 4
-        self._con_n = np.zeros(n, np.int64)
-        self._con_j = np.zeros((n, cap), np.int64)
-        self._con_t0 = np.zeros((n, cap), np.int64)
         self._wall_zeta = np.zeros((n, 3))
         self._wall_t0 = np.full((n, 3), -1, np.int64)
         self._left = np.full(n, -2, np.int64)
         self._right = np.full(n, -2, np.int64)
         self._istate = np.zeros(7, np.int64)
         self._nb = (np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0),
-                    np.zeros(0, np.int64))
+                    np.zeros(0, np.int64))  # replaced by the 7 arrays of build_verlet
         self._rebuild()
 
     def _rebuild(self) -> None:
-        self._nb = K.build_verlet(self._pos, self._radius, self.skin, *self._nb)
+        self._nb = K.build_verlet(self._pos, self._radius, self.skin, *self._nb[:4])
         self._ref[:] = self._pos
         self._istate[2] += 1
 
@@ -247,15 +248,14 @@ class Simulation:
               rebuild: bool = False) -> np.ndarray:
         b = self.box
         return np.array([b.has_base, b.has_left, b.has_right, track, stop, self.settle_window,
-                         tap0, tap1, rebuild], np.int64)
+                         tap0, tap1, rebuild, self.threads], np.int64)
 
     def _first_forces(self) -> None:
         # dt_hist = 0: evaluating forces of a new state must not integrate shear history
         K.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
-                         self._radius, *self._nb, self._wall_zeta, self._wall_t0, self._con_n,
-                         self._con_j, self._con_t0, self._istate[0], 0.0, self._fpar(),
-                         self._ipar(self.track_supports, False), self.box.base_y, 0.0,
-                         self._istate)
+                         self._radius, *self._nb[:4], self._wall_zeta, self._wall_t0,
+                         self._istate[0], 0.0, self._fpar(),
+                         self._ipar(self.track_supports, False), self.box.base_y, 0.0)
 
     # ------------------------------------------------------------------ state
     @property
@@ -339,7 +339,7 @@ class Simulation:
             began; ``wall_disk`` (K,) and ``wall`` (K,) disks touching a wall (0 base, 1 left,
             2 right) with ``wall_overlap`` [d].
         """
-        start, nbr, zeta, t0 = self._nb
+        start, nbr, zeta, t0 = self._nb[:4]
         rows = np.repeat(np.arange(self.n), np.diff(start))
         d = np.linalg.norm(self._pos[rows] - self._pos[nbr], axis=1)
         ov = self._radius[rows] + self._radius[nbr] - d
@@ -354,15 +354,17 @@ class Simulation:
     # ------------------------------------------------------------------ running
     def _kernel(self, nsteps: int, *, track: bool, stop: bool, amp: float = 0.0,
                 tap0: int = -1, tap1: int = -2, rebuild: bool = False) -> int:
+        if self.threads > 1:
+            numba.set_num_threads(min(int(self.threads), numba.config.NUMBA_NUM_THREADS))
         out = K.run_steps(self._pos, self._vel, self._omega, self._force, self._torque,
                           self._radius, self._inv_mass, self._inv_inertia, self._ref,
-                          *self._nb, self._wall_zeta, self._wall_t0, self._con_n, self._con_j,
-                          self._con_t0, self._left, self._right, self._istate,
+                          *self._nb, self._wall_zeta, self._wall_t0, self._left, self._right,
+                          self._istate,
                           self._fpar(amp), self._ipar(track, stop, tap0, tap1, rebuild),
                           int(nsteps))
-        self._nb = out[:4]
+        self._nb = out[:7]
         self._raise_on_error()
-        return int(out[4])
+        return int(out[7])
 
     def _raise_on_error(self) -> None:
         code, disk, step = (int(v) for v in self._istate[3:6])
@@ -375,11 +377,7 @@ class Simulation:
             raise SimulationError(
                 f"the simulation blew up {where}: non-finite position or spin "
                 "(time step too large for the contact law, or bad input)")
-        if code == K.ERR_ESCAPED:
-            raise SimulationError(f"a disk left the box {where}")
-        raise SimulationError(
-            f"disk {disk} has more than {self._con_j.shape[1]} contacts {where}: "
-            "unphysical overlaps (the simulation is blowing up)")
+        raise SimulationError(f"a disk left the box {where}")
 
     def run(self, steps: int, *, chunk: int = 50_000,
             progress: Callable[[int], None] | None = None) -> None:
@@ -501,6 +499,7 @@ class Simulation:
         self.track_supports = bool(s["track_supports"])
         self.settle_window = int(s["settle_window"])
         self.air_speed = float(s["air_speed"])
+        self.threads = 1
         f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)
         self._pos, self._vel = f64(state["positions"]).copy(), f64(state["velocities"]).copy()
         self._omega, self._radius = f64(state["omega"]).copy(), f64(state["radii"]).copy()

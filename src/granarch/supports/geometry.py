@@ -24,15 +24,16 @@ from ..engine.jit import jit
 
 @jit(inline="always")
 def contact_point(xi, yi, ri, xj, yj, rj):
-    """Contact point of disk ``i`` with disk ``j`` [d], on the line of centres."""
+    """Contact point of disk ``i`` with disk ``j`` [d], on the line of centres.
+
+    ``a / D = (D^2 + r_i^2 - r_j^2) / (2 D^2)``: no square root needed.
+    """
     dx = xj - xi
     dy = yj - yi
     dsq = dx * dx + dy * dy
     if dsq <= 0.0:
         return xi, yi
-    D = dsq**0.5
-    a = (dsq + ri * ri - rj * rj) / (2.0 * D)
-    f = a / D
+    f = (dsq + ri * ri - rj * rj) / (2.0 * dsq)
     return xi + f * dx, yi + f * dy
 
 
@@ -41,13 +42,13 @@ def above_chord(xi, yi, pxl, pyl, pxr, pyr):
     """True when the centre ``(xi, yi)`` is strictly above the segment from the left contact
     point ``(pxl, pyl)`` to the right one ``(pxr, pyr)`` at ``x = xi``.
 
-    A degenerate chord (both points at the same x) never stabilises.
+    A degenerate chord (right point not to the right of the left one) never stabilises.
+    Written without division: ``(y_i - y_l) (x_r - x_l) > (y_r - y_l) (x_i - x_l)``.
     """
     den = pxr - pxl
     if den <= 0.0:
         return False
-    yc = pyl + (pyr - pyl) * (xi - pxl) / den
-    return yi > yc
+    return (yi - pyl) * den > (pyr - pyl) * (xi - pxl)
 
 
 @jit(inline="always")

@@ -155,8 +155,18 @@ def _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
     return DONE, UNDEFINED, UNDEFINED
 
 
+@jit(inline="always")
+def _touch(xi, yi, ri, xj, yj, rj):
+    """Overlap > 0, the same test as the force loop's."""
+    dx = xi - xj
+    dy = yi - yj
+    rs = ri + rj
+    return dx * dx + dy * dy < rs * rs
+
+
 @jit
-def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right, width):
+def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
+                    width):
     """Apply the protocol to every disk until each disk's state is a fixed point.
 
     Parameters
@@ -164,9 +174,11 @@ def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right
     pos, vel : (N, 2) float arrays
         Current centres [d] and velocities [sqrt(g d)].
     radius : (N,) float array
-    con_n, con_j, con_t0 : arrays
-        Per-disk contact lists of the current step: count (N,), partner (N, C), start step
-        of the contact (N, C).
+    full_start, full_j, full_p : arrays
+        Symmetric neighbour list (CSR) with, per entry, the index of the pair in the half
+        list (see :func:`granarch.engine.neighbours.build_verlet`).
+    nb_t0 : (M,) int array
+        Step at which each pair's contact began (-1 not in contact); the age of a contact.
     wall_t0 : (N, 3) int array
         Start step of the contact with the base, left wall, right wall (-1: not touching).
     left, right : (N,) int64 arrays
@@ -178,6 +190,12 @@ def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right
     -------
     int
         Number of disks whose supports changed.
+
+    Notes
+    -----
+    "Touching" is tested from the positions with the force loop's own overlap test, so no
+    contact bookkeeping is needed in the force loop; only the rare searches (c1, e2) walk the
+    neighbour list.
     """
     changed = 0
     for i in range(pos.shape[0]):
@@ -192,7 +210,6 @@ def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right
         on_base = wall_t0[i, 0] >= 0
         t_lw = wall_t0[i, 1] >= 0
         t_rw = wall_t0[i, 2] >= 0
-        nc = con_n[i]
         for _ in range(MAX_ROUNDS):
             xl = yl = rl = xr = yr = rr = 0.0
             tl = tr = False
@@ -200,18 +217,12 @@ def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right
                 xl = pos[lft, 0]
                 yl = pos[lft, 1]
                 rl = radius[lft]
-                for c in range(nc):
-                    if con_j[i, c] == lft:
-                        tl = True
-                        break
+                tl = _touch(xi, yi, ri, xl, yl, rl)
             if rgt >= 0:
                 xr = pos[rgt, 0]
                 yr = pos[rgt, 1]
                 rr = radius[rgt]
-                for c in range(nc):
-                    if con_j[i, c] == rgt:
-                        tr = True
-                        break
+                tr = _touch(xi, yi, ri, xr, yr, rr)
             action, nl, nr = _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
                                    tl, xl, yl, rl, tr, xr, yr, rr, width)
             if action == SEARCH_LEFT or action == SEARCH_RIGHT:
@@ -229,16 +240,18 @@ def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right
                     if ok:
                         best = WALL
                         best_age = wall_t0[i, wall_k]
-                for c in range(nc):
-                    j = con_j[i, c]
+                for q in range(full_start[i], full_start[i + 1]):
+                    j = full_j[q]
                     xj = pos[j, 0]
                     if j == lft or j == rgt or (xj > xi) == k_right:
                         continue
-                    age = con_t0[i, c]
-                    if best != UNDEFINED and (age > best_age or (age == best_age and j > best)):
-                        continue
                     yj = pos[j, 1]
                     rj = radius[j]
+                    if not _touch(xi, yi, ri, xj, yj, rj):
+                        continue
+                    age = nb_t0[full_p[q]]
+                    if best != UNDEFINED and (age > best_age or (age == best_age and j > best)):
+                        continue
                     if k_right:
                         ok = stable_on_disks(xi, yi, ri, xj, yj, rj, xr, yr, rr)
                     else:
@@ -254,11 +267,13 @@ def update_supports(pos, vel, radius, con_n, con_j, con_t0, wall_t0, left, right
                 # (e2): the oldest contact with a disk below i, then the lowest index
                 best = UNDEFINED
                 best_age = -1
-                for c in range(nc):
-                    j = con_j[i, c]
+                for q in range(full_start[i], full_start[i + 1]):
+                    j = full_j[q]
                     if not (pos[j, 1] < yi):
                         continue
-                    age = con_t0[i, c]
+                    if not _touch(xi, yi, ri, pos[j, 0], pos[j, 1], radius[j]):
+                        continue
+                    age = nb_t0[full_p[q]]
                     if best == UNDEFINED or age < best_age or (age == best_age and j < best):
                         best = j
                         best_age = age

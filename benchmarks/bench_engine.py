@@ -1,0 +1,160 @@
+"""Engine benchmark: particle-steps per second, one core (and two threads at the largest size).
+
+Prints, for the paper's 512-disk deposition and for settled beds of 512, 8192 and 131072
+disks (same density, wider box, built by tiling the settled 512-disk bed), the particle-steps
+per second with and without support tracking. If Debian's ``lmp`` (LAMMPS) is on the PATH,
+runs LAMMPS on the identical settled beds (``gran/hooke/history``, ``fix nve/sphere disc``,
+damping scaled by the effective mass as LAMMPS requires: 600/400 disk-disk, 300/200 walls;
+walls by ``fix wall/gran``) and prints the ratio side by side.
+
+Usage::
+
+    python benchmarks/bench_engine.py            # everything
+    python benchmarks/bench_engine.py --quick    # 512 and 8192 only, no LAMMPS at 131072
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import granarch as ga
+from granarch.engine.simulation import Simulation
+
+CACHE = Path(__file__).parent / ".cache"
+
+
+def settled_512(seed: int = 1) -> Simulation:
+    """The paper's bed, deposited and settled (cached on disk between benchmark runs)."""
+    CACHE.mkdir(exist_ok=True)
+    f = CACHE / f"bed512-seed{seed}-{ga.__version__}.pkl"
+    if f.exists():
+        return Simulation.from_state(pickle.loads(f.read_bytes()))
+    t = time.perf_counter()
+    sim = ga.deposit(512, 13.91, seed)
+    wall = time.perf_counter() - t
+    print(f"deposition of 512 disks: {wall:.1f} s wall (includes compilation), "
+          f"t = {sim.last_settle.sim_time:.2f}, {sim.last_settle.steps} steps, "
+          f"{512 * sim.last_settle.steps / wall:.3g} particle-steps/s")
+    f.write_bytes(pickle.dumps(sim.state_dict()))
+    return sim
+
+
+def tiled(base: Simulation, k: int) -> Simulation:
+    """``k`` copies of a settled bed side by side in a box ``k`` times as wide."""
+    w = base.box.width
+    pos = np.concatenate([base.positions + [i * w, 0.0] for i in range(k)])
+    vel = np.zeros_like(pos)
+    rad = np.tile(base.radii, k)
+    sim = Simulation.from_arrays(pos, vel, rad, box=ga.Box(width=k * w), params=base.params)
+    sim.run(5000)  # let the seams between tiles relax
+    return sim
+
+
+def rate(sim: Simulation, steps: int, track: bool) -> float:
+    sim.track_supports = track
+    sim.run(200)  # compile / warm up
+    t = time.perf_counter()
+    sim.run(steps)
+    return sim.n * steps / (time.perf_counter() - t)
+
+
+def lammps_rate(sim: Simulation, steps: int, threads: int = 1) -> float | None:
+    lmp = shutil.which("lmp") or shutil.which("lmp_serial")
+    if lmp is None:
+        return None
+    p = sim.params
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp) / "bed.data"
+        n = sim.n
+        ytop = float(sim.positions[:, 1].max()) + 5
+        lines = ["granarch bed", "", f"{n} atoms", "1 atom types", "",
+                 f"0 {sim.box.width} xlo xhi", f"-1 {ytop} ylo yhi", "-0.5 0.5 zlo zhi", "",
+                 "Atoms # sphere", ""]
+        for i, ((x, y), r, m) in enumerate(zip(sim.positions, sim.radii, sim.masses,
+                                             strict=True)):
+            # atom_style sphere: id type diameter density x y z; 2D disk: mass = density*pi r^2
+            dens = m / (np.pi * r * r)
+            lines.append(f"{i + 1} 1 {2 * r} {dens} {x} {y} 0")
+        data.write_text("\n".join(lines) + "\n")
+        inp = Path(tmp) / "in.bench"
+        kn, ks = p.kn, p.ks
+        inp.write_text(f"""
+units lj
+dimension 2
+atom_style sphere
+boundary f f p
+comm_modify vel yes
+read_data {data}
+pair_style gran/hooke/history {kn} {ks} {2 * p.gamma_n} {2 * p.gamma_s} {p.mu} 1
+pair_coeff * *
+neighbor 0.3 bin
+neigh_modify delay 0 every 1 check yes
+fix 1 all nve/sphere disc
+fix 2 all gravity 1.0 vector 0 -1 0
+fix 3 all enforce2d
+fix w1 all wall/gran hooke/history {kn} {ks} {p.gamma_n} {p.gamma_s} {p.mu} 1 &
+    xplane 0 {sim.box.width}
+fix w2 all wall/gran hooke/history {kn} {ks} {p.gamma_n} {p.gamma_s} {p.mu} 1 yplane 0 NULL
+timestep {sim.dt}
+thermo 0
+run 500
+run {steps}
+""")
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+        out = subprocess.run([lmp, "-in", str(inp), "-log", "none", "-screen", "none"]
+                             + (["-sf", "omp", "-pk", "omp", str(threads)] if threads > 1 else []),
+                             capture_output=True, text=True, env=env, cwd=tmp)
+        if out.returncode != 0:
+            print("LAMMPS failed:", out.stderr[-500:], file=sys.stderr)
+            return None
+        t = time.perf_counter()
+        # time the second run only: rerun with 0 steps for the start-up cost
+        inp.write_text(inp.read_text().replace(f"run {steps}\n", "run 0\n"))
+        t0 = time.perf_counter()
+        subprocess.run([lmp, "-in", str(inp), "-log", "none", "-screen", "none"],
+                       capture_output=True, env=env, cwd=tmp)
+        startup = time.perf_counter() - t0
+        inp.write_text(inp.read_text().replace("run 0\n", f"run {steps}\n"))
+        t = time.perf_counter()
+        subprocess.run([lmp, "-in", str(inp), "-log", "none", "-screen", "none"],
+                       capture_output=True, env=env, cwd=tmp)
+        total = time.perf_counter() - t
+        return n * steps / max(total - startup, 1e-9)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="skip the 131072-disk bed")
+    args = ap.parse_args(argv)
+    import numba
+
+    numba.set_num_threads(1)
+    base = settled_512()
+    sizes = [1, 16] if args.quick else [1, 16, 256]
+    print(f"{'bed':>22} {'granarch':>12} {'+tracking':>12} {'overhead':>9} {'LAMMPS':>10} "
+          f"{'ratio':>6}")
+    for k in sizes:
+        sim = base.copy() if k == 1 else tiled(base, k)
+        steps = max(200, int(4e7 / sim.n / 8))
+        r0 = rate(sim, steps, track=False)
+        r1 = rate(sim, steps, track=True)
+        lr = lammps_rate(sim, steps)
+        lstr = f"{lr:10.3g} {r0 / lr:6.2f}" if lr else f"{'n/a':>10} {'':>6}"
+        print(f"{'settled ' + str(sim.n):>22} {r0:12.3g} {r1:12.3g} {r1 and (r0 / r1 - 1):9.0%} "
+              f"{lstr}", flush=True)
+    print("particle-steps per second, one core; overhead = cost of support tracking")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
