@@ -295,6 +295,11 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         wall_y += base0
         maxd = 0.0
         acc = 0.0
+        nout = 0
+        # box limits of the centres: infinite where a wall is absent
+        xlo_w = 0.0 if has_left else -np.inf
+        xhi_w = width if has_right else np.inf
+        ylo_w = wall_y if has_base else -np.inf
         for i in range(n):
             vx = vel[i, 0] + half * force[i, 0] * inv_mass[i]
             vy = vel[i, 1] + half * (force[i, 1] * inv_mass[i] - g)
@@ -311,6 +316,9 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             acc += dd
             if dd > maxd:
                 maxd = dd
+            ri = radius[i]
+            # counted, not branched on: a disk whose centre is beyond a wall by its radius
+            nout += (x < xlo_w - ri) + (x > xhi_w + ri) + (y < ylo_w - ri) + (y > ceiling)
         bad = -1
         code = ERR_NONE
         if not (acc < np.inf):  # a NaN or an infinity anywhere poisons the sum
@@ -320,16 +328,14 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                         and math.isfinite(omega[i])):
                     bad = i
                     break
-        elif maxd > trigger:
-            # a disk can only leave the box by moving more than skin/2: check at rebuilds
+        elif nout > 0:
+            code = ERR_ESCAPED
             for i in range(n):
                 x = pos[i, 0]
                 y = pos[i, 1]
                 ri = radius[i]
-                if ((has_left and x < -ri) or (has_right and x > width + ri) or y > ceiling
-                        or (has_base and y < wall_y - ri)):
+                if (x < xlo_w - ri or x > xhi_w + ri or y < ylo_w - ri or y > ceiling):
                     bad = i
-                    code = ERR_ESCAPED
                     break
         if bad >= 0:
             istate[3] = code

@@ -1,0 +1,133 @@
+"""Ensembles of independent runs on Dask (``dask.distributed``), or serially.
+
+Each run gets a child seed of ``numpy.random.SeedSequence(cfg.seed).spawn(runs)`` and writes
+its own archive ``outdir/run-XXX.h5``; a worker returns a small summary dict. The same tasks
+run in-process with ``serial=True`` and give the same archives and summaries.
+
+On a cluster managed by SLURM or PBS, start a ``dask_jobqueue.SLURMCluster`` (or
+``PBSCluster``) and pass its ``scheduler_address`` as ``scheduler`` (``docs/experiments.md``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..io import archive as A
+from ..io.config import RunConfig
+from .aggregate import aggregate, aggregate_tables
+from .runner import resume, run
+
+__all__ = ["aggregate", "aggregate_tables", "child_seeds", "run_ensemble", "run_one"]
+
+
+def child_seeds(seed: int, runs: int) -> list[int]:
+    """Integer seeds of the ``runs`` members: the first 63 bits of the state of each
+    ``SeedSequence(seed).spawn(runs)`` child (deterministic, independent streams)."""
+    if int(runs) < 1:
+        raise ValueError(f"runs must be >= 1, got {runs!r}")
+    out = []
+    for child in np.random.SeedSequence(int(seed)).spawn(int(runs)):
+        out.append(int(child.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)))
+    return out
+
+
+def _summary(path: Path, index: int, seed: int) -> dict:
+    t = A.read_taps(path)
+    out = {"run": index, "seed": seed, "path": str(path), "n_taps": int(len(t["tap"]))}
+    for s in ("z_mean", "z_support_direct", "phi_bulk", "arches_per_disk"):
+        out[f"mean_{s}"] = float(np.mean(t[s])) if len(t[s]) else float("nan")
+    out["final_step_count"] = int(t["step_count"][-1]) if len(t["tap"]) else 0
+    return out
+
+
+def run_one(cfg: RunConfig, path: str | Path, index: int = 0) -> dict:
+    """One ensemble member: run ``cfg`` into ``path`` (or finish it when an archive of the
+    same config is already there), then return its summary: ``run``, ``seed``, ``path``,
+    ``n_taps``, ``mean_<stat>`` over its taps, ``final_step_count``."""
+    path = Path(path)
+    if path.exists():
+        stored = A.read_config(path)
+        if stored != cfg:
+            raise A.ArchiveError(f"{path}: holds a run of another config "
+                                 f"({'; '.join(A.config_diff(stored, cfg))})")
+        resume(path, progress=False)
+    else:
+        run(cfg, path, progress=False)
+    return _summary(path, index, cfg.seed)
+
+
+def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: str | None = None,
+                 n_workers: int | None = None, serial: bool = False,
+                 progress: bool = True) -> list[dict]:
+    """Run ``runs`` independent copies of ``cfg`` with child seeds.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+        The member config; each member gets ``cfg.replace(seed=child_seeds(cfg.seed)[i])``.
+    outdir : path-like
+        Folder of the archives ``run-000.h5``, ``run-001.h5``, ... (created). Existing
+        archives of the same member config are resumed (finished ones are kept), so an
+        interrupted ensemble is continued by calling this again.
+    runs : int
+        Number of members.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:port``). By default a
+        ``LocalCluster(n_workers, threads_per_worker=1, processes=True)`` is started.
+    n_workers : int, optional
+        Workers of the local cluster; by default ``min(runs, os.cpu_count())``.
+    serial : bool
+        Run the same tasks one after the other in this process (no Dask).
+    progress : bool
+        A tqdm bar over finished runs.
+
+    Returns
+    -------
+    list of dict
+        The members' summaries (see :func:`run_one`), in run order.
+    """
+    import os
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    seeds = child_seeds(cfg.seed, runs)
+    tasks = [(cfg.replace(seed=s), outdir / f"run-{i:03d}.h5", i) for i, s in enumerate(seeds)]
+    bar = tqdm(total=runs, unit="run", disable=not progress, desc="ensemble")
+    try:
+        if serial:
+            out = []
+            for c, p, i in tasks:
+                out.append(run_one(c, p, i))
+                bar.update(1)
+            return out
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = None
+        if scheduler is None:
+            nw = n_workers or min(runs, os.cpu_count() or 1)
+            # no dashboard; the scheduler's small HTTP server (health, metrics) on a free
+            # port rather than 8787, which another cluster may hold
+            cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
+                                   dashboard_address=None,
+                                   scheduler_kwargs={"dashboard_address": ":0"})
+            client = Client(cluster)
+        else:
+            client = Client(scheduler)
+        try:
+            futs = [client.submit(run_one, c, str(p), i, pure=False)
+                    for c, p, i in tasks]
+            results: dict[int, dict] = {}
+            for fut in as_completed(futs):
+                res = fut.result()
+                results[res["run"]] = res
+                bar.update(1)
+            return [results[i] for i in range(runs)]
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    finally:
+        bar.close()

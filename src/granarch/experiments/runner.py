@@ -1,0 +1,194 @@
+"""Tapping experiments (paper Sec. IV): annealing ramps and fixed-Γ runs, archived tap by
+tap with an exact resume.
+
+A run is: the start state (a new deposition, or the last tap of another archive), then one
+tap per entry of :func:`gamma_schedule`. Each tap is ``sim.tap(gamma)`` (half-sine lift,
+then settling until the supports are unchanged for the settle window), then
+:func:`granarch.structure`, then one atomic append to the archive that also stores the full
+simulation state (:mod:`granarch.io.archive`). The taps draw no random numbers, so a run
+continued from its checkpoint (:func:`resume`) repeats the uninterrupted run bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from .. import __version__
+from ..analysis.structure import structure
+from ..engine.simulation import Simulation
+from ..io import archive as A
+from ..io.config import ConfigError, RunConfig
+from ..protocol.deposit import deposit
+
+__all__ = ["gamma_schedule", "resume", "run", "start_state"]
+
+
+def gamma_schedule(cfg: RunConfig) -> list[tuple[float, str, int]]:
+    """The planned taps of a run: ``(gamma [g], branch, cycle)`` per tap.
+
+    Anneal: Γ_k = k ΔΓ for k = 0 .. K with K = floor(Γ_max/ΔΓ) (to within 1e-9), up the ramp
+    and back down to 0, ``cycles`` times, as a triangle wave whose turning points are not
+    repeated: 0, ΔΓ, ..., KΔΓ, (K-1)ΔΓ, ..., 0, ΔΓ, ..., 0. The first increasing ramp
+    (k = 0..K of cycle 0) is the ``"irreversible"`` branch, every later tap ``"reversible"``;
+    a cycle is one ramp up and one down (a paper-default cycle has 957 taps).
+
+    Fixed: ``taps`` taps at ``gamma``, branch ``"fixed"``, cycle 0.
+    """
+    p = cfg.protocol
+    if p.kind == "fixed":
+        return [(float(p.gamma), "fixed", 0)] * p.taps
+    K = int(math.floor(p.gamma_max / p.dgamma + 1e-9))
+    up = list(range(K + 1))
+    down = list(range(K - 1, -1, -1))
+    out: list[tuple[float, str, int]] = []
+    for c in range(p.cycles):
+        ramp_up = up if c == 0 else up[1:]
+        for k in ramp_up:
+            out.append((k * p.dgamma, "irreversible" if c == 0 else "reversible", c))
+        for k in down:
+            out.append((k * p.dgamma, "reversible", c))
+    return out
+
+
+def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
+    """The state the run starts from: a new deposition (``protocol.start = "deposit"``) or
+    the checkpoint of the archive named by ``protocol.start``, whose bed, contact law and
+    integration settings must be those of ``cfg``."""
+    p = cfg.protocol
+    if p.start == "deposit":
+        b = cfg.bed
+        return deposit(b.n, b.width, cfg.seed, height=b.height,
+                       max_time=cfg.integration.max_settle_time, radii=b.radius,
+                       velocity_std=b.velocity_std, box=cfg.box(), **cfg.sim_kwargs())
+    src = Path(p.start)
+    other = A.read_config(src)
+    diff = [d for d in A.config_diff(other, cfg)
+            if d.split(".")[0] in ("bed", "contact", "integration")]
+    if diff:
+        raise ConfigError(f"protocol.start: {src} was run with a different bed, contact law "
+                          f"or integration ({'; '.join(diff)})")
+    state, _ = A.load_checkpoint(src)
+    return Simulation.from_state(state)
+
+
+def _initial_arrays(sim: Simulation) -> dict:
+    return {"positions": sim.positions.copy(), "velocities": sim.velocities.copy(),
+            "omega": sim.omega.copy(), "left": sim.left.copy(), "right": sim.right.copy()}
+
+
+def _measure(sim: Simulation, k: int, gamma: float, branch: str, cycle: int, rep) -> tuple:
+    st = structure(sim)
+    row = {"tap": k, "gamma": float(gamma), "branch": branch, "cycle": int(cycle),
+           "lift_steps": int(rep.lift_steps), "settle_steps": int(rep.settle.steps),
+           "settle_time": float(rep.settle.sim_time), "step_count": sim.step_count,
+           "sim_time": float(sim.time)}
+    for key in ("z_mean", "z_mean_disk_disk", "z_support_direct", "z_support_eq1",
+                "phi_bulk", "phi_bed", "bed_top", "arches_per_disk"):
+        row[key] = float(st[key])
+    row["n_arches"] = int(st["n_arches"])
+    row["n_without_two_supports"] = int(st["n_without_two_supports"])
+    arrays = {"positions": sim.positions, "omega": sim.omega, "left": sim.left,
+              "right": sim.right, "n_s": np.asarray(st["n_s"], np.int64),
+              "arch_size": np.asarray(st["table"]["size"], np.int64),
+              "arch_span": np.asarray(st["table"]["span"], np.float64)}
+    return row, arrays
+
+
+def _tap_loop(path: Path, cfg: RunConfig, sim: Simulation,
+              schedule: list[tuple[float, str, int]], first: int, progress: bool) -> Path:
+    bar = tqdm(total=len(schedule), initial=first, unit="tap", disable=not progress,
+               desc=path.name, dynamic_ncols=True)
+    try:
+        for k in range(first, len(schedule)):
+            gamma, branch, cycle = schedule[k]
+            bar.set_postfix_str(f"Γ={gamma:.4g} {branch}")
+            rep = sim.tap(gamma, max_time=cfg.integration.max_settle_time)
+            row, arrays = _measure(sim, k, gamma, branch, cycle, rep)
+            A.append_tap(path, cfg, row, arrays, sim.state_dict())
+            bar.update(1)
+    finally:
+        bar.close()
+    return path
+
+
+def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
+        overwrite: bool = False) -> Path:
+    """Run the protocol of ``cfg`` and archive every tap in ``path`` (HDF5).
+
+    Parameters
+    ----------
+    cfg : RunConfig
+    path : path-like
+        The archive to write (one per run).
+    progress : bool
+        Show a tqdm bar over taps (taps done, current Γ, time left).
+    overwrite : bool
+        Replace an existing file at ``path``. Without it an existing file is an error (use
+        :func:`resume` to continue an interrupted run).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    ArchiveError
+        ``path`` exists and ``overwrite`` is false.
+    granarch.SimulationError
+        The deposition or a tap did not settle within ``integration.max_settle_time``, or the
+        simulation blew up (the archive keeps every finished tap and resumes from there).
+    """
+    if not isinstance(cfg, RunConfig):
+        raise TypeError(f"cfg must be a RunConfig, got {type(cfg).__name__}")
+    path = Path(path)
+    if path.exists() and not overwrite:
+        what = "a file"
+        try:
+            have, planned = n_done(path)
+            what = f"a run archive with {have} of {planned} taps"
+        except A.ArchiveError:
+            pass
+        raise A.ArchiveError(f"{path}: already exists ({what}); continue it with "
+                             "resume(path) or pass overwrite=True")
+    schedule = gamma_schedule(cfg)
+    sim = start_state(cfg, progress=progress)
+    A.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim), sim.state_dict(),
+                     version=__version__)
+    return _tap_loop(path, cfg, sim, schedule, 0, progress)
+
+
+def n_done(path: str | Path) -> tuple[int, int]:
+    """``(finished taps, planned taps)`` of an archive."""
+    return A.n_taps(path), len(A.read_schedule(path)["gamma"])
+
+
+def resume(path: str | Path, *, progress: bool = True) -> Path:
+    """Continue an interrupted run from its checkpoint; a no-op for a finished run.
+
+    The continued run is bit-identical to one that was never interrupted (same positions,
+    supports and statistics at every tap).
+
+    Raises
+    ------
+    ArchiveError
+        Not a run archive of this schema, or its stored schedule does not match its config.
+    """
+    path = Path(path)
+    cfg = A.read_config(path)
+    schedule = gamma_schedule(cfg)
+    stored = A.read_schedule(path)
+    if (len(stored["gamma"]) != len(schedule)
+            or not np.array_equal(stored["gamma"], [g for g, _, _ in schedule])
+            or list(stored["branch"]) != [b for _, b, _ in schedule]):
+        raise A.ArchiveError(f"{path}: the stored schedule does not match the stored config "
+                             "(written by another granarch version?)")
+    state, nxt = A.load_checkpoint(path)
+    if nxt >= len(schedule):
+        return path
+    sim = Simulation.from_state(state)
+    return _tap_loop(path, cfg, sim, schedule, nxt, progress)

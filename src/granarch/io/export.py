@@ -1,0 +1,144 @@
+"""Exports of one tap for OVITO (and LAMMPS-aware tools).
+
+Two files per tap, both plain text in LAMMPS' dump conventions:
+
+- ``tap-XXXXX.dump``: a LAMMPS *custom* dump (``ITEM: TIMESTEP``, ``ITEM: NUMBER OF
+  ATOMS``, ``ITEM: BOX BOUNDS``, ``ITEM: ATOMS id x y z radius left right arch size``), one
+  row per disk. OVITO opens it directly (File > Load File) and maps ``radius`` to the disk
+  radius; colour by ``arch`` or ``size`` with the Color coding modifier.
+- ``tap-XXXXX.bonds``: the mutually stable pairs as a LAMMPS *dump local* file with the
+  ``BONDS`` label (``ITEM: NUMBER OF BONDS``, ``ITEM: BONDS index batom1 batom2``), the
+  format LAMMPS writes with ``dump local`` + ``dump_modify label BONDS``. In OVITO, add a
+  *Load trajectory* modifier to the pipeline of the atom dump, pick the bonds file, and map
+  ``batom1``/``batom2`` to ``Topology.A``/``Topology.B``: the arches show as chains of bonds.
+
+Conventions: atom ids are 1-based (disk ``i`` has id ``i + 1``); ``z = 0``; in the
+``left``/``right`` columns a disk support is given by its atom id, ``0`` means a side wall
+or the base (``-1`` in granarch), ``-1`` means undefined (``-2`` in granarch); ``arch`` is the
+arch label (0 = in no arch) and ``size`` the size of the disk's arch (1 for a disk in none).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.arches import arch_labels, mutual_pairs
+from ..engine.params import Box
+from .archive import load_tap
+
+__all__ = ["export_tap", "write_bonds", "write_lammps_dump"]
+
+
+def _bounds(positions: np.ndarray, radii: np.ndarray, box: Box | None) -> list[tuple]:
+    top = float((positions[:, 1] + radii).max()) if len(radii) else 1.0
+    if box is None:
+        xlo = float((positions[:, 0] - radii).min()) if len(radii) else 0.0
+        xhi = float((positions[:, 0] + radii).max()) if len(radii) else 1.0
+        ylo = float((positions[:, 1] - radii).min()) if len(radii) else 0.0
+    else:
+        xlo, xhi, ylo = 0.0, float(box.width), float(box.base_y)
+    return [(xlo, xhi), (ylo, max(top, ylo + 1.0)), (-0.5, 0.5)]
+
+
+def _support_ids(s: np.ndarray) -> np.ndarray:
+    s = np.asarray(s, np.int64)
+    return np.where(s >= 0, s + 1, np.where(s == -1, 0, -1))
+
+
+def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, sizes,
+                      timestep: int = 0, box: Box | None = None) -> Path:
+    """Write one configuration as a LAMMPS custom dump (see the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+    positions : (N, 2) array_like
+        Centres [d].
+    radii : (N,) array_like or float
+        [d]
+    left, right : (N,) int array_like
+        granarch support arrays (disk index, -1 wall/base, -2 undefined).
+    labels : (N,) int array_like
+        Arch label per disk (0 = no arch).
+    sizes : (N,) int array_like
+        Size of each disk's arch (1 for disks in no arch).
+    timestep : int
+        Value of ``ITEM: TIMESTEP`` (granarch writes the tap index).
+    box : granarch.Box, optional
+        Box bounds x in [0, width], y from the base to the bed top; by default the bounds of
+        the disks.
+    """
+    pos = np.asarray(positions, float)
+    n = pos.shape[0]
+    r = np.broadcast_to(np.asarray(radii, float), (n,))
+    cols = [np.asarray(a) for a in (left, right, labels, sizes)]
+    for name, a in zip(("left", "right", "labels", "sizes"), cols, strict=True):
+        if a.shape != (n,):
+            raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+    b = _bounds(pos, r, box)
+    path = Path(path)
+    lines = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(n),
+             "ITEM: BOX BOUNDS ff ff pp"]
+    lines += [f"{lo:.10g} {hi:.10g}" for lo, hi in b]
+    lines.append("ITEM: ATOMS id x y z radius left right arch size")
+    lid, rid = _support_ids(cols[0]), _support_ids(cols[1])
+    for i in range(n):
+        lines.append(f"{i + 1} {pos[i, 0]:.10g} {pos[i, 1]:.10g} 0 {r[i]:.10g} "
+                     f"{lid[i]} {rid[i]} {int(cols[2][i])} {int(cols[3][i])}")
+    path.write_text("\n".join(lines) + "\n", encoding="ascii")
+    return path
+
+
+def write_bonds(path: str | Path, pairs, timestep: int = 0,
+                bounds: list[tuple[float, float]] | None = None) -> Path:
+    """Write disk pairs (0-based indices, shape (M, 2)) as a LAMMPS dump local file of
+    bonds (``ITEM: BONDS index batom1 batom2``, 1-based atom ids; see the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+    pairs : (M, 2) int array_like
+        E.g. :func:`granarch.mutual_pairs`.
+    timestep : int
+        Must equal the atom dump's for OVITO to match the frames.
+    bounds : list of three (lo, hi), optional
+        Box bounds written in the header [d]; a unit box by default.
+    """
+    p = np.asarray(pairs, np.int64).reshape(-1, 2)
+    if (p < 0).any():
+        raise ValueError("pairs must hold disk indices >= 0")
+    b = bounds or [(0.0, 1.0), (0.0, 1.0), (-0.5, 0.5)]
+    lines = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF BONDS", str(len(p)),
+             "ITEM: BOX BOUNDS ff ff pp"]
+    lines += [f"{lo:.10g} {hi:.10g}" for lo, hi in b]
+    lines.append("ITEM: BONDS index batom1 batom2")
+    lines += [f"{k + 1} {i + 1} {j + 1}" for k, (i, j) in enumerate(p)]
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n", encoding="ascii")
+    return path
+
+
+def export_tap(archive_path: str | Path, k: int, outdir: str | Path) -> list[Path]:
+    """Export tap ``k`` of an archive as ``outdir/tap-XXXXX.dump`` and ``.bonds``.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The dump file and the bonds file.
+    """
+    tap = load_tap(archive_path, k)
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    labels = arch_labels(tap["left"], tap["right"])
+    counts = np.bincount(labels)
+    sizes = np.where(labels > 0, counts[labels], 1)
+    stem = outdir / f"tap-{tap['tap']:05d}"
+    dump = write_lammps_dump(stem.with_suffix(".dump"), tap["positions"], tap["radii"],
+                             tap["left"], tap["right"], labels, sizes, timestep=tap["tap"],
+                             box=tap["box"])
+    bounds = _bounds(np.asarray(tap["positions"]), np.asarray(tap["radii"]), tap["box"])
+    bonds = write_bonds(stem.with_suffix(".bonds"), mutual_pairs(tap["left"], tap["right"]),
+                        timestep=tap["tap"], bounds=bounds)
+    return [dump, bonds]

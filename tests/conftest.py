@@ -1,0 +1,79 @@
+"""Shared fixtures and helpers of the physics tests.
+
+Reduced units throughout: lengths [d], masses [m], time [sqrt(d/g)].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import granarch as ga
+
+# a small bed, deposited once per session: 100 monodisperse disks in a box 6 d wide,
+# dropped from at most 30 d (the paper's 512 disks are in the slow tests)
+SMALL_N = 100
+SMALL_WIDTH = 6.0
+SMALL_HEIGHT = 30.0
+SMALL_SEED = 3
+
+
+@pytest.fixture(scope="session")
+def small_bed() -> ga.Simulation:
+    """A settled ~100-disk bed (do not modify: copy it with ``.copy()``)."""
+    return ga.deposit(n=SMALL_N, width=SMALL_WIDTH, seed=SMALL_SEED, height=SMALL_HEIGHT,
+                      max_time=300.0)
+
+
+@pytest.fixture(scope="session")
+def paper_bed() -> ga.Simulation:
+    """The paper's 512-disk bed in a 13.91 d box, deposited once (slow tests only)."""
+    return ga.deposit(n=512, width=13.91, seed=1)
+
+
+def record(sim: ga.Simulation, nsteps: int, every: int = 1) -> dict[str, np.ndarray]:
+    """Advance ``sim`` by ``nsteps`` in chunks of ``every`` and keep the trajectory.
+
+    Returns a dict of arrays with one row per chunk: ``left``, ``right`` (T, N),
+    ``pos``, ``vel`` (T, N, 2), ``step`` (T,).
+    """
+    out: dict[str, list] = {"left": [], "right": [], "pos": [], "vel": [], "step": []}
+    for _ in range(nsteps // every):
+        sim.run(every)
+        out["left"].append(sim.left.copy())
+        out["right"].append(sim.right.copy())
+        out["pos"].append(sim.positions.copy())
+        out["vel"].append(sim.velocities.copy())
+        out["step"].append(sim.step_count)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def transitions(traj: dict[str, np.ndarray], i: int,
+                start: tuple[int, int] = (-2, -2)) -> list[tuple[int, int]]:
+    """The sequence of distinct ``(left, right)`` states disk ``i`` went through."""
+    seq = [start]
+    for lft, rgt in zip(traj["left"][:, i], traj["right"][:, i], strict=True):
+        s = (int(lft), int(rgt))
+        if s != seq[-1]:
+            seq.append(s)
+    return seq
+
+
+def contact_point(pi: np.ndarray, ri: float, pj: np.ndarray, rj: float) -> np.ndarray:
+    """Contact point of disk i with disk j: where the radical line of the two circles crosses
+    the line of centres, ``(D^2 + r_i^2 - r_j^2) / (2 D)`` from ``i`` (written here again,
+    independently of :mod:`granarch.supports.geometry`)."""
+    dvec = pj - pi
+    D = math.hypot(*dvec)
+    a = (D * D + ri * ri - rj * rj) / (2.0 * D)
+    return pi + a / D * dvec
+
+
+def centre_above_chord(pi: np.ndarray, pl: np.ndarray, pr: np.ndarray) -> bool:
+    """Is the centre ``pi`` strictly above the segment ``pl``-``pr`` at ``x = pi[0]``?"""
+    if not pr[0] > pl[0]:
+        return False
+    yc = pl[1] + (pr[1] - pl[1]) * (pi[0] - pl[0]) / (pr[0] - pl[0])
+    return bool(pi[1] > yc)

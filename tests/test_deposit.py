@@ -1,0 +1,97 @@
+"""Deposition to rest: the invariants of the support arrays after settling.
+
+Measured (seed 3, 100 disks, 6 d box): 7 of 100 disks end without two supports; for every
+one of them no pair of its current contacts passes the chord test, so it is physics (disks
+held by friction or "supported from above", paper Fig. 2), not a protocol fault. The
+paper's bed (seed 1): 48 of 512 (9.4 %); 35 have no stabilizing pair, 13 sit in case (c)
+with a single support that is in none of their stabilizing pairs (see the test below).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import granarch as ga
+from conftest import centre_above_chord, contact_point
+
+
+def _check_settled_bed(sim: ga.Simulation, max_unsupported_fraction: float) -> dict:
+    pos, r, box = sim.positions, sim.radii, sim.box
+    c = sim.contacts()
+    pairs = {(int(a), int(b)) for a, b in zip(c["i"], c["j"], strict=True)}
+    pairs |= {(b, a) for a, b in pairs}
+    walls = {(int(d), int(w)) for d, w in zip(c["wall_disk"], c["wall"], strict=True)}
+    for i in range(sim.n):
+        lft, rgt = int(sim.left[i]), int(sim.right[i])
+        if lft == rgt == -1:
+            assert (i, 0) in walls, f"disk {i}: base support without base contact"
+            continue
+        for side, k in (("left", lft), ("right", rgt)):
+            if k >= 0:
+                assert (i, k) in pairs, f"disk {i}: {side} support {k} is not a contact"
+        if lft == -1:
+            assert (i, 1) in walls, f"disk {i}: left wall support without contact"
+        if rgt == -1:
+            assert (i, 2) in walls, f"disk {i}: right wall support without contact"
+        if lft >= 0 and rgt >= 0:
+            assert pos[lft, 0] <= pos[i, 0] < pos[rgt, 0]
+            pl = contact_point(pos[i], r[i], pos[lft], r[lft])
+            pr = contact_point(pos[i], r[i], pos[rgt], r[rgt])
+            assert centre_above_chord(pos[i], pl, pr), f"disk {i} below its chord"
+        elif lft == -1 and rgt >= 0:
+            pr = contact_point(pos[i], r[i], pos[rgt], r[rgt])
+            assert pr[1] < pos[i, 1], f"disk {i}: wall pair fails the chord test"
+        elif rgt == -1 and lft >= 0:
+            pl = contact_point(pos[i], r[i], pos[lft], r[lft])
+            assert pl[1] < pos[i, 1], f"disk {i}: wall pair fails the chord test"
+    # disks without two supports: either no pair of its current contacts passes the chord
+    # test (physics: held by friction, "supported from above"), or the disk is in case (c)
+    # with one touching support k that belongs to none of its stabilizing pairs: rule (c1)
+    # only looks for partners of k, so the protocol keeps it (spec-conform history effect)
+    unsupported = sim.unsupported()
+    sp = ga.stabilizing_pairs(pos, r, box)
+    n_pairs = np.diff(sp.offsets)
+    stuck = []
+    for i in unsupported[n_pairs[unsupported] > 0]:
+        lft, rgt = int(sim.left[i]), int(sim.right[i])
+        assert (lft >= 0) != (rgt >= 0), f"disk {i}: has a stabilizing pair, state {lft, rgt}"
+        k = lft if lft >= 0 else rgt
+        a, b = sp.offsets[i], sp.offsets[i + 1]
+        assert k not in set(sp.left[a:b]) | set(sp.right[a:b]), f"disk {i}: (c1) missed"
+        assert (i, k) in pairs
+        stuck.append(int(i))
+    assert len(unsupported) <= max_unsupported_fraction * sim.n
+    # the arrays stay put over the next 10^4 steps
+    assert sim.stable_steps >= sim.settle_window
+    left, right = sim.left.copy(), sim.right.copy()
+    probe = sim.copy()
+    probe.run(10_000)
+    np.testing.assert_array_equal(probe.left, left)
+    np.testing.assert_array_equal(probe.right, right)
+    return {"unsupported": len(unsupported), "n": sim.n, "stuck_in_c": len(stuck)}
+
+
+def test_small_deposit_supports_are_contacts_above_chords(small_bed):
+    out = _check_settled_bed(small_bed, max_unsupported_fraction=0.15)
+    assert out["unsupported"] >= 0
+
+
+def test_deposit_report(small_bed):
+    rep = small_bed.last_settle
+    assert rep.steps > small_bed.settle_window
+    assert rep.sim_time == pytest.approx(rep.steps * small_bed.dt)
+    np.testing.assert_array_equal(rep.unsupported, small_bed.unsupported())
+
+
+def test_settle_gives_up_with_a_message():
+    sim = ga.random_initial(20, width=4.0, height=20.0, seed=1)
+    with pytest.raises(ga.NotSettledError, match="disks without two supports"):
+        sim.settle(max_time=0.5)
+
+
+@pytest.mark.slow
+def test_paper_bed_deposit(paper_bed):
+    out = _check_settled_bed(paper_bed, max_unsupported_fraction=0.15)
+    print(f"paper bed: {out['unsupported']} of {out['n']} disks without two supports, "
+          f"{out['stuck_in_c']} of them in (c) beside a stabilizing pair")
