@@ -251,6 +251,103 @@ def compute_forces_parallel(bounds, cross_p, cross, pos, vel, omega, force, torq
 
 
 @jit
+def _drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos, radius,
+           dt, g, xlo_w, xhi_w, ylo_w, ceiling):
+    """Half kick and drift of disks ``lo:hi``. Returns the largest squared displacement since
+    the last rebuild, the sum of them (non-finite if any value is), and the number of
+    box-limit violations."""
+    half = 0.5 * dt
+    maxd = 0.0
+    acc = 0.0
+    nout = 0
+    for i in range(lo, hi):
+        vx = vel[i, 0] + half * force[i, 0] * inv_mass[i]
+        vy = vel[i, 1] + half * (force[i, 1] * inv_mass[i] - g)
+        omega[i] += half * torque[i] * inv_inertia[i]
+        x = pos[i, 0] + dt * vx
+        y = pos[i, 1] + dt * vy
+        vel[i, 0] = vx
+        vel[i, 1] = vy
+        pos[i, 0] = x
+        pos[i, 1] = y
+        ddx = x - ref_pos[i, 0]
+        ddy = y - ref_pos[i, 1]
+        dd = ddx * ddx + ddy * ddy
+        acc += dd
+        if dd > maxd:
+            maxd = dd
+        ri = radius[i]
+        # counted, not branched on: a disk whose centre is beyond a wall by its radius
+        nout += (x < xlo_w - ri) + (x > xhi_w + ri) + (y < ylo_w - ri) + (y > ceiling)
+    return maxd, acc, nout
+
+
+@jit
+def _kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
+    """Second half kick of disks ``lo:hi``."""
+    half = 0.5 * dt
+    for i in range(lo, hi):
+        vel[i, 0] += half * force[i, 0] * inv_mass[i]
+        vel[i, 1] += half * (force[i, 1] * inv_mass[i] - g)
+        omega[i] += half * torque[i] * inv_inertia[i]
+
+
+@jit
+def _flying(lo, hi, left, right, vel, airv2):
+    """Some disk of ``lo:hi`` with no support at all moves faster than the air speed."""
+    for i in range(lo, hi):
+        if left[i] == -2 and right[i] == -2:
+            if vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2:
+                return True
+    return False
+
+
+@jit(parallel=True)
+def _drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos,
+                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling):
+    nt = db.shape[0] - 1
+    for t in numba.prange(nt):
+        a, b, c = _drift(db[t], db[t + 1], pos, vel, omega, force, torque, inv_mass,
+                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling)
+        out[t, 0] = a
+        out[t, 1] = b
+        out[t, 2] = c
+    maxd = 0.0
+    acc = 0.0
+    nout = 0
+    for t in range(nt):
+        maxd = max(maxd, out[t, 0])
+        acc += out[t, 1]
+        nout += int(out[t, 2])
+    return maxd, acc, nout
+
+
+@jit(parallel=True)
+def _kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
+    for t in numba.prange(db.shape[0] - 1):
+        _kick(db[t], db[t + 1], vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+
+
+@jit(parallel=True)
+def _supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
+                       left, right, width, airv2):
+    """Support update of each block of disks on its own thread (a disk's rules write only its
+    own supports). Returns (changed disks, some unsupported disk still flies)."""
+    nt = db.shape[0] - 1
+    for t in numba.prange(nt):
+        c = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
+                            left, right, width, db[t], db[t + 1])
+        out[t, 0] = c
+        out[t, 1] = 1.0 if _flying(db[t], db[t + 1], left, right, vel, airv2) else 0.0
+    changed = 0
+    flying = False
+    for t in range(nt):
+        changed += int(out[t, 0])
+        flying = flying or out[t, 1] > 0.0
+    return changed, flying
+
+
+@jit
 def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos,
               nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p, wall_zeta, wall_t0,
               left, right, istate, fpar, ipar, nsteps):
@@ -277,7 +374,6 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     window = ipar[I_WINDOW]
     tap0 = ipar[I_TAP0]
     tap1 = ipar[I_TAP1]
-    half = 0.5 * dt
     airv2 = fpar[F_AIRV] ** 2
     trigger = (0.5 * skin) ** 2
     done = 0
@@ -287,38 +383,29 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             pos, radius, skin, nb_start, nb_j, nb_zeta, nb_t0)
         ref_pos[:, :] = pos
         istate[2] += 1
-    bounds, cross_p = partition(nb_start, nb_j, max(nthreads, 1))
+    nblk = max(nthreads, 1)
+    bounds, cross_p = partition(nb_start, nb_j, nblk)
     cross = np.zeros((nb_j.shape[0], 3))
+    db = np.empty(nblk + 1, np.int64)  # equal blocks of disks for the per-disk stages
+    for t in range(nblk + 1):
+        db[t] = (n * t) // nblk
+    out = np.zeros((nblk, 3))
     for _ in range(nsteps):
         step = istate[0] + 1
         wall_y, wall_v = wall_motion(step, dt, amp, w, tap0, tap1)
         wall_y += base0
-        maxd = 0.0
-        acc = 0.0
-        nout = 0
         # box limits of the centres: infinite where a wall is absent
         xlo_w = 0.0 if has_left else -np.inf
         xhi_w = width if has_right else np.inf
         ylo_w = wall_y if has_base else -np.inf
-        for i in range(n):
-            vx = vel[i, 0] + half * force[i, 0] * inv_mass[i]
-            vy = vel[i, 1] + half * (force[i, 1] * inv_mass[i] - g)
-            omega[i] += half * torque[i] * inv_inertia[i]
-            x = pos[i, 0] + dt * vx
-            y = pos[i, 1] + dt * vy
-            vel[i, 0] = vx
-            vel[i, 1] = vy
-            pos[i, 0] = x
-            pos[i, 1] = y
-            ddx = x - ref_pos[i, 0]
-            ddy = y - ref_pos[i, 1]
-            dd = ddx * ddx + ddy * ddy
-            acc += dd
-            if dd > maxd:
-                maxd = dd
-            ri = radius[i]
-            # counted, not branched on: a disk whose centre is beyond a wall by its radius
-            nout += (x < xlo_w - ri) + (x > xhi_w + ri) + (y < ylo_w - ri) + (y > ceiling)
+        if nthreads > 1:
+            maxd, acc, nout = _drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass,
+                                              inv_inertia, ref_pos, radius, dt, g, xlo_w,
+                                              xhi_w, ylo_w, ceiling)
+        else:
+            maxd, acc, nout = _drift(0, n, pos, vel, omega, force, torque, inv_mass,
+                                     inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w,
+                                     ceiling)
         bad = -1
         code = ERR_NONE
         if not (acc < np.inf):  # a NaN or an infinity anywhere poisons the sum
@@ -359,24 +446,26 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         else:
             compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta,
                            nb_t0, wall_zeta, wall_t0, step, dt, fpar, ipar, wall_y, wall_v)
-        for i in range(n):
-            vel[i, 0] += half * force[i, 0] * inv_mass[i]
-            vel[i, 1] += half * (force[i, 1] * inv_mass[i] - g)
-            omega[i] += half * torque[i] * inv_inertia[i]
+        if nthreads > 1:
+            _kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+        else:
+            _kick(0, n, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
         istate[0] = step
         done += 1
         if track:
-            changed = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                      wall_t0, left, right, width)
+            if nthreads > 1:
+                changed, flying = _supports_parallel(db, out, pos, vel, radius, full_start,
+                                                     full_j, full_p, nb_t0, wall_t0, left,
+                                                     right, width, airv2)
+            else:
+                changed = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                          wall_t0, left, right, width, 0, n)
+                flying = changed == 0 and _flying(0, n, left, right, vel, airv2)
             istate[6] = changed
-            if changed == 0:
-                # a disk with no support at all that still flies keeps the clock at zero, so
-                # a bed in free flight after a strong tap is never taken as settled
-                for i in range(n):
-                    if left[i] == -2 and right[i] == -2:
-                        if vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2:
-                            changed = 1
-                            break
+            # a disk with no support at all that still flies keeps the clock at zero, so a
+            # bed in free flight after a strong tap is never taken as settled
+            if flying:
+                changed = 1
             if changed > 0:
                 istate[1] = 0
             else:

@@ -166,7 +166,7 @@ def _touch(xi, yi, ri, xj, yj, rj):
 
 @jit
 def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
-                    width):
+                    width, lo, hi):
     """Apply the protocol to every disk until each disk's state is a fixed point.
 
     Parameters
@@ -185,6 +185,8 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         Support state, updated in place.
     width : float
         Position of the right wall [d].
+    lo, hi : int
+        Update disks ``lo:hi`` (a thread's block; ``0, N`` for all).
 
     Returns
     -------
@@ -198,7 +200,7 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     neighbour list.
     """
     changed = 0
-    for i in range(pos.shape[0]):
+    for i in range(lo, hi):
         l0 = left[i]
         r0 = right[i]
         lft = l0

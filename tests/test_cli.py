@@ -1,0 +1,198 @@
+"""The ``granarch`` command line: each subcommand runs, and bad input exits 2 with a one-line
+message naming the problem (1 for a failure while running)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from granarch import __version__  # noqa: E402
+from granarch.cli.main import main  # noqa: E402
+from granarch.io.archive import n_taps, read_taps  # noqa: E402
+
+SMALL = ["--n", "64", "--width", "5"]
+
+
+def _rows(path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _err_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err, "expected a message on stderr"
+    return err[-1]
+
+
+def _config(tmp_path, **over) -> str:
+    from granarch.io.config import RunConfig
+
+    cfg = RunConfig().replace(**{"bed.n": 64, "bed.width": 5.0, "protocol.gamma_max": 2.0,
+                                 "protocol.dgamma": 1.0, "protocol.cycles": 1,
+                                 "protocol.taps": 2, **over})
+    p = tmp_path / "run.toml"
+    p.write_text(cfg.to_toml())
+    return str(p)
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert __version__ in capsys.readouterr().out
+
+
+def test_no_command_and_unknown_command_exit_2(capsys):
+    assert main([]) == 2
+    assert main(["frobnicate"]) == 2
+    assert _err_line(capsys).startswith("granarch: error:")
+
+
+def test_bad_option_exits_2(capsys):
+    assert main(["deposit", "--n", "many", "-o", "x.h5"]) == 2
+    assert "invalid int value" in _err_line(capsys)
+    assert main(["reproduce", "-o", "x"]) == 2  # needs --quick or --full
+    assert "--quick" in _err_line(capsys)
+
+
+def test_missing_files_exit_2(tmp_path, capsys):
+    for argv in (["static", str(tmp_path / "nope.csv"), "--width", "5"],
+                 ["resume", str(tmp_path / "nope.h5")],
+                 ["analyze", str(tmp_path / "nope.h5")],
+                 ["figures", str(tmp_path / "nope.h5")],
+                 ["anneal", str(tmp_path / "nope.toml"), "-o", str(tmp_path / "r.h5")]):
+        assert main(argv) == 2, argv
+        line = _err_line(capsys)
+        assert line.startswith("granarch: error:") and "nope" in line
+
+
+def test_static_good_file(tmp_path, capsys):
+    h = np.sqrt(3) / 2
+    src = tmp_path / "pos.csv"
+    y = float(0.5 + h)
+    src.write_text(f"x,y\n0.5,0.5\n2.5,0.5\n1.0,{y!r}\n2.0,{y!r}\n")
+    out = tmp_path / "out"
+    assert main(["static", str(src), "--width", "3", "--contact-tol", "0.01", "-o",
+                 str(out)]) == 0
+    assert "1 arches" in capsys.readouterr().out
+    rows = _rows(out / "arches.csv")
+    assert len(rows) == 1 and rows[0]["size"] == "2"
+    assert json.loads((out / "structure.json").read_text())["structure"]["n_arches"] == 1
+
+
+def test_static_malformed_file_names_the_line(tmp_path, capsys):
+    src = tmp_path / "bad.csv"
+    src.write_text("x,y\n0.5,0.5\n1.5,oops\n")
+    assert main(["static", str(src), "--width", "3", "-o", str(tmp_path / "o")]) == 2
+    line = _err_line(capsys)
+    assert "bad.csv:3" in line and "oops" in line
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_traceback_flag_shows_traceback(tmp_path, capsys):
+    src = tmp_path / "bad.csv"
+    src.write_text("x\n1\n")
+    assert main(["static", str(src), "--width", "3", "--traceback"]) == 2
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_config_error_names_the_key(tmp_path, capsys):
+    p = tmp_path / "bad.toml"
+    p.write_text("[protocol]\ndgamma = -1.0\n")
+    assert main(["anneal", str(p), "-o", str(tmp_path / "r.h5")]) == 2
+    assert "protocol.dgamma" in _err_line(capsys)
+    p.write_text("[bed]\nnumber = 5\n")
+    assert main(["anneal", str(p), "-o", str(tmp_path / "r.h5")]) == 2
+    assert "number" in _err_line(capsys)
+
+
+def test_failure_while_running_exits_1(tmp_path, capsys):
+    cfg = _config(tmp_path, **{"integration.max_settle_time": 0.5})  # cannot come to rest
+    assert main(["anneal", cfg, "-q", "-o", str(tmp_path / "r.h5")]) == 1
+    line = _err_line(capsys)
+    assert line.startswith("granarch: error:") and "Error" in line
+
+
+def test_deposit_outputs_and_bad_suffix(tmp_path, capsys):
+    assert main(["deposit", *SMALL, "-o", str(tmp_path / "d.txt")]) == 2
+    assert ".h5, .npz or .csv" in _err_line(capsys)
+    assert main(["deposit", *SMALL, "-q", "-o", str(tmp_path / "d.csv")]) == 0
+    rows = _rows(tmp_path / "d.csv")
+    assert len(rows) == 64 and set(rows[0]) == {"x", "y", "radius"}
+    # the deposited positions are a valid input of the static analysis
+    assert main(["static", str(tmp_path / "d.csv"), "--width", "5", "-q", "-o",
+                 str(tmp_path / "st")]) == 0
+    assert main(["deposit", *SMALL, "-q", "-o", str(tmp_path / "d.csv")]) == 2  # exists
+    assert "--overwrite" in _err_line(capsys)
+    assert main(["deposit", *SMALL, "-q", "-o", str(tmp_path / "d.npz")]) == 0
+    z = np.load(tmp_path / "d.npz")
+    assert z["positions"].shape == (64, 2) and np.all(z["left"] >= -1)
+
+
+def test_deposit_tap_analyze_export_resume(tmp_path, capsys):
+    dep, run = tmp_path / "dep.h5", tmp_path / "tap.h5"
+    assert main(["deposit", *SMALL, "-q", "-o", str(dep)]) == 0
+    assert main(["tap", str(dep), "--gamma", "1.5", "--taps", "2", "-q", "-o", str(run)]) == 0
+    t = read_taps(run)
+    assert len(t["tap"]) == 2 and np.allclose(t["gamma"], 1.5)
+    capsys.readouterr()
+    assert main(["analyze", str(run), "-o", str(tmp_path / "an")]) == 0
+    assert "fixed" in capsys.readouterr().out
+    taps = _rows(tmp_path / "an" / "taps.csv")
+    assert len(taps) == 2
+    agg = json.loads((tmp_path / "an" / "aggregate.json").read_text())
+    assert agg["n_taps"] == [2]
+    assert np.isclose(agg["phi_bulk_mean"][0], np.mean(t["phi_bulk"]))
+    assert main(["export", str(run), "--tap", "1", "-q", "-o", str(tmp_path / "ex")]) == 0
+    assert sorted(p.suffix for p in (tmp_path / "ex").iterdir()) == [".bonds", ".dump"]
+    assert main(["resume", str(run), "-q"]) == 0  # finished: nothing to do
+    assert n_taps(run) == 2
+    assert main(["export", str(run), "--tap", "7", "-q", "-o", str(tmp_path / "ex2")]) == 2
+
+
+def test_anneal_fixed_with_start_and_figures(tmp_path):
+    cfg = _config(tmp_path)
+    ramp = tmp_path / "ramp.h5"
+    assert main(["anneal", cfg, "-q", "-o", str(ramp)]) == 0
+    t = read_taps(ramp)
+    assert list(t["branch"]) == ["irreversible"] * 3 + ["reversible"] * 2
+    fixed = tmp_path / "fixed.h5"
+    assert main(["fixed", cfg, "--gamma", "4.99", "--taps", "1", "--start", str(ramp), "-q",
+                 "-o", str(fixed)]) == 0
+    assert read_taps(fixed)["branch"].tolist() == ["fixed"]
+    assert main(["anneal", cfg, "-q", "-o", str(ramp)]) == 2  # exists
+    out = tmp_path / "figs"
+    assert main(["figures", str(ramp), str(fixed), "-q", "-o", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"fig3_structure.png", "fig4_arches_per_disk.pdf", "fig7_static_criteria.png"} <= names
+
+
+def test_ensemble_serial(tmp_path):
+    cfg = _config(tmp_path, **{"protocol.kind": "fixed", "protocol.taps": 1,
+                               "protocol.gamma": 1.0})
+    out = tmp_path / "ens"
+    assert main(["ensemble", cfg, "--runs", "2", "--serial", "-q", "-o", str(out)]) == 0
+    rows = _rows(out / "aggregate.csv")
+    assert len(rows) == 1 and rows[0]["n_taps"] == "2" and rows[0]["n_runs"] == "2"
+    assert len(json.loads((out / "summaries.json").read_text())) == 2
+    assert main(["ensemble", cfg, "--runs", "0", "-o", str(out)]) == 2
+
+
+def test_demo_small(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", *SMALL, "--taps", "1", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "snapshots.png" in text and "0.71" in text and "4.99" in text
+    assert (out / "snapshots.png").stat().st_size > 5000
+    assert len(list(out.glob("*.h5"))) == 2
+    assert len(list(out.glob("ovito-*/*.dump"))) == 2
+
+
+@pytest.mark.parametrize("argv", [["-q", "demo", "--help"], ["demo", "--n", "1"]])
+def test_demo_usage(argv):
+    assert main(argv) in (0, 2)
