@@ -89,25 +89,40 @@ def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: st
     list of dict
         The members' summaries (see :func:`run_one`), in run order.
     """
-    import os
-
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     seeds = child_seeds(cfg.seed, runs)
     tasks = [(cfg.replace(seed=s), outdir / f"run-{i:03d}.h5", i) for i, s in enumerate(seeds)]
-    bar = tqdm(total=runs, unit="run", disable=not progress, desc="ensemble")
+    return apply(run_one, tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
+                 progress=progress, desc="ensemble")
+
+
+def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
+          n_workers: int | None = None, serial: bool = False, progress: bool = True,
+          desc: str = "runs") -> list:
+    """``[func(*task) for task in tasks]``, serially or on Dask, in task order.
+
+    The one way granarch runs independent computations (the MDAnalysis habit): a
+    ``LocalCluster(n_workers, threads_per_worker=1, processes=True)`` by default (workers
+    ``min(len(tasks), os.cpu_count())``), ``Client(scheduler)`` for an existing cluster,
+    or in this process with ``serial=True``. Path arguments are sent as strings. Tasks must be
+    deterministic: serial and Dask runs then give identical results.
+    """
+    import os
+
+    bar = tqdm(total=len(tasks), unit="run", disable=not progress, desc=desc)
     try:
         if serial:
             out = []
-            for c, p, i in tasks:
-                out.append(run_one(c, p, i))
+            for task in tasks:
+                out.append(func(*task))
                 bar.update(1)
             return out
         from dask.distributed import Client, LocalCluster, as_completed
 
         cluster = None
         if scheduler is None:
-            nw = n_workers or min(runs, os.cpu_count() or 1)
+            nw = n_workers or min(len(tasks), os.cpu_count() or 1)
             # no dashboard; the scheduler's small HTTP server (health, metrics) on a free
             # port rather than 8787, which another cluster may hold
             cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
@@ -117,14 +132,13 @@ def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: st
         else:
             client = Client(scheduler)
         try:
-            futs = [client.submit(run_one, c, str(p), i, pure=False)
-                    for c, p, i in tasks]
-            results: dict[int, dict] = {}
-            for fut in as_completed(futs):
-                res = fut.result()
-                results[res["run"]] = res
+            futs = {client.submit(func, *[str(a) if isinstance(a, Path) else a for a in task],
+                                  pure=False): k for k, task in enumerate(tasks)}
+            results: dict[int, object] = {}
+            for fut in as_completed(list(futs)):
+                results[futs[fut]] = fut.result()
                 bar.update(1)
-            return [results[i] for i in range(runs)]
+            return [results[k] for k in range(len(tasks))]
         finally:
             client.close()
             if cluster is not None:

@@ -485,47 +485,6 @@ PRESETS: dict[str, ReproducePlan] = {
 }
 
 
-def _map_run_one(tasks, *, scheduler, n_workers, serial, progress):
-    """Run :func:`granarch.experiments.ensemble.run_one` for each ``(cfg, path, index)`` on
-    Dask (or serially); summaries in task order."""
-    from tqdm.auto import tqdm
-
-    from .ensemble import run_one
-
-    bar = tqdm(total=len(tasks), unit="run", disable=not progress, desc="fixed-Γ runs")
-    try:
-        if serial:
-            out = []
-            for c, p, i in tasks:
-                out.append(run_one(c, p, i))
-                bar.update(1)
-            return out
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        cluster = None
-        if scheduler is None:
-            nw = n_workers or min(len(tasks), os.cpu_count() or 1)
-            cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-        else:
-            client = Client(scheduler)
-        try:
-            futs = {client.submit(run_one, c, str(p), i, pure=False,
-                                  key=f"granarch-fixed-{i}"): i for c, p, i in tasks}
-            res = {}
-            for fut in as_completed(list(futs)):
-                res[futs[fut]] = fut.result()
-                bar.update(1)
-            return [res[i] for _, _, i in tasks]
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    finally:
-        bar.close()
-
-
 def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", *,
               scheduler: str | None = None, n_workers: int | None = None,
               serial: bool = False, progress: bool = True, **overrides) -> dict:
@@ -558,7 +517,7 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
     from ..io.config import RunConfig
     from ..plots.make import build_figures, collect
     from ..plots.style import save
-    from .ensemble import run_ensemble
+    from .ensemble import apply, run_ensemble, run_one
 
     t0 = time.perf_counter()
     if isinstance(preset, str):
@@ -594,8 +553,8 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
                                   "protocol.start": str(ramp.resolve()),
                                   "seed": int(ramp_sum[j]["seed"])})
             tasks.append((cfg, fixed_dir / f"gamma-{g:g}-run-{j:03d}.h5", len(tasks)))
-    fixed_sum = _map_run_one(tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
-                             progress=progress) if tasks else []
+    fixed_sum = apply(run_one, tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
+                      progress=progress, desc="fixed-Γ runs") if tasks else []
     fixed = [Path(r["path"]) for r in fixed_sum]
     t_runs = time.perf_counter() - t0
 
