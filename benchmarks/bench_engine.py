@@ -1,7 +1,8 @@
 """Engine benchmark: particle-steps per second, one core (and two threads at the largest size).
 
 Prints, for the paper's 512-disk deposition and for settled beds of 512, 8192 and 131072
-disks (same density, wider box, built by tiling the settled 512-disk bed), the particle-steps
+disks (same density, wider box, built by tiling the settled 512-disk bed, every other tile
+mirrored), the particle-steps
 per second with and without support tracking. If Debian's ``lmp`` (LAMMPS) is on the PATH,
 runs LAMMPS on the identical settled beds (``gran/hooke/history``, ``fix nve/sphere disc``,
 damping scaled by the effective mass as LAMMPS requires: 600/400 disk-disk, 300/200 walls;
@@ -50,18 +51,54 @@ def settled_512(seed: int = 1) -> Simulation:
 
 
 def tiled(base: Simulation, k: int) -> Simulation:
-    """``k`` copies of a settled bed side by side in a box ``k`` times as wide."""
+    """``k`` copies of a settled bed side by side in a box ``k`` times as wide, with their
+    full state (velocities, contact history, supports): a bed whose static-friction springs
+    were reset would slump and re-settle. Every other copy is mirrored, so the columns that
+    leaned on a side wall meet their mirror image at the seams."""
+    st = base.state_dict()
     w = base.box.width
-    pos = np.concatenate([base.positions + [i * w, 0.0] for i in range(k)])
-    vel = np.zeros_like(pos)
-    rad = np.tile(base.radii, k)
-    sim = Simulation.from_arrays(pos, vel, rad, box=ga.Box(width=k * w), params=base.params)
-    sim.run(5000)  # let the seams between tiles relax
+    n = base.n
+    flip = np.array([-1.0, 1.0])
+    out: dict = {key: [] for key in ("positions", "velocities", "omega", "force", "torque",
+                                     "pair_i", "pair_j", "pair_zeta", "pair_since",
+                                     "wall_zeta", "wall_since", "left", "right")}
+    for i in range(k):
+        m = i % 2 == 1
+        p = st["positions"].copy()
+        if m:
+            p[:, 0] = w - p[:, 0]
+        out["positions"].append(p + [i * w, 0.0])
+        out["velocities"].append(st["velocities"] * (flip if m else 1.0))
+        out["force"].append(st["force"] * (flip if m else 1.0))
+        # mirroring reverses spins, torques and the sense of every shear displacement
+        out["omega"].append(-st["omega"] if m else st["omega"])
+        out["torque"].append(-st["torque"] if m else st["torque"])
+        out["pair_zeta"].append(-st["pair_zeta"] if m else st["pair_zeta"])
+        out["pair_i"].append(st["pair_i"] + i * n)
+        out["pair_j"].append(st["pair_j"] + i * n)
+        out["pair_since"].append(st["pair_since"])
+        wz, ws = st["wall_zeta"].copy(), st["wall_since"].copy()
+        if m:
+            wz = -wz[:, [0, 2, 1]]
+            ws = ws[:, [0, 2, 1]]
+        out["wall_zeta"].append(wz)
+        out["wall_since"].append(ws)
+        lft, rgt = (st["right"], st["left"]) if m else (st["left"], st["right"])
+        out["left"].append(np.where(lft >= 0, lft + i * n, lft))
+        out["right"].append(np.where(rgt >= 0, rgt + i * n, rgt))
+    state = dict(st)
+    state.update({key: np.concatenate(v) for key, v in out.items()})
+    state["radii"] = np.tile(st["radii"], k)
+    state["masses"] = np.tile(st["masses"], k)
+    state["box"] = dict(st["box"], width=k * w)
+    sim = Simulation.from_state(state)
+    sim.run(5000)  # let the seams relax (their wall contacts are gone)
     return sim
 
 
-def rate(sim: Simulation, steps: int, track: bool) -> float:
+def rate(sim: Simulation, steps: int, track: bool, threads: int = 1) -> float:
     sim.track_supports = track
+    sim.threads = threads
     sim.run(200)  # compile / warm up
     t = time.perf_counter()
     sim.run(steps)
@@ -143,8 +180,11 @@ def main(argv=None) -> int:
     sizes = [1, 16] if args.quick else [1, 16, 256]
     print(f"{'bed':>22} {'granarch':>12} {'+tracking':>12} {'overhead':>9} {'LAMMPS':>10} "
           f"{'ratio':>6}")
+    threads_check = None
     for k in sizes:
         sim = base.copy() if k == 1 else tiled(base, k)
+        if k == sizes[-1]:
+            threads_check = sim
         steps = max(200, int(4e7 / sim.n / 8))
         r0 = rate(sim, steps, track=False)
         r1 = rate(sim, steps, track=True)
@@ -152,7 +192,15 @@ def main(argv=None) -> int:
         lstr = f"{lr:10.3g} {r0 / lr:6.2f}" if lr else f"{'n/a':>10} {'':>6}"
         print(f"{'settled ' + str(sim.n):>22} {r0:12.3g} {r1:12.3g} {r1 and (r0 / r1 - 1):9.0%} "
               f"{lstr}", flush=True)
-    print("particle-steps per second, one core; overhead = cost of support tracking")
+    if threads_check is not None:
+        r1 = rate(threads_check, steps, track=False)
+        r2 = rate(threads_check, steps, track=False, threads=2)
+        r2t = rate(threads_check, steps, track=True, threads=2)
+        r1t = rate(threads_check, steps, track=True)
+        print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>22} {r2:12.3g} {r2t:12.3g} "
+              f"{'':9} speed-up {r2 / r1:.2f}x (tracking {r2t / r1t:.2f}x)")
+    print("particle-steps per second, one core unless said; overhead = cost of support "
+          "tracking; ratio = granarch / LAMMPS")
     return 0
 
 

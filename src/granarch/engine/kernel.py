@@ -61,7 +61,8 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start,
     Verlet list and of the walls on disks ``lo:hi`` (gravity excluded).
 
     The reaction on a partner ``j >= hi`` (another thread's disk) goes to ``cross[p]``
-    instead of ``force[j]``, so threads never write the same disk.
+    instead of ``force[j]``, so threads never write the same disk; ``cross=None`` (one
+    thread) compiles a version without that test.
 
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
     loop, 0 for the first evaluation of a new state). Updates the pair and wall history
@@ -115,7 +116,11 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start,
                 fxi += fx
                 fyi += fy
                 ti -= ri * ft
-                if j < hi:
+                if cross is None:  # serial: pruned at compile time, no branch in the loop
+                    force[j, 0] -= fx
+                    force[j, 1] -= fy
+                    torque[j] -= rj * ft
+                elif j < hi:
                     force[j, 0] -= fx
                     force[j, 1] -= fy
                     torque[j] -= rj * ft
@@ -127,11 +132,35 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start,
                 if nb_t0[p] >= 0:
                     nb_t0[p] = -1
                     nb_zeta[p] = 0.0
-                if j >= hi:
-                    cross[p, 0] = 0.0
-                    cross[p, 1] = 0.0
-                    cross[p, 2] = 0.0
-        # walls: infinite mass and diameter, same contact law; normal n points into the disk
+                if cross is not None:
+                    if j >= hi:
+                        cross[p, 0] = 0.0
+                        cross[p, 1] = 0.0
+                        cross[p, 2] = 0.0
+        force[i, 0] += fxi
+        force[i, 1] += fyi
+        torque[i] += ti
+    # walls in their own loop: inside the pair loop their code slows the pairs (measured)
+    if not (has_base or has_left or has_right):
+        return
+    ylo = wall_y if has_base else -np.inf
+    xlo = 0.0 if has_left else -np.inf
+    xhi = width if has_right else np.inf
+    for i in range(lo, hi):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ri = radius[i]
+        # one branch: in contact now or in the last step (history to drop)
+        if not ((yi - ri < ylo) | (xi - ri < xlo) | (xi + ri > xhi)
+                | ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
+            continue
+        vxi = vel[i, 0]
+        vyi = vel[i, 1]
+        wi = omega[i]
+        fxi = 0.0
+        fyi = 0.0
+        ti = 0.0
+        # infinite mass and diameter, same contact law; normal n points into the disk
         if has_base:
             ov = ri - (yi - wall_y)
             if ov > 0.0:
@@ -193,8 +222,7 @@ def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_ze
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
     loop, 0 for the first evaluation of a new state).
     """
-    cross = np.empty((0, 3))
-    _force_rows(0, pos.shape[0], cross, pos, vel, omega, force, torque, radius, nb_start,
+    _force_rows(0, pos.shape[0], None, pos, vel, omega, force, torque, radius, nb_start,
                 nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, step, dt_hist, fpar, ipar, wall_y,
                 wall_v)
 

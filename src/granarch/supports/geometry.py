@@ -33,6 +33,8 @@ def contact_point(xi, yi, ri, xj, yj, rj):
     dsq = dx * dx + dy * dy
     if dsq <= 0.0:
         return xi, yi
+    if ri == rj:  # equal disks: the middle of the centres, no division
+        return xi + 0.5 * dx, yi + 0.5 * dy
     f = (dsq + ri * ri - rj * rj) / (2.0 * dsq)
     return xi + f * dx, yi + f * dy
 

@@ -212,6 +212,20 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         on_base = wall_t0[i, 0] >= 0
         t_lw = wall_t0[i, 1] >= 0
         t_rw = wall_t0[i, 2] >= 0
+        if lft == WALL and rgt == WALL and on_base:  # fast path (a1)
+            continue
+        if lft >= 0 and rgt >= 0:
+            # fast path for the common case (b1), same tests as _rule: nothing changes
+            xl = pos[lft, 0]
+            xr = pos[rgt, 0]
+            if xr > xi and not (xl > xi):
+                yl = pos[lft, 1]
+                rl = radius[lft]
+                yr = pos[rgt, 1]
+                rr = radius[rgt]
+                if (_touch(xi, yi, ri, xl, yl, rl) and _touch(xi, yi, ri, xr, yr, rr)
+                        and stable_on_disks(xi, yi, ri, xl, yl, rl, xr, yr, rr)):
+                    continue
         for _ in range(MAX_ROUNDS):
             xl = yl = rl = xr = yr = rr = 0.0
             tl = tr = False
