@@ -230,7 +230,8 @@ def test_moving_base_carries_resting_disk():
 
 
 def test_settled_bed_stays_settled(small_bed):
-    """A bed at rest stays at rest: positions drift < 1e-3 d over 2 more time units.
+    """A bed at rest stays at rest: positions drift < 1e-3 d over 2 more time units
+    (except a disk alone on the base, which rolls on without slip: checked too).
 
     The protocol's rest criterion (supports unchanged for 10^4 steps) is not the same as
     positions at rest: in the fixture bed one disk still creeps ~0.1 d along its unchanged
@@ -240,9 +241,20 @@ def test_settled_bed_stays_settled(small_bed):
     sim = small_bed.copy()
     sim.run(200_000)
     x0 = sim.positions.copy()
+    v0 = sim.velocities.copy()
     left, right = sim.left.copy(), sim.right.copy()
     sim.run(20_000)
-    assert np.abs(sim.positions - x0).max() < 1e-3
+    c = sim.contacts()
+    in_network = np.zeros(sim.n, bool)
+    in_network[c["i"]] = in_network[c["j"]] = True
+    # the model has no rolling resistance: a disk alone on the base may roll on for ever,
+    # at constant speed and without slip (v_x + omega r = 0); every other disk is at rest
+    loose = ~in_network
+    assert np.abs(sim.positions[in_network] - x0[in_network]).max() < 1e-3
+    for i in np.flatnonzero(loose):
+        assert (sim.left[i], sim.right[i]) == (-1, -1)
+        assert sim.velocities[i, 0] == pytest.approx(v0[i, 0], rel=1e-3, abs=1e-9)
+        assert sim.velocities[i, 0] + sim.omega[i] * sim.radii[i] == pytest.approx(0, abs=1e-7)
     np.testing.assert_array_equal(sim.left, left)
     np.testing.assert_array_equal(sim.right, right)
     assert sim.kinetic_energy() < 1e-6 * sim.n
