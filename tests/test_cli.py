@@ -131,7 +131,13 @@ def test_deposit_outputs_and_bad_suffix(tmp_path, capsys):
     assert "--overwrite" in _err_line(capsys)
     assert main(["deposit", *SMALL, "-q", "-o", str(tmp_path / "d.npz")]) == 0
     z = np.load(tmp_path / "d.npz")
-    assert z["positions"].shape == (64, 2) and np.all(z["left"] >= -1)
+    assert z["positions"].shape == (64, 2)
+    # the same deposit as the CSV (same seed), with support arrays in the documented range
+    csv_xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
+    np.testing.assert_allclose(z["positions"], csv_xy, rtol=1e-12)
+    for name in ("left", "right"):
+        assert np.all((z[name] >= -2) & (z[name] < 64))
+    assert np.mean((z["left"] >= -1) & (z["right"] >= -1)) > 0.75  # most have two supports
 
 
 def test_deposit_tap_analyze_export_resume(tmp_path, capsys):
