@@ -320,16 +320,6 @@ def _kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
         omega[i] += half * torque[i] * inv_inertia[i]
 
 
-@jit
-def _flying(lo, hi, left, right, vel, airv2):
-    """Some disk of ``lo:hi`` with no support at all moves faster than the air speed."""
-    for i in range(lo, hi):
-        if left[i] == -2 and right[i] == -2:
-            if vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2:
-                return True
-    return False
-
-
 @jit(parallel=True)
 def _drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos,
                     radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling):
@@ -363,10 +353,10 @@ def _supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb
     own supports). Returns (changed disks, some unsupported disk still flies)."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
-        c = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
-                            left, right, width, db[t], db[t + 1])
+        c, fl = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
+                                left, right, width, db[t], db[t + 1], airv2)
         out[t, 0] = c
-        out[t, 1] = 1.0 if _flying(db[t], db[t + 1], left, right, vel, airv2) else 0.0
+        out[t, 1] = 1.0 if fl else 0.0
     changed = 0
     flying = False
     for t in range(nt):
@@ -486,9 +476,9 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                                                      full_j, full_p, nb_t0, wall_t0, left,
                                                      right, width, airv2)
             else:
-                changed = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                          wall_t0, left, right, width, 0, n)
-                flying = changed == 0 and _flying(0, n, left, right, vel, airv2)
+                changed, flying = update_supports(pos, vel, radius, full_start, full_j,
+                                                  full_p, nb_t0, wall_t0, left, right, width,
+                                                  0, n, airv2)
             istate[6] = changed
             # a disk with no support at all that still flies keeps the clock at zero, so a
             # bed in free flight after a strong tap is never taken as settled

@@ -166,7 +166,7 @@ def _touch(xi, yi, ri, xj, yj, rj):
 
 @jit
 def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
-                    width, lo, hi):
+                    width, lo, hi, airv2):
     """Apply the protocol to every disk until each disk's state is a fixed point.
 
     Parameters
@@ -187,11 +187,16 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         Position of the right wall [d].
     lo, hi : int
         Update disks ``lo:hi`` (a thread's block; ``0, N`` for all).
+    airv2 : float
+        Square of the air speed [g d]: see ``flying``.
 
     Returns
     -------
-    int
+    changed : int
         Number of disks whose supports changed.
+    flying : bool
+        Some disk with no support at all that did not change moves faster than the air
+        speed (the settling clock must not run).
 
     Notes
     -----
@@ -200,6 +205,7 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     neighbour list.
     """
     changed = 0
+    flying = False
     for i in range(lo, hi):
         l0 = left[i]
         r0 = right[i]
@@ -208,12 +214,6 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         xi = pos[i, 0]
         yi = pos[i, 1]
         ri = radius[i]
-        vy = vel[i, 1]
-        on_base = wall_t0[i, 0] >= 0
-        t_lw = wall_t0[i, 1] >= 0
-        t_rw = wall_t0[i, 2] >= 0
-        if lft == WALL and rgt == WALL and on_base:  # fast path (a1)
-            continue
         if lft >= 0 and rgt >= 0:
             # fast path for the common case (b1), same tests as _rule: nothing changes
             xl = pos[lft, 0]
@@ -226,6 +226,12 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
                 if (_touch(xi, yi, ri, xl, yl, rl) and _touch(xi, yi, ri, xr, yr, rr)
                         and stable_on_disks(xi, yi, ri, xl, yl, rl, xr, yr, rr)):
                     continue
+        vy = vel[i, 1]
+        on_base = wall_t0[i, 0] >= 0
+        t_lw = wall_t0[i, 1] >= 0
+        t_rw = wall_t0[i, 2] >= 0
+        if lft == WALL and rgt == WALL and on_base:  # fast path (a1)
+            continue
         for _ in range(MAX_ROUNDS):
             xl = yl = rl = xr = yr = rr = 0.0
             tl = tr = False
@@ -306,4 +312,6 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
             left[i] = lft
             right[i] = rgt
             changed += 1
-    return changed
+        elif lft == UNDEFINED and rgt == UNDEFINED and not flying:
+            flying = vel[i, 0] ** 2 + vy * vy > airv2
+    return changed, flying
