@@ -105,7 +105,8 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
         snaps.append(snapshot_data(last, title=rf"$\Gamma = {last['gamma']:g}$"))
         exports += export_tap(path, -1, outdir / f"ovito-gamma-{last['gamma']:g}")
 
-    fig, axes = new_figure(1, len(snaps), width=3.3, height=3.3 + 0.12 * n / width)
+    fig, axes = new_figure(1, len(snaps), width=3.3, height=3.3 + 0.12 * n / width,
+                           layout="constrained")
     for ax, d in zip(axes[0], snaps, strict=True):
         plot_snapshot(d, ax=ax)
     png, _ = save(fig, outdir, "snapshots")

@@ -97,7 +97,7 @@ def build_figures(collected: dict) -> dict:
     with matplotlib.rc_context(RC):
         states = {g: st for g, st in collected["states"].items() if st}
         if states:
-            fig, axes = new_figure(1, len(states), width=3.3, height=5.2)
+            fig, axes = new_figure(1, len(states), width=3.3, height=5.2, layout="constrained")
             smax = max([int(st["snapshot"]["pair_size"].max(initial=2))
                         for st in states.values()])
             for ax, st in zip(axes[0], states.values(), strict=True):
