@@ -403,7 +403,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         istate[2] += 1
     nblk = max(nthreads, 1)
     bounds, cross_p = partition(nb_start, nb_j, nblk)
-    cross = np.zeros((nb_j.shape[0], 3))
+    cross = np.zeros((nb_j.shape[0] if nthreads > 1 else 0, 3))  # reactions across blocks
     db = np.empty(nblk + 1, np.int64)  # equal blocks of disks for the per-disk stages
     for t in range(nblk + 1):
         db[t] = (n * t) // nblk
