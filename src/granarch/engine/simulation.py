@@ -526,9 +526,49 @@ class Simulation:
     def copy(self) -> Simulation:
         return Simulation.from_state(self.state_dict())
 
+    def renumbered(self, order=None) -> Simulation:
+        """The same bed with its disks renumbered: disk ``k`` of the result is disk
+        ``order[k]`` of this one (supports, contact history and all).
+
+        Parameters
+        ----------
+        order : (N,) int array, optional
+            A permutation; by default :func:`spatial_order` of the positions. Neighbours
+            with nearby numbers keep the force loop in cache: a wide bed in random order (as
+            deposited from random positions) runs about 1.4x slower at 32768 disks.
+        """
+        order = spatial_order(self._pos) if order is None else np.asarray(order, np.int64)
+        if order.shape != (self.n,) or not np.array_equal(np.sort(order), np.arange(self.n)):
+            raise ValueError(f"order must be a permutation of 0..{self.n - 1}")
+        inv = np.empty_like(order)
+        inv[order] = np.arange(self.n)
+        st = self.state_dict()
+        for key in ("positions", "velocities", "omega", "radii", "masses", "force", "torque",
+                    "wall_zeta", "wall_since"):
+            st[key] = st[key][order]
+        for key in ("left", "right"):
+            v = st[key][order]
+            st[key] = np.where(v >= 0, inv[np.maximum(v, 0)], v)
+        i, j = inv[st["pair_i"]], inv[st["pair_j"]]
+        st["pair_i"], st["pair_j"] = np.minimum(i, j), np.maximum(i, j)
+        sim = Simulation.from_state(st)
+        sim.threads = self.threads
+        return sim
+
     def __repr__(self) -> str:
         return (f"Simulation(n={self.n}, t={self.time:.4g}, width={self.box.width:g}, "
                 f"unsupported={len(self.unsupported())})")
+
+
+def spatial_order(positions: np.ndarray, block: float = 16.0, row: float = 1.0) -> np.ndarray:
+    """A numbering of disks that keeps neighbours close: vertical blocks ``block`` [d] wide,
+    within a block rows ``row`` [d] high from the bottom, within a row by x. (Measured at
+    32768 disks: 1.43x the speed of a random numbering.)"""
+    pos = np.asarray(positions, float)
+    x0 = pos[:, 0].min()
+    y0 = pos[:, 1].min()
+    return np.lexsort((pos[:, 0], np.floor((pos[:, 1] - y0) / row),
+                       np.floor((pos[:, 0] - x0) / block))).astype(np.int64)
 
 
 def _check_overlaps(pos: np.ndarray, rad: np.ndarray, tol: float) -> None:

@@ -83,13 +83,23 @@ def random_initial(n: int = 512, width: float = 13.91, height: float = 100.0, se
     return Simulation.from_arrays(pos, vel, rad, box=box, params=params, **sim_kwargs)
 
 
+RENUMBER_FROM = 4096  # beds at least this large are renumbered in space after deposition
+
+
 def deposit(n: int = 512, width: float = 13.91, seed: int = 1, *, height: float = 100.0,
             max_time: float = 500.0, progress: Callable[[int], None] | None = None,
             **kwargs) -> Simulation:
     """The paper's deposition: :func:`random_initial`, then fall under gravity until the
     supports are unchanged for the settle window. Returns the settled simulation; its
     ``last_settle`` attribute holds the :class:`~granarch.engine.simulation.SettleReport`.
+
+    Beds of ``RENUMBER_FROM`` (4096) disks or more come back renumbered in space
+    (:meth:`~granarch.engine.simulation.Simulation.renumbered`): the numbering of a fresh
+    deposit is arbitrary, and neighbours with nearby numbers make every later tap faster.
     """
     sim = random_initial(n, width, height, seed, **kwargs)
-    sim.last_settle = sim.settle(max_time, progress=progress)
+    rep = sim.settle(max_time, progress=progress)
+    if sim.n >= RENUMBER_FROM:
+        sim = sim.renumbered()
+    sim.last_settle = rep
     return sim
