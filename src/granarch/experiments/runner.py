@@ -61,9 +61,15 @@ def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
     p = cfg.protocol
     if p.start == "deposit":
         b = cfg.bed
-        return deposit(b.n, b.width, cfg.seed, height=b.height,
-                       max_time=cfg.integration.max_settle_time, radii=b.radius,
-                       velocity_std=b.velocity_std, box=cfg.box(), **cfg.sim_kwargs())
+        # the length of a deposition is not known in advance: the bar counts steps
+        bar = tqdm(desc="deposition", unit="step", unit_scale=True, disable=not progress)
+        try:
+            return deposit(b.n, b.width, cfg.seed, height=b.height,
+                           max_time=cfg.integration.max_settle_time, radii=b.radius,
+                           velocity_std=b.velocity_std, box=cfg.box(), progress=bar.update,
+                           **cfg.sim_kwargs())
+        finally:
+            bar.close()
     src = Path(p.start)
     other = A.read_config(src)
     diff = [d for d in A.config_diff(other, cfg)
