@@ -21,6 +21,8 @@ from typing import Any
 
 import tomli_w
 
+from ..engine.params import ContactParams
+
 __all__ = [
     "BedConfig",
     "ConfigError",
@@ -113,16 +115,17 @@ class ContactConfig:
         Coulomb friction coefficient [1]. Paper: 0.5.
     """
 
-    kn: float = 1.0e5
-    gamma_n: float = 300.0
+    # the defaults are ContactParams' own (one place for the paper's values)
+    kn: float = ContactParams.kn
+    gamma_n: float = ContactParams.gamma_n
     ks: float | None = None
-    gamma_s: float = 200.0
-    mu: float = 0.5
+    gamma_s: float = ContactParams.gamma_s
+    mu: float = ContactParams.mu
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kn", _num("contact.kn", self.kn, lo=0, lo_open=True))
-        if self.ks is None:
-            object.__setattr__(self, "ks", 2.0 / 3.0 * self.kn)
+        if self.ks is None:  # ContactParams' rule: k_s = 2/3 k_n
+            object.__setattr__(self, "ks", ContactParams(kn=self.kn).ks)
         for k in ("gamma_n", "ks", "gamma_s", "mu"):
             object.__setattr__(self, k, _num(f"contact.{k}", getattr(self, k), lo=0))
 
@@ -344,8 +347,6 @@ class RunConfig:
 
     def contact_params(self):
         """The :class:`granarch.ContactParams` of this run."""
-        from ..engine.params import ContactParams
-
         c = self.contact
         return ContactParams(kn=c.kn, gamma_n=c.gamma_n, ks=c.ks, gamma_s=c.gamma_s, mu=c.mu)
 
