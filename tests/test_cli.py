@@ -155,7 +155,7 @@ def test_deposit_tap_analyze_export_resume(tmp_path, capsys):
     assert agg["n_taps"] == [2]
     assert np.isclose(agg["phi_bulk_mean"][0], np.mean(t["phi_bulk"]))
     assert main(["export", str(run), "--tap", "1", "-q", "-o", str(tmp_path / "ex")]) == 0
-    assert sorted(p.suffix for p in (tmp_path / "ex").iterdir()) == [".bonds", ".dump"]
+    assert sorted(p.suffix for p in (tmp_path / "ex").iterdir()) == [".bonds", ".dump", ".vtu"]
     assert main(["resume", str(run), "-q"]) == 0  # finished: nothing to do
     assert n_taps(run) == 2
     assert main(["export", str(run), "--tap", "7", "-q", "-o", str(tmp_path / "ex2")]) == 2

@@ -90,8 +90,16 @@ def test_export_tap_from_an_archive(tmp_path):
               "n_s": st["n_s"], "arch_size": st["table"]["size"],
               "arch_span": st["table"]["span"]}
     A.append_tap(path, cfg, row, arrays, state)
-    dump, bonds = export_tap(path, 0, tmp_path / "out")
+    dump, bonds, vtu = export_tap(path, 0, tmp_path / "out")
     assert dump.name == "tap-00000.dump" and bonds.name == "tap-00000.bonds"
+    # the VTU file (ParaView) holds the same disks and the mutually stable pair as a line
+    import meshio
+
+    mesh = meshio.read(vtu)
+    np.testing.assert_allclose(mesh.points[:, :2], POS)
+    assert mesh.cells_dict["line"].tolist() == [[2, 3]]
+    assert mesh.point_data["size"].tolist() == [1, 1, 2, 2]
+    np.testing.assert_array_equal(mesh.point_data["left"], LEFT)
     t = table(parse_dump(dump), "ATOMS")
     assert np.array_equal(t["size"], [1, 1, 2, 2])
     b = table(parse_dump(bonds), "BONDS")

@@ -101,7 +101,8 @@ def cmd_demo(args) -> int:
     print(r["table"])
     _say(args, f"\nsnapshot with the arches drawn: {r['snapshot']}")
     _say(args, f"archives: {', '.join(str(p) for p in r['archives'])}")
-    _say(args, f"OVITO files (LAMMPS dump + bonds): {Path(r['exports'][0]).parent.parent}")
+    where = Path(r["exports"][0]).parent.parent
+    _say(args, f"OVITO and ParaView files (LAMMPS dump + bonds, VTU): {where}")
     _say(args, f"done in {r['wall_seconds']:.0f} s")
     return 0
 
@@ -464,7 +465,8 @@ COMMANDS = {
     "ensemble": (add_ensemble, cmd_ensemble, "independent runs on Dask"),
     "analyze": (add_analyze, cmd_analyze, "tap table and statistics per Γ of archives"),
     "static": (add_static, cmd_static, "arches of a positions file by a static criterion"),
-    "export": (add_export, cmd_export, "LAMMPS dump + bonds of one tap (for OVITO)"),
+    "export": (add_export, cmd_export,
+               "LAMMPS dump + bonds (OVITO) and VTU (ParaView) of one tap"),
     "figures": (add_figures, cmd_figures, "the paper's Figs. 2-7 from archives"),
     "reproduce": (add_reproduce, cmd_reproduce, "run everything and write a claims report"),
 }

@@ -1,6 +1,6 @@
-"""Exports of one tap for OVITO (and LAMMPS-aware tools).
+"""Exports of one tap for OVITO, ParaView (and LAMMPS-aware tools).
 
-Two files per tap, both plain text in LAMMPS' dump conventions:
+Three files per tap. Two plain-text files in LAMMPS' dump conventions:
 
 - ``tap-XXXXX.dump``: a LAMMPS *custom* dump (``ITEM: TIMESTEP``, ``ITEM: NUMBER OF
   ATOMS``, ``ITEM: BOX BOUNDS``, ``ITEM: ATOMS id x y z radius left right arch size``), one
@@ -12,7 +12,13 @@ Two files per tap, both plain text in LAMMPS' dump conventions:
   *Load trajectory* modifier to the pipeline of the atom dump, pick the bonds file, and map
   ``batom1``/``batom2`` to ``Topology.A``/``Topology.B``: the arches show as chains of bonds.
 
-Conventions: atom ids are 1-based (disk ``i`` has id ``i + 1``); ``z = 0``; in the
+And ``tap-XXXXX.vtu``, a VTK unstructured grid written with ``meshio``, which ParaView opens
+directly: the disk centres as points (``z = 0``) with point data ``radius``, ``left``,
+``right``, ``arch``, ``size`` (granarch's own 0-based conventions), and the mutually stable
+pairs as line cells. In ParaView, a *Glyph* filter (sphere, scale by ``radius``, factor 2)
+draws the disks; the lines are the arches.
+
+Conventions of the dump files: atom ids are 1-based (disk ``i`` has id ``i + 1``); ``z = 0``; in the
 ``left``/``right`` columns a disk support is given by its atom id, ``0`` means a side wall
 or the base (``-1`` in granarch), ``-1`` means undefined (``-2`` in granarch); ``arch`` is the
 arch label (0 = in no arch) and ``size`` the size of the disk's arch (1 for a disk in none).
@@ -28,7 +34,33 @@ from ..analysis.arches import arch_labels, mutual_pairs
 from ..engine.params import Box
 from .archive import load_tap
 
-__all__ = ["export_tap", "write_bonds", "write_lammps_dump"]
+__all__ = ["export_tap", "write_bonds", "write_lammps_dump", "write_vtu"]
+
+
+def write_vtu(path: str | Path, positions, radii, left, right, labels, sizes) -> Path:
+    """Disks as points and mutually stable pairs as lines in a VTK ``.vtu`` file (ParaView).
+
+    Parameters
+    ----------
+    path : path-like
+        Output file (``.vtu``).
+    positions : (N, 2) array
+        Centres [d].
+    radii, left, right, labels, sizes : (N,) arrays
+        Radii [d], supports, arch labels and arch sizes (granarch conventions).
+    """
+    import meshio
+
+    pos = np.asarray(positions, float)
+    pts = np.column_stack([pos, np.zeros(len(pos))])
+    pairs = mutual_pairs(left, right).astype(np.int64).reshape(-1, 2)
+    point_data = {"radius": np.asarray(radii, float), "left": np.asarray(left, np.int64),
+                  "right": np.asarray(right, np.int64), "arch": np.asarray(labels, np.int64),
+                  "size": np.asarray(sizes, np.int64)}
+    cells = [("line", pairs)] if len(pairs) else [("vertex", np.arange(len(pts))[:, None])]
+    path = Path(path)
+    meshio.Mesh(pts, cells, point_data=point_data).write(path)
+    return path
 
 
 def _bounds(positions: np.ndarray, radii: np.ndarray, box: Box | None) -> list[tuple]:
@@ -121,12 +153,13 @@ def write_bonds(path: str | Path, pairs, timestep: int = 0,
 
 
 def export_tap(archive_path: str | Path, k: int, outdir: str | Path) -> list[Path]:
-    """Export tap ``k`` of an archive as ``outdir/tap-XXXXX.dump`` and ``.bonds``.
+    """Export tap ``k`` of an archive as ``outdir/tap-XXXXX.dump``, ``.bonds`` (OVITO) and
+    ``.vtu`` (ParaView).
 
     Returns
     -------
     list of pathlib.Path
-        The dump file and the bonds file.
+        The dump file, the bonds file and the VTU file.
     """
     tap = load_tap(archive_path, k)
     outdir = Path(outdir)
@@ -141,4 +174,6 @@ def export_tap(archive_path: str | Path, k: int, outdir: str | Path) -> list[Pat
     bounds = _bounds(np.asarray(tap["positions"]), np.asarray(tap["radii"]), tap["box"])
     bonds = write_bonds(stem.with_suffix(".bonds"), mutual_pairs(tap["left"], tap["right"]),
                         timestep=tap["tap"], bounds=bounds)
-    return [dump, bonds]
+    vtu = write_vtu(stem.with_suffix(".vtu"), tap["positions"], tap["radii"], tap["left"],
+                    tap["right"], labels, sizes)
+    return [dump, bonds, vtu]
