@@ -95,3 +95,28 @@ def test_paper_bed_deposit(paper_bed):
     out = _check_settled_bed(paper_bed, max_unsupported_fraction=0.15)
     print(f"paper bed: {out['unsupported']} of {out['n']} disks without two supports, "
           f"{out['stuck_in_c']} of them in (c) beside a stabilizing pair")
+
+
+@pytest.mark.parametrize("window", [2000, 10_000])
+def test_a_disk_in_flight_is_not_taken_as_settled(window):
+    """Thrown up at 3 sqrt(gd), a disk flies for 2 v0 / g = 6 time units with supports
+    unchanged (-2, -2), and near the top it is slower than the air speed for 2 * 0.1 / g =
+    0.2 time units (2000 steps). The rest clock must wait for the landing all the same."""
+    box = ga.Box(width=3.0)
+    sim = ga.Simulation.from_arrays([[1.5, 0.5005]], [[0.0, 3.0]], box=box,
+                                    settle_window=window)
+    rep = sim.settle(max_time=20.0)
+    assert rep.sim_time > 6.0
+    assert (sim.left[0], sim.right[0]) == (-1, -1)
+    assert sim.positions[0, 1] < 0.5
+
+
+def test_a_flying_pair_is_not_taken_as_settled():
+    """Two touching disks thrown up together: no support, in contact with each other, fast
+    except near the top. The speed rule keeps the clock at zero until they land."""
+    box = ga.Box(width=3.0)
+    sim = ga.Simulation.from_arrays([[1.0, 0.5005], [1.999, 0.5005]], [[0.0, 3.0]] * 2,
+                                    box=box)
+    rep = sim.settle(max_time=30.0)
+    assert rep.sim_time > 6.0
+    assert np.all(sim.left == -1) and np.all(sim.right == -1)

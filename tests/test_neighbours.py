@@ -6,7 +6,16 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from granarch.engine.neighbours import brute_force_pairs, build_verlet
+from granarch.engine.neighbours import build_verlet
+
+
+def brute_force_pairs(pos: np.ndarray, radius: np.ndarray, cutoff_extra: float) -> set:
+    """All pairs ``i < j`` closer than ``r_i + r_j + cutoff_extra``: an O(N^2) reference."""
+    d = pos[:, None, :] - pos[None, :, :]
+    dist = np.sqrt((d**2).sum(-1))
+    rc = radius[:, None] + radius[None, :] + cutoff_extra
+    i, j = np.nonzero(np.triu(dist < rc, k=1))
+    return set(zip(i.tolist(), j.tolist(), strict=True))
 
 
 def _verlet_pairs(pos: np.ndarray, radius: np.ndarray, skin: float) -> set:

@@ -480,8 +480,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                                                   full_p, nb_t0, wall_t0, left, right, width,
                                                   0, n, airv2)
             istate[6] = changed
-            # a disk with no support at all that still flies keeps the clock at zero, so a
-            # bed in free flight after a strong tap is never taken as settled
+            # a disk with no support at all that still flies (fast, or touching nothing) keeps
+            # the clock at zero, so a bed in flight after a strong tap is never settled
             if flying:
                 changed = 1
             if changed > 0:

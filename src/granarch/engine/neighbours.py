@@ -158,13 +158,3 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
             full_p[fill[j]] = p
             fill[j] += 1
     return start, nbr, zeta, t0, full_start, full_j, full_p
-
-
-def brute_force_pairs(pos: np.ndarray, radius: np.ndarray, cutoff_extra: float) -> set:
-    """All pairs ``i < j`` closer than ``r_i + r_j + cutoff_extra`` by an O(N^2) search
-    (reference for tests)."""
-    d = pos[:, None, :] - pos[None, :, :]
-    dist = np.sqrt((d**2).sum(-1))
-    rc = radius[:, None] + radius[None, :] + cutoff_extra
-    i, j = np.nonzero(np.triu(dist < rc, k=1))
-    return set(zip(i.tolist(), j.tolist(), strict=True))

@@ -40,7 +40,7 @@ WALL = -1
 MAX_ROUNDS = 8
 
 # what _rule asks the caller to do next
-DONE, SEARCH_LEFT, SEARCH_RIGHT, SEARCH_BELOW, TO_BASE = 0, 1, 2, 3, 4
+DONE, SEARCH_LEFT, SEARCH_RIGHT, SEARCH_BELOW = 0, 1, 2, 3
 
 
 @jit(inline="always")
@@ -195,8 +195,8 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     changed : int
         Number of disks whose supports changed.
     flying : bool
-        Some disk with no support at all that did not change moves faster than the air
-        speed (the settling clock must not run).
+        Some disk with no support at all that did not change is in flight: it moves faster
+        than the air speed or touches nothing (the settling clock must not run).
 
     Notes
     -----
@@ -313,5 +313,13 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
             right[i] = rgt
             changed += 1
         elif lft == UNDEFINED and rgt == UNDEFINED and not flying:
-            flying = vel[i, 0] ** 2 + vy * vy > airv2
+            # in flight: fast, or touching nothing at all (at the top of its flight a disk is
+            # slow but still in the air; a disk at rest always touches something)
+            flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw)
+            if flying and not (vel[i, 0] ** 2 + vy * vy > airv2):
+                for q in range(full_start[i], full_start[i + 1]):
+                    j = full_j[q]
+                    if _touch(xi, yi, ri, pos[j, 0], pos[j, 1], radius[j]):
+                        flying = False
+                        break
     return changed, flying
