@@ -32,8 +32,14 @@ Choices where the paper is silent (also in ``docs/supports.md``):
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..engine.jit import jit
 from .geometry import stable_on_disks, stable_on_wall_and_disk
+
+# unsigned indices in the hot loop: no negative-index wrap-around (see engine/kernel.py)
+U = np.uint64
+ONE = np.uint64(1)
 
 UNDEFINED = -2
 WALL = -1
@@ -206,7 +212,8 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     """
     changed = 0
     flying = False
-    for i in range(lo, hi):
+    one = ONE
+    for i in range(U(lo), U(hi)):
         l0 = left[i]
         r0 = right[i]
         lft = l0
@@ -216,13 +223,15 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         ri = radius[i]
         if lft >= 0 and rgt >= 0:
             # fast path for the common case (b1), same tests as _rule: nothing changes
-            xl = pos[lft, 0]
-            xr = pos[rgt, 0]
+            ul = U(lft)
+            ur = U(rgt)
+            xl = pos[ul, 0]
+            xr = pos[ur, 0]
             if xr > xi and not (xl > xi):
-                yl = pos[lft, 1]
-                rl = radius[lft]
-                yr = pos[rgt, 1]
-                rr = radius[rgt]
+                yl = pos[ul, 1]
+                rl = radius[ul]
+                yr = pos[ur, 1]
+                rr = radius[ur]
                 if (_touch(xi, yi, ri, xl, yl, rl) and _touch(xi, yi, ri, xr, yr, rr)
                         and stable_on_disks(xi, yi, ri, xl, yl, rl, xr, yr, rr)):
                     continue
@@ -236,14 +245,14 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
             xl = yl = rl = xr = yr = rr = 0.0
             tl = tr = False
             if lft >= 0:
-                xl = pos[lft, 0]
-                yl = pos[lft, 1]
-                rl = radius[lft]
+                xl = pos[U(lft), 0]
+                yl = pos[U(lft), 1]
+                rl = radius[U(lft)]
                 tl = _touch(xi, yi, ri, xl, yl, rl)
             if rgt >= 0:
-                xr = pos[rgt, 0]
-                yr = pos[rgt, 1]
-                rr = radius[rgt]
+                xr = pos[U(rgt), 0]
+                yr = pos[U(rgt), 1]
+                rr = radius[U(rgt)]
                 tr = _touch(xi, yi, ri, xr, yr, rr)
             action, nl, nr = _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
                                    tl, xl, yl, rl, tr, xr, yr, rr, width)
@@ -262,16 +271,16 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
                     if ok:
                         best = WALL
                         best_age = wall_t0[i, wall_k]
-                for q in range(full_start[i], full_start[i + 1]):
+                for q in range(full_start[i], full_start[i + one]):
                     j = full_j[q]
-                    xj = pos[j, 0]
+                    xj = pos[U(j), 0]
                     if j == lft or j == rgt or (xj > xi) == k_right:
                         continue
-                    yj = pos[j, 1]
-                    rj = radius[j]
+                    yj = pos[U(j), 1]
+                    rj = radius[U(j)]
                     if not _touch(xi, yi, ri, xj, yj, rj):
                         continue
-                    age = nb_t0[full_p[q]]
+                    age = nb_t0[U(full_p[q])]
                     if best != UNDEFINED and (age > best_age or (age == best_age and j > best)):
                         continue
                     if k_right:
@@ -289,18 +298,19 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
                 # (e2): the oldest contact with a disk below i, then the lowest index
                 best = UNDEFINED
                 best_age = -1
-                for q in range(full_start[i], full_start[i + 1]):
+                for q in range(full_start[i], full_start[i + one]):
                     j = full_j[q]
-                    if not (pos[j, 1] < yi):
+                    uj = U(j)
+                    if not (pos[uj, 1] < yi):
                         continue
-                    if not _touch(xi, yi, ri, pos[j, 0], pos[j, 1], radius[j]):
+                    if not _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
                         continue
-                    age = nb_t0[full_p[q]]
+                    age = nb_t0[U(full_p[q])]
                     if best == UNDEFINED or age < best_age or (age == best_age and j < best):
                         best = j
                         best_age = age
                 if best >= 0:
-                    if pos[best, 0] > xi:
+                    if pos[U(best), 0] > xi:
                         nr = best
                     else:
                         nl = best
@@ -317,9 +327,9 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
             # slow but still in the air; a disk at rest always touches something)
             flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw)
             if flying and not (vel[i, 0] ** 2 + vy * vy > airv2):
-                for q in range(full_start[i], full_start[i + 1]):
-                    j = full_j[q]
-                    if _touch(xi, yi, ri, pos[j, 0], pos[j, 1], radius[j]):
+                for q in range(full_start[i], full_start[i + one]):
+                    uj = U(full_j[q])
+                    if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
                         flying = False
                         break
     return changed, flying
