@@ -116,6 +116,30 @@ def test_wall_restitution_matches_damping(wall, dt):
     assert abs(e - e_an) <= _dt_bound(P.gamma_n, 1.0, e_an, dt)
 
 
+@pytest.mark.parametrize("wall", ["base", "left", "right"])
+def test_disk_from_afar_meets_the_wall(wall):
+    """The wall loop visits only disks near a wall; a disk that starts 3 d away (far outside
+    that list) and comes in fast, run in uneven chunks, still bounces off with the wall's
+    restitution."""
+    v, dt = 2.0, 1e-4
+    if wall == "base":
+        box = ga.Box(width=10.0, walls=False, base=True)
+        pos, vel, axis, sign = [[5.0, 3.5]], [[0.0, -v]], 1, 1.0
+    elif wall == "left":
+        box = ga.Box(width=10.0, base=False, right_wall=False, left_wall=True)
+        pos, vel, axis, sign = [[3.5, 5.0]], [[-v, 0.0]], 0, 1.0
+    else:
+        box = ga.Box(width=10.0, base=False, right_wall=True, left_wall=False)
+        pos, vel, axis, sign = [[6.5, 5.0]], [[v, 0.0]], 0, -1.0
+    sim = ga.Simulation.from_arrays(pos, vel, box=box, dt=dt, gravity=0.0,
+                                    track_supports=False)
+    for _ in range(20):
+        sim.run(777)
+    e = sign * float(sim.velocities[0, axis]) / v
+    e_an = analytic_restitution(P.kn, P.gamma_n, 1.0)
+    assert abs(e - e_an) <= _dt_bound(P.gamma_n, 1.0, e_an, dt)
+
+
 def test_contact_force_caps_and_rescales_zeta():
     kn, gn, ks, gs, mu, dt = P.kn, P.gamma_n, P.ks, P.gamma_s, P.mu, 1e-4
     # static: small shear, spring below the cap

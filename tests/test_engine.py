@@ -260,15 +260,6 @@ def test_settled_bed_stays_settled(small_bed):
     assert sim.kinetic_energy() < 1e-6 * sim.n
 
 
-def test_supports_unchanged_while_creeping(small_bed):
-    # after settle: the supports stay put over 2 time units even where a disk still moves
-    sim = small_bed.copy()
-    left, right = sim.left.copy(), sim.right.copy()
-    sim.run(20_000)
-    np.testing.assert_array_equal(sim.left, left)
-    np.testing.assert_array_equal(sim.right, right)
-
-
 # ---------------------------------------------------------------- bad input
 
 

@@ -61,14 +61,44 @@ def wall_motion(step, dt, amp, w, tap0, tap1):
 
 
 @jit
-def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta,
-                nb_t0, wall_zeta, wall_t0, step, dt_hist, fpar, ipar, wall_y, wall_v):
-    """Contact forces [mg] and torques [mg d] of the pairs in rows ``lo:hi`` of the half
-    Verlet list and of the walls on disks ``lo:hi`` (gravity excluded).
+def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_left,
+                    has_right):
+    """Disks within ``margin`` [d] of a present wall (base at rest at ``base_y``), or with
+    wall history to clear, in increasing order: the only disks the wall loop must visit
+    until the disks have moved ``margin`` (the caller rebuilds the list before that)."""
+    n = pos.shape[0]
+    keep = np.empty(n, np.int64)
+    m = 0
+    for i in range(U(0), U(n)):
+        x = pos[i, 0]
+        ri = radius[i]
+        if ((has_base and pos[i, 1] - ri - base_y < margin) or (has_left and x - ri < margin)
+                or (has_right and width - x - ri < margin)
+                or ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
+            keep[m] = i
+            m += 1
+    return keep[:m].copy()
+
+
+@jit
+def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, inv_mass, inv_inertia,
+                nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list, wl_lo, wl_hi,
+                step, dt_hist, g, fpar, ipar, wall_y, wall_v):
+    """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
+    in rows ``lo:hi`` of the half Verlet list (gravity excluded).
+
+    The walls act on the disks ``wall_list[wl_lo:wl_hi]`` (which must hold every disk of
+    ``lo:hi`` that may touch a wall), or on every disk of ``lo:hi`` when ``wl_lo < 0``.
 
     The reaction on a partner ``j >= hi`` (another thread's disk) goes to ``cross[p]``
     instead of ``force[j]``, so threads never write the same disk; ``cross=None`` (one
     thread) compiles a version without that test.
+
+    With ``inv_mass`` given (one thread only) the second half kick of velocity-Verlet is done
+    here too, row by row: partners are later rows (``j > i``), so when row ``i`` ends no other
+    contact can add to ``force[i]`` and nothing later reads disk ``i``; the result is the same
+    as a separate kick, bit for bit, without a second pass over the disks (which at large N
+    comes from main memory). ``inv_mass=None`` compiles a version without it.
 
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
     loop, 0 for the first evaluation of a new state). Updates the pair and wall history
@@ -80,6 +110,7 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start,
     gs = fpar[F_GS]
     mu = fpar[F_MU]
     width = fpar[F_W]
+    half = 0.5 * fpar[F_DT]
     has_base = ipar[I_BASE] != 0
     has_left = ipar[I_LEFT] != 0
     has_right = ipar[I_RIGHT] != 0
@@ -90,6 +121,82 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start,
         force[i, 0] = 0.0
         force[i, 1] = 0.0
         torque[i] = 0.0
+    # walls first and in their own loop: inside the pair loop their code slows the pairs
+    # (measured), and the fused kick needs each disk's force complete at the end of its row
+    if has_base or has_left or has_right:
+        ylo = wall_y if has_base else -np.inf
+        xlo = 0.0 if has_left else -np.inf
+        xhi = width if has_right else np.inf
+        use_list = wl_lo >= 0
+        k0 = U(wl_lo) if use_list else ulo
+        k1 = U(wl_hi) if use_list else uhi
+        for k in range(k0, k1):
+            i = U(wall_list[k]) if use_list else k
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            ri = radius[i]
+            # one branch: in contact now or in the last step (history to drop)
+            if not ((yi - ri < ylo) | (xi - ri < xlo) | (xi + ri > xhi)
+                    | ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
+                continue
+            vxi = vel[i, 0]
+            vyi = vel[i, 1]
+            wi = omega[i]
+            fxi = 0.0
+            fyi = 0.0
+            ti = 0.0
+            # infinite mass and diameter, same contact law; normal n points into the disk
+            if has_base:
+                ov = ri - (yi - wall_y)
+                if ov > 0.0:
+                    if wall_t0[i, 0] < 0:
+                        wall_t0[i, 0] = step
+                        wall_zeta[i, 0] = 0.0
+                    vt = -vxi - ri * wi  # n = (0, 1), s = (-1, 0)
+                    fn, ft, z = contact_force(ov, vyi - wall_v, vt, wall_zeta[i, 0], dt_hist,
+                                              kn, gn, ks, gs, mu)
+                    wall_zeta[i, 0] = z
+                    fxi -= ft
+                    fyi += fn
+                    ti -= ri * ft
+                elif wall_t0[i, 0] >= 0:
+                    wall_t0[i, 0] = -1
+                    wall_zeta[i, 0] = 0.0
+            if has_left:
+                ov = ri - xi
+                if ov > 0.0:
+                    if wall_t0[i, 1] < 0:
+                        wall_t0[i, 1] = step
+                        wall_zeta[i, 1] = 0.0
+                    vt = (vyi - wall_v) - ri * wi  # n = (1, 0), s = (0, 1)
+                    fn, ft, z = contact_force(ov, vxi, vt, wall_zeta[i, 1], dt_hist,
+                                              kn, gn, ks, gs, mu)
+                    wall_zeta[i, 1] = z
+                    fxi += fn
+                    fyi += ft
+                    ti -= ri * ft
+                elif wall_t0[i, 1] >= 0:
+                    wall_t0[i, 1] = -1
+                    wall_zeta[i, 1] = 0.0
+            if has_right:
+                ov = ri - (width - xi)
+                if ov > 0.0:
+                    if wall_t0[i, 2] < 0:
+                        wall_t0[i, 2] = step
+                        wall_zeta[i, 2] = 0.0
+                    vt = -(vyi - wall_v) - ri * wi  # n = (-1, 0), s = (0, -1)
+                    fn, ft, z = contact_force(ov, -vxi, vt, wall_zeta[i, 2], dt_hist,
+                                              kn, gn, ks, gs, mu)
+                    wall_zeta[i, 2] = z
+                    fxi -= fn
+                    fyi -= ft
+                    ti -= ri * ft
+                elif wall_t0[i, 2] >= 0:
+                    wall_t0[i, 2] = -1
+                    wall_zeta[i, 2] = 0.0
+            force[i, 0] = fxi
+            force[i, 1] = fyi
+            torque[i] = ti
     for i in range(ulo, uhi):
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -147,94 +254,30 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, nb_start,
                         cross[p, 0] = 0.0
                         cross[p, 1] = 0.0
                         cross[p, 2] = 0.0
-        force[i, 0] += fxi
-        force[i, 1] += fyi
-        torque[i] += ti
-    # walls in their own loop: inside the pair loop their code slows the pairs (measured)
-    if not (has_base or has_left or has_right):
-        return
-    ylo = wall_y if has_base else -np.inf
-    xlo = 0.0 if has_left else -np.inf
-    xhi = width if has_right else np.inf
-    for i in range(ulo, uhi):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        ri = radius[i]
-        # one branch: in contact now or in the last step (history to drop)
-        if not ((yi - ri < ylo) | (xi - ri < xlo) | (xi + ri > xhi)
-                | ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
-            continue
-        vxi = vel[i, 0]
-        vyi = vel[i, 1]
-        wi = omega[i]
-        fxi = 0.0
-        fyi = 0.0
-        ti = 0.0
-        # infinite mass and diameter, same contact law; normal n points into the disk
-        if has_base:
-            ov = ri - (yi - wall_y)
-            if ov > 0.0:
-                if wall_t0[i, 0] < 0:
-                    wall_t0[i, 0] = step
-                    wall_zeta[i, 0] = 0.0
-                vt = -vxi - ri * wi  # n = (0, 1), s = (-1, 0)
-                fn, ft, z = contact_force(ov, vyi - wall_v, vt, wall_zeta[i, 0], dt_hist,
-                                          kn, gn, ks, gs, mu)
-                wall_zeta[i, 0] = z
-                fxi -= ft
-                fyi += fn
-                ti -= ri * ft
-            elif wall_t0[i, 0] >= 0:
-                wall_t0[i, 0] = -1
-                wall_zeta[i, 0] = 0.0
-        if has_left:
-            ov = ri - xi
-            if ov > 0.0:
-                if wall_t0[i, 1] < 0:
-                    wall_t0[i, 1] = step
-                    wall_zeta[i, 1] = 0.0
-                vt = (vyi - wall_v) - ri * wi  # n = (1, 0), s = (0, 1)
-                fn, ft, z = contact_force(ov, vxi, vt, wall_zeta[i, 1], dt_hist,
-                                          kn, gn, ks, gs, mu)
-                wall_zeta[i, 1] = z
-                fxi += fn
-                fyi += ft
-                ti -= ri * ft
-            elif wall_t0[i, 1] >= 0:
-                wall_t0[i, 1] = -1
-                wall_zeta[i, 1] = 0.0
-        if has_right:
-            ov = ri - (width - xi)
-            if ov > 0.0:
-                if wall_t0[i, 2] < 0:
-                    wall_t0[i, 2] = step
-                    wall_zeta[i, 2] = 0.0
-                vt = -(vyi - wall_v) - ri * wi  # n = (-1, 0), s = (0, -1)
-                fn, ft, z = contact_force(ov, -vxi, vt, wall_zeta[i, 2], dt_hist,
-                                          kn, gn, ks, gs, mu)
-                wall_zeta[i, 2] = z
-                fxi -= fn
-                fyi -= ft
-                ti -= ri * ft
-            elif wall_t0[i, 2] >= 0:
-                wall_t0[i, 2] = -1
-                wall_zeta[i, 2] = 0.0
-        force[i, 0] += fxi
-        force[i, 1] += fyi
-        torque[i] += ti
+        fxi += force[i, 0]
+        fyi += force[i, 1]
+        ti += torque[i]
+        force[i, 0] = fxi
+        force[i, 1] = fyi
+        torque[i] = ti
+        if inv_mass is not None:  # the fused second half kick (pruned at compile time)
+            vel[i, 0] = vxi + half * fxi * inv_mass[i]
+            vel[i, 1] = vyi + half * (fyi * inv_mass[i] - g)
+            omega[i] = wi + half * ti * inv_inertia[i]
 
 
 @jit
 def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta, nb_t0,
                    wall_zeta, wall_t0, step, dt_hist, fpar, ipar, wall_y, wall_v):
-    """All contact forces [mg] and torques [mg d] at the current positions, one thread.
+    """All contact forces [mg] and torques [mg d] at the current positions, one thread,
+    walls checked on every disk.
 
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
     loop, 0 for the first evaluation of a new state).
     """
-    _force_rows(0, pos.shape[0], None, pos, vel, omega, force, torque, radius, nb_start,
-                nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, step, dt_hist, fpar, ipar, wall_y,
-                wall_v)
+    _force_rows(0, pos.shape[0], None, pos, vel, omega, force, torque, radius, None, None,
+                nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, nb_j, -1, -1, step,
+                dt_hist, 0.0, fpar, ipar, wall_y, wall_v)
 
 
 @jit
@@ -270,19 +313,21 @@ def partition(nb_start, nb_j, nthreads):
 
 
 @jit(parallel=True)
-def compute_forces_parallel(bounds, cross_p, cross, pos, vel, omega, force, torque, radius,
-                            nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, step, dt_hist,
-                            fpar, ipar, wall_y, wall_v):
+def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force, torque,
+                            radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                            wall_list, use_list, step, dt_hist, fpar, ipar, wall_y, wall_v):
     """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
-    floating-point sums)."""
+    floating-point sums); block ``t`` owns rows ``bounds[t]:bounds[t+1]`` and, when
+    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``."""
     nt = bounds.shape[0] - 1
     for t in numba.prange(nt):
+        wl0 = wbounds[t] if use_list else -1
         _force_rows(bounds[t], bounds[t + 1], cross, pos, vel, omega, force, torque, radius,
-                    nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, step, dt_hist, fpar,
-                    ipar, wall_y, wall_v)
+                    None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
+                    wl0, wbounds[t + 1], step, dt_hist, 0.0, fpar, ipar, wall_y, wall_v)
     for k in range(cross_p.shape[0]):
-        p = cross_p[k]
-        j = nb_j[p]
+        p = U(cross_p[k])
+        j = U(nb_j[p])
         force[j, 0] -= cross[p, 0]
         force[j, 1] -= cross[p, 1]
         torque[j] -= cross[p, 2]
@@ -413,6 +458,12 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         istate[2] += 1
     nblk = max(nthreads, 1)
     bounds, cross_p = partition(nb_start, nb_j, nblk)
+    # wall candidates: valid while the base rests at base0 and until the disks have moved
+    # 1.5 skin (rebuilt at every Verlet rebuild, i.e. before they move skin / 2 from the
+    # reference, at each call and when a tap ends: at most skin / 2 + skin / 2 < 1.5 skin)
+    wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * skin, has_base,
+                                has_left, has_right)
+    wbounds = np.searchsorted(wall_list, bounds)
     cross = np.zeros((nb_j.shape[0] if nthreads > 1 else 0, 3))  # reactions across blocks
     db = np.empty(nblk + 1, np.int64)  # equal blocks of disks for the per-disk stages
     for t in range(nblk + 1):
@@ -459,6 +510,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             istate[0] = step
             done += 1
             break
+        rebuilt = False
         if maxd > trigger:
             nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p = build_verlet(
                 pos, radius, skin, nb_start, nb_j, nb_zeta, nb_t0)
@@ -467,17 +519,25 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             if nthreads > 1:
                 bounds, cross_p = partition(nb_start, nb_j, nthreads)
                 cross = np.zeros((nb_j.shape[0], 3))
+            rebuilt = True
+        if rebuilt or step == tap1 + 1:
+            wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * skin,
+                                        has_base, has_left, has_right)
+            wbounds = np.searchsorted(wall_list, bounds)
+        # during a tap the base moves: the walls are checked against every disk
+        use_list = step < tap0 or step > tap1
         if nthreads > 1:
-            compute_forces_parallel(bounds, cross_p, cross, pos, vel, omega, force, torque,
-                                    radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
-                                    step, dt, fpar, ipar, wall_y, wall_v)
-        else:
-            compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta,
-                           nb_t0, wall_zeta, wall_t0, step, dt, fpar, ipar, wall_y, wall_v)
-        if nthreads > 1:
+            compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force,
+                                    torque, radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta,
+                                    wall_t0, wall_list, use_list, step, dt, fpar, ipar, wall_y,
+                                    wall_v)
             _kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
-        else:
-            _kick(0, n, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+        else:  # forces and the second half kick in one pass
+            wl0 = 0 if use_list else -1
+            _force_rows(0, n, None, pos, vel, omega, force, torque, radius, inv_mass,
+                        inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                        wall_list, wl0, wall_list.shape[0], step, dt, g, fpar, ipar, wall_y,
+                        wall_v)
         istate[0] = step
         done += 1
         if track:
