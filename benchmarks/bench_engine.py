@@ -1,12 +1,14 @@
 """Engine benchmark: particle-steps per second, one core (and two threads at the largest size).
 
-Prints, for the paper's 512-disk deposition and for settled beds of 512, 8192 and 131072
-disks (same density, wider box, built by tiling the settled 512-disk bed, every other tile
-mirrored), the particle-steps
-per second with and without support tracking. If Debian's ``lmp`` (LAMMPS) is on the PATH,
-runs LAMMPS on the identical settled beds (``gran/hooke/history``, ``fix nve/sphere disc``,
-damping scaled by the effective mass as LAMMPS requires: 600/400 disk-disk, 300/200 walls;
-walls by ``fix wall/gran``) and prints the ratio side by side.
+Prints, for settled beds of 512, 8192 and 131072 disks at the paper's density (box width
+13.91 d per 512 disks; 512 and 8192 deposited with :func:`granarch.deposit`, 131072 built
+by tiling the deposited 8192-disk bed 16 times, every other tile mirrored), the
+particle-steps per second with and without support tracking; the depositions themselves
+are timed the first time they run (then cached in ``benchmarks/.cache``); and the
+paper's 512-disk deposition, with and without tracking. If Debian's ``lmp`` (LAMMPS) is on
+the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
+``fix nve/sphere disc``, damping scaled by the effective mass as LAMMPS requires: 600/400
+disk-disk, 300/200 walls; walls by ``fix wall/gran``) and prints the ratio side by side.
 
 Usage::
 
@@ -34,20 +36,26 @@ from granarch.engine.simulation import Simulation
 CACHE = Path(__file__).parent / ".cache"
 
 
-def settled_512(seed: int = 1) -> Simulation:
-    """The paper's bed, deposited and settled (cached on disk between benchmark runs)."""
+def settled(n: int = 512, seed: int = 1) -> Simulation:
+    """A deposited and settled bed of ``n`` disks at the paper's density (box 13.91 d per
+    512 disks), cached on disk between benchmark runs."""
     CACHE.mkdir(exist_ok=True)
-    f = CACHE / f"bed512-seed{seed}-{ga.__version__}.pkl"
+    f = CACHE / f"bed{n}-seed{seed}-{ga.__version__}.pkl"
     if f.exists():
         return Simulation.from_state(pickle.loads(f.read_bytes()))
     t = time.perf_counter()
-    sim = ga.deposit(512, 13.91, seed)
+    sim = ga.deposit(n, 13.91 * n / 512, seed)
     wall = time.perf_counter() - t
-    print(f"deposition of 512 disks: {wall:.1f} s wall (includes compilation), "
+    print(f"deposition of {n} disks: {wall:.1f} s wall (includes compilation), "
           f"t = {sim.last_settle.sim_time:.2f}, {sim.last_settle.steps} steps, "
-          f"{512 * sim.last_settle.steps / wall:.3g} particle-steps/s")
+          f"{n * sim.last_settle.steps / wall:.3g} particle-steps/s")
     f.write_bytes(pickle.dumps(sim.state_dict()))
     return sim
+
+
+def settled_512(seed: int = 1) -> Simulation:
+    """The paper's bed, deposited and settled."""
+    return settled(512, seed)
 
 
 def tiled(base: Simulation, k: int) -> Simulation:
@@ -176,14 +184,30 @@ def main(argv=None) -> int:
     import numba
 
     numba.set_num_threads(1)
-    base = settled_512()
-    sizes = [1, 16] if args.quick else [1, 16, 256]
+    # 512 and 8192: deposited beds; 131072: 16 copies of the deposited 8192 bed (depositing
+    # it would take hours; few seams, so few disks re-settle)
+    sizes = [(512, 1), (8192, 1)] if args.quick else [(512, 1), (8192, 1), (8192, 16)]
     print(f"{'bed':>22} {'granarch':>12} {'+tracking':>12} {'overhead':>9} {'LAMMPS':>10} "
           f"{'ratio':>6}")
+    # the paper's deposition (random initial state to rest), compiled beforehand
+    ga.deposit(32, 5.0, seed=0, height=20)
+    t = time.perf_counter()
+    dep = ga.deposit(512, 13.91, seed=1)
+    wall = time.perf_counter() - t
+    nsteps = dep.last_settle.steps
+    free = ga.random_initial(512, 13.91, 100.0, seed=1)
+    free.track_supports = False
+    t = time.perf_counter()
+    free.run(nsteps)
+    wall0 = time.perf_counter() - t
+    print(f"{'deposition 512':>22} {512 * nsteps / wall0:12.3g} {512 * nsteps / wall:12.3g} "
+          f"{wall / wall0 - 1:9.0%} {'':>10} {'':>6}  ({nsteps} steps, {wall:.1f} s)",
+          flush=True)
     threads_check = None
-    for k in sizes:
-        sim = base.copy() if k == 1 else tiled(base, k)
-        if k == sizes[-1]:
+    for n0, k in sizes:
+        base = settled(n0)
+        sim = base if k == 1 else tiled(base, k)
+        if (n0, k) == sizes[-1]:
             threads_check = sim
         steps = max(200, int(4e7 / sim.n / 8))
         r0 = rate(sim, steps, track=False)

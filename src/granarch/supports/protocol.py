@@ -280,14 +280,16 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
                     rj = radius[U(j)]
                     if not _touch(xi, yi, ri, xj, yj, rj):
                         continue
-                    age = nb_t0[U(full_p[q])]
-                    if best != UNDEFINED and (age > best_age or (age == best_age and j > best)):
-                        continue
                     if k_right:
                         ok = stable_on_disks(xi, yi, ri, xj, yj, rj, xr, yr, rr)
                     else:
                         ok = stable_on_disks(xi, yi, ri, xl, yl, rl, xj, yj, rj)
-                    if ok:
+                    if not ok:
+                        continue
+                    # the age only for a candidate that passes: a disk stuck in (c) repeats
+                    # this search every step, mostly in vain
+                    age = nb_t0[U(full_p[q])]
+                    if best == UNDEFINED or age < best_age or (age == best_age and j < best):
                         best = j
                         best_age = age
                 if k_right:
