@@ -177,7 +177,7 @@ def test_contact_history_survives_neighbour_list_rebuilds():
         sim = ga.Simulation.from_arrays([[0.0, 5.0], [1.0, 5.1]],
                                         [[10.5, 0.0], [9.5, 0.0]], omega=[2.0, -1.0],
                                         box=box, gravity=0.0, skin=skin,
-                                        track_supports=False)
+                                        adaptive_skin=False, track_supports=False)
         r0 = sim.rebuilds
         zs = []
         for _ in range(150):
@@ -258,6 +258,38 @@ def test_settled_bed_stays_settled(small_bed):
     np.testing.assert_array_equal(sim.left, left)
     np.testing.assert_array_equal(sim.right, right)
     assert sim.kinetic_energy() < 1e-6 * sim.n
+
+
+def test_adaptive_skin_follows_the_fastest_disk():
+    from granarch.engine.kernel import SKIN_K, SKIN_MIN, choose_skin
+
+    v = np.zeros((3, 2))
+    assert choose_skin(v, 0.3, True) == SKIN_MIN
+    v[1] = (0.6, 0.8)  # speed 1
+    assert choose_skin(v, 0.3, True) == pytest.approx(SKIN_K)
+    v[2] = (0.0, -100.0)
+    assert choose_skin(v, 0.3, True) == 0.3
+    assert choose_skin(np.zeros((3, 2)), 0.3, False) == 0.3
+
+
+def test_adaptive_skin_misses_no_contact():
+    """A falling, colliding bed with the adaptive skin and with a fixed one: the same run to
+    rounding (a contact missed by a too short list would change it at once)."""
+    out = []
+    for adapt in (True, False):
+        sim = ga.random_initial(n=60, width=5.0, height=30.0, seed=4, adaptive_skin=adapt)
+        sim.run(40_000)
+        out.append((sim.positions.copy(), sim.rebuilds, sim.list_skin))
+    np.testing.assert_allclose(out[0][0], out[1][0], atol=1e-8)
+    assert out[1][2] == 0.3
+    assert out[0][2] < 0.3  # the adaptive list did change its skin
+
+
+def test_settled_bed_lists_few_pairs(small_bed):
+    sim = small_bed.copy()
+    assert sim.list_skin < 0.05
+    sim.run(1000)
+    assert sim.list_skin < 0.05
 
 
 # ---------------------------------------------------------------- bad input

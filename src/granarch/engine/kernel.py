@@ -18,9 +18,10 @@ Integer state ``istate`` (int64 array, updated in place):
 ====  =======================================================
 
 Float parameters ``fpar``: dt, gravity, kn, gamma_n, ks, gamma_s, mu, width, base_y,
-ceiling, skin, tap amplitude A, tap angular frequency w, air speed. Integer flags
-``ipar``: has_base, has_left, has_right, track supports, stop when settled, settle window,
-tap start step, tap end step, force a rebuild now, threads of the force loop (1: serial).
+ceiling, skin (the largest), tap amplitude A, tap angular frequency w, air speed. Integer
+flags ``ipar``: has_base, has_left, has_right, track supports, stop when settled, settle
+window, tap start step, tap end step, force a rebuild now, threads of the force loop (1:
+serial), adaptive skin.
 """
 
 from __future__ import annotations
@@ -47,7 +48,25 @@ U = np.uint64
 (F_DT, F_G, F_KN, F_GN, F_KS, F_GS, F_MU, F_W, F_BASE, F_CEIL, F_SKIN, F_AMP, F_OMEGA,
  F_AIRV) = range(14)
 (I_BASE, I_LEFT, I_RIGHT, I_TRACK, I_STOP, I_WINDOW, I_TAP0, I_TAP1, I_REBUILD,
- I_THREADS) = range(10)
+ I_THREADS, I_ADAPT) = range(11)
+
+# adaptive skin [d]: SKIN_K sqrt(v_max) between SKIN_MIN and the simulation's skin; the
+# minimum of (rebuild cost ~ v_max / skin) + (pair cost ~ skin), both measured at 512 disks
+SKIN_MIN = 0.01
+SKIN_K = 0.07
+
+
+@jit
+def choose_skin(vel, skin_max, adapt):
+    """Skin [d] of the next Verlet list: ``skin_max``, or with ``adapt`` the cheapest for the
+    fastest disk's speed (any skin is exact: the list is rebuilt before a disk can move half
+    of it)."""
+    if not adapt:
+        return skin_max
+    v2 = 0.0
+    for i in range(U(0), U(vel.shape[0])):
+        v2 = max(v2, vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
+    return min(skin_max, max(SKIN_MIN, SKIN_K * math.sqrt(math.sqrt(v2))))
 
 
 @jit(inline="always")
@@ -423,8 +442,10 @@ def _supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb
 @jit
 def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos,
               nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p, wall_zeta, wall_t0,
-              left, right, istate, fpar, ipar, nsteps):
+              left, right, istate, fstate, fpar, ipar, nsteps):
     """Advance ``nsteps`` velocity-Verlet steps (fewer if settled or on error).
+
+    ``fstate[0]`` is the skin [d] of the current Verlet list (updated at each rebuild).
 
     All arrays are updated in place except the Verlet list, which a rebuild replaces: the
     (possibly new) list is returned as the seven arrays of
@@ -448,20 +469,24 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     tap0 = ipar[I_TAP0]
     tap1 = ipar[I_TAP1]
     airv2 = fpar[F_AIRV] ** 2
-    trigger = (0.5 * skin) ** 2
+    adapt = ipar[I_ADAPT] != 0
+    cur = fstate[0]  # the skin of the list in hand
     done = 0
     nthreads = ipar[I_THREADS]
     if ipar[I_REBUILD] != 0:
+        cur = choose_skin(vel, skin, adapt)
         nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p = build_verlet(
-            pos, radius, skin, nb_start, nb_j, nb_zeta, nb_t0)
+            pos, radius, cur, nb_start, nb_j, nb_zeta, nb_t0)
         ref_pos[:, :] = pos
         istate[2] += 1
+        fstate[0] = cur
+    trigger = (0.5 * cur) ** 2
     nblk = max(nthreads, 1)
     bounds, cross_p = partition(nb_start, nb_j, nblk)
     # wall candidates: valid while the base rests at base0 and until the disks have moved
     # 1.5 skin (rebuilt at every Verlet rebuild, i.e. before they move skin / 2 from the
     # reference, at each call and when a tap ends: at most skin / 2 + skin / 2 < 1.5 skin)
-    wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * skin, has_base,
+    wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * cur, has_base,
                                 has_left, has_right)
     wbounds = np.searchsorted(wall_list, bounds)
     cross = np.zeros((nb_j.shape[0] if nthreads > 1 else 0, 3))  # reactions across blocks
@@ -512,16 +537,19 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             break
         rebuilt = False
         if maxd > trigger:
+            cur = choose_skin(vel, skin, adapt)
             nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p = build_verlet(
-                pos, radius, skin, nb_start, nb_j, nb_zeta, nb_t0)
+                pos, radius, cur, nb_start, nb_j, nb_zeta, nb_t0)
             ref_pos[:, :] = pos
             istate[2] += 1
+            fstate[0] = cur
+            trigger = (0.5 * cur) ** 2
             if nthreads > 1:
                 bounds, cross_p = partition(nb_start, nb_j, nthreads)
                 cross = np.zeros((nb_j.shape[0], 3))
             rebuilt = True
         if rebuilt or step == tap1 + 1:
-            wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * skin,
+            wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * cur,
                                         has_base, has_left, has_right)
             wbounds = np.searchsorted(wall_list, bounds)
         # during a tap the base moves: the walls are checked against every disk

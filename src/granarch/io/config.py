@@ -140,7 +140,10 @@ class IntegrationConfig:
         Time step [sqrt(d/g)]. Paper: 1e-4. Checked against the contact time when the
         simulation is built.
     skin : float
-        Verlet-list skin [d]. 0.3.
+        Verlet-list skin [d] (the largest, with ``adaptive_skin``). 0.3.
+    adaptive_skin : bool
+        Choose the skin at each rebuild from the fastest disk's speed (exact either way;
+        faster on settled beds). true.
     settle_window : int
         Steps with unchanged supports that define rest [steps]. Paper: 10^4.
     max_settle_time : float
@@ -153,6 +156,7 @@ class IntegrationConfig:
 
     dt: float = 1.0e-4
     skin: float = 0.3
+    adaptive_skin: bool = True
     settle_window: int = 10_000
     max_settle_time: float = 200.0
     air_speed: float = 0.1
@@ -161,6 +165,9 @@ class IntegrationConfig:
         for k in ("dt", "skin", "max_settle_time"):
             object.__setattr__(self, k, _num(f"integration.{k}", getattr(self, k), lo=0,
                                              lo_open=True))
+        if not isinstance(self.adaptive_skin, bool):
+            raise ConfigError(f"integration.adaptive_skin must be true or false, got "
+                              f"{self.adaptive_skin!r}")
         object.__setattr__(self, "settle_window", _num(
             "integration.settle_window", self.settle_window, lo=1, integer=True))
         object.__setattr__(self, "air_speed", _num("integration.air_speed", self.air_speed,
@@ -354,6 +361,7 @@ class RunConfig:
         """Keyword arguments for :meth:`granarch.Simulation.from_arrays`."""
         i = self.integration
         return {"params": self.contact_params(), "dt": i.dt, "skin": i.skin,
+                "adaptive_skin": i.adaptive_skin,
                 "settle_window": i.settle_window, "air_speed": i.air_speed}
 
 
