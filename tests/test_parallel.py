@@ -22,6 +22,22 @@ def test_two_threads_match_one_thread():
     assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
 
 
+def test_blocked_serial_pass_matches_two_threads():
+    """More disks than one block of the one-thread force pass (its support rules run block
+    by block): the same run as the two-thread path, whose rules run after the whole pass."""
+    from granarch.engine.kernel import SERIAL_BLOCK
+
+    a = ga.random_initial(2 * SERIAL_BLOCK + 500, 130.0, 30.0, 4, velocity_std=0.5)
+    a.run(20_000)  # the lowest layers land
+    b = a.copy()
+    b.threads = 2
+    a.run(2000)
+    b.run(2000)
+    assert np.abs(a.positions - b.positions).max() < 1e-8
+    assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
+    assert (a.left != -2).sum() > 200  # the protocol did assign supports
+
+
 def test_two_threads_are_deterministic():
     a = _bed()
     a.threads = 2

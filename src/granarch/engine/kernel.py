@@ -38,6 +38,10 @@ from .neighbours import build_verlet
 
 ERR_NONE, ERR_NONFINITE, ERR_ESCAPED = 0, 1, 2
 
+# disks per block of the one-thread force pass (a block's disks, pairs and lists, about
+# 300 kB, stay in a 512 kB L2 cache until their support rules have run)
+SERIAL_BLOCK = 1024
+
 # Hot loops index with unsigned integers: a signed index makes Numba emit the negative-index
 # wrap-around (a shift, a mask and an add per access) and keeps shapes in registers; casting
 # made the pair loop 18 % faster (measured at 512 disks). Mixed int64/uint64 arithmetic
@@ -100,9 +104,9 @@ def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_l
 
 
 @jit
-def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, inv_mass, inv_inertia,
-                nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list, wl_lo, wl_hi,
-                step, dt_hist, g, fpar, ipar, wall_y, wall_v):
+def _force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
+                inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
+                wl_lo, wl_hi, step, dt_hist, g, fpar, ipar, wall_y, wall_v):
     """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
     in rows ``lo:hi`` of the half Verlet list (gravity excluded).
 
@@ -118,6 +122,9 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, inv_mass,
     contact can add to ``force[i]`` and nothing later reads disk ``i``; the result is the same
     as a separate kick, bit for bit, without a second pass over the disks (which at large N
     comes from main memory). ``inv_mass=None`` compiles a version without it.
+
+    With ``zero`` the forces of disks ``lo:hi`` are set to zero first; without, the caller
+    has zeroed every disk (blocks of rows run one after the other add to later blocks).
 
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
     loop, 0 for the first evaluation of a new state). Updates the pair and wall history
@@ -136,10 +143,11 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, inv_mass,
     one = U(1)
     ulo = U(lo)
     uhi = U(hi)
-    for i in range(ulo, uhi):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
-        torque[i] = 0.0
+    if zero:
+        for i in range(ulo, uhi):
+            force[i, 0] = 0.0
+            force[i, 1] = 0.0
+            torque[i] = 0.0
     # walls first and in their own loop: inside the pair loop their code slows the pairs
     # (measured), and the fused kick needs each disk's force complete at the end of its row
     if has_base or has_left or has_right:
@@ -213,9 +221,9 @@ def _force_rows(lo, hi, cross, pos, vel, omega, force, torque, radius, inv_mass,
                 elif wall_t0[i, 2] >= 0:
                     wall_t0[i, 2] = -1
                     wall_zeta[i, 2] = 0.0
-            force[i, 0] = fxi
-            force[i, 1] = fyi
-            torque[i] = ti
+            force[i, 0] += fxi
+            force[i, 1] += fyi
+            torque[i] += ti
     for i in range(ulo, uhi):
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -294,7 +302,7 @@ def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_ze
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
     loop, 0 for the first evaluation of a new state).
     """
-    _force_rows(0, pos.shape[0], None, pos, vel, omega, force, torque, radius, None, None,
+    _force_rows(0, pos.shape[0], True, None, pos, vel, omega, force, torque, radius, None, None,
                 nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, nb_j, -1, -1, step,
                 dt_hist, 0.0, fpar, ipar, wall_y, wall_v)
 
@@ -341,9 +349,9 @@ def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, fo
     nt = bounds.shape[0] - 1
     for t in numba.prange(nt):
         wl0 = wbounds[t] if use_list else -1
-        _force_rows(bounds[t], bounds[t + 1], cross, pos, vel, omega, force, torque, radius,
-                    None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
-                    wl0, wbounds[t + 1], step, dt_hist, 0.0, fpar, ipar, wall_y, wall_v)
+        _force_rows(bounds[t], bounds[t + 1], True, cross, pos, vel, omega, force, torque,
+                    radius, None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                    wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, fpar, ipar, wall_y, wall_v)
     for k in range(cross_p.shape[0]):
         p = U(cross_p[k])
         j = U(nb_j[p])
@@ -354,10 +362,11 @@ def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, fo
 
 @jit
 def _drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos, radius,
-           dt, g, xlo_w, xhi_w, ylo_w, ceiling):
-    """Half kick and drift of disks ``lo:hi``. Returns the largest squared displacement since
-    the last rebuild, the sum of them (non-finite if any value is), and the number of
-    box-limit violations."""
+           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero):
+    """Half kick and drift of disks ``lo:hi`` (then, with ``zero``, their forces are set to
+    zero for the next force pass). Returns the largest squared displacement since the last
+    rebuild, the sum of them (non-finite if any value is), and the number of box-limit
+    violations."""
     half = 0.5 * dt
     maxd = 0.0
     acc = 0.0
@@ -366,6 +375,10 @@ def _drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_po
         vx = vel[i, 0] + half * force[i, 0] * inv_mass[i]
         vy = vel[i, 1] + half * (force[i, 1] * inv_mass[i] - g)
         omega[i] += half * torque[i] * inv_inertia[i]
+        if zero:
+            force[i, 0] = 0.0
+            force[i, 1] = 0.0
+            torque[i] = 0.0
         x = pos[i, 0] + dt * vx
         y = pos[i, 1] + dt * vy
         vel[i, 0] = vx
@@ -400,7 +413,8 @@ def _drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inert
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
         a, b, c = _drift(db[t], db[t + 1], pos, vel, omega, force, torque, inv_mass,
-                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling)
+                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling,
+                         False)
         out[t, 0] = a
         out[t, 1] = b
         out[t, 2] = c
@@ -489,6 +503,14 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * cur, has_base,
                                 has_left, has_right)
     wbounds = np.searchsorted(wall_list, bounds)
+    # one thread: the force pass runs in blocks of rows, each followed by the support rules
+    # of its disks while their data are still in cache (after block k every contact of its
+    # disks has been computed and they have been kicked: the rules read nothing else)
+    nsb = (n + SERIAL_BLOCK - 1) // SERIAL_BLOCK
+    sb = np.empty(nsb + 1, np.int64)
+    for t in range(nsb + 1):
+        sb[t] = min(n, t * SERIAL_BLOCK)
+    swb = np.searchsorted(wall_list, sb)
     cross = np.zeros((nb_j.shape[0] if nthreads > 1 else 0, 3))  # reactions across blocks
     db = np.empty(nblk + 1, np.int64)  # equal blocks of disks for the per-disk stages
     for t in range(nblk + 1):
@@ -509,7 +531,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         else:
             maxd, acc, nout = _drift(0, n, pos, vel, omega, force, torque, inv_mass,
                                      inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w,
-                                     ceiling)
+                                     ceiling, True)
         bad = -1
         code = ERR_NONE
         if not (acc < np.inf):  # a NaN or an infinity anywhere poisons the sum
@@ -552,6 +574,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * cur,
                                         has_base, has_left, has_right)
             wbounds = np.searchsorted(wall_list, bounds)
+            swb = np.searchsorted(wall_list, sb)
         # during a tap the base moves: the walls are checked against every disk
         use_list = step < tap0 or step > tap1
         if nthreads > 1:
@@ -560,23 +583,28 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                                     wall_t0, wall_list, use_list, step, dt, fpar, ipar, wall_y,
                                     wall_v)
             _kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
-        else:  # forces and the second half kick in one pass
-            wl0 = 0 if use_list else -1
-            _force_rows(0, n, None, pos, vel, omega, force, torque, radius, inv_mass,
-                        inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
-                        wall_list, wl0, wall_list.shape[0], step, dt, g, fpar, ipar, wall_y,
-                        wall_v)
-        istate[0] = step
-        done += 1
-        if track:
-            if nthreads > 1:
+            if track:
                 changed, flying = _supports_parallel(db, out, pos, vel, radius, full_start,
                                                      full_j, full_p, nb_t0, wall_t0, left,
                                                      right, width, airv2)
-            else:
-                changed, flying = update_supports(pos, vel, radius, full_start, full_j,
-                                                  full_p, nb_t0, wall_t0, left, right, width,
-                                                  0, n, airv2)
+        else:  # forces, second half kick and supports in one pass, block by block
+            changed = 0
+            flying = False
+            for b in range(nsb):
+                wl0 = swb[b] if use_list else -1
+                _force_rows(sb[b], sb[b + 1], False, None, pos, vel, omega, force, torque,
+                            radius, inv_mass, inv_inertia, nb_start, nb_j, nb_zeta, nb_t0,
+                            wall_zeta, wall_t0, wall_list, wl0, swb[b + 1], step, dt, g, fpar,
+                            ipar, wall_y, wall_v)
+                if track:
+                    c, f = update_supports(pos, vel, radius, full_start, full_j, full_p,
+                                           nb_t0, wall_t0, left, right, width, sb[b],
+                                           sb[b + 1], airv2)
+                    changed += c
+                    flying = flying or f
+        istate[0] = step
+        done += 1
+        if track:
             istate[6] = changed
             # a disk with no support at all that still flies (fast, or touching nothing) keeps
             # the clock at zero, so a bed in flight after a strong tap is never settled
