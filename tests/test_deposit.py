@@ -1,10 +1,12 @@
 """Deposition to rest: the invariants of the support arrays after settling.
 
-Measured (seed 3, 100 disks, 6 d box): 7 of 100 disks end without two supports; for every
+Measured (seed 3, 100 disks, 6 d box): 10 of 100 disks end without two supports; for every
 one of them no pair of its current contacts passes the chord test, so it is physics (disks
 held by friction or "supported from above", paper Fig. 2), not a protocol fault. The
-paper's bed (seed 1): 48 of 512 (9.4 %); 35 have no stabilizing pair, 13 sit in case (c)
+paper's bed (seed 1): 42 of 512 (8.2 %); 36 have no stabilizing pair, 6 sit in case (c)
 with a single support that is in none of their stabilizing pairs (see the test below).
+(Earlier builds, whose sums ran in another order, gave 7 and 48 of which 13 in (c): the
+deposition is chaotic, the counts are statistics.)
 """
 
 from __future__ import annotations
