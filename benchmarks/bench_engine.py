@@ -113,7 +113,11 @@ def rate(sim: Simulation, steps: int, track: bool, threads: int = 1) -> float:
     return sim.n * steps / (time.perf_counter() - t)
 
 
-def lammps_rate(sim: Simulation, steps: int, threads: int = 1) -> float | None:
+def lammps_rate(sim: Simulation, steps: int, threads: int = 1,
+                skin: float | None = None) -> float | None:
+    """LAMMPS on the same bed; ``skin`` [d] of its neighbour list (by default the skin of
+    granarch's list in hand, so both engines list the same pairs)."""
+    skin = sim.list_skin if skin is None else skin
     lmp = shutil.which("lmp") or shutil.which("lmp_serial")
     if lmp is None:
         return None
@@ -142,7 +146,7 @@ comm_modify vel yes
 read_data {data}
 pair_style gran/hooke/history {kn} {ks} {2 * p.gamma_n} {2 * p.gamma_s} {p.mu} 1
 pair_coeff * *
-neighbor 0.3 bin
+neighbor {skin} bin
 neigh_modify delay 0 every 1 check yes
 fix 1 all nve/sphere disc
 fix 2 all gravity 1.0 vector 0 -1 0
