@@ -68,6 +68,7 @@ def test_replace_by_dotted_key():
     ({"contact": {"kn": float("inf")}}, r"contact\.kn must be finite"),
     ({"integration": {"dt": 0.0}}, r"integration\.dt must be > 0"),
     ({"integration": {"settle_window": True}}, r"integration\.settle_window must be an integer"),
+    ({"integration": {"adaptive_skin": 1}}, r"integration\.adaptive_skin must be true or false"),
     ({"seed": -1}, r"seed must be >= 0"),
 ])
 def test_bad_values_name_the_key(d, message):
@@ -85,6 +86,12 @@ def test_load_config_names_the_file(tmp_path):
         load_config(p)
     with pytest.raises(ConfigError, match=r"missing\.toml: cannot read"):
         load_config(tmp_path / "missing.toml")
+
+
+def test_adaptive_skin_reaches_the_simulation():
+    kw = RunConfig.from_dict({"integration": {"adaptive_skin": False}}).sim_kwargs()
+    assert kw["adaptive_skin"] is False
+    assert RunConfig().sim_kwargs()["adaptive_skin"] is True
 
 
 def test_config_error_is_a_value_error():
