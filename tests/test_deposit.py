@@ -87,7 +87,11 @@ def test_deposit_report(small_bed):
     np.testing.assert_array_equal(rep.unsupported, small_bed.unsupported())
 
 
-def test_supports_unchanged_over_the_final_window():
+@pytest.mark.parametrize("bed", [
+    pytest.param((SMALL_N, SMALL_WIDTH, SMALL_HEIGHT, SMALL_SEED), id="small"),
+    pytest.param((512, 13.91, 100.0, 1), id="paper", marks=pytest.mark.slow),
+])
+def test_supports_unchanged_over_the_final_window(bed):
     """The arrays are unchanged over the final 10^4 steps of a deposition, seen from outside
     the kernel's counter: snapshots every 1000 steps.
 
@@ -95,7 +99,8 @@ def test_supports_unchanged_over_the_final_window():
     and slow creep can still move a support later (measured: in the 100-disk bed, disks
     still rattling at ~5e-3 sqrt(gd) made one disk lose a support 9000 steps after rest).
     """
-    sim = ga.random_initial(n=SMALL_N, width=SMALL_WIDTH, height=SMALL_HEIGHT, seed=SMALL_SEED)
+    n, width, height, seed = bed
+    sim = ga.random_initial(n=n, width=width, height=height, seed=seed)
     snaps = []
 
     def snap(_k: int) -> None:
