@@ -52,20 +52,24 @@ def _collide_disks(dt: float, v: float = 1.0) -> float:
     return float(sim.velocities[1, 0] - sim.velocities[0, 0]) / v
 
 
-def _collide_wall(dt: float, wall: str, v: float = 1.0) -> float:
-    # a unit disk that just touches the base (or a side wall) at t = 0, moving into it
+def _collide_wall(dt: float, wall: str, v: float = 1.0, gap: float = 0.0,
+                  chunks: int = 1) -> float:
+    # a unit disk ``gap`` d from the base (or a side wall) at t = 0, moving into it; run for
+    # 0.05 time units after it arrives, in ``chunks`` calls
     if wall == "base":
         box = ga.Box(width=10.0, walls=False, base=True)
-        pos, vel, axis, sign = [[5.0, 0.5]], [[0.0, -v]], 1, 1.0
+        pos, vel, axis, sign = [[5.0, 0.5 + gap]], [[0.0, -v]], 1, 1.0
     elif wall == "left":
         box = ga.Box(width=10.0, base=False, right_wall=False, left_wall=True)
-        pos, vel, axis, sign = [[0.5, 5.0]], [[-v, 0.0]], 0, 1.0
+        pos, vel, axis, sign = [[0.5 + gap, 5.0]], [[-v, 0.0]], 0, 1.0
     else:
         box = ga.Box(width=10.0, base=False, right_wall=True, left_wall=False)
-        pos, vel, axis, sign = [[9.5, 5.0]], [[v, 0.0]], 0, -1.0
+        pos, vel, axis, sign = [[9.5 - gap, 5.0]], [[v, 0.0]], 0, -1.0
     sim = ga.Simulation.from_arrays(pos, vel, box=box, dt=dt, gravity=0.0,
                                     track_supports=False)
-    sim.run(int(round(0.05 / dt)))
+    steps = int(round((0.05 + gap / v) / dt))
+    for k in range(chunks):
+        sim.run(steps * (k + 1) // chunks - steps * k // chunks)
     assert len(sim.contacts()["wall"]) == 0
     return sign * float(sim.velocities[0, axis]) / v
 
@@ -121,21 +125,8 @@ def test_disk_from_afar_meets_the_wall(wall):
     """The wall loop visits only disks near a wall; a disk that starts 3 d away (far outside
     that list) and comes in fast, run in uneven chunks, still bounces off with the wall's
     restitution."""
-    v, dt = 2.0, 1e-4
-    if wall == "base":
-        box = ga.Box(width=10.0, walls=False, base=True)
-        pos, vel, axis, sign = [[5.0, 3.5]], [[0.0, -v]], 1, 1.0
-    elif wall == "left":
-        box = ga.Box(width=10.0, base=False, right_wall=False, left_wall=True)
-        pos, vel, axis, sign = [[3.5, 5.0]], [[-v, 0.0]], 0, 1.0
-    else:
-        box = ga.Box(width=10.0, base=False, right_wall=True, left_wall=False)
-        pos, vel, axis, sign = [[6.5, 5.0]], [[v, 0.0]], 0, -1.0
-    sim = ga.Simulation.from_arrays(pos, vel, box=box, dt=dt, gravity=0.0,
-                                    track_supports=False)
-    for _ in range(20):
-        sim.run(777)
-    e = sign * float(sim.velocities[0, axis]) / v
+    dt = 1e-4
+    e = _collide_wall(dt, wall, v=2.0, gap=3.0, chunks=13)
     e_an = analytic_restitution(P.kn, P.gamma_n, 1.0)
     assert abs(e - e_an) <= _dt_bound(P.gamma_n, 1.0, e_an, dt)
 

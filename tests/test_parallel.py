@@ -11,15 +11,18 @@ def _bed(n=600, width=30.0, seed=4):
     return sim
 
 
-def test_two_threads_match_one_thread():
-    a = _bed()
+def _same_run_on_two_threads(a: ga.Simulation, steps: int = 2000) -> None:
     b = a.copy()
     b.threads = 2
-    a.run(2000)
-    b.run(2000)
+    a.run(steps)
+    b.run(steps)
     # the same forces up to the order of floating-point sums: trajectories agree closely
     assert np.abs(a.positions - b.positions).max() < 1e-8
     assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
+
+
+def test_two_threads_match_one_thread():
+    _same_run_on_two_threads(_bed())
 
 
 def test_blocked_serial_pass_matches_two_threads():
@@ -29,12 +32,7 @@ def test_blocked_serial_pass_matches_two_threads():
 
     a = ga.random_initial(2 * SERIAL_BLOCK + 500, 130.0, 30.0, 4, velocity_std=0.5)
     a.run(20_000)  # the lowest layers land
-    b = a.copy()
-    b.threads = 2
-    a.run(2000)
-    b.run(2000)
-    assert np.abs(a.positions - b.positions).max() < 1e-8
-    assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
+    _same_run_on_two_threads(a)
     assert (a.left != -2).sum() > 200  # the protocol did assign supports
 
 

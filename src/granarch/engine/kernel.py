@@ -172,55 +172,44 @@ def _force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv
             fxi = 0.0
             fyi = 0.0
             ti = 0.0
-            # infinite mass and diameter, same contact law; normal n points into the disk
-            if has_base:
-                ov = ri - (yi - wall_y)
+            # infinite mass and diameter, same contact law; normal n points into the disk,
+            # (tx, ty) is the tangent along which vt is measured
+            for w in range(3):  # base, left wall, right wall
+                if w == 0:
+                    if not has_base:
+                        continue
+                    ov = ri - (yi - wall_y)
+                    vn = vyi - wall_v
+                    vt = -vxi - ri * wi
+                    nx, ny, tx, ty = 0.0, 1.0, -1.0, 0.0
+                elif w == 1:
+                    if not has_left:
+                        continue
+                    ov = ri - xi
+                    vn = vxi
+                    vt = (vyi - wall_v) - ri * wi
+                    nx, ny, tx, ty = 1.0, 0.0, 0.0, 1.0
+                else:
+                    if not has_right:
+                        continue
+                    ov = ri - (width - xi)
+                    vn = -vxi
+                    vt = -(vyi - wall_v) - ri * wi
+                    nx, ny, tx, ty = -1.0, 0.0, 0.0, -1.0
+                uw = U(w)
                 if ov > 0.0:
-                    if wall_t0[i, 0] < 0:
-                        wall_t0[i, 0] = step
-                        wall_zeta[i, 0] = 0.0
-                    vt = -vxi - ri * wi  # n = (0, 1), s = (-1, 0)
-                    fn, ft, z = contact_force(ov, vyi - wall_v, vt, wall_zeta[i, 0], dt_hist,
-                                              kn, gn, ks, gs, mu)
-                    wall_zeta[i, 0] = z
-                    fxi -= ft
-                    fyi += fn
+                    if wall_t0[i, uw] < 0:
+                        wall_t0[i, uw] = step
+                        wall_zeta[i, uw] = 0.0
+                    fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, kn, gn, ks,
+                                              gs, mu)
+                    wall_zeta[i, uw] = z
+                    fxi += fn * nx + ft * tx
+                    fyi += fn * ny + ft * ty
                     ti -= ri * ft
-                elif wall_t0[i, 0] >= 0:
-                    wall_t0[i, 0] = -1
-                    wall_zeta[i, 0] = 0.0
-            if has_left:
-                ov = ri - xi
-                if ov > 0.0:
-                    if wall_t0[i, 1] < 0:
-                        wall_t0[i, 1] = step
-                        wall_zeta[i, 1] = 0.0
-                    vt = (vyi - wall_v) - ri * wi  # n = (1, 0), s = (0, 1)
-                    fn, ft, z = contact_force(ov, vxi, vt, wall_zeta[i, 1], dt_hist,
-                                              kn, gn, ks, gs, mu)
-                    wall_zeta[i, 1] = z
-                    fxi += fn
-                    fyi += ft
-                    ti -= ri * ft
-                elif wall_t0[i, 1] >= 0:
-                    wall_t0[i, 1] = -1
-                    wall_zeta[i, 1] = 0.0
-            if has_right:
-                ov = ri - (width - xi)
-                if ov > 0.0:
-                    if wall_t0[i, 2] < 0:
-                        wall_t0[i, 2] = step
-                        wall_zeta[i, 2] = 0.0
-                    vt = -(vyi - wall_v) - ri * wi  # n = (-1, 0), s = (0, -1)
-                    fn, ft, z = contact_force(ov, -vxi, vt, wall_zeta[i, 2], dt_hist,
-                                              kn, gn, ks, gs, mu)
-                    wall_zeta[i, 2] = z
-                    fxi -= fn
-                    fyi -= ft
-                    ti -= ri * ft
-                elif wall_t0[i, 2] >= 0:
-                    wall_t0[i, 2] = -1
-                    wall_zeta[i, 2] = 0.0
+                elif wall_t0[i, uw] >= 0:
+                    wall_t0[i, uw] = -1
+                    wall_zeta[i, uw] = 0.0
             force[i, 0] += fxi
             force[i, 1] += fyi
             torque[i] += ti
