@@ -77,7 +77,8 @@ def _check_settled_bed(sim: ga.Simulation, max_unsupported_fraction: float) -> d
 
 def test_small_deposit_supports_are_contacts_above_chords(small_bed):
     out = _check_settled_bed(small_bed, max_unsupported_fraction=0.15)
-    assert out["unsupported"] >= 0
+    # the count the checks ran on is the one the settle report gives
+    assert out["unsupported"] == len(small_bed.last_settle.unsupported)
 
 
 def test_deposit_report(small_bed):

@@ -210,6 +210,11 @@ def cmd_anneal(args) -> int:
     from ..experiments.runner import run
 
     cfg = _load_cfg(args.config).replace(**{"protocol.kind": "anneal"})
+    return _run_to_archive(run, cfg, args)
+
+
+def _run_to_archive(run, cfg, args) -> int:
+    """Run ``cfg`` into the archive ``args.output`` (anneal and fixed share this)."""
     out = Path(args.output)
     run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
     _say(args, f"wrote {out}")
@@ -239,10 +244,7 @@ def cmd_fixed(args) -> int:
             raise FileNotFoundError(f"--start archive {start} not found")
         over["protocol.start"] = str(start.resolve())
     cfg = _load_cfg(args.config).replace(**over)
-    out = Path(args.output)
-    run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
-    _say(args, f"wrote {out}")
-    return 0
+    return _run_to_archive(run, cfg, args)
 
 
 def add_resume(p):
