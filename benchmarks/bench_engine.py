@@ -10,15 +10,22 @@ the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
 ``fix nve/sphere disc``, damping scaled by the effective mass as LAMMPS requires: 600/400
 disk-disk, 300/200 walls; walls by ``fix wall/gran``) and prints the ratio side by side.
 
+Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
+disks whose outcome cannot have changed) and with the debug switch
+:func:`granarch.engine.kernel.exact_every_step` (every rule on every disk every step), the
+cost the skip saves.
+
 Usage::
 
-    python benchmarks/bench_engine.py            # everything
-    python benchmarks/bench_engine.py --quick    # 512 and 8192 only, no LAMMPS at 131072
+    python benchmarks/bench_engine.py                 # everything
+    python benchmarks/bench_engine.py --quick         # 512 and 8192 only
+    python benchmarks/bench_engine.py --sizes 512     # the paper's bed only (and its deposition)
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import pickle
 import shutil
@@ -31,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 import granarch as ga
+from granarch.engine import kernel
 from granarch.engine.simulation import Simulation
 
 CACHE = Path(__file__).parent / ".cache"
@@ -104,19 +112,31 @@ def tiled(base: Simulation, k: int) -> Simulation:
     return sim
 
 
-def rate(sim: Simulation, steps: int, track: bool, threads: int = 1) -> float:
-    sim.track_supports = track
-    sim.threads = threads
-    sim.run(200)  # compile / warm up
-    t = time.perf_counter()
-    sim.run(steps)
-    return sim.n * steps / (time.perf_counter() - t)
+def rate(sim: Simulation, steps: int, track: bool, threads: int = 1, every_step: bool = False,
+         repeat: int = 1) -> float:
+    """Particle-steps per second of ``steps`` steps (best of ``repeat`` runs, each from the
+    same state); ``every_step``: the full support rules on every disk every step."""
+    best = 0.0
+    for _ in range(repeat):
+        s = sim.copy()
+        s.track_supports = track
+        s.threads = threads
+        with kernel.exact_every_step() if every_step else contextlib.nullcontext():
+            s.run(200)  # compile / warm up
+            t = time.perf_counter()
+            s.run(steps)
+            best = max(best, sim.n * steps / (time.perf_counter() - t))
+    return best
 
 
-def lammps_rate(sim: Simulation, steps: int, threads: int = 1,
-                skin: float | None = None) -> float | None:
-    """LAMMPS on the same bed; ``skin`` [d] of its neighbour list (by default the skin of
-    granarch's list in hand, so both engines list the same pairs)."""
+def lammps_wall(sim: Simulation, warm: str, timed: str, threads: int = 1,
+                skin: float | None = None, warmup: bool = True) -> float | None:
+    """Wall seconds LAMMPS takes for the input lines ``timed`` (after the lines ``warm``) on
+    the bed of ``sim``, from its positions, velocities and spins (contact history starts at
+    zero): the time of a run of both minus that of ``warm`` followed by ``run 0``. ``skin``
+    [d] of its neighbour list: by default the skin of granarch's list in hand, so both
+    engines list the same pairs. ``warmup``: run everything once before the timed runs. None
+    when ``lmp`` is not on the PATH or fails."""
     skin = sim.list_skin if skin is None else skin
     lmp = shutil.which("lmp") or shutil.which("lmp_serial")
     if lmp is None:
@@ -125,7 +145,7 @@ def lammps_rate(sim: Simulation, steps: int, threads: int = 1,
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "bed.data"
         n = sim.n
-        ytop = float(sim.positions[:, 1].max()) + 5
+        ytop = float(sim.positions[:, 1].max()) + 50  # room for a tapped bed in flight
         lines = ["granarch bed", "", f"{n} atoms", "1 atom types", "",
                  f"0 {sim.box.width} xlo xhi", f"-1 {ytop} ylo yhi", "-0.5 0.5 zlo zhi", "",
                  "Atoms # sphere", ""]
@@ -133,11 +153,14 @@ def lammps_rate(sim: Simulation, steps: int, threads: int = 1,
                                              strict=True)):
             # atom_style sphere: id type diameter density x y z; 2D disk: mass = density*pi r^2
             dens = m / (np.pi * r * r)
-            lines.append(f"{i + 1} 1 {2 * r} {dens} {x} {y} 0")
+            lines.append(f"{i + 1} 1 {2 * r} {dens} {float(x)!r} {float(y)!r} 0")
+        lines += ["", "Velocities", ""]
+        for i, ((vx, vy), w) in enumerate(zip(sim.velocities, sim.omega, strict=True)):
+            lines.append(f"{i + 1} {float(vx)!r} {float(vy)!r} 0 0 0 {float(w)!r}")
         data.write_text("\n".join(lines) + "\n")
         inp = Path(tmp) / "in.bench"
         kn, ks = p.kn, p.ks
-        inp.write_text(f"""
+        head = f"""
 units lj
 dimension 2
 atom_style sphere
@@ -153,82 +176,115 @@ fix 2 all gravity 1.0 vector 0 -1 0
 fix 3 all enforce2d
 fix w1 all wall/gran hooke/history {kn} {ks} {p.gamma_n} {p.gamma_s} {p.mu} 1 &
     xplane 0 {sim.box.width}
-fix w2 all wall/gran hooke/history {kn} {ks} {p.gamma_n} {p.gamma_s} {p.mu} 1 yplane 0 NULL
 timestep {sim.dt}
 thermo 0
-run 500
-run {steps}
-""")
+"""
+        # the base: {wall} in the lines is replaced by its wall/gran arguments
+        wall = f"wall/gran hooke/history {kn} {ks} {p.gamma_n} {p.gamma_s} {p.mu} 1"
         env = dict(os.environ, OMP_NUM_THREADS=str(threads))
-        out = subprocess.run([lmp, "-in", str(inp), "-log", "none", "-screen", "none"]
-                             + (["-sf", "omp", "-pk", "omp", str(threads)] if threads > 1 else []),
-                             capture_output=True, text=True, env=env, cwd=tmp)
-        if out.returncode != 0:
-            print("LAMMPS failed:", out.stderr[-500:], file=sys.stderr)
+        cmd = ([lmp, "-in", str(inp), "-log", "none", "-screen", "none"]
+               + (["-sf", "omp", "-pk", "omp", str(threads)] if threads > 1 else []))
+
+        def wall_time(body: str) -> float | None:
+            inp.write_text(head + body.replace("{wall}", wall) + "\n")
+            t = time.perf_counter()
+            out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp)
+            if out.returncode != 0:
+                print("LAMMPS failed:", out.stderr[-500:], out.stdout[-500:], file=sys.stderr)
+                return None
+            return time.perf_counter() - t
+
+        if warmup and wall_time(warm + "\n" + timed) is None:  # warms the file caches
             return None
-        t = time.perf_counter()
-        # time the second run only: rerun with 0 steps for the start-up cost
-        inp.write_text(inp.read_text().replace(f"run {steps}\n", "run 0\n"))
-        t0 = time.perf_counter()
-        subprocess.run([lmp, "-in", str(inp), "-log", "none", "-screen", "none"],
-                       capture_output=True, env=env, cwd=tmp)
-        startup = time.perf_counter() - t0
-        inp.write_text(inp.read_text().replace("run 0\n", f"run {steps}\n"))
-        t = time.perf_counter()
-        subprocess.run([lmp, "-in", str(inp), "-log", "none", "-screen", "none"],
-                       capture_output=True, env=env, cwd=tmp)
-        total = time.perf_counter() - t
-        return n * steps / max(total - startup, 1e-9)
+        startup = wall_time(warm + "\nrun 0")
+        total = wall_time(warm + "\n" + timed)
+        if startup is None or total is None:
+            return None
+        return max(total - startup, 1e-9)
+
+
+def lammps_rate(sim: Simulation, steps: int, threads: int = 1,
+                skin: float | None = None) -> float | None:
+    """LAMMPS particle-steps per second on the same bed (base at rest), see
+    :func:`lammps_wall`."""
+    warm = "fix w2 all {wall} yplane 0 NULL\nrun 500"
+    wall = lammps_wall(sim, warm, f"run {steps}", threads, skin)
+    return None if wall is None else sim.n * steps / wall
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the 131072-disk bed")
+    ap.add_argument("--sizes", type=int, nargs="+", choices=(512, 8192, 131072),
+                    help="settled beds to time (default: all; --quick: 512 8192)")
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs per number")
+    ap.add_argument("--no-lammps", action="store_true", help="do not run LAMMPS")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error(f"--repeat must be at least 1, got {args.repeat}")
     import numba
 
     numba.set_num_threads(1)
     # 512 and 8192: deposited beds; 131072: 16 copies of the deposited 8192 bed (depositing
     # it would take hours; few seams, so few disks re-settle)
-    sizes = [(512, 1), (8192, 1)] if args.quick else [(512, 1), (8192, 1), (8192, 16)]
-    print(f"{'bed':>22} {'granarch':>12} {'+tracking':>12} {'overhead':>9} {'LAMMPS':>10} "
-          f"{'ratio':>6}")
+    chosen = args.sizes or ([512, 8192] if args.quick else [512, 8192, 131072])
+    sizes = [{512: (512, 1), 8192: (8192, 1), 131072: (8192, 16)}[n] for n in sorted(chosen)]
+    rep = args.repeat
+    print(f"{'bed':>24} {'granarch':>10} {'+tracking':>10} {'cost':>6} {'every step':>10} "
+          f"{'cost':>6} {'LAMMPS':>9} {'ratio':>6} {'tracked':>7}")
     # the paper's deposition (random initial state to rest), compiled beforehand
     ga.deposit(32, 5.0, seed=0, height=20)
-    t = time.perf_counter()
-    dep = ga.deposit(512, 13.91, seed=1)
-    wall = time.perf_counter() - t
+    with kernel.exact_every_step():
+        ga.deposit(32, 5.0, seed=0, height=20)
+    walls = []
+    for every in (False, True):
+        best = np.inf
+        for _ in range(rep):
+            with kernel.exact_every_step() if every else contextlib.nullcontext():
+                t = time.perf_counter()
+                dep = ga.deposit(512, 13.91, seed=1)
+                best = min(best, time.perf_counter() - t)
+        walls.append(best)
+    wall, wall_e = walls
     nsteps = dep.last_settle.steps
-    free = ga.random_initial(512, 13.91, 100.0, seed=1)
-    free.track_supports = False
-    t = time.perf_counter()
-    free.run(nsteps)
-    wall0 = time.perf_counter() - t
-    print(f"{'deposition 512':>22} {512 * nsteps / wall0:12.3g} {512 * nsteps / wall:12.3g} "
-          f"{wall / wall0 - 1:9.0%} {'':>10} {'':>6}  ({nsteps} steps, {wall:.1f} s)",
-          flush=True)
+    wall0 = np.inf
+    for _ in range(rep):
+        free = ga.random_initial(512, 13.91, 100.0, seed=1)
+        free.track_supports = False
+        t = time.perf_counter()
+        free.run(nsteps)
+        wall0 = min(wall0, time.perf_counter() - t)
+    print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
+          f"{wall / wall0 - 1:6.0%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.0%}"
+          f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s)", flush=True)
     threads_check = None
     for n0, k in sizes:
         base = settled(n0)
         sim = base if k == 1 else tiled(base, k)
-        if (n0, k) == sizes[-1]:
+        if (n0, k) == sizes[-1] and sim.n >= 8192:
             threads_check = sim
         steps = max(200, int(4e7 / sim.n / 8))
-        r0 = rate(sim, steps, track=False)
-        r1 = rate(sim, steps, track=True)
-        lr = lammps_rate(sim, steps)
-        lstr = f"{lr:10.3g} {r0 / lr:6.2f}" if lr else f"{'n/a':>10} {'':>6}"
-        print(f"{'settled ' + str(sim.n):>22} {r0:12.3g} {r1:12.3g} {r1 and (r0 / r1 - 1):9.0%} "
-              f"{lstr}", flush=True)
+        r0 = rate(sim, steps, track=False, repeat=rep)
+        r1 = rate(sim, steps, track=True, repeat=rep)
+        re = rate(sim, steps, track=True, every_step=True, repeat=rep)
+        lr = None if args.no_lammps else lammps_rate(sim, steps)
+        lstr = (f"{lr:9.3g} {r0 / lr:6.2f} {r1 / lr:7.2f}" if lr
+                else f"{'n/a':>9} {'':>6} {'':>7}")
+        print(f"{'settled ' + str(sim.n):>24} {r0:10.3g} {r1:10.3g} {r0 / r1 - 1:6.0%} "
+              f"{re:10.3g} {r0 / re - 1:6.0%} {lstr}", flush=True)
     if threads_check is not None:
-        r1 = rate(threads_check, steps, track=False)
-        r2 = rate(threads_check, steps, track=False, threads=2)
-        r2t = rate(threads_check, steps, track=True, threads=2)
-        r1t = rate(threads_check, steps, track=True)
-        print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>22} {r2:12.3g} {r2t:12.3g} "
-              f"{'':9} speed-up {r2 / r1:.2f}x (tracking {r2t / r1t:.2f}x)")
-    print("particle-steps per second, one core unless said; overhead = cost of support "
-          "tracking; ratio = granarch / LAMMPS")
+        steps = max(200, int(4e7 / threads_check.n / 8))
+        r1 = rate(threads_check, steps, track=False, repeat=rep)
+        r2 = rate(threads_check, steps, track=False, threads=2, repeat=rep)
+        r2t = rate(threads_check, steps, track=True, threads=2, repeat=rep)
+        r1t = rate(threads_check, steps, track=True, repeat=rep)
+        print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {r2:10.3g} "
+              f"{r2t:10.3g} {r2 / r2t - 1:6.0%}  speed-up {r2 / r1:.2f}x "
+              f"(tracking {r2t / r1t:.2f}x)")
+    print("particle-steps per second, one core unless said (best of", rep, "runs); cost = of "
+          "support tracking over the untracked step; every step = tracking with the full "
+          "rules on every disk every step (kernel.exact_every_step); ratio = granarch / "
+          "LAMMPS untracked, tracked = with tracking")
     return 0
 
 

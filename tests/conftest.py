@@ -1,4 +1,5 @@
-"""Shared fixtures and helpers of the physics tests.
+"""Shared fixtures and helpers of the physics tests; the matplotlib backend (Agg) is set
+here, once. Hand-built scenes live in ``tests/scenes.py``.
 
 Reduced units throughout: lengths [d], masses [m], time [sqrt(d/g)].
 """
@@ -7,10 +8,14 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-import pytest
+import matplotlib
 
-import granarch as ga
+matplotlib.use("Agg")  # once, for every test module: no display needed
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import granarch as ga  # noqa: E402
 
 # a small bed, deposited once per session: 100 monodisperse disks in a box 6 d wide,
 # dropped from at most 30 d (the paper's 512 disks are in the slow tests)

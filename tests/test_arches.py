@@ -14,26 +14,13 @@ from granarch.analysis.arches import (
     mutual_pairs,
     size_distribution,
 )
+from scenes import random_supports, three_disk_arch
 
 # ---------------------------------------------------------------- hand-built cases
 
 
-def _three_disk_arch():
-    """Disks 0 and 4 sit on the base; 1-2-3 form an arch resting on them.
-
-    Supports (built by hand): 1 on (0, 2), 2 on (1, 3), 3 on (2, 4); 0 and 4 on the base.
-    Mutually stable: (1, 2) and (2, 3) -> one arch {1, 2, 3}; 0 and 4 are in no arch.
-    Centres: 1 at (1.0, 1.5), 2 at (2.0, 2.0), 3 at (3.0, 1.4): span = 3.0 - 1.0 = 2.0,
-    height = 2.0 - 1.4 = 0.6.
-    """
-    pos = np.array([[0.5, 0.5], [1.0, 1.5], [2.0, 2.0], [3.0, 1.4], [3.6, 0.5]])
-    left = np.array([-1, 0, 1, 2, -1])
-    right = np.array([-1, 2, 3, 4, -1])
-    return pos, left, right
-
-
 def test_hand_built_three_disk_arch():
-    pos, left, right = _three_disk_arch()
+    pos, left, right = three_disk_arch()
     labels = arch_labels(left, right)
     assert labels.tolist() == [0, 1, 1, 1, 0]
     t = arch_table(labels, pos, left, right)
@@ -54,7 +41,7 @@ def test_hand_built_three_disk_arch():
 def test_three_disk_arch_with_shuffled_indices_and_wall_base():
     """Same arch, disks renumbered so index order is not x order; the left end leans on the
     left wall (left = -1) instead of a disk. new index of old disk k: perm[k]."""
-    pos, left, right = _three_disk_arch()
+    pos, left, right = three_disk_arch()
     left = left.copy()
     left[1] = -1  # disk 1 now leans on the left wall
     perm = np.array([2, 4, 0, 3, 1])
@@ -118,7 +105,7 @@ def test_malformed_supports_are_rejected(left, right, msg):
 
 
 def test_arch_table_rejects_inconsistent_labels():
-    pos, left, right = _three_disk_arch()
+    pos, left, right = three_disk_arch()
     with pytest.raises(ValueError, match="inconsistent"):
         arch_table(np.array([0, 1, 2, 2, 0]), pos, left, right)
     with pytest.raises(ValueError, match="inconsistent"):
@@ -126,55 +113,6 @@ def test_arch_table_rejects_inconsistent_labels():
 
 
 # ---------------------------------------------------------------- random valid states
-
-
-def _random_state(rng: np.random.Generator, N: int, max_chain: int, p_undefined: float):
-    """Valid supports made of disjoint chains.
-
-    Disks are shuffled and cut into chains (size 1 = a disk in no arch). Each chain gets a
-    rank (its position in the cut order). Inside a chain c_0 .. c_{s-1}: c_k's left is
-    c_{k-1}, its right c_{k+1}. The free sides (both for s = 1, the outer side of the end
-    disks otherwise) point to a wall/base (-1) or a disk of a chain of lower rank. A disk
-    never points to a higher-ranked chain, so outside supports are never returned: the
-    mutually stable pairs are exactly the chain links. Some free sides are -2 when
-    ``p_undefined > 0``.
-    """
-    order = rng.permutation(N)
-    chains = []
-    k = 0
-    while k < N:
-        s = int(rng.integers(1, max_chain + 1))
-        chains.append(order[k : k + s])
-        k += s
-    left = np.full(N, -9, dtype=np.int64)
-    right = np.full(N, -9, dtype=np.int64)
-    lower: list[int] = []
-
-    def outside(avoid=-9):
-        u = rng.random()
-        if u < p_undefined:
-            return -2
-        if not lower or u < 0.3:
-            return -1
-        c = int(lower[rng.integers(len(lower))])
-        return -1 if c == avoid else c
-
-    for ch in chains:
-        s = len(ch)
-        if s == 1:
-            i = int(ch[0])
-            a = outside()
-            b = outside(avoid=a)
-            if a == -1 and b >= 0 and rng.random() < 0.5:
-                a, b = b, a  # disk + right wall instead of left wall + disk
-            left[i], right[i] = a, b
-        else:
-            for m in range(s):
-                i = int(ch[m])
-                left[i] = int(ch[m - 1]) if m > 0 else outside()
-                right[i] = int(ch[m + 1]) if m < s - 1 else outside()
-        lower.extend(int(c) for c in ch)
-    return left, right, chains
 
 
 states = st.builds(
@@ -190,7 +128,7 @@ states = st.builds(
 @given(states)
 def test_arches_are_exactly_the_built_chains(state):
     rng, N, mc, pu = state
-    left, right, chains = _random_state(rng, N, mc, pu)
+    left, right, chains = random_supports(rng, N, mc, pu)
     labels = arch_labels(left, right)
     pos = rng.random((N, 2)) * 10
     t = arch_table(labels, pos, left, right)
@@ -224,7 +162,7 @@ def test_arches_are_exactly_the_built_chains(state):
 @given(states, st.integers(0, 2**32 - 1))
 def test_labels_invariant_under_permutation_of_disks(state, pseed):
     rng, N, mc, pu = state
-    left, right, _ = _random_state(rng, N, mc, pu)
+    left, right, _ = random_supports(rng, N, mc, pu)
     perm = np.random.default_rng(pseed).permutation(N)  # old index k -> new index perm[k]
     inv = np.argsort(perm)
     m = lambda a: np.where(a >= 0, perm[np.maximum(a, 0)], a)
@@ -236,3 +174,41 @@ def test_labels_invariant_under_permutation_of_disks(state, pseed):
     # a bijection between the two labellings
     assert len(pairs) == len({a for a, _ in pairs}) == len({b for _, b in pairs})
     assert np.array_equal(size_distribution(lab), size_distribution(lab2))
+
+
+# ---------------------------------------------------------------- the table as a DataFrame
+
+
+def test_arch_table_is_a_dataframe_over_numpy_columns():
+    """Two arches: {1, 2, 3} (the hand-built one) and {6, 7} on the right; the DataFrame
+    selects, groups and hands back plain NumPy arrays that agree with n(s)."""
+    import pandas as pd
+
+    from granarch.analysis.arches import ARCH_TABLE_COLUMNS
+
+    pos, left, right = three_disk_arch()
+    pos = np.vstack([pos, [[5.0, 0.5], [5.5, 1.4], [6.5, 1.4], [7.0, 0.5]]])
+    left = np.concatenate([left, [-1, 5, 6, -1]])
+    right = np.concatenate([right, [-1, 7, 8, -1]])
+    labels = arch_labels(left, right)
+    t = arch_table(labels, pos, left, right)
+    assert isinstance(t, pd.DataFrame)
+    assert list(t.columns) == list(ARCH_TABLE_COLUMNS)
+    assert t.index.tolist() == [0, 1]
+    assert {c: str(t[c].dtype) for c in ("label", "size", "span", "height")} == {
+        "label": "int64", "size": "int64", "span": "float64", "height": "float64"}
+    assert isinstance(np.asarray(t["size"]), np.ndarray)
+    # per-size counts from the table are n(s) for s >= 2
+    n = size_distribution(labels)
+    counts = t.groupby("size").size()
+    assert {int(s): int(c) for s, c in counts.items()} == {
+        s: int(n[s - 1]) for s in range(2, n.size + 1) if n[s - 1]}
+    # the idiom of the callers: spans of the arches of one size
+    assert t["span"][t["size"] == 2].tolist() == pytest.approx([1.0])
+    assert t.loc[t["size"] == 3, "disks"].iloc[0].tolist() == [1, 2, 3]
+
+
+def test_empty_arch_table_keeps_its_columns_and_dtypes():
+    t = arch_table(np.zeros(2, dtype=int), np.zeros((2, 2)), [-1, -1], [-1, -1])
+    assert len(t) == 0
+    assert str(t["size"].dtype) == "int64" and str(t["span"].dtype) == "float64"

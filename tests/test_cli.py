@@ -15,7 +15,13 @@ import pytest  # noqa: E402
 
 from granarch import __version__  # noqa: E402
 from granarch.cli.main import main  # noqa: E402
-from granarch.io.archive import n_taps, read_taps  # noqa: E402
+from granarch.io.archive import (  # noqa: E402
+    load_tap,
+    n_taps,
+    read_config,
+    read_state,
+    read_taps,
+)
 
 SMALL = ["--n", "64", "--width", "5"]
 
@@ -130,14 +136,24 @@ def test_deposit_outputs_and_bad_suffix(tmp_path, capsys):
     assert main(["deposit", *SMALL, "-q", "-o", str(tmp_path / "d.csv")]) == 2  # exists
     assert "--overwrite" in _err_line(capsys)
     assert main(["deposit", *SMALL, "-q", "-o", str(tmp_path / "d.npz")]) == 0
-    z = np.load(tmp_path / "d.npz")
+    z = read_state(tmp_path / "d.npz")
     assert z["positions"].shape == (64, 2)
-    # the same deposit as the CSV (same seed), with support arrays in the documented range
+    # the same deposit as the CSV (same seed, positions round-trip), with support arrays in
+    # the documented range
     csv_xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
-    np.testing.assert_allclose(z["positions"], csv_xy, rtol=1e-12)
+    assert np.array_equal(z["positions"], csv_xy)
     for name in ("left", "right"):
         assert np.all((z[name] >= -2) & (z[name] < 64))
     assert np.mean((z["left"] >= -1) & (z["right"] >= -1)) > 0.75  # most have two supports
+    # a full state: it restarts, and taps as the deposit's own archive does
+    from granarch.engine.simulation import Simulation
+
+    sim = Simulation.from_state(z)
+    assert main(["deposit", *SMALL, "-q", "-o", str(tmp_path / "d.h5")]) == 0
+    assert main(["tap", str(tmp_path / "d.h5"), "--gamma", "1", "-q", "-o",
+                 str(tmp_path / "t.h5")]) == 0
+    sim.tap(1.0)
+    assert np.array_equal(sim.positions, load_tap(tmp_path / "t.h5", 0)["positions"])
 
 
 def test_deposit_tap_analyze_export_resume(tmp_path, capsys):
@@ -158,6 +174,9 @@ def test_deposit_tap_analyze_export_resume(tmp_path, capsys):
     assert sorted(p.suffix for p in (tmp_path / "ex").iterdir()) == [".bonds", ".dump", ".vtu"]
     assert main(["resume", str(run), "-q"]) == 0  # finished: nothing to do
     assert n_taps(run) == 2
+    # a deposit archive plans no taps: resume says so and succeeds
+    assert main(["resume", str(dep)]) == 0
+    assert "nothing to resume" in capsys.readouterr().out
     assert main(["export", str(run), "--tap", "7", "-q", "-o", str(tmp_path / "ex2")]) == 2
 
 
@@ -169,7 +188,7 @@ def test_anneal_fixed_with_start_and_figures(tmp_path):
     assert list(t["branch"]) == ["irreversible"] * 3 + ["reversible"] * 2
     fixed = tmp_path / "fixed.h5"
     assert main(["fixed", cfg, "--gamma", "4.99", "--taps", "1", "--start", str(ramp), "-q",
-                 "-o", str(fixed)]) == 0
+                 "--force-kind", "-o", str(fixed)]) == 0
     assert read_taps(fixed)["branch"].tolist() == ["fixed"]
     assert main(["anneal", cfg, "-q", "-o", str(ramp)]) == 2  # exists
     out = tmp_path / "figs"
@@ -189,6 +208,7 @@ def test_ensemble_serial(tmp_path):
     assert main(["ensemble", cfg, "--runs", "0", "-o", str(out)]) == 2
 
 
+@pytest.mark.slow
 def test_demo_small(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", *SMALL, "--taps", "1", "-o", str(out)]) == 0
@@ -202,3 +222,92 @@ def test_demo_small(tmp_path, capsys):
 @pytest.mark.parametrize("argv", [["-q", "demo", "--help"], ["demo", "--n", "1"]])
 def test_demo_usage(argv):
     assert main(argv) in (0, 2)
+
+
+# ---------------------------------------------------------------------- surprises
+def test_a_config_of_the_other_kind_is_refused_unless_forced(tmp_path, capsys):
+    cfg = _config(tmp_path)  # an anneal config
+    out = tmp_path / "f.h5"
+    assert main(["fixed", cfg, "-q", "-o", str(out)]) == 2
+    line = _err_line(capsys)
+    assert "protocol.kind is 'anneal'" in line and "--force-kind" in line
+    assert not out.exists()
+    assert main(["fixed", cfg, "-q", "--force-kind", "--taps", "1", "-o", str(out)]) == 0
+    assert "running it as fixed: 1 taps at Γ = 0.71" in _err_line(capsys)
+    fixed_cfg = _config(tmp_path, **{"protocol.kind": "fixed"})
+    assert main(["anneal", fixed_cfg, "-q", "-o", str(tmp_path / "a.h5")]) == 2
+    assert "protocol.kind is 'fixed'" in _err_line(capsys)
+
+
+def test_output_in_a_missing_folder_and_existing_output(tmp_path, capsys):
+    cfg = _config(tmp_path)
+    for argv in (["anneal", cfg, "-o", "/no/such/dir/x.h5"],
+                 ["deposit", *SMALL, "-o", "/no/such/dir/x.h5"]):
+        assert main(argv) == 2
+        line = _err_line(capsys)
+        assert "/no/such/dir does not exist" in line and ".tmp" not in line
+    run = tmp_path / "r.h5"
+    run.write_text("not an archive")
+    assert main(["anneal", cfg, "-o", str(run)]) == 2
+    line = _err_line(capsys)
+    assert "--overwrite" in line and "overwrite=True" not in line
+
+
+def test_static_does_not_overwrite_its_output_and_checks_options(tmp_path, capsys):
+    src = tmp_path / "pos.csv"
+    src.write_text("x,y\n0.5,0.5\n2.5,0.5\n")
+    out = tmp_path / "st"
+    assert main(["static", str(src), "--width", "3", "-q", "-o", str(out)]) == 0
+    before = (out / "disks.csv").read_text()
+    assert main(["static", str(src), "--width", "3", "--seed", "4", "-q", "-o", str(out)]) == 2
+    assert "--overwrite" in _err_line(capsys)
+    assert (out / "disks.csv").read_text() == before
+    assert main(["static", str(src), "--width", "3", "-q", "--overwrite", "-o",
+                 str(out)]) == 0
+    for bad in ("-1", "nan", "inf"):
+        assert main(["static", str(src), "--width", "3", "--contact-tol", bad, "-q",
+                     "--overwrite", "-o", str(out)]) == 2
+        assert "--contact-tol must be finite and >= 0" in _err_line(capsys)
+    assert main(["static", str(src), "--width", "-3", "-q", "--overwrite", "-o",
+                 str(out)]) == 2
+    assert "--width" in _err_line(capsys)
+
+
+def test_set_overrides_any_config_key(tmp_path, capsys):
+    cfg = _config(tmp_path)
+    out = tmp_path / "s.h5"
+    assert main(["anneal", cfg, "-q", "--set", "protocol.gamma_max=1.0", "--set",
+                 "bed.n=40", "--set", "contact.mu=0.3", "-o", str(out)]) == 0
+    stored = read_config(out)
+    assert (stored.protocol.gamma_max, stored.bed.n, stored.contact.mu) == (1.0, 40, 0.3)
+    assert n_taps(out) == 3  # Γ = 0, 1, 0
+    for bad, what in (("bed.nn=3", "bed.nn"), ("bed.n=0", "bed.n"), ("nokey", "KEY=VALUE"),
+                      ("protocol.kind=walk", "protocol.kind")):
+        assert main(["anneal", cfg, "-q", "--set", bad, "--overwrite", "-o", str(out)]) == 2
+        line = _err_line(capsys)
+        assert what in line, line
+    assert main(["fixed", _config(tmp_path, **{"protocol.kind": "fixed"}), "-q", "--set",
+                 "protocol.taps=1", "--set", "protocol.gamma=4.99", "-o",
+                 str(tmp_path / "f.h5")]) == 0
+    assert read_taps(tmp_path / "f.h5")["gamma"].tolist() == [4.99]
+
+
+def test_deposit_options_are_checked(tmp_path, capsys):
+    for argv, name in ((["--n", "0"], "--n"), (["--width", "0"], "--width"),
+                       (["--seed", "-1"], "--seed")):
+        assert main(["deposit", *argv, "-o", str(tmp_path / "d.h5")]) == 2
+        assert name in _err_line(capsys)
+
+
+def test_analyze_writes_every_tap_with_its_archive(tmp_path, capsys):
+    cfg = _config(tmp_path, **{"protocol.kind": "fixed", "protocol.taps": 2,
+                               "protocol.gamma": 1.0})
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    assert main(["fixed", cfg, "-q", "-o", str(a)]) == 0
+    assert main(["fixed", cfg, "-q", "--set", "seed=5", "-o", str(b)]) == 0
+    assert main(["analyze", str(a), str(b), "-q", "-o", str(tmp_path / "an")]) == 0
+    rows = _rows(tmp_path / "an" / "taps.csv")
+    assert [r["archive"] for r in rows] == [str(a)] * 2 + [str(b)] * 2
+    ta = read_taps(a)
+    # floats round-trip through the CSV
+    assert [float(r["z_mean"]) for r in rows[:2]] == ta["z_mean"].tolist()

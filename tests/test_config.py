@@ -1,13 +1,27 @@
-"""Run configs: the paper's defaults, TOML round trips, and errors that name the key."""
+"""Run configs: the paper's defaults, TOML round trips, the configs stored in existing
+archives, and errors that name the key (by hand and over random configs)."""
 
 from __future__ import annotations
 
+import math
+import re
+import tomllib
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import granarch as ga
-from granarch.io.config import ConfigError, RunConfig, default_config_text, load_config
+from granarch.engine.params import ParameterError, specs
+from granarch.io.config import (
+    _SECTIONS,
+    ConfigError,
+    RunConfig,
+    default_config_text,
+    load_config,
+)
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -107,3 +121,202 @@ def test_examples_load(name):
     if name.startswith("paper"):
         # the paper's bed and contact law
         assert cfg.bed == RunConfig().bed and cfg.contact == RunConfig().contact
+
+
+# ---------------------------------------------------------------- the contact section
+
+
+def test_contact_section_is_the_engines_contact_law():
+    cfg = RunConfig.from_dict({"contact": {"mu": 0.3}})
+    assert isinstance(cfg.contact, ga.ContactParams)
+    assert cfg.contact_params() is cfg.contact
+    assert cfg.contact == ga.ContactParams(mu=0.3)
+
+
+def test_ks_follows_kn_only_when_left_out():
+    # left out: 2/3 kn, through any number of changes
+    cfg = RunConfig().replace(seed=3).replace(**{"contact.mu": 0.2})
+    assert cfg.replace(**{"contact.kn": 3e4}).contact.ks == 2.0 / 3.0 * 3e4
+    # given, even equal to 2/3 kn: it stays (no comparison of floats decides)
+    given_ks = RunConfig.from_dict({"contact": {"ks": 2.0 / 3.0 * 1e5}})
+    assert given_ks == RunConfig()  # the same contact law
+    assert given_ks.replace(**{"contact.kn": 3e4}).contact.ks == 2.0 / 3.0 * 1e5
+    # setting ks and kn together
+    both = RunConfig().replace(**{"contact.kn": 3e4, "contact.ks": 1e3})
+    assert both.contact.ks == 1e3 and not both.contact.ks_follows_kn
+
+
+# ---------------------------------------------------------------- archives written earlier
+
+# The config text a run archive holds (attribute ``config``), exactly as the code that wrote
+# the archives of the reproduction run writes it: a reproduction ramp (paper preset, an
+# ensemble child seed) and a fixed-Γ run started from a ramp.
+STORED_RAMP = """seed = 1234567890123
+
+[bed]
+n = 512
+width = 13.91
+height = 100.0
+radius = 0.5
+velocity_std = 1.0
+
+[contact]
+kn = 100000.0
+gamma_n = 300.0
+ks = 66666.66666666666
+gamma_s = 200.0
+mu = 0.5
+
+[integration]
+dt = 0.0001
+skin = 0.3
+adaptive_skin = true
+settle_window = 10000
+max_settle_time = 200.0
+air_speed = 0.1
+
+[protocol]
+kind = "anneal"
+gamma_max = 6.41
+dgamma = 0.0134
+cycles = 2
+gamma = 0.71
+taps = 1000
+start = "deposit"
+"""
+RAMP_SETTINGS = {"bed.n": 512, "bed.width": 13.91, "seed": 1234567890123,
+                 "protocol.kind": "anneal", "protocol.gamma_max": 6.41,
+                 "protocol.dgamma": 0.0134, "protocol.cycles": 2}
+STORED_FIXED = (STORED_RAMP.replace('kind = "anneal"', 'kind = "fixed"')
+                .replace("gamma = 0.71", "gamma = 4.99").replace("taps = 1000", "taps = 250")
+                .replace('start = "deposit"', 'start = "/runs/ramps/run-000.h5"'))
+FIXED_SETTINGS = {**RAMP_SETTINGS, "protocol.kind": "fixed", "protocol.gamma": 4.99,
+                  "protocol.taps": 250, "protocol.start": "/runs/ramps/run-000.h5"}
+
+
+@pytest.mark.parametrize(("text", "settings_"), [(STORED_RAMP, RAMP_SETTINGS),
+                                                 (STORED_FIXED, FIXED_SETTINGS)])
+def test_configs_stored_in_existing_archives_still_load(text, settings_):
+    stored = RunConfig.from_toml(text)  # what io.archive.read_config does
+    built = RunConfig().replace(**settings_)
+    assert stored == built
+    assert RunConfig.from_dict(tomllib.loads(text)) == built
+    # and the archive of a new run stores the same text, byte for byte
+    assert built.to_toml() == text
+    assert stored.to_toml() == text
+
+
+# ---------------------------------------------------------------- one declaration per key
+
+_UNIT = re.compile(r"\[([^\]]+)\]")
+
+
+def _doc_entry(cls, name: str) -> str:
+    """The text of parameter ``name`` in a numpydoc Parameters section."""
+    doc = cls.__doc__
+    m = re.search(rf"^ *{name}( ,|,| :)[^\n]*\n((?: {{8}}.*\n?)+)", doc, re.M)
+    assert m, f"{cls.__name__} does not document {name}"
+    return m.group(2)
+
+
+@pytest.mark.parametrize("cls", [*_SECTIONS.values(), RunConfig, ga.Box])
+def test_docstrings_give_the_declared_units(cls):
+    for name, spec in specs(cls).items():
+        if spec.kind in ("real", "integer"):
+            assert f"[{spec.unit}]" in _doc_entry(cls, name), (cls.__name__, name, spec.unit)
+
+
+# ---------------------------------------------------------------- random configs
+
+def _keyed_specs():
+    out = [(f"{sec}.{name}", sec, name, spec)
+           for sec, cls in _SECTIONS.items() for name, spec in specs(cls).items()]
+    return out + [("seed", None, "seed", specs(RunConfig)["seed"])]
+
+
+KEYS = _keyed_specs()
+
+
+def _valid(spec):
+    if spec.kind == "bool":
+        return st.booleans()
+    if spec.kind == "choice":
+        return st.sampled_from(spec.choices)
+    if spec.kind == "text":
+        return st.just("deposit")
+    lo = 0.0 if spec.lo is None else spec.lo
+    if spec.kind == "integer":
+        return st.integers(int(lo) + (1 if spec.lo_open else 0), int(lo) + 10_000)
+    return st.floats(lo, lo + 1e6, exclude_min=spec.lo_open, allow_nan=False)
+
+
+@st.composite
+def valid_configs(draw):
+    """Random valid config tables: every key at random, inside its declared range."""
+    d: dict = {}
+    for _, sec, name, spec in KEYS:
+        if draw(st.booleans()):
+            continue  # left out: the default
+        if sec is None:
+            d[name] = draw(_valid(spec))
+        else:
+            d.setdefault(sec, {})[name] = draw(_valid(spec))
+    bed = d.get("bed", {})
+    if 2 * bed.get("radius", 0.5) > bed.get("width", 13.91):  # cross-key rule of the bed
+        d["bed"]["width"] = 2 * bed.get("radius", 0.5)
+    return d
+
+
+def _invalid(spec):
+    """Values outside the declaration (each wrong in a way the validator must name)."""
+    wrong_type = st.sampled_from(["x", [1.0], {"a": 1}, None])
+    if spec.kind == "bool":
+        return st.one_of(wrong_type, st.integers(), st.floats())
+    if spec.kind == "choice":
+        return st.one_of(wrong_type, st.text().filter(lambda t: t not in spec.choices))
+    if spec.kind == "text":
+        return st.sampled_from(["", 3, 1.5, None, True])
+    if spec.optional:
+        wrong_type = wrong_type.filter(lambda v: v is not None)
+    bad = [wrong_type, st.just(True)]
+    if spec.kind == "integer":
+        if spec.lo is not None:
+            bad.append(st.integers(max_value=int(spec.lo) - (0 if spec.lo_open else 1)))
+        if spec.hi is not None:
+            bad.append(st.integers(min_value=int(spec.hi) + (0 if spec.hi_open else 1)))
+        bad.append(st.floats(allow_nan=False, allow_infinity=False)
+                   .filter(lambda v: not v.is_integer()))
+    else:
+        if spec.lo is not None:
+            bad.append(st.floats(max_value=spec.lo, exclude_max=not spec.lo_open,
+                                 allow_nan=False, allow_infinity=False))
+        bad.append(st.sampled_from([math.inf, -math.inf, math.nan]))
+    return st.one_of(*bad)
+
+
+@settings(max_examples=300)
+@given(d=valid_configs(), which=st.sampled_from(KEYS), data=st.data())
+def test_every_invalid_value_is_named_by_its_key(d, which, data):
+    key, sec, name, spec = which
+    value = data.draw(_invalid(spec), label=key)
+    if sec is None:
+        d[name] = value
+    else:
+        d.setdefault(sec, {})[name] = value
+    with pytest.raises(ConfigError) as err:
+        RunConfig.from_dict(d)
+    assert str(err.value).startswith(f"{key} "), (str(err.value), key)
+    assert not isinstance(err.value, ParameterError)  # one error type for config users
+
+
+@settings(max_examples=200)
+@given(d=valid_configs())
+def test_valid_random_configs_round_trip(d):
+    cfg = RunConfig.from_dict(d)
+    assert RunConfig.from_toml(cfg.to_toml()) == cfg
+    assert RunConfig.from_dict(cfg.to_dict()) == cfg
+    for sec, table in d.items():
+        if isinstance(table, dict):
+            for k, v in table.items():
+                assert getattr(getattr(cfg, sec), k) == v
+    assert {f.name for f in fields(RunConfig)} == {*_SECTIONS, "seed"}

@@ -15,6 +15,7 @@ import pytest
 
 import granarch as ga
 from granarch.engine.contact import contact_force
+from scenes import two_disk_collision
 
 P = ga.ContactParams()  # the paper's: kn 1e5, gamma_n 300, ks 2/3 kn, gamma_s 200, mu 0.5
 
@@ -44,9 +45,7 @@ def test_analytic_values_of_the_paper():
 
 def _collide_disks(dt: float, v: float = 1.0) -> float:
     # two unit disks that just touch at t = 0, approaching at relative speed v
-    box = ga.Box(width=10.0, walls=False, base=False)
-    sim = ga.Simulation.from_arrays([[4.0, 5.0], [5.0, 5.0]], [[0.5 * v, 0.0], [-0.5 * v, 0.0]],
-                                    box=box, dt=dt, gravity=0.0, track_supports=False)
+    sim = two_disk_collision(0.5 * v, dt=dt, track_supports=False)
     sim.run(int(round(0.05 / dt)))  # a contact lasts pi/omega ~ 0.0095
     assert len(sim.contacts()["i"]) == 0
     return float(sim.velocities[1, 0] - sim.velocities[0, 0]) / v

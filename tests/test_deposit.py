@@ -156,3 +156,20 @@ def test_a_flying_pair_is_not_taken_as_settled():
     rep = sim.settle(max_time=30.0)
     assert rep.sim_time > 6.0
     assert np.all(sim.left == -1) and np.all(sim.right == -1)
+
+
+@pytest.mark.parametrize("kwargs, err, match", [
+    ({"n": 10, "width": 0.5}, ValueError, "width = 0.5 d is narrower than the largest disk"),
+    ({"n": 2.5}, ValueError, "n must be an integer"),
+    ({"n": 0}, ValueError, "n must be >= 1"),
+    ({"seed": -1}, ValueError, "seed must be >= 0"),
+    ({"seed": 1.5}, ValueError, "seed must be an integer"),
+    ({"width": float("nan")}, ValueError, "width must be finite"),
+    ({"height": -3.0}, ValueError, "height must be finite and > 0"),
+    ({"max_time": 0.0}, ValueError, "max_time must be finite and > 0"),
+    ({"radii": -0.5}, ValueError, "radii must be finite and > 0"),
+    ({"velocity_std": float("inf")}, ValueError, "velocity_std must be finite"),
+])
+def test_deposit_arguments_are_checked_and_named(kwargs, err, match):
+    with pytest.raises(err, match=match):
+        ga.deposit(**{"n": 10, "width": 5.0, **kwargs})

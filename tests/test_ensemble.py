@@ -29,6 +29,7 @@ def test_child_seeds_come_from_seedsequence_spawn():
         child_seeds(11, 0)
 
 
+@pytest.mark.slow
 def test_serial_and_local_cluster_give_identical_runs(tmp_path):
     cfg = tiny_config(**ENS)
     serial = run_ensemble(cfg, tmp_path / "serial", 2, serial=True, progress=False)
@@ -58,24 +59,28 @@ def test_serial_and_local_cluster_give_identical_runs(tmp_path):
     t0, t1 = (A.read_taps(tmp_path / "serial" / f"run-{i:03d}.h5") for i in range(2))
     z = np.array([t0["z_mean"][1], t1["z_mean"][1]])
     assert agg["z_mean_mean"][1] == pytest.approx(z.mean())
-    assert agg["z_mean_sem"][1] == pytest.approx(abs(z[0] - z[1]) / 2)  # sem of two values
+    assert agg["z_mean_err"][1] == pytest.approx(abs(z[0] - z[1]) / 2)  # sem of two values
 
 
 def test_aggregate_of_synthetic_tables():
-    a = {"gamma": np.array([0.1, 0.2, 0.1]), "branch": np.array(["reversible"] * 3),
-         "z_mean": np.array([3.0, 4.0, 5.0]), "phi_bulk": np.array([0.8, 0.82, 0.84])}
+    """Three runs with one tap each at Γ = 0.1 (as ramps): the error is the standard error
+    over runs."""
+    a = {"gamma": np.array([0.1, 0.2]), "branch": np.array(["reversible"] * 2),
+         "z_mean": np.array([3.0, 4.0]), "phi_bulk": np.array([0.8, 0.82])}
     b = {"gamma": np.array([0.1, 0.30000000000000004]),
          "branch": np.array(["reversible", "irreversible"]),
          "z_mean": np.array([7.0, 1.0]), "phi_bulk": np.array([0.86, 0.9])}
-    agg = aggregate_tables([a, b])
+    c = {"gamma": np.array([0.1]), "branch": np.array(["reversible"]),
+         "z_mean": np.array([5.0]), "phi_bulk": np.array([0.84])}
+    agg = aggregate_tables([a, b, c])
     assert agg["branch"].tolist() == ["irreversible", "reversible", "reversible"]
     assert agg["gamma"].tolist() == [0.3, 0.1, 0.2]
-    assert agg["n_taps"].tolist() == [1, 3, 1] and agg["n_runs"].tolist() == [1, 2, 1]
-    # Γ = 0.1: values 3, 5, 7 -> mean 5, std (ddof 1) 2, sem 2 / sqrt(3)
+    assert agg["n_taps"].tolist() == [1, 3, 1] and agg["n_runs"].tolist() == [1, 3, 1]
+    # Γ = 0.1: values 3, 7, 5 -> mean 5, std (ddof 1) 2, standard error 2 / sqrt(3)
     assert agg["z_mean_mean"][1] == 5.0
-    assert agg["z_mean_sem"][1] == pytest.approx(2.0 / math.sqrt(3))
+    assert agg["z_mean_err"][1] == pytest.approx(2.0 / math.sqrt(3))
     assert agg["phi_bulk_mean"][1] == pytest.approx((0.8 + 0.84 + 0.86) / 3)
-    assert math.isnan(agg["z_mean_sem"][0])  # one value: no error bar
+    assert math.isnan(agg["z_mean_err"][0])  # one value: no error bar
     assert "settle_time_mean" not in agg  # only the statistics the tables have
     with pytest.raises(ValueError, match="at least one"):
         aggregate_tables([])

@@ -51,20 +51,38 @@ def test_dump_has_the_lammps_items_and_our_columns(tmp_path):
     assert [float(x) for x in bounds[0].split()] == [0.0, 3.0]
     assert float(bounds[1].split()[1]) >= 1.85  # the top of the highest disk
     t = table(items, "ATOMS")
-    assert list(t) == ["id", "x", "y", "z", "radius", "left", "right", "arch", "size"]
+    assert list(t) == ["id", "x", "y", "z", "radius", "left", "right", "left_id", "right_id",
+                       "arch", "size"]
     assert np.array_equal(t["id"], [1, 2, 3, 4])
     assert np.allclose(np.c_[t["x"], t["y"]], POS, atol=1e-9) and np.all(t["z"] == 0)
-    # supports as atom ids: base/wall 0; disk 2 rests on atoms 1 and 4, disk 3 on 3 and 2
-    assert np.array_equal(t["left"], [0, 0, 1, 3])
-    assert np.array_equal(t["right"], [0, 0, 4, 2])
+    # left/right in the archive's convention (0-based disk, -1 base/wall) ...
+    assert np.array_equal(t["left"], LEFT) and np.array_equal(t["right"], RIGHT)
+    # ... and as atom ids: disk 2 rests on atoms 1 and 4, disk 3 on 3 and 2; base/wall 0
+    assert np.array_equal(t["left_id"], [0, 0, 1, 3])
+    assert np.array_equal(t["right_id"], [0, 0, 4, 2])
+    # each id column names the atom whose index the granarch column holds
+    for a, b in (("left", "left_id"), ("right", "right_id")):
+        disk = t[a] >= 0
+        assert np.array_equal(t[b][disk], t[a][disk] + 1) and np.all(t[b][~disk] == 0)
     assert np.array_equal(t["size"], [1, 1, 2, 2])
     assert t["arch"][0] == t["arch"][1] == 0 and t["arch"][2] == t["arch"][3] > 0
 
 
-def test_undefined_supports_are_minus_one(tmp_path):
-    p = write_lammps_dump(tmp_path / "u.dump", POS[:1], 0.5, [-2], [0], [0], [1])
+def test_undefined_supports_keep_the_archive_convention(tmp_path):
+    p = write_lammps_dump(tmp_path / "u.dump", POS[:2], 0.5, [-2, -1], [1, -2], [0, 0],
+                          [1, 1])
     t = table(parse_dump(p), "ATOMS")
-    assert t["left"][0] == -1 and t["right"][0] == 1
+    assert t["left"].tolist() == [-2, -1] and t["right"].tolist() == [1, -2]
+    assert t["left_id"].tolist() == [0, 0] and t["right_id"].tolist() == [2, 0]
+
+
+def test_dump_refuses_supports_that_are_not_disks_walls_or_undefined(tmp_path):
+    import pytest
+
+    with pytest.raises(ValueError, match="left and right"):
+        write_lammps_dump(tmp_path / "x.dump", POS[:2], 0.5, [-3, -1], [0, 0], [0, 0], [1, 1])
+    with pytest.raises(ValueError, match="left and right"):
+        write_lammps_dump(tmp_path / "x.dump", POS[:2], 0.5, [2, -1], [0, 0], [0, 0], [1, 1])
 
 
 def test_bonds_file_lists_the_mutually_stable_pairs(tmp_path):
@@ -102,6 +120,10 @@ def test_export_tap_from_an_archive(tmp_path):
     np.testing.assert_array_equal(mesh.point_data["left"], LEFT)
     t = table(parse_dump(dump), "ATOMS")
     assert np.array_equal(t["size"], [1, 1, 2, 2])
+    # one convention for supports: the dump's left/right are the archive's
+    tap = A.load_tap(path, 0)
+    assert np.array_equal(t["left"], tap["left"]) and np.array_equal(t["right"], tap["right"])
+    np.testing.assert_array_equal(mesh.point_data["right"], tap["right"])
     b = table(parse_dump(bonds), "BONDS")
     assert b["batom1"].tolist() == [3] and b["batom2"].tolist() == [4]
     # the bonded atoms are in one arch

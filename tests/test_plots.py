@@ -3,18 +3,14 @@ and the data assembly computes what the plots are given."""
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.collections import EllipseCollection, LineCollection
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.collections import EllipseCollection, LineCollection  # noqa: E402
-
-import granarch as ga  # noqa: E402
-from granarch.plots import data as fd  # noqa: E402
-from granarch.plots import (  # noqa: E402
+import granarch as ga
+from granarch.experiments import figdata as fd
+from granarch.plots import (
     plot_arches_per_disk,
     plot_branches,
     plot_coordination,
@@ -24,7 +20,7 @@ from granarch.plots import (  # noqa: E402
     plot_spans,
     plot_static_comparison,
 )
-from granarch.plots.style import save  # noqa: E402
+from granarch.plots.style import save
 
 
 @pytest.fixture(autouse=True)
@@ -183,12 +179,6 @@ def test_static_comparison_data_on_a_hand_built_arch():
     # the two leaning disks have one stabilizing pair each: both criteria find the arch
     assert np.allclose(d["random"], [2, 1]) and np.allclose(d["lowest"], [2, 1])
     assert d["scores"]["random"]["fraction_exact"] == 1.0
-
-
-def test_mean_sem_and_pad_counts():
-    m, e = fd.mean_sem([[1.0, 2.0], [3.0, 4.0]])
-    assert np.allclose(m, [2, 3]) and np.allclose(e, [1, 1])
-    assert fd.pad_counts([np.array([1, 2]), np.array([3])]).tolist() == [[1, 2], [3, 0]]
 
 
 def test_save_writes_png_and_pdf(tmp_path):

@@ -5,13 +5,12 @@ import math
 import numpy as np
 
 import granarch as ga
+from scenes import two_disk_collision
 
 
 def _collide(r1, r2, v=1.0, dt=2e-5):
-    box = ga.Box(walls=False, base=False)
-    pos = [[0.0, 0.0], [r1 + r2 + 0.05, 0.0]]
-    sim = ga.Simulation.from_arrays(pos, [[v, 0.0], [-v, 0.0]], [r1, r2], box=box,
-                                    gravity=0.0, dt=dt)
+    sim = two_disk_collision(v, (r1, r2), gap=0.05, centre=(0.5 * (r1 + r2 + 0.05), 0.0),
+                             box=ga.Box(walls=False, base=False), dt=dt)
     p0 = (sim.masses[:, None] * sim.velocities).sum(0)
     sim.run(int(0.2 / dt))
     assert len(sim.contacts()["i"]) == 0, "the disks must have separated"

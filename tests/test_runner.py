@@ -12,8 +12,8 @@ import textwrap
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
+import pandas as pd
 import pytest
 
 import granarch as ga
@@ -22,39 +22,42 @@ from granarch.experiments.runner import gamma_schedule, resume, run
 from granarch.io import archive as A
 from granarch.io.config import RunConfig
 
-# a tiny anneal: 48 disks in a 5 d box, Γ = 0, 0.5, ..., 2, ..., 0 (9 taps), short settle window
-TINY = {"bed.n": 48, "bed.width": 5.0, "bed.height": 30.0, "integration.settle_window": 2000,
-        "protocol.gamma_max": 2.0, "protocol.dgamma": 0.5, "protocol.cycles": 1, "seed": 7}
+# examples/tiny.toml: 48 disks in a 5 d box, Γ = 0, 0.5, ..., 2, ..., 0 (9 taps)
+from scenes import TINY, tiny_config  # noqa: F401 (others import them from here)
 
 
-def tiny_config(**extra) -> RunConfig:
-    return RunConfig().replace(**{**TINY, **extra})
-
-
-def datasets(path) -> dict[str, np.ndarray]:
-    """Every dataset of an HDF5 file by name (and the checkpoint's attributes)."""
-    out: dict[str, np.ndarray] = {}
-    with h5py.File(path, "r") as f:
-        def visit(name, obj):
-            if isinstance(obj, h5py.Dataset):
-                out[name] = obj[()]
-        f.visititems(visit)
-        for k, v in f["checkpoint"].attrs.items():
-            out[f"checkpoint@{k}"] = v
+def contents(path) -> dict:
+    """Everything an archive holds, through the archive API (either schema version)."""
+    out = {"config": A.read_config(path).to_toml(), "taps": A.read_taps(path)}
+    out.update({f"schedule/{k}": v for k, v in A.read_schedule(path).items()})
+    state, nxt = A.load_checkpoint(path)
+    out["next_tap"] = nxt
+    out.update({f"checkpoint/{k}": v for k, v in state.items()})
+    with A._Arc(path) as a:
+        for k in ("positions", "omega", "left", "right", "n_s", "arch_size", "arch_span"):
+            out[f"taps/{k}"] = a.read(k)
+        out["n_s_offsets"] = a.offsets("n_s")
+        out["arch_offsets"] = a.offsets("arch_size")
     return out
 
 
 def assert_same_archives(a, b) -> None:
-    da, db = datasets(a), datasets(b)
+    """Bit-identical contents (positions, supports, statistics, checkpoint, config)."""
+    da, db = contents(a), contents(b)
     assert sorted(da) == sorted(db)
+    pd.testing.assert_frame_equal(da.pop("taps"), db.pop("taps"), check_exact=True)
     for k in da:
-        x, y = np.asarray(da[k]), np.asarray(db[k])
+        x, y = da[k], db[k]
+        if isinstance(x, dict | str | int):
+            assert x == y, k
+            continue
+        x, y = np.asarray(x), np.asarray(y)
         assert x.shape == y.shape, k
         if x.dtype.kind in "fiu":
             assert x.dtype == y.dtype, k
-            assert x.tobytes() == y.tobytes(), f"dataset {k} differs"
+            assert x.tobytes() == y.tobytes(), f"{k} differs"
         else:
-            assert x.tolist() == y.tolist(), f"dataset {k} differs"
+            assert x.tolist() == y.tolist(), f"{k} differs"
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +105,8 @@ def test_tiny_anneal_end_to_end(tiny_run):
     assert (t["settle_steps"] >= cfg.integration.settle_window).all()
     # the lift is half a sine period pi / w, w = 2 sqrt(g/d)
     assert (t["lift_steps"] == round(math.pi / 2.0 / cfg.integration.dt)).all()
-    assert np.all(np.diff(t["step_count"]) == t["lift_steps"][1:] + t["settle_steps"][1:])
+    steps = t["lift_steps"].to_numpy() + t["settle_steps"].to_numpy()
+    assert np.all(np.diff(t["step_count"].to_numpy()) == steps[1:])
     # the stored statistics are those of the stored configuration
     for k in (0, 4, 8):
         tap = A.load_tap(tiny_run, k)
@@ -131,7 +135,7 @@ def test_run_refuses_an_existing_file_unless_overwrite(tiny_run, tmp_path):
 
 def test_resume_of_a_finished_run_changes_nothing(tiny_run, tmp_path):
     copy = tmp_path / "copy.h5"
-    copy.write_bytes(tiny_run.read_bytes())
+    A.copy_archive(tiny_run, copy)
     resume(copy, progress=False)
     assert_same_archives(copy, tiny_run)
 
@@ -171,6 +175,7 @@ CHILD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_run_killed_with_sigkill_resumes_bit_identically(tiny_run, tmp_path):
     path = tmp_path / "killed.h5"
     proc = subprocess.Popen([sys.executable, "-c", CHILD.format(tiny=TINY), str(path)],

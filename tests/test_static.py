@@ -5,51 +5,20 @@ from __future__ import annotations
 import csv
 import json
 import math
-import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+import granarch as ga
 from granarch import Box
 from granarch.analysis.arches import arch_labels, arch_table, mutual_pairs, size_distribution
 from granarch.analysis.compare import compare_supports
 from granarch.analysis.static import stabilizing_pairs, static_supports
 from granarch.analysis.structure import structure
 from granarch.experiments.static_file import analyze_positions_file
-
-H = math.sqrt(3.0) / 2.0
-SC = 0.999  # lattice spacing: neighbours overlap by 0.001 d
-
-
-def triangular_stack(n=10, rows=8, eps=1e-6):
-    """Triangular stack of unit disks on the base in a box of width ``n * SC``.
-
-    Row ``k`` (k = 0 at the bottom) holds ``n`` disks at ``x = (c + 1/2) SC`` touching both
-    walls when ``k`` is even, ``n - 1`` disks at ``x = c SC`` (c = 1..n-1) when ``k`` is odd.
-    Disks are indexed by the half-unit column ``u = 2 x / SC`` (odd in even rows, even in odd
-    rows): neighbours of ``(k, u)`` are ``(k, u +- 2)`` in the row and ``(k -+ 1, u +- 1)``
-    below/above.
-
-    Why ``eps``: in a perfect lattice a disk's lower-left and upper-right neighbours (and
-    lower-right/upper-left, and left/right) are diametrically opposite, so their contact
-    chord passes *exactly* through its centre. "Strictly above" then fails in exact
-    arithmetic but floating-point round-off decides it at random (tried: ~10 % of lattice
-    sites pass). Row heights ``y_k = (1/2 + k sqrt(3)/2) SC + eps k^2`` stretch the stack by
-    at most 1e-4 d; the chord of two opposite neighbours in rows ``k -+ 1`` then passes
-    ``eps / 2`` *above* the centre of a disk in row ``k`` (heights of the contact midpoints
-    average to ``y_k + eps/2``), so those pairs fail strictly, as in exact arithmetic.
-    Same-row pairs keep identical heights, so their chord is exactly horizontal through the
-    centre and fails exactly.
-    """
-    xs, ys, keys = [], [], []
-    for k in range(rows):
-        us = range(1, 2 * n, 2) if k % 2 == 0 else range(2, 2 * n - 1, 2)
-        for u in us:
-            xs.append(u * SC / 2)
-            ys.append((0.5 + k * H) * SC + eps * k * k)
-            keys.append((k, u))
-    index = {key: i for i, key in enumerate(keys)}
-    return np.column_stack([xs, ys]), Box(width=n * SC), keys, index
+from scenes import SC, column, leaning_pair, random_supports, triangular_stack
 
 
 def lattice_pairs_by_hand(keys, index, n):
@@ -156,28 +125,9 @@ def test_triangular_stack_random_pair_makes_only_same_row_two_disk_arches():
     assert abs(total - mean) < 4 * sd + 1, (total, mean, sd)
 
 
-def _leaning_pair():
-    """Disks 0 and 3 on the base (centres y = 0.4995, 0.0005 overlap), x = 1.0 and 3.0.
-    Disks 1 and 2 lean on each other above the gap: x = 1.5005 and 2.4995 (centre distance
-    0.999, touching), each at distance 0.999 from its lower disk
-    (dy = sqrt(0.999^2 - 0.5005^2) = 0.8646).
-
-    Disk 1 touches only 0 (lower left, elevation -60 deg) and 2 (right, elevation 0):
-    chord from the midpoint (1.25025, 0.9318) to (2.0, 1.3641), at x = 1.5005 it is at
-    0.9318 + 0.4323 * 0.25025 / 0.74975 = 1.0761 < 1.3641: stable; it is the only pair, so
-    both criteria choose it. Disk 2 mirrors it. Disks 0, 3 touch the base (and are 0.5 d
-    from the walls): the base alone. 1 and 2 support each other: one arch of two disks,
-    span 0.999, bases 0 and 3.
-    """
-    dy = math.sqrt(SC**2 - 0.5005**2)
-    y0 = 0.4995
-    pos = np.array([[1.0, y0], [1.5005, y0 + dy], [2.4995, y0 + dy], [3.0, y0]])
-    return pos, Box(width=4.0)
-
-
 @pytest.mark.parametrize("criterion", ["random", "lowest"])
 def test_two_disks_leaning_on_each_other_form_one_arch(criterion):
-    pos, box = _leaning_pair()
+    pos, box = leaning_pair()
     left, right = static_supports(pos, 0.5, box, criterion=criterion, seed=3)
     assert left.tolist() == [-1, 0, 1, -1]
     assert right.tolist() == [-1, 2, 3, -1]
@@ -208,8 +158,8 @@ def test_disk_against_a_side_wall_rests_on_wall_and_disk():
 
 def test_disk_without_stabilizing_pair_gets_minus_two():
     """Disk 1 touches only disk 0 (straight below it, neither side): no pair at all."""
-    pos = np.array([[2.0, 0.4995], [2.0, 1.4985]])
-    left, right = static_supports(pos, 0.5, Box(width=5.0), criterion="lowest")
+    pos, box = column(2)
+    left, right = static_supports(pos, 0.5, box, criterion="lowest")
     assert left.tolist() == [-1, -2] and right.tolist() == [-1, -2]
 
 
@@ -234,7 +184,7 @@ def test_lowest_pair_prefers_the_lower_centre_of_mass():
 
 
 def test_unknown_criterion_names_the_allowed_ones():
-    pos, box = _leaning_pair()
+    pos, box = leaning_pair()
     with pytest.raises(ValueError, match="random.*lowest"):
         static_supports(pos, 0.5, box, criterion="highest")
 
@@ -260,7 +210,7 @@ def test_compare_supports_against_itself_and_lowest():
     assert math.isnan(c["precision"]) and c["recall"] == 0.0
     assert c["n_s_true"].size == c["n_s_guess"].size == c["s"].size
     assert c["n_s_guess"][0] == len(keys) and c["n_s_guess"][1:].sum() == 0
-    exact = np.mean([{a, b} == {x, y} for a, b, x, y in zip(tl, tr, gl, gr, strict=True)])
+    exact = np.mean([(a, b) == (x, y) for a, b, x, y in zip(tl, tr, gl, gr, strict=True)])
     assert c["fraction_exact"] == pytest.approx(exact)
 
 
@@ -281,7 +231,7 @@ def test_structure_on_lattice_eq1_matches_direct_count():
 
 
 def test_analyze_positions_file_writes_tables(tmp_path):
-    pos, box = _leaning_pair()
+    pos, box = leaning_pair()
     f = tmp_path / "bed.csv"
     with open(f, "w") as fh:
         fh.write("x,y\n")
@@ -307,13 +257,99 @@ def test_analyze_positions_file_writes_tables(tmp_path):
     assert js["inputs"]["criterion"] == "lowest"
 
 
-def test_static_supports_handle_1e5_disks_in_seconds():
+def test_static_supports_of_1e5_disks_leave_few_without_a_pair():
+    """A triangular stack of 102 400 disks, jiggled by 0.003 d, with contact_tol 0.02:
+    nearly every disk finds a stabilizing pair (the speed is measured in the benchmarks)."""
     pos, box, _, _ = triangular_stack(n=320, rows=320, eps=0.0)
     pos = pos + np.random.default_rng(0).normal(0.0, 0.003, pos.shape)
-    static_supports(pos[:100], 0.5, box)  # compile
-    t0 = time.perf_counter()
     left, right = static_supports(pos, 0.5, box, "random", contact_tol=0.02)
-    dt = time.perf_counter() - t0
     assert pos.shape[0] > 1e5
-    assert dt < 5.0
     assert np.count_nonzero(left == -2) < 0.01 * pos.shape[0]
+    assert np.array_equal(left == -2, right == -2)
+
+
+# ---------------------------------------------------------------- static vs dynamic sides
+
+
+def test_column_static_and_dynamic_side_conventions_differ_as_documented():
+    """docs/supports.md: a disk exactly below (x_k = x_i) is on the left for the dynamic
+    rules and on neither side for the static criteria. A unit disk dropped onto one standing
+    exactly below it: the dynamic rules make the lower disk its left support (e2); the
+    static criteria find no stabilizing pair with it."""
+    pos, box = column(2)
+    pos[1, 1] += 0.2  # a little above, dropped straight down
+    sim = ga.Simulation.from_arrays(pos, box=box)
+    sim.run(20_000)
+    assert abs(sim.positions[1, 0] - sim.positions[0, 0]) == 0.0  # still exactly above
+    assert (sim.left[1], sim.right[1]) == (0, -2)
+    left, right = static_supports(sim.positions, 0.5, box, "lowest")
+    assert (left[1], right[1]) == (-2, -2)
+    sp = stabilizing_pairs(sim.positions, 0.5, box)
+    assert sp.offsets[2] == sp.offsets[1]  # no pair at all for the upper disk
+
+
+# ---------------------------------------------------------------- compare_supports
+
+
+def _arches_found_by_loop(lab_t, lab_g):
+    """The reference: every true arch, one by one, against all disks."""
+    found = 0
+    for k in range(1, int(lab_t.max()) + 1 if lab_t.size else 1):
+        members = np.flatnonzero(lab_t == k)
+        g = lab_g[members]
+        if g[0] > 0 and np.all(g == g[0]) and np.count_nonzero(lab_g == g[0]) == members.size:
+            found += 1
+    return found
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 80), st.integers(1, 6),
+       st.floats(0.0, 0.5), st.booleans())
+def test_arches_found_equals_the_loop_over_arches(seed, N, max_chain, p_break, independent):
+    """The vectorised count equals the loop over arches, for guesses that break arches
+    (disks set to -2), split them, or are drawn independently of the truth."""
+    rng = np.random.default_rng(seed)
+    tl, tr, _ = random_supports(rng, N, max_chain, 0.1)
+    if independent:
+        gl, gr, _ = random_supports(rng, N, max_chain, 0.1)
+    else:
+        gl, gr = tl.copy(), tr.copy()
+        broken = rng.random(N) < p_break
+        gl[broken] = gr[broken] = -2
+    c = compare_supports(tl, tr, gl, gr)
+    lab_t, lab_g = arch_labels(tl, tr), arch_labels(gl, gr)
+    n_true = int(lab_t.max())
+    expect = _arches_found_by_loop(lab_t, lab_g)
+    if n_true:
+        assert c["fraction_arches_found"] * n_true == pytest.approx(expect, abs=1e-9)
+    else:
+        assert math.isnan(c["fraction_arches_found"]) and expect == 0
+    same = compare_supports(tl, tr, tl, tr)
+    assert n_true == 0 or same["fraction_arches_found"] == 1.0
+
+
+def test_compare_supports_at_1e5_disks():
+    """10^5 disks in chains: one pass, no loop over the ~3e4 arches."""
+    rng = np.random.default_rng(5)
+    tl, tr, _ = random_supports(rng, 100_000, 5, 0.0)
+    gl, gr = tl.copy(), tr.copy()
+    gl[::7] = gr[::7] = -2  # break the arches through every 7th disk
+    c = compare_supports(tl, tr, gl, gr)
+    lab_t = arch_labels(tl, tr)
+    n_true = int(lab_t.max())
+    # an arch survives exactly when none of its disks was broken
+    hit = np.zeros(n_true + 1, dtype=bool)
+    hit[lab_t[::7]] = True
+    assert c["fraction_arches_found"] * n_true == pytest.approx(n_true - hit[1:].sum())
+    assert c["fraction_exact"] == pytest.approx(1.0 - np.count_nonzero(
+        (gl != tl) | (gr != tr)) / tl.size)
+
+
+def test_fraction_exact_tells_the_walls_apart():
+    """(-1, j) is the left wall and disk j on the right; (j, -1) is disk j and the right
+    wall: not the same support."""
+    tl, tr = np.array([-1, -1, -1]), np.array([-1, 0, 0])
+    gl, gr = np.array([-1, 0, -1]), np.array([-1, -1, 0])
+    c = compare_supports(tl, tr, gl, gr)
+    assert c["fraction_exact"] == pytest.approx(2 / 3)
+    assert compare_supports(tl, tr, tl, tr)["fraction_exact"] == 1.0

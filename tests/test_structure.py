@@ -22,7 +22,7 @@ from granarch.analysis.structure import (
     support_number_direct,
     support_number_eq1,
 )
-from test_arches import _random_state  # tests/ is on sys.path (rootdir-less layout)
+from scenes import column, random_supports, three_disk_arch
 
 
 def test_find_contacts_by_hand():
@@ -106,7 +106,7 @@ def test_eq1_equals_direct_support_count(seed, N, max_chain, n_extra):
     """Eq. (1) under the base-counts-twice convention: exact whenever every disk has two
     supports, every support is a contact, and arches are chains."""
     rng = np.random.default_rng(seed)
-    left, right, _ = _random_state(rng, N, max_chain, 0.0)
+    left, right, _ = random_supports(rng, N, max_chain, 0.0)
     con = _contacts_from_supports(rng, left, right, n_extra)
     n_s = size_distribution(arch_labels(left, right))
     assert support_number_direct(left, right, con) == pytest.approx(
@@ -118,8 +118,7 @@ def test_eq1_by_hand_three_disk_arch():
     """Arch 1-2-3 on base disks 0, 4: n(1) = 2, n(3) = 1, Eq. (1): 2 (1 + 3/5) = 3.2.
     Direct: disk-disk support contacts 0-1, 1-2, 2-3, 3-4 (4) + base contacts 0, 4 counted
     twice (4) = 8 contacts, 2 * 8 / 5 = 3.2."""
-    left = np.array([-1, 0, 1, 2, -1])
-    right = np.array([-1, 2, 3, 4, -1])
+    _, left, right = three_disk_arch()
     pairs = np.array([[0, 1], [1, 2], [2, 3], [3, 4], [0, 4]])  # 0-4: non-supporting
     f = np.zeros(5, dtype=bool)
     con = Contacts(pairs, np.array([True, False, False, False, True]), f, f)
@@ -173,3 +172,39 @@ def test_quadratic_fit_of_ln_ns_passes_through_three_points():
     assert s["spans_by_size"][2].tolist() == [1.0, 1.0, 1.0]
     assert s["spans_by_size"][3].tolist() == [2.0]
     assert s["n_arches"] == 4 and s["arches_per_disk"] == pytest.approx(4 / 16)
+
+
+# ---------------------------------------------------------------- one contact geometry
+
+
+def test_contacts_validation_and_files_share_one_convention(tmp_path):
+    """Two disks overlapping by 0.02 d: a contact (overlap > 0); refused by the simulation
+    and by the positions reader with a tolerance of 0.01 d, accepted with 0.03 d. A disk
+    crossing the left wall by 0.02 d: a wall contact, refused and accepted the same way."""
+    import granarch as ga
+
+    pos = np.array([[2.0, 3.0], [2.98, 3.0], [0.48, 6.0]])
+    box = Box(width=5.0)
+    con = find_contacts(pos, 0.5, box)
+    assert con.pairs.tolist() == [[0, 1]] and con.left_wall.tolist() == [False, False, True]
+    csv = tmp_path / "p.csv"
+    csv.write_text("x,y\n" + "".join(f"{x!r},{y!r}\n" for x, y in pos.tolist()))
+    for tol, ok in ((0.01, False), (0.03, True)):
+        for read in (lambda t: ga.Simulation.from_arrays(pos, box=box, overlap_tol=t),
+                     lambda t: ga.read_positions_csv(csv, width=5.0, overlap_tol=t)):
+            if ok:
+                read(tol)
+            else:
+                with pytest.raises(ValueError, match="overlap|wall"):
+                    read(tol)
+
+
+def test_contact_needs_a_strictly_positive_overlap():
+    """Disks (and a wall) at exactly zero overlap do not touch; a contact_tol accepts the gap."""
+    pos, box = column(2)
+    pos = pos * (1.0 / 0.999)  # spacing exactly 1 d: the pair touches with zero overlap
+    pos[:, 1] += 0.5 - pos[0, 1]  # and the bottom disk just touches the base
+    con = find_contacts(pos, 0.5, box)
+    assert con.pairs.size == 0 and not con.base.any()
+    con = find_contacts(pos, 0.5, box, contact_tol=1e-9)
+    assert con.pairs.tolist() == [[0, 1]] and con.base.tolist() == [True, False]

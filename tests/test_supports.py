@@ -1,4 +1,4 @@
-"""The support protocol (Sec. III, Fig. 1; shared/spec/support-protocol.md) on hand-built
+"""The support protocol (Sec. III, Fig. 1; stated in docs/supports.md) on hand-built
 scenes driven through the dynamics, where the answer is known.
 
 Disk indices in the scenes: base disks first, the moving disk(s) last.

@@ -1,0 +1,1 @@
+"""Analysis layer (above protocol): arches, structure, static criteria, from arrays."""

@@ -16,16 +16,20 @@ make impossible; it is rejected as invalid input).
 
 Label, then tabulate (freud ``Cluster`` / ``ClusterProperties``, skimage ``label`` /
 ``regionprops_table``): :func:`arch_labels` gives one integer per disk, 0 for "in no arch";
-:func:`arch_table` and :func:`size_distribution` are functions of those labels.
+:func:`arch_table` (a pandas DataFrame, one row per arch) and :func:`size_distribution` are
+functions of those labels. The columns of the table are NumPy arrays underneath
+(``table["span"].to_numpy()`` is a view, no copy).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 __all__ = [
+    "ARCH_TABLE_COLUMNS",
     "arch_labels",
     "arch_table",
     "arches_per_disk",
@@ -202,8 +206,24 @@ def arches_per_disk(labels) -> float:
     return np.unique(labels[labels > 0]).size / labels.size
 
 
-def arch_table(labels, positions, left, right) -> dict[str, np.ndarray]:
-    """Per-arch properties, one row per arch, as a dict of columns.
+#: Columns of :func:`arch_table`: name -> (meaning, unit).
+ARCH_TABLE_COLUMNS = {
+    "label": ("arch label, as in arch_labels", "-"),
+    "size": ("number of disks s", "disks"),
+    "left_end": ("index of the end disk with the smaller x", "-"),
+    "right_end": ("index of the end disk with the larger x", "-"),
+    "left_base": ("support of left_end outside the arch (disk index, -1 wall/base, -2 none)",
+                  "-"),
+    "right_base": ("support of right_end outside the arch (disk index, -1 wall/base, -2 none)",
+                   "-"),
+    "span": ("horizontal span |x(right_end) - x(left_end)|", "d"),
+    "height": ("max(y) - min(y) over the arch's centres", "d"),
+    "disks": ("int64 array of the arch's disk indices in chain order, left to right", "-"),
+}
+
+
+def arch_table(labels, positions, left, right) -> pd.DataFrame:
+    """Per-arch properties, one row per arch, as a pandas DataFrame.
 
     Parameters
     ----------
@@ -217,12 +237,15 @@ def arch_table(labels, positions, left, right) -> dict[str, np.ndarray]:
 
     Returns
     -------
-    table : dict of ndarray, each of shape (K,)
-        Rows sorted by label.
+    table : pandas.DataFrame, K rows
+        One row per arch, sorted by label, index ``0..K-1``. Every column is a NumPy array
+        underneath (``table["size"].to_numpy()``; dtypes int64, float64 for ``span`` and
+        ``height``, object for ``disks``); :data:`ARCH_TABLE_COLUMNS` lists them with their
+        units. Select like ``table[table["size"] == 3]``, ``table.groupby("size")["span"]``.
 
-        - ``label`` : the arch label.
-        - ``size`` : number of disks ``s``.
-        - ``left_end``, ``right_end`` : indices of the two end disks of the chain, the one
+        - ``label`` : the arch label (dimensionless).
+        - ``size`` : number of disks ``s`` [disks].
+        - ``left_end``, ``right_end`` : disk indices of the two end disks of the chain, the one
           with the smaller ``x`` first (ties: smaller index first).
         - ``left_base``, ``right_base`` : the support of each end disk that is not its
           neighbour in the chain (the arch's bases, not drawn in the paper's Fig. 2): a disk
@@ -230,7 +253,7 @@ def arch_table(labels, positions, left, right) -> dict[str, np.ndarray]:
         - ``span`` : horizontal span ``|x_right_end - x_left_end|`` [d] (Fig. 6).
         - ``height`` : ``max(y) - min(y)`` over the centres of the arch's disks [d], the
           vertical extent of the chain of centres.
-        - ``disks`` : object array; each entry an int64 array of the arch's disk indices in
+        - ``disks`` : object column; each entry an int64 array of the arch's disk indices in
           chain order, from ``left_end`` to ``right_end``.
 
     Raises
@@ -326,4 +349,4 @@ def arch_table(labels, positions, left, right) -> dict[str, np.ndarray]:
         ys = pos[chain_arr, 1]
         cols["height"][row] = ys.max() - ys.min()
         cols["disks"][row] = chain_arr
-    return cols
+    return pd.DataFrame(cols, columns=list(ARCH_TABLE_COLUMNS))

@@ -15,6 +15,24 @@ def _pad(a: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+def _arches_found(lab_t: np.ndarray, lab_g: np.ndarray, n_true: int) -> int:
+    """Number of true arches (labels 1..n_true of ``lab_t``) whose disk set is exactly one
+    guessed arch: all members carry the same guessed label g > 0 and arch g has no other
+    disk. One pass over the disks (no loop over arches)."""
+    in_arch = lab_t > 0
+    kt, kg = lab_t[in_arch], lab_g[in_arch]
+    gmin = np.full(n_true + 1, np.iinfo(np.int64).max, dtype=np.int64)
+    gmax = np.full(n_true + 1, -1, dtype=np.int64)
+    np.minimum.at(gmin, kt, kg)
+    np.maximum.at(gmax, kt, kg)
+    size_t = np.bincount(lab_t, minlength=n_true + 1)
+    size_g = np.bincount(lab_g, minlength=1)
+    one = (gmin == gmax) & (gmax > 0)
+    one[0] = False
+    same_size = size_g[np.where(one, gmax, 0)] == size_t
+    return int(np.count_nonzero(one & same_size))
+
+
 def compare_supports(true_left, true_right, guess_left, guess_right) -> dict:
     """How well a static guess of the supports reproduces the dynamic ones.
 
@@ -28,8 +46,9 @@ def compare_supports(true_left, true_right, guess_left, guess_right) -> dict:
     Returns
     -------
     dict
-        - ``fraction_exact``: fraction of the ``N`` disks whose support pair is right as an
-          unordered set ``{left, right}`` (nan for ``N = 0``).
+        - ``fraction_exact``: fraction of the ``N`` disks whose two supports are both right,
+          side by side: ``left`` equal and ``right`` equal, so a left-wall pair ``(-1, j)``
+          and a right-wall pair ``(j, -1)`` differ (nan for ``N = 0``).
         - ``n_mutual_true``, ``n_mutual_guess``, ``n_mutual_common``: mutually stable pairs.
         - ``precision``: common / guessed mutual pairs; ``recall``: common / true ones (nan
           when the denominator is 0).
@@ -44,9 +63,8 @@ def compare_supports(true_left, true_right, guess_left, guess_right) -> dict:
         raise ValueError(f"truth has {tl.size} disks, guess {gl.size}")
     N = tl.size
     nan = float("nan")
-    t_set = np.sort(np.stack([tl, tr], axis=1), axis=1)
-    g_set = np.sort(np.stack([gl, gr], axis=1), axis=1)
-    exact = np.all(t_set == g_set, axis=1)
+    # ordered: (-1, j) (left wall, disk on the right) is not (j, -1) (disk, right wall)
+    exact = (tl == gl) & (tr == gr)
 
     mt = _mutual_pairs(tl, tr)
     mg = _mutual_pairs(gl, gr)
@@ -56,13 +74,8 @@ def compare_supports(true_left, true_right, guess_left, guess_right) -> dict:
 
     lab_t = arch_labels(tl, tr)
     lab_g = arch_labels(gl, gr)
-    found = 0
     n_true = int(lab_t.max()) if N else 0
-    for k in range(1, n_true + 1):
-        members = np.flatnonzero(lab_t == k)
-        g = lab_g[members]
-        if g[0] > 0 and np.all(g == g[0]) and np.count_nonzero(lab_g == g[0]) == members.size:
-            found += 1
+    found = _arches_found(lab_t, lab_g, n_true)
 
     ns_t = size_distribution(lab_t)
     ns_g = size_distribution(lab_g)

@@ -1,31 +1,58 @@
-r"""Restricted random-walk model of arch spans (To, Lai & Pak, PRL 86, 71 (2001)), paper
-Fig. 6.
+r"""A restricted random-walk model of arch spans, for the paper's Fig. 6.
 
-An arch of ``s`` disks of diameter 1 is a walk of ``s - 1`` unit steps from the centre of the
-left end disk to the centre of the right end disk. Step ``k`` makes the angle ``theta_k``
-with the horizontal, ``theta_k`` in ``(-pi/2, pi/2)`` (the walk goes left to right).
+Arévalo, Maza & Pugnaloni compare their span distributions with "the restricted random walk
+model" of K. To, P.-Y. Lai and H. K. Pak, PRL 86, 71 (2001), proposed for the arch that
+jams a two-dimensional hopper. The paper does not restate that model, and the 2001 paper is
+not part of this repository, so this module is a **reconstruction**: the model below is
+what granarch computes, and the list after it says where it follows To, Lai & Pak and what
+was chosen here.
 
-*Restriction*: every inner disk is above its contact chord. For inner disk ``k + 1`` its
-left neighbour sits at elevation ``-theta_k`` and its right one at ``theta_{k+1}``; with
-contacts at the midpoints the chord passes below the centre exactly when the sum of the two
-elevations is negative, ``theta_{k+1} < theta_k``. So the angles are strictly decreasing,
-``theta_1 > theta_2 > ... > theta_{s-1}``, the shape of an arch.
+The model
+---------
+An arch of ``s`` equal disks of diameter 1 is a walk of ``s - 1`` unit steps from the centre
+of its left end disk to the centre of its right end disk (neighbouring disks of an arch
+touch). Step ``k`` makes the angle ``theta_k`` with the horizontal.
 
-*Sampling*: the angles are i.i.d. uniform on ``(-pi/2, pi/2)`` conditioned on being ordered;
-sorting ``s - 1`` uniform numbers in descending order gives exactly that distribution. An
-optional second restriction rejects walks in which two non-neighbouring disks overlap
-(centre distance < 1).
+1. Before the restriction the angles are independent and uniform on ``(-pi/2, pi/2)``: every
+   step goes to the right, in any direction.
+2. *Restriction*: every inner disk is above the chord of its two neighbours' contact
+   points, granarch's stability test (``docs/supports.md``). For inner disk ``k + 1`` the
+   left neighbour is at elevation ``-theta_k`` and the right one at ``theta_{k+1}``; with
+   contacts at the midpoints the chord passes below the centre exactly when the sum of the
+   elevations is negative, ``theta_{k+1} < theta_k``. So the angles strictly decrease,
+   ``theta_1 > theta_2 > ... > theta_{s-1}``: the walk turns clockwise at every disk, the
+   shape of an arch.
+3. *Sampling*: i.i.d. uniform angles conditioned on being ordered are exactly ``s - 1``
+   uniform numbers sorted in descending order.
+4. *Optional second restriction* (``reject_overlaps``, off by default and in the figures):
+   walks in which two non-neighbouring disks overlap (centre distance < 1) are rejected.
+5. *Span*: ``sum_k cos theta_k``. Without the overlap rule the ordering does not change the
+   sum, so the span is a sum of ``s - 1`` i.i.d. ``cos theta``, ``theta ~ U(-pi/2, pi/2)``:
 
-*Span*: ``sum_k cos theta_k``. Without the overlap rule the ordering does not change the
-sum, so the span is a sum of ``s - 1`` i.i.d. ``cos theta``, ``theta ~ U(-pi/2, pi/2)``:
+   .. math:: E[\mathrm{span}] = \frac{2 (s-1)}{\pi}, \qquad
+             \mathrm{Var}[\mathrm{span}] = (s-1)\Big(\frac12 - \frac{4}{\pi^2}\Big),
 
-.. math:: E[\mathrm{span}] = \frac{2 (s-1)}{\pi}, \qquad
-          \mathrm{Var}[\mathrm{span}] = (s-1)\Big(\frac12 - \frac{4}{\pi^2}\Big),
+   from ``E[cos] = 2/pi`` and ``E[cos^2] = 1/2``. Two disks two steps apart overlap when
+   the bend between them exceeds ``2 pi/3``; for ``s = 3`` the overlap rule removes
+   ``P(theta_1 - theta_2 > 2 pi / 3) = (1/3)^2 = 1/9`` of the walks, all with the end disks
+   closer than 1, so only spans < 1 are removed and the distribution shifts up.
 
-from ``E[cos] = 2/pi`` and ``E[cos^2] = 1/2``. Two disks two steps apart overlap when the
-bend between them exceeds 2 pi/3; for ``s = 3`` that removes
-``P(theta_1 - theta_2 > 2 pi / 3) = (1/3)^2 = 1/9`` of the walks, all with the end disks
-closer than 1, so only spans < 1 are removed and the span distribution shifts up.
+Where it follows To, Lai & Pak (2001), and where it departs
+-----------------------------------------------------------
+- Follows: an arch is the path of a walker with unit steps from one end disk to the other,
+  restricted so that every disk of the arch is stable (the walk bends the same way at every
+  disk), and no two disks overlap (here optional).
+- Reconstructed: the distribution of the step angles before the restriction (uniform in
+  angle over the half plane to the right) and the form of the stability restriction (the
+  chord test with midpoint contacts, i.e. decreasing angles) are granarch's choices; they
+  were not checked against the 2001 paper.
+- Departs: in the hopper the two end disks rest on the hopper walls, so the walk is
+  conditioned on its ends (the arch must span the opening, which gives the jamming
+  probability). Arches inside a bed have no walls at their ends: here the ends are free,
+  no opening enters, and the model predicts the span distribution of all ``s``-disk arches
+  alike.
+- Departs: no weight for how likely each arch is to form (the walk's measure is the
+  uniform one of item 1), and no disk-size or wall-friction effects.
 """
 
 from __future__ import annotations

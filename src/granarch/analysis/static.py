@@ -32,7 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..engine.jit import jit
+from ..jit import jit
 from ..supports.geometry import stable_on_disks, stable_on_wall_and_disk
 from .structure import _as_positions, find_contacts
 

@@ -44,11 +44,13 @@ supports and of supports that are not contacts, the two ways they can differ.
 
 from __future__ import annotations
 
+import math
+import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from ..engine.geometry import overlapping_pairs, wall_contacts
 from .arches import _as_supports, arch_labels, arch_table, arches_per_disk, size_distribution
 
 __all__ = [
@@ -110,32 +112,19 @@ def find_contacts(positions, radii, box, contact_tol: float = 0.0) -> Contacts:
         [d] Contact when the overlap exceeds ``-contact_tol``: ``r_i + r_j - |r_ij| >
         -contact_tol`` for two disks, ``y_i - r_i < base_y + contact_tol`` for the base,
         ``x_i - r_i < contact_tol`` and ``x_i + r_i > width - contact_tol`` for the left and
-        right walls. 0 (the default) is the protocol's "overlap > 0"; a positive value
-        accepts small gaps in measured positions.
+        right walls (the convention of :mod:`granarch.engine.geometry`). 0 (the default) is
+        the protocol's "overlap > 0"; a positive value accepts small gaps in measured
+        positions.
 
     Returns
     -------
     Contacts
     """
     pos, r = _as_positions(positions, radii)
-    N = pos.shape[0]
-    tol = float(contact_tol)
-    if N >= 2:
-        tree = cKDTree(pos)
-        cand = tree.query_pairs(2.0 * r.max() + max(tol, 0.0) + 1e-12, output_type="ndarray")
-        cand = cand.astype(np.int64).reshape(-1, 2)
-        i, j = cand[:, 0], cand[:, 1]
-        dist = np.hypot(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1])
-        keep = r[i] + r[j] - dist > -tol
-        pairs = np.sort(cand[keep], axis=1)
-        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-    else:
-        pairs = np.zeros((0, 2), dtype=np.int64)
-    x, y = pos[:, 0], pos[:, 1]
-    base = (y - r < box.base_y + tol) if box.has_base else np.zeros(N, dtype=bool)
-    lw = (x - r < tol) if box.has_left else np.zeros(N, dtype=bool)
-    rw = (x + r > box.width - tol) if box.has_right else np.zeros(N, dtype=bool)
-    return Contacts(pairs, base, lw, rw)
+    # the engine's contact geometry, with the threshold "overlap > -contact_tol"
+    threshold = -float(contact_tol)
+    pairs, _ = overlapping_pairs(pos, r, threshold)
+    return Contacts(pairs, *wall_contacts(pos, r, box, threshold))
 
 
 def _support_counts(left, right, contacts: Contacts) -> dict[str, int]:
@@ -237,6 +226,11 @@ def disk_slab_area(y, r, y_lo: float, y_hi: float) -> np.ndarray:
     return _area_below(r, (y_hi - y) / r) - _area_below(r, (y_lo - y) / r)
 
 
+class BulkSlabWarning(UserWarning):
+    """The bulk slab of :func:`packing_fractions` is too thin to measure: ``phi_bulk`` is
+    NaN."""
+
+
 def packing_fractions(positions, radii, box, bulk: tuple[float, float] = (2.0, 2.0)) -> dict:
     """Packing fraction of the whole bed and of a bulk slab.
 
@@ -245,7 +239,9 @@ def packing_fractions(positions, radii, box, bulk: tuple[float, float] = (2.0, 2
     with ``W = box.width``. The bulk slab spans the box width between ``base_y + bulk[0]``
     and ``h_top - bulk[1]``, away from the base and from the free surface; each disk counts
     by its exact area inside the slab (:func:`disk_slab_area`). Overlaps between soft disks
-    (and with the walls, ~1e-3 d) are not subtracted.
+    (and with the walls, ~1e-3 d) are not subtracted. A slab thinner than the largest disk
+    diameter cannot be measured (a 0.1 d slab through the middle of one row reads 0.99):
+    ``phi_bulk`` is then NaN and a :class:`BulkSlabWarning` says why.
 
     Parameters
     ----------
@@ -255,16 +251,21 @@ def packing_fractions(positions, radii, box, bulk: tuple[float, float] = (2.0, 2
         [d]
     box : granarch.Box
     bulk : (float, float)
-        Distances [d] of the slab from the base and from the bed top.
+        Distances [d] of the slab from the base and from the bed top (finite, >= 0).
 
     Returns
     -------
     dict
-        ``phi_bed``, ``phi_bulk`` (nan for an empty slab), ``bed_top``, ``bulk_lo``,
-        ``bulk_hi`` [d].
+        ``phi_bed``, ``phi_bulk`` (NaN, with a :class:`BulkSlabWarning`, for a slab thinner
+        than the largest disk diameter), ``bed_top``, ``bulk_lo``, ``bulk_hi`` [d].
     """
     pos, r = _as_positions(positions, radii)
-    lo_d, hi_d = (float(b) for b in bulk)
+    try:
+        lo_d, hi_d = (float(b) for b in bulk)
+    except (TypeError, ValueError):
+        raise ValueError(f"bulk must be two distances [d], got {bulk!r}") from None
+    if not (math.isfinite(lo_d) and math.isfinite(hi_d) and lo_d >= 0 and hi_d >= 0):
+        raise ValueError(f"bulk distances must be finite and >= 0, got {bulk!r}")
     if pos.shape[0] == 0:
         nan = float("nan")
         return {"phi_bed": nan, "phi_bulk": nan, "bed_top": nan, "bulk_lo": nan, "bulk_hi": nan}
@@ -272,10 +273,17 @@ def packing_fractions(positions, radii, box, bulk: tuple[float, float] = (2.0, 2
     W = float(box.width)
     phi_bed = float(np.sum(np.pi * r * r) / (W * (top - box.base_y)))
     y_lo, y_hi = box.base_y + lo_d, top - hi_d
-    if y_hi > y_lo:
+    dmax = 2.0 * float(np.max(r))
+    if y_hi - y_lo >= dmax:
         phi_bulk = float(np.sum(disk_slab_area(pos[:, 1], r, y_lo, y_hi)) / (W * (y_hi - y_lo)))
     else:
         phi_bulk = float("nan")
+        warnings.warn(
+            f"phi_bulk is NaN: the bulk slab [{y_lo:.4g}, {y_hi:.4g}] d is "
+            f"{max(y_hi - y_lo, 0.0):.3g} d thick, less than one disk diameter ({dmax:.3g} d): "
+            f"the bed ({top - box.base_y:.3g} d high) is too low for a slab "
+            f"{lo_d:g} d above the base and {hi_d:g} d below its top",
+            BulkSlabWarning, stacklevel=2)
     return {"phi_bed": phi_bed, "phi_bulk": phi_bulk, "bed_top": top, "bulk_lo": y_lo,
             "bulk_hi": y_hi}
 
@@ -374,8 +382,9 @@ def structure(
     )
     nan = float("nan")
     spans: dict[int, np.ndarray] = {}
-    for s in np.unique(table["size"]):
-        spans[int(s)] = table["span"][table["size"] == s]
+    size, span = table["size"].to_numpy(), table["span"].to_numpy()  # plain arrays, not Series
+    for s in np.unique(size):
+        spans[int(s)] = span[size == s]
     out = {
         "N": N,
         "labels": labels,

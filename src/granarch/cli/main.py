@@ -7,16 +7,18 @@ dispatches and turns exceptions into one-line messages::
 
 Exit status: 0 success; 2 bad usage or bad input (unknown option, malformed config, positions
 file or archive, a file that is missing or already there); 1 a failure while running (e.g. a
-tap that did not settle). ``--traceback`` shows the full traceback instead; ``--quiet`` turns
+tap that did not settle); 130 interrupted (Ctrl-C), with one line saying what was kept and
+how to continue. ``--traceback`` shows the full traceback instead; ``--quiet`` turns
 progress bars and chatter off.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import json
+import math
+import os
 import sys
+import tomllib
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,31 +43,92 @@ def _progress(args) -> bool:
     return not getattr(args, "quiet", False)
 
 
-def _write_table_csv(path: Path, cols: dict) -> Path:
-    keys = list(cols)
-    n = len(cols[keys[0]]) if keys else 0
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(keys)
-        for i in range(n):
-            w.writerow([_cell(cols[k][i]) for k in keys])
-    return path
+def _write_table_csv(path: Path, cols) -> Path:
+    from ..io.tables import write_csv
+
+    return write_csv(path, cols)
 
 
-def _cell(v):
-    import numpy as np
 
-    if isinstance(v, float | np.floating):
-        return repr(float(v))
-    if isinstance(v, np.integer):
-        return int(v)
-    return v
-
-
-def _check_output(path: Path, overwrite: bool) -> None:
+def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
+    """Refuse an output that exists (without ``--overwrite``) or whose folder does not."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{option} {path}: the folder {parent} does not exist")
     if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} already exists (pass --overwrite to replace it)")
+        what = ""
+        if path.suffix == ".h5":
+            from ..experiments.runner import n_done
+            from ..io.archive import ArchiveError
+
+            try:
+                have, planned = n_done(path)
+                what = (f" (a run archive with {have} of {planned} taps; continue it with "
+                        f"`granarch resume {path}`)")
+            except ArchiveError:
+                pass
+        raise FileExistsError(f"{path} already exists{what}: pass --overwrite to replace it")
+
+
+def _int_option(name: str, value, lo: int) -> int:
+    if value is None:
+        return value
+    if value < lo:
+        raise UsageError(f"{name} must be >= {lo}, got {value}")
+    return value
+
+
+def _float_option(name: str, value, *, lo: float | None = 0.0, positive: bool = False):
+    if value is None:
+        return value
+    if not math.isfinite(value) or (lo is not None and value < lo) or (positive and value <= 0):
+        want = "> 0" if positive else (f">= {lo:g}" if lo is not None else "finite")
+        raise UsageError(f"{name} must be finite and {want}, got {value}")
+    return value
+
+
+def _add_set_option(p) -> None:
+    """``--set KEY=VALUE`` (repeatable): override any config key."""
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   dest="set_values",
+                   help="override a config key, e.g. --set protocol.gamma=4.99 or "
+                   "--set bed.n=1024; VALUE is read as a TOML value (a bare word is a "
+                   "string); repeat for several keys; --gamma, --taps, --start are "
+                   "applied after it")
+
+
+def _add_force_kind_option(p) -> None:
+    p.add_argument("--force-kind", action="store_true",
+                   help="run a config whose protocol.kind is the other kind as this "
+                   "command's kind (default: refuse it)")
+
+
+def _parse_sets(items) -> dict:
+    """``["a.b=1", ...]`` -> ``{"a.b": 1, ...}``, each value read as TOML."""
+    out = {}
+    for item in items or ():
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. protocol.gamma=4.99")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()  # a bare word: a string (a path, a kind)
+        out[key] = value
+    return out
+
+
+def _apply_sets(cfg, args):
+    from ..io.config import ConfigError
+
+    sets = _parse_sets(getattr(args, "set_values", None))
+    if not sets:
+        return cfg
+    try:
+        return cfg.replace(**sets)
+    except ConfigError as exc:
+        raise ConfigError(f"--set: {exc}") from exc
 
 
 def _load_cfg(path: str):
@@ -79,14 +142,22 @@ def _load_cfg(path: str):
 
 # ----------------------------------------------------------------------------- demo
 def add_demo(p):
-    p.add_argument("-o", "--output", default="demo-output", help="output folder "
-                   "[default: ./demo-output]")
-    p.add_argument("--n", type=int, default=512, help="number of disks [512]")
-    p.add_argument("--width", type=float, default=13.91, help="box width [d] [13.91]")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--taps", type=int, default=3, help="taps at each Γ [3]")
-    p.add_argument("--gammas", type=float, nargs="+", default=[0.71, 4.99],
-                   help="tapping amplitudes [g] [0.71 4.99]")
+    p.add_argument("-o", "--output", default="demo-output", metavar="DIR",
+                   help="folder for the archives, the snapshot PNG and the OVITO/ParaView "
+                   "files, created if missing (default: ./demo-output)")
+    p.add_argument("--n", type=int, default=512, metavar="N",
+                   help="number of disks (default: 512, the paper's bed)")
+    p.add_argument("--width", type=float, default=13.91, metavar="W",
+                   help="box width [d] (default: 13.91, the paper's box)")
+    p.add_argument("--seed", type=int, default=1,
+                   help="seed of the random initial state; the same seed gives the same "
+                   "bed and taps (default: 1)")
+    p.add_argument("--taps", type=int, default=3,
+                   help="taps at each Γ; a few taps do not reach the steady state, "
+                   "`granarch fixed examples/paper-fixed.toml` does (default: 3)")
+    p.add_argument("--gammas", type=float, nargs="+", default=[0.71, 4.99], metavar="Γ",
+                   help="tapping amplitudes Γ, the peak acceleration of the lift [g], "
+                   "applied in this order to the same bed (default: 0.71 4.99)")
 
 
 def cmd_demo(args) -> int:
@@ -109,23 +180,29 @@ def cmd_demo(args) -> int:
 
 # -------------------------------------------------------------------------- deposit
 def add_deposit(p):
-    p.add_argument("-o", "--output", required=True,
-                   help="out.h5 (a run archive with the deposit as its start state, usable "
-                   "as --start), out.npz (all state arrays) or out.csv (x, y, radius)")
-    p.add_argument("--n", type=int, default=512)
-    p.add_argument("--width", type=float, default=13.91, help="[d]")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="required: out.h5 (a run archive with the deposit as its start "
+                   "state, usable as `tap START` or `fixed --start`), out.npz (all state "
+                   "arrays) or out.csv (x, y, radius [d])")
+    p.add_argument("--n", type=int, default=512, metavar="N",
+                   help="number of disks (default: 512, the paper's bed)")
+    p.add_argument("--width", type=float, default=13.91, metavar="W",
+                   help="box width [d] (default: 13.91, the paper's box)")
+    p.add_argument("--seed", type=int, default=1,
+                   help="seed of the random initial positions and velocities (default: 1)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUTPUT if it exists (default: refuse and exit with 2)")
 
 
 def cmd_deposit(args) -> int:
-    import numpy as np
-
     from ..io.config import RunConfig
 
     out = Path(args.output)
     if out.suffix not in (".h5", ".npz", ".csv"):
         raise UsageError(f"-o {out}: the output must end in .h5, .npz or .csv")
+    _int_option("--n", args.n, 1)
+    _float_option("--width", args.width, positive=True)
+    _int_option("--seed", args.seed, 0)
     _check_output(out, args.overwrite)
     cfg = RunConfig().replace(**{"bed.n": args.n, "bed.width": args.width, "seed": args.seed,
                                  "protocol.kind": "fixed", "protocol.taps": 1})
@@ -133,26 +210,23 @@ def cmd_deposit(args) -> int:
 
     sim = start_state(cfg, progress=_progress(args))
     rep = sim.last_settle
-    out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix == ".h5":
         from ..io import archive as A
 
-        if out.exists():
-            out.unlink()
         initial = {"positions": sim.positions.copy(), "velocities": sim.velocities.copy(),
                    "omega": sim.omega.copy(), "left": sim.left.copy(),
                    "right": sim.right.copy()}
         A.create_archive(out, cfg, [], sim.radii, initial, sim.state_dict(),
                          version=__version__)
     elif out.suffix == ".npz":
-        np.savez(out, positions=sim.positions, velocities=sim.velocities, omega=sim.omega,
-                 radii=sim.radii, left=sim.left, right=sim.right, width=args.width)
+        from ..io.archive import write_state
+
+        write_state(out, sim.state_dict())
     else:
-        with open(out, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["x", "y", "radius"])
-            for (x, y), r in zip(sim.positions, sim.radii, strict=True):
-                w.writerow([repr(float(x)), repr(float(y)), repr(float(r))])
+        from ..io.tables import write_csv
+
+        write_csv(out, {"x": sim.positions[:, 0], "y": sim.positions[:, 1],
+                        "radius": sim.radii})
     _say(args, f"deposited {sim.n} disks: {rep.steps} steps, {rep.sim_time:.1f} sqrt(d/g), "
          f"{rep.wall_seconds:.1f} s wall; {len(rep.unsupported)} disks without two supports")
     _say(args, f"wrote {out}")
@@ -161,11 +235,17 @@ def cmd_deposit(args) -> int:
 
 # ------------------------------------------------------------------------------ tap
 def add_tap(p):
-    p.add_argument("start", help="archive whose last state is tapped (e.g. from deposit)")
-    p.add_argument("--gamma", type=float, required=True, help="peak acceleration [g]")
-    p.add_argument("--taps", type=int, default=1)
-    p.add_argument("-o", "--output", required=True, help="run archive to write (.h5)")
-    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("start", metavar="START",
+                   help="run archive (.h5) whose last state is tapped, e.g. from "
+                   "`granarch deposit -o bed.h5`")
+    p.add_argument("--gamma", type=float, required=True, metavar="Γ",
+                   help="required: peak acceleration Γ of the half-sine lift [g]")
+    p.add_argument("--taps", type=int, default=1,
+                   help="number of taps, each a lift then settling (default: 1)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="required: run archive to write (.h5)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUTPUT if it exists (default: refuse and exit with 2)")
 
 
 def cmd_tap(args) -> int:
@@ -175,10 +255,13 @@ def cmd_tap(args) -> int:
     start = Path(args.start)
     if not start.is_file():
         raise FileNotFoundError(f"archive {start} not found")
+    _float_option("--gamma", args.gamma)
+    _int_option("--taps", args.taps, 1)
+    out = Path(args.output)
+    _check_output(out, args.overwrite)
     cfg = read_config(start).replace(**{"protocol.kind": "fixed", "protocol.gamma": args.gamma,
                                         "protocol.taps": args.taps,
                                         "protocol.start": str(start.resolve())})
-    out = Path(args.output)
     run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
     return _print_taps(args, out)
 
@@ -190,65 +273,111 @@ def _print_taps(args, path: Path) -> int:
     if not args.quiet:
         print(f"{'tap':>5} {'Γ [g]':>7} {'branch':>12} {'⟨z⟩':>6} {'zs(dir)':>7} "
               f"{'zs(Eq1)':>7} {'φ bulk':>7} {'arch/N':>7}")
-        for j in range(len(t["tap"])):
-            print(f"{t['tap'][j]:5d} {t['gamma'][j]:7.4g} {t['branch'][j]:>12} "
-                  f"{t['z_mean'][j]:6.3f} {t['z_support_direct'][j]:7.3f} "
-                  f"{t['z_support_eq1'][j]:7.3f} {t['phi_bulk'][j]:7.4f} "
-                  f"{t['arches_per_disk'][j]:7.4f}")
+        for r in t.itertuples(index=False):
+            print(f"{r.tap:5d} {r.gamma:7.4g} {r.branch:>12} {r.z_mean:6.3f} "
+                  f"{r.z_support_direct:7.3f} {r.z_support_eq1:7.3f} {r.phi_bulk:7.4f} "
+                  f"{r.arches_per_disk:7.4f}")
         print(f"wrote {path}")
     return 0
 
 
 # ------------------------------------------------------------------ anneal / fixed
 def add_anneal(p):
-    p.add_argument("config", help="run config (TOML)")
-    p.add_argument("-o", "--output", required=True, help="run archive to write (.h5)")
-    p.add_argument("--overwrite", action="store_true")
+    _add_set_option(p)
+    _add_force_kind_option(p)
+    p.add_argument("config", metavar="CONFIG",
+                   help="run config (TOML; see examples/paper-anneal.toml and "
+                   "docs/experiments.md); its protocol.kind is set to anneal")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="required: run archive to write (.h5)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUTPUT if it exists (default: refuse; an interrupted run "
+                   "continues with `granarch resume`)")
 
 
 def cmd_anneal(args) -> int:
     from ..experiments.runner import run
 
-    cfg = _load_cfg(args.config).replace(**{"protocol.kind": "anneal"})
+    cfg = _apply_sets(_load_cfg(args.config), args)
+    cfg = _force_kind(cfg, "anneal", args)
     return _run_to_archive(run, cfg, args)
+
+
+def _force_kind(cfg, kind: str, args, **over):
+    """``cfg`` with ``protocol.kind = kind``; a config of the other kind is refused unless
+    ``--force-kind`` is given (and then the command says what it runs)."""
+    have = cfg.protocol.kind
+    if have != kind and not getattr(args, "force_kind", False):
+        other = "fixed" if kind == "anneal" else "anneal"
+        raise UsageError(
+            f"{args.config}: protocol.kind is {have!r}, but `granarch {kind}` runs "
+            f"{'annealing ramps' if kind == 'anneal' else 'taps at a fixed Γ'}: use "
+            f"`granarch {other} {args.config}`, or pass --force-kind to run it as {kind}")
+    cfg = cfg.replace(**{"protocol.kind": kind, **over})
+    if have != kind:
+        from ..experiments.runner import gamma_schedule
+
+        p = cfg.protocol
+        what = (f"{p.taps} taps at Γ = {p.gamma:g}" if kind == "fixed" else
+                f"{len(gamma_schedule(cfg))} taps, ramps of Γ from 0 to {p.gamma_max:g} in "
+                f"steps of {p.dgamma:g}, {p.cycles} cycles")
+        print(f"{PROG}: {args.config} is a {have} config; --force-kind: running it as "
+              f"{kind}: {what}", file=sys.stderr)
+    return cfg
 
 
 def _run_to_archive(run, cfg, args) -> int:
     """Run ``cfg`` into the archive ``args.output`` (anneal and fixed share this)."""
     out = Path(args.output)
+    _check_output(out, args.overwrite)
     run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
     _say(args, f"wrote {out}")
     return 0
 
 
 def add_fixed(p):
-    p.add_argument("config", help="run config (TOML)")
-    p.add_argument("-o", "--output", required=True, help="run archive to write (.h5)")
-    p.add_argument("--gamma", type=float, help="override protocol.gamma [g]")
-    p.add_argument("--taps", type=int, help="override protocol.taps")
-    p.add_argument("--start", help="archive whose last state is the start (protocol.start)")
-    p.add_argument("--overwrite", action="store_true")
+    _add_set_option(p)
+    _add_force_kind_option(p)
+    p.add_argument("config", metavar="CONFIG",
+                   help="run config (TOML; see examples/paper-fixed.toml and "
+                   "docs/experiments.md); its protocol.kind is set to fixed")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="required: run archive to write (.h5)")
+    p.add_argument("--gamma", type=float, metavar="Γ",
+                   help="tapping amplitude [g], replaces protocol.gamma (default: the "
+                   "config's)")
+    p.add_argument("--taps", type=int,
+                   help="number of taps, replaces protocol.taps (default: the config's)")
+    p.add_argument("--start", metavar="ARCHIVE",
+                   help="run archive whose last state is the start, replaces "
+                   "protocol.start (default: the config's, usually a new deposition)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUTPUT if it exists (default: refuse; an interrupted run "
+                   "continues with `granarch resume`)")
 
 
 def cmd_fixed(args) -> int:
     from ..experiments.runner import run
 
-    over = {"protocol.kind": "fixed"}
+    over = {}
     if args.gamma is not None:
-        over["protocol.gamma"] = args.gamma
+        over["protocol.gamma"] = _float_option("--gamma", args.gamma)
     if args.taps is not None:
-        over["protocol.taps"] = args.taps
+        over["protocol.taps"] = _int_option("--taps", args.taps, 1)
     if args.start is not None:
         start = Path(args.start)
         if not start.is_file():
             raise FileNotFoundError(f"--start archive {start} not found")
         over["protocol.start"] = str(start.resolve())
-    cfg = _load_cfg(args.config).replace(**over)
+    cfg = _apply_sets(_load_cfg(args.config), args)
+    cfg = _force_kind(cfg, "fixed", args, **over)
     return _run_to_archive(run, cfg, args)
 
 
 def add_resume(p):
-    p.add_argument("archive", help="run archive to continue")
+    p.add_argument("archive", metavar="ARCHIVE",
+                   help="run archive (.h5) to continue from its last checkpoint; the result "
+                   "is bit-identical to an uninterrupted run")
 
 
 def cmd_resume(args) -> int:
@@ -260,33 +389,50 @@ def cmd_resume(args) -> int:
     before = n_done(path)
     resume(path, progress=_progress(args))
     after = n_done(path)
-    _say(args, f"{path}: {before[0]} -> {after[0]} of {after[1]} taps")
+    if after[1] == 0:
+        _say(args, f"{path} holds a deposit and plans no taps: nothing to resume (tap it "
+             f"with `granarch tap {path} --gamma G`)")
+    else:
+        _say(args, f"{path}: {before[0]} -> {after[0]} of {after[1]} taps")
     return 0
 
 
 # ------------------------------------------------------------------------- ensemble
 def add_ensemble(p):
-    p.add_argument("config", help="member run config (TOML)")
-    p.add_argument("--runs", type=int, default=8)
-    p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port "
-                   "[default: a LocalCluster on this machine]")
-    p.add_argument("--workers", type=int, help="workers of the LocalCluster")
-    p.add_argument("--serial", action="store_true", help="no Dask, one run after the other")
-    p.add_argument("-o", "--output", required=True, help="output folder")
+    _add_set_option(p)
+    p.add_argument("config", metavar="CONFIG",
+                   help="run config (TOML) of one member; member i gets the i-th child seed "
+                   "of the config's seed")
+    p.add_argument("--runs", type=int, default=8,
+                   help="number of independent runs (default: 8)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address tcp://host:port of a running Dask scheduler (default: a "
+                   "LocalCluster on this machine)")
+    p.add_argument("--workers", type=int,
+                   help="worker processes of the LocalCluster (default: the smaller of "
+                   "--runs and the number of cores)")
+    p.add_argument("--serial", action="store_true",
+                   help="no Dask: the runs one after the other in this process (default: "
+                   "off)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="required: folder for run-XXX.h5, aggregate.csv, summaries.json")
 
 
 def cmd_ensemble(args) -> int:
     from ..experiments.ensemble import aggregate, run_ensemble
+    from ..io.tables import write_csv, write_json
 
-    if args.runs < 1:
-        raise UsageError(f"--runs must be >= 1, got {args.runs}")
-    cfg = _load_cfg(args.config)
+    _int_option("--runs", args.runs, 1)
+    _int_option("--workers", args.workers, 1)
+    cfg = _apply_sets(_load_cfg(args.config), args)
     out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"-o {out}: exists and is not a folder")
     res = run_ensemble(cfg, out, args.runs, scheduler=args.scheduler, n_workers=args.workers,
                        serial=args.serial, progress=_progress(args))
     agg = aggregate([r["path"] for r in res])
-    _write_table_csv(out / "aggregate.csv", agg)
-    (out / "summaries.json").write_text(json.dumps(_jsonable(res), indent=2))
+    write_csv(out / "aggregate.csv", agg)
+    write_json(out / "summaries.json", res)
     for r in res:
         _say(args, f"run {r['run']:3d} seed {r['seed']}: {r['n_taps']} taps -> {r['path']}")
     _say(args, f"wrote {out / 'aggregate.csv'} and {out / 'summaries.json'}")
@@ -294,53 +440,57 @@ def cmd_ensemble(args) -> int:
 
 
 def _jsonable(obj):
-    from ..experiments.static_file import to_jsonable
+    from ..io.tables import to_jsonable
 
     return to_jsonable(obj)
 
 
 # -------------------------------------------------------------------------- analyze
 def add_analyze(p):
-    p.add_argument("archives", nargs="+", help="run archive(s)")
-    p.add_argument("-o", "--output", help="folder for taps.csv, aggregate.csv, aggregate.json")
+    p.add_argument("archives", nargs="+", metavar="ARCHIVE",
+                   help="run archive(s) (.h5); taps at the same (branch, Γ) are pooled")
+    p.add_argument("-o", "--output", metavar="DIR",
+                   help="folder for taps.csv, aggregate.csv, aggregate.json (default: print "
+                   "the table only, write nothing)")
 
 
 def cmd_analyze(args) -> int:
     import numpy as np
+    import pandas as pd
 
     from ..experiments.ensemble import aggregate
     from ..io.archive import read_taps
+    from ..io.tables import write_csv, write_json
 
     paths = [Path(a) for a in args.archives]
     for p in paths:
         if not p.is_file():
             raise FileNotFoundError(f"archive {p} not found")
     tables = [read_taps(p) for p in paths]
-    if not any(len(t["tap"]) for t in tables):
+    if not any(len(t) for t in tables):
         raise UsageError("no finished taps in " + ", ".join(map(str, paths)))
-    agg = aggregate(paths)
+    agg = pd.DataFrame(aggregate(paths))
+    err = "err" if any(c.endswith("_err") for c in agg.columns) else "sem"
     stats = ("z_mean", "z_support_direct", "z_support_eq1", "phi_bulk", "arches_per_disk")
     if not args.quiet:
         print(f"{'branch':>12} {'Γ [g]':>7} {'taps':>5} " +
               " ".join(f"{s:>20}" for s in stats))
-        for i in range(len(agg["gamma"])):
+        for _, r in agg.iterrows():
             cells = []
             for s in stats:
-                m, e = agg[f"{s}_mean"][i], agg[f"{s}_sem"][i]
+                m, e = r[f"{s}_mean"], r[f"{s}_{err}"]
                 cells.append(f"{m:10.4f} ± {e:7.4f}" if np.isfinite(e) else f"{m:20.4f}")
-            print(f"{agg['branch'][i]:>12} {agg['gamma'][i]:7.4g} {agg['n_taps'][i]:5d} "
+            print(f"{r['branch']:>12} {r['gamma']:7.4g} {int(r['n_taps']):5d} "
                   + " ".join(f"{c:>20}" for c in cells))
     if args.output:
         out = Path(args.output)
-        out.mkdir(parents=True, exist_ok=True)
-        cols = {}
-        for p, t in zip(paths, tables, strict=True):
-            n = len(t["tap"])
-            for k, v in {"archive": [str(p)] * n, **t}.items():
-                cols.setdefault(k, []).extend(list(v))
-        _write_table_csv(out / "taps.csv", cols)
-        _write_table_csv(out / "aggregate.csv", agg)
-        (out / "aggregate.json").write_text(json.dumps(_jsonable(agg), indent=2))
+        if out.exists() and not out.is_dir():
+            raise NotADirectoryError(f"-o {out}: exists and is not a folder")
+        taps = pd.concat([t.assign(archive=str(p))[["archive", *t.columns]]
+                          for p, t in zip(paths, tables, strict=True)], ignore_index=True)
+        write_csv(out / "taps.csv", taps)
+        write_csv(out / "aggregate.csv", agg)
+        write_json(out / "aggregate.json", agg)
         _say(args, f"wrote {out / 'taps.csv'}, {out / 'aggregate.csv'}, "
              f"{out / 'aggregate.json'}")
     return 0
@@ -348,15 +498,32 @@ def cmd_analyze(args) -> int:
 
 # --------------------------------------------------------------------------- static
 def add_static(p):
-    p.add_argument("positions", help="CSV with header x, y[, radius] [d]")
-    p.add_argument("--width", type=float, required=True, help="box width [d]")
-    p.add_argument("--criterion", choices=("random", "lowest"), default="random")
-    p.add_argument("--contact-tol", type=float, default=0.02, help="contact gap [d] [0.02]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--radius", type=float, default=0.5, help="radius without a column [d]")
-    p.add_argument("--left-x", type=float, default=0.0, help="left wall in the file [d]")
-    p.add_argument("--base-y", type=float, default=0.0, help="base in the file [d]")
-    p.add_argument("-o", "--output", default="static-output", help="output folder")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace arches.csv, disks.csv and structure.json in OUTPUT if they "
+                   "exist (default: refuse and exit with 2)")
+    p.add_argument("positions", metavar="POSITIONS",
+                   help="CSV file with a header x, y[, radius], lengths in disk diameters [d]")
+    p.add_argument("--width", type=float, required=True, metavar="W",
+                   help="required: box width, the distance between the side walls [d]")
+    p.add_argument("--criterion", choices=("random", "lowest"), default="random",
+                   help="how to choose each disk's two supports among the pairs of its "
+                   "contacts that could hold it (paper Sec. V): random = one such pair at "
+                   "random (seeded by --seed), lowest = the pair whose two supporting bodies "
+                   "have the lowest mean height (default: random)")
+    p.add_argument("--contact-tol", type=float, default=0.02, metavar="GAP",
+                   help="largest gap between two surfaces that still counts as a contact "
+                   "[d] (default: 0.02)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the random choice of --criterion random (default: 0)")
+    p.add_argument("--radius", type=float, default=0.5, metavar="R",
+                   help="disk radius when the file has no radius column [d] (default: 0.5)")
+    p.add_argument("--left-x", type=float, default=0.0, metavar="X",
+                   help="x of the left wall in the file's frame [d] (default: 0)")
+    p.add_argument("--base-y", type=float, default=0.0, metavar="Y",
+                   help="y of the base in the file's frame [d] (default: 0)")
+    p.add_argument("-o", "--output", default="static-output", metavar="DIR",
+                   help="folder for arches.csv, disks.csv, structure.json (default: "
+                   "./static-output)")
 
 
 def cmd_static(args) -> int:
@@ -365,9 +532,16 @@ def cmd_static(args) -> int:
     src = Path(args.positions)
     if not src.is_file():
         raise FileNotFoundError(f"positions file {src} not found")
+    _float_option("--width", args.width, positive=True)
+    _float_option("--contact-tol", args.contact_tol)
+    _float_option("--radius", args.radius, positive=True)
+    _float_option("--left-x", args.left_x, lo=None)
+    _float_option("--base-y", args.base_y, lo=None)
+    _int_option("--seed", args.seed, 0)
     r = analyze_positions_file(src, args.width, args.output, criterion=args.criterion,
                                contact_tol=args.contact_tol, seed=args.seed,
-                               radius=args.radius, left_x=args.left_x, base_y=args.base_y)
+                               radius=args.radius, left_x=args.left_x, base_y=args.base_y,
+                               overwrite=args.overwrite)
     _say(args, f"{r['n_disks']} disks, {r['n_arches']} arches "
          f"({r['arches_per_disk']:.4f} per disk), n(s) = {r['n_s']}")
     _say(args, f"⟨z⟩_support: {r['z_support_direct']:.3f} (contacts), "
@@ -378,9 +552,14 @@ def cmd_static(args) -> int:
 
 # --------------------------------------------------------------------------- export
 def add_export(p):
-    p.add_argument("archive")
-    p.add_argument("--tap", type=int, default=-1, help="tap index (negative: from the end)")
-    p.add_argument("-o", "--output", default="export", help="output folder")
+    p.add_argument("archive", metavar="ARCHIVE",
+                   help="run archive (.h5) holding the tap to export")
+    p.add_argument("--tap", type=int, default=-1,
+                   help="tap index, 0 the first, negative counted from the end (default: -1, "
+                   "the last tap)")
+    p.add_argument("-o", "--output", default="export", metavar="DIR",
+                   help="folder for tap-XXXXX.dump and .bonds (OVITO) and .vtu (ParaView) "
+                   "(default: ./export)")
 
 
 def cmd_export(args) -> int:
@@ -402,18 +581,23 @@ def cmd_export(args) -> int:
 
 # -------------------------------------------------------------------------- figures
 def add_figures(p):
-    p.add_argument("archives", nargs="+", help="run archives (ramps and/or fixed-Γ runs)")
-    p.add_argument("-o", "--output", default="figures", help="output folder")
+    p.add_argument("archives", nargs="+", metavar="ARCHIVE",
+                   help="run archives (.h5): annealing ramps give Figs. 3-4, configurations "
+                   "at Γ = 0.71 and 4.99 (fixed-Γ runs, else the ramps) Figs. 2, 5-7")
+    p.add_argument("-o", "--output", default="figures", metavar="DIR",
+                   help="folder for the PNG (200 dpi) and PDF files (default: ./figures)")
 
 
 def cmd_figures(args) -> int:
-    from ..plots import make_figures
+    from ..experiments.figdata import make_figures
 
     paths = [Path(a) for a in args.archives]
     for p in paths:
         if not p.is_file():
             raise FileNotFoundError(f"archive {p} not found")
-    written = make_figures(paths, args.output)
+    written, skipped = make_figures(paths, args.output)
+    for name, why in skipped.items():
+        _say(args, f"skipped {name}: {why}")
     if not written:
         raise UsageError("no figure could be made: the archives hold no ramp and no "
                          "configuration at Γ = 0.71 or 4.99")
@@ -426,32 +610,57 @@ def cmd_figures(args) -> int:
 def add_reproduce(p):
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--quick", dest="preset", action="store_const", const="quick",
-                   help="small statistics, < 10 min on 2 cores")
+                   help="the paper's bed with small statistics (coarse ΔΓ = 0.6, 12 fixed-Γ "
+                   "taps), about 10 min on 2 cores; a smoke test that decides few claims")
+    g.add_argument("--standard", dest="preset", action="store_const", const="standard",
+                   help="the paper's ΔΓ = 0.0134: one up-and-down cycle on each of 2 beds, "
+                   "then 100 taps at Γ = 0.71 and 4.99 from each (about 3.4 core-hours: "
+                   "see docs/reproduction/report.md for its measured wall time)")
     g.add_argument("--full", dest="preset", action="store_const", const="full",
-                   help="the paper's statistics (days on a laptop: use a cluster)")
+                   help="the paper's statistics: 2 cycles on 8 beds, 1000 taps at each "
+                   "fixed Γ (about 28 core-hours, printed before it starts: use a cluster)")
+    g.add_argument("--analyse-only", dest="preset", action="store_const", const="analyse",
+                   help="run nothing: recompute the claims, figures and report from the "
+                   "archives already in the output folder (of the --standard preset)")
     g.add_argument("--toy", dest="preset", action="store_const", const="toy",
                    help=argparse.SUPPRESS)
-    p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port")
-    p.add_argument("--workers", type=int, help="workers of the LocalCluster")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address tcp://host:port of a running Dask scheduler (default: a "
+                   "LocalCluster on this machine)")
+    p.add_argument("--workers", type=int,
+                   help="worker processes of the LocalCluster (default: the smaller of the "
+                   "number of runs and the number of cores)")
     p.add_argument("--serial", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--runs", type=int, help=argparse.SUPPRESS)
     p.add_argument("--fixed-taps", type=int, help=argparse.SUPPRESS)
-    p.add_argument("-o", "--output", default="reproduce-output", help="output folder")
+    p.add_argument("-o", "--output", default="reproduce-output", metavar="DIR",
+                   help="folder for the archives, figures, report.md and claims.json; run "
+                   "again with the same folder to continue (default: ./reproduce-output)")
 
 
 def cmd_reproduce(args) -> int:
-    from ..experiments.reproduce import reproduce
+    from ..experiments.reproduce import PRESETS, estimate_core_hours, reproduce
 
     over = {}
     if args.runs is not None:
         over["runs"] = args.runs
     if args.fixed_taps is not None:
         over["fixed_taps"] = args.fixed_taps
-    r = reproduce(args.output, args.preset, scheduler=args.scheduler, n_workers=args.workers,
-                  serial=args.serial, progress=_progress(args), **over)
+    preset = "standard" if args.preset == "analyse" else args.preset
+    plan = PRESETS[preset]
+    if args.preset != "analyse":
+        from dataclasses import replace
+
+        hours = estimate_core_hours(replace(plan, **over) if over else plan)
+        _say(args, f"reproduce --{preset}: about {hours:.1f} core-hours "
+                   f"({hours * 60 / max(os.cpu_count() or 1, 1):.0f} min on this machine's "
+                   f"{os.cpu_count()} cores)")
+    r = reproduce(args.output, preset, scheduler=args.scheduler, n_workers=args.workers,
+                  serial=args.serial, progress=_progress(args),
+                  analyse_only=args.preset == "analyse", **over)
     if not args.quiet:
         for c in r["claims"]:
-            print(f"[{c['verdict']:>12}] {c['claim']}: {c['measured']}")
+            print(f"[{c.verdict:>12}] {c.claim}: {c.measured}")
         print(f"report: {r['report']} ({r['wall_seconds']:.0f} s)")
     return 0
 
@@ -479,9 +688,10 @@ def build_parser() -> argparse.ArgumentParser:
     def common_options(default):
         common = argparse.ArgumentParser(add_help=False)
         common.add_argument("-q", "--quiet", action="store_true", default=default,
-                            help="no progress bars or chatter")
+                            help="no progress bars or chatter (default: show them)")
         common.add_argument("-T", "--traceback", action="store_true", default=default,
-                            help="show the full traceback on errors")
+                            help="show the full traceback on errors (default: a one-line "
+                            "message)")
         return common
 
     # the subcommands' copies must not reset what was given before the subcommand
@@ -489,8 +699,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG, parents=[common],
         description="Tapped 2D granular packings and the arches inside them "
-        "(Arevalo, Maza, Pugnaloni, PRE 74, 021303, 2006).")
-    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+        "(Arevalo, Maza, Pugnaloni, PRE 74, 021303, 2006).",
+        epilog="Units are reduced: lengths in disk diameters d, accelerations in g, time in "
+        "sqrt(d/g). `granarch COMMAND --help` describes each option, its unit and its "
+        "default. Start with `granarch demo`.")
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (add, func, help_) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_, parents=[sub_common])
@@ -518,12 +732,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    from ..engine.interrupt import is_interrupt
     from ..engine.simulation import SimulationError
 
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:
+        print(f"{PROG}: interrupted{_interrupted_note(args, e)}", file=sys.stderr)
+        return 130
+    except SystemError as e:  # Ctrl-C inside compiled code that was not held back
+        if not is_interrupt(e):
+            raise
+        print(f"{PROG}: interrupted{_interrupted_note(args, e)}", file=sys.stderr)
         return 130
     except Exception as e:
         if args.traceback:
@@ -537,6 +757,42 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2 if bad_input else 1
 
 
+def _interrupted_note(args, exc: BaseException) -> str:
+    """What an interrupted command kept and how to continue it (one line)."""
+    from ..experiments.runner import RunInterrupted, n_done
+    from ..io.archive import ArchiveError
+
+    def kept(path: Path) -> str:
+        try:
+            have, planned = n_done(path)
+        except (ArchiveError, OSError):
+            return ""
+        return (f"; {path} keeps its {have} finished taps of {planned}: continue with "
+                f"`granarch resume {path}`")
+
+    cmd = args.command
+    if isinstance(exc, RunInterrupted) and cmd not in ("ensemble", "reproduce", "demo"):
+        return kept(exc.path)
+    if cmd in ("anneal", "fixed", "tap") and Path(args.output).is_file():
+        return kept(Path(args.output))
+    if cmd == "resume":
+        return kept(Path(args.archive))
+    if cmd in ("ensemble", "reproduce"):
+        return (f"; the archives in {args.output} keep their finished taps: run the same "
+                "command again to continue (finished runs are kept, interrupted ones "
+                "resumed)")
+    if cmd == "deposit":
+        return "; nothing was written"
+    return ""
+
+
 def entry() -> None:
     """Console-script entry point."""
-    sys.exit(main())
+    try:
+        code = main()
+    except KeyboardInterrupt:  # before main could catch it (e.g. while importing)
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        code = 130
+    sys.exit(code)
+
+

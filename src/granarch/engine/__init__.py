@@ -1,0 +1,1 @@
+"""Engine layer (above supports): parameters, contact law, time loop, Simulation."""

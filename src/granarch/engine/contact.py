@@ -27,7 +27,7 @@ of ``F_s`` (it opposes the elastic-plus-viscous trial force), which is Eq. (3) r
 
 from __future__ import annotations
 
-from .jit import jit
+from ..jit import jit
 
 
 @jit(inline="always")

@@ -26,14 +26,15 @@ serial), adaptive skin.
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numba
 import numpy as np
 
-from ..supports.protocol import update_supports
+from ..jit import jit
+from ..supports.protocol import recheck_supports, update_supports
 from .contact import contact_force
-from .jit import jit
 from .neighbours import build_verlet
 
 ERR_NONE, ERR_NONFINITE, ERR_ESCAPED = 0, 1, 2
@@ -351,15 +352,19 @@ def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, fo
 
 @jit
 def _drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos, radius,
-           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero):
+           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero, budget2, mode, viol, sref):
     """Half kick and drift of disks ``lo:hi`` (then, with ``zero``, their forces are set to
     zero for the next force pass). Returns the largest squared displacement since the last
-    rebuild, the sum of them (non-finite if any value is), and the number of box-limit
-    violations."""
+    rebuild, the sum of them (non-finite if any value is), the number of box-limit
+    violations, and (with ``budget2`` given; None compiles a version without) the number of
+    disks written to ``viol[lo:]``: those whose squared displacement from ``sref`` reached
+    their skip budget ``budget2`` or whose ``mode`` asks for a test every step (see
+    :func:`granarch.supports.protocol.recheck_supports`)."""
     half = 0.5 * dt
     maxd = 0.0
     acc = 0.0
     nout = 0
+    nv = 0
     for i in range(U(lo), U(hi)):
         vx = vel[i, 0] + half * force[i, 0] * inv_mass[i]
         vy = vel[i, 1] + half * (force[i, 1] * inv_mass[i] - g)
@@ -383,7 +388,13 @@ def _drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_po
         ri = radius[i]
         # counted, not branched on: a disk whose centre is beyond a wall by its radius
         nout += (x < xlo_w - ri) + (x > xhi_w + ri) + (y < ylo_w - ri) + (y > ceiling)
-    return maxd, acc, nout
+        if budget2 is not None:
+            sx = x - sref[i, 0]
+            sy = y - sref[i, 1]
+            if sx * sx + sy * sy >= budget2[i] or mode[i] != 0:
+                viol[U(lo) + U(nv)] = i
+                nv += 1
+    return maxd, acc, nout, nv
 
 
 @jit
@@ -398,23 +409,31 @@ def _kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
 
 @jit(parallel=True)
 def _drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos,
-                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling):
+                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling, budget2, mode, viol, sref):
+    """:func:`_drift` on blocks of disks; the disks to recheck end up in ``viol[:nv]``."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
-        a, b, c = _drift(db[t], db[t + 1], pos, vel, omega, force, torque, inv_mass,
-                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling,
-                         False)
+        a, b, c, d = _drift(db[t], db[t + 1], pos, vel, omega, force, torque, inv_mass,
+                            inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling,
+                            False, budget2, mode, viol, sref)
         out[t, 0] = a
         out[t, 1] = b
         out[t, 2] = c
+        out[t, 3] = d
     maxd = 0.0
     acc = 0.0
     nout = 0
+    nv = 0
     for t in range(nt):
         maxd = max(maxd, out[t, 0])
         acc += out[t, 1]
         nout += int(out[t, 2])
-    return maxd, acc, nout
+        if viol is not None:
+            # each block wrote from its first disk on: close the gaps
+            for k in range(int(out[t, 3])):
+                viol[nv] = viol[db[t] + k]
+                nv += 1
+    return maxd, acc, nout, nv
 
 
 @jit(parallel=True)
@@ -442,13 +461,108 @@ def _supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb
     return changed, flying
 
 
+# the exact skip gives way to the full rules for SKIP_COOL steps (doubled at each such step
+# in a row, up to SKIP_COOL_MAX) when more than a 1 / SKIP_HEAVY of the disks would be
+# rechecked (a bed in motion: a recheck with margins costs a few plain ones)
+SKIP_HEAVY = 4
+SKIP_COOL = 64
+SKIP_COOL_MAX = 1024
+# nor does it pay while the Verlet list is rebuilt often (a falling or flowing bed: each
+# rebuild starts it again from a full check with margins): it waits until the last rebuild
+# is SKIP_GAP steps old or came SKIP_GAP steps after the one before
+SKIP_GAP = 1000
+
+
+@jit
+def _tracked_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
+                      right, width, airv2, sref, budget2, mode, touch_any, viol, nv, rset,
+                      mark, stamp, base_y, has_base, has_left, has_right, dirty):
+    """The support rules with the exact skip: rechecks only the disks whose outcome may have
+    changed (all when ``dirty``; else the disks ``viol[:nv]`` flagged by the drift whose
+    budget is used up, with all their listed partners, and those in mode 1), and runs the
+    flight test of the disks in mode 2 (see
+    :func:`granarch.supports.protocol.recheck_supports`). ``sref``: each disk's reference
+    position, moved to the disk when its budget is used up (all its dependents are then
+    rechecked) and for all disks when ``dirty``.
+
+    Returns ``(changed, flying, rechecked)``; ``rechecked < 0``: too many disks to recheck,
+    the plain rules ran instead and the margins are stale (the caller must start again with
+    ``dirty``).
+    """
+    n = pos.shape[0]
+    m = 0
+    if dirty:
+        for i in range(n):
+            budget2[i] = np.inf
+            sref[i, 0] = pos[i, 0]
+            sref[i, 1] = pos[i, 1]
+            rset[i] = i
+            mark[i] = stamp
+        m = n
+    else:
+        one = U(1)
+        for k in range(nv):
+            i = U(viol[k])
+            dx = pos[i, 0] - sref[i, 0]
+            dy = pos[i, 1] - sref[i, 1]
+            if dx * dx + dy * dy >= budget2[i]:
+                # every disk whose tests read i is i or a listed partner of i: all are
+                # rechecked, so i's budget and reference start again
+                budget2[i] = np.inf
+                sref[i, 0] = pos[i, 0]
+                sref[i, 1] = pos[i, 1]
+                if mark[i] != stamp:
+                    mark[i] = stamp
+                    rset[m] = i
+                    m += 1
+                for q in range(full_start[i], full_start[i + one]):
+                    j = full_j[q]
+                    if mark[j] != stamp:
+                        mark[j] = stamp
+                        rset[m] = j
+                        m += 1
+        for k in range(nv):
+            i = viol[k]
+            if mode[i] == 1 and mark[i] != stamp:
+                mark[i] = stamp
+                rset[m] = i
+                m += 1
+        if m * SKIP_HEAVY > n:
+            c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                   wall_t0, left, right, width, 0, n, airv2)
+            return c, f, -1
+    changed = 0
+    flying = False
+    if m > 0:
+        changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
+                                           nb_t0, wall_t0, left, right, width, rset, m, airv2,
+                                           sref, budget2, mode, touch_any, base_y, has_base,
+                                           has_left, has_right)
+    if not flying and not dirty:
+        # the flight test of the skipped disks in the air (mode 2)
+        for k in range(nv):
+            i = viol[k]
+            if mode[i] == 2 and mark[i] != stamp:
+                if vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2 or not touch_any[i]:
+                    flying = True
+                    break
+    return changed, flying, m
+
+
 @jit
 def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos,
               nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p, wall_zeta, wall_t0,
-              left, right, istate, fstate, fpar, ipar, nsteps):
+              left, right, istate, fstate, fpar, ipar, nsteps, exact=False):
     """Advance ``nsteps`` velocity-Verlet steps (fewer if settled or on error).
 
     ``fstate[0]`` is the skin [d] of the current Verlet list (updated at each rebuild).
+
+    Support tracking skips, exactly, the disks whose rules cannot have changed their outcome
+    (see :func:`granarch.supports.protocol.recheck_supports`): the supports after every step
+    are those of the full rules. ``exact`` (a debug switch, see :func:`exact_every_step`)
+    runs the full rules on every disk every step instead. The skip is off while the walls
+    move (a tap), and starts again from a full check at each call, after each Verlet rebuild
+    and when a tap ends.
 
     All arrays are updated in place except the Verlet list, which a rebuild replaces: the
     (possibly new) list is returned as the seven arrays of
@@ -504,7 +618,23 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     db = np.empty(nblk + 1, np.int64)  # equal blocks of disks for the per-disk stages
     for t in range(nblk + 1):
         db[t] = (n * t) // nblk
-    out = np.zeros((nblk, 3))
+    out = np.zeros((nblk, 4))
+    # the exact skip of the support rules: per-disk budgets and modes, the disks flagged by
+    # the drift, the disks to recheck and their stamps (arrays of length 0 when off)
+    skip = track and not exact
+    ns = n if skip else 0
+    budget2 = np.full(ns, np.inf)
+    sref = np.empty((ns, 2))
+    smode = np.zeros(ns, np.int8)
+    touch_any = np.zeros(ns, np.bool_)
+    viol = np.empty(ns, np.int64)
+    rset = np.empty(ns, np.int64)
+    mark = np.full(ns, -1, np.int64)
+    dirty = True
+    cool = 0  # steps of full rules left after a step with too many rechecks
+    cool_len = SKIP_COOL
+    since = SKIP_GAP  # steps since the last rebuild (none yet in this call: as if long ago)
+    gap = SKIP_GAP  # steps between the last two rebuilds
     for _ in range(nsteps):
         step = istate[0] + 1
         wall_y, wall_v = wall_motion(step, dt, amp, w, tap0, tap1)
@@ -513,14 +643,34 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         xlo_w = 0.0 if has_left else -np.inf
         xhi_w = width if has_right else np.inf
         ylo_w = wall_y if has_base else -np.inf
+        # this step skips (the walls at rest, margins not stale) or runs the full rules
+        moving = step >= tap0 and step <= tap1
+        if moving or cool > 0:
+            dirty = True
+        use_skip = skip and not moving and cool == 0 and max(since, gap) >= SKIP_GAP
+        since += 1
+        if cool > 0:
+            cool -= 1
+        nv = 0
         if nthreads > 1:
-            maxd, acc, nout = _drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass,
-                                              inv_inertia, ref_pos, radius, dt, g, xlo_w,
-                                              xhi_w, ylo_w, ceiling)
+            if use_skip and not dirty:
+                maxd, acc, nout, nv = _drift_parallel(db, out, pos, vel, omega, force, torque,
+                                                      inv_mass, inv_inertia, ref_pos, radius,
+                                                      dt, g, xlo_w, xhi_w, ylo_w, ceiling,
+                                                      budget2, smode, viol, sref)
+            else:
+                maxd, acc, nout, nv = _drift_parallel(db, out, pos, vel, omega, force, torque,
+                                                      inv_mass, inv_inertia, ref_pos, radius,
+                                                      dt, g, xlo_w, xhi_w, ylo_w, ceiling,
+                                                      None, None, None, None)
+        elif use_skip and not dirty:
+            maxd, acc, nout, nv = _drift(0, n, pos, vel, omega, force, torque, inv_mass,
+                                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w,
+                                         ylo_w, ceiling, True, budget2, smode, viol, sref)
         else:
-            maxd, acc, nout = _drift(0, n, pos, vel, omega, force, torque, inv_mass,
-                                     inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w,
-                                     ceiling, True)
+            maxd, acc, nout, nv = _drift(0, n, pos, vel, omega, force, torque, inv_mass,
+                                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w,
+                                         ylo_w, ceiling, True, None, None, None, None)
         bad = -1
         code = ERR_NONE
         if not (acc < np.inf):  # a NaN or an infinity anywhere poisons the sum
@@ -559,7 +709,13 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                 bounds, cross_p = partition(nb_start, nb_j, nthreads)
                 cross = np.zeros((nb_j.shape[0], 3))
             rebuilt = True
+        if rebuilt:
+            dirty = True  # new reference positions and partners: the margins start again
+            gap = since
+            since = 0
+            use_skip = use_skip and gap >= SKIP_GAP
         if rebuilt or step == tap1 + 1:
+            dirty = True
             wall_list = wall_candidates(pos, radius, wall_t0, base0, width, 1.5 * cur,
                                         has_base, has_left, has_right)
             wbounds = np.searchsorted(wall_list, bounds)
@@ -572,7 +728,19 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                                     wall_t0, wall_list, use_list, step, dt, fpar, ipar, wall_y,
                                     wall_v)
             _kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
-            if track:
+            if use_skip:
+                changed, flying, nre = _tracked_supports(
+                    pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
+                    width, airv2, sref, budget2, smode, touch_any, viol, nv, rset, mark,
+                    step, base0, has_base, has_left, has_right, dirty)
+                if nre < 0:
+                    dirty = True
+                    cool = cool_len
+                    cool_len = min(2 * cool_len, SKIP_COOL_MAX)
+                elif not dirty:
+                    cool_len = SKIP_COOL
+                dirty = nre < 0
+            elif track:
                 changed, flying = _supports_parallel(db, out, pos, vel, radius, full_start,
                                                      full_j, full_p, nb_t0, wall_t0, left,
                                                      right, width, airv2)
@@ -585,12 +753,24 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                             radius, inv_mass, inv_inertia, nb_start, nb_j, nb_zeta, nb_t0,
                             wall_zeta, wall_t0, wall_list, wl0, swb[b + 1], step, dt, g, fpar,
                             ipar, wall_y, wall_v)
-                if track:
+                if track and not use_skip:
                     c, f = update_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, left, right, width, sb[b],
                                            sb[b + 1], airv2)
                     changed += c
                     flying = flying or f
+            if use_skip:
+                changed, flying, nre = _tracked_supports(
+                    pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
+                    width, airv2, sref, budget2, smode, touch_any, viol, nv, rset, mark,
+                    step, base0, has_base, has_left, has_right, dirty)
+                if nre < 0:
+                    dirty = True
+                    cool = cool_len
+                    cool_len = min(2 * cool_len, SKIP_COOL_MAX)
+                elif not dirty:
+                    cool_len = SKIP_COOL
+                dirty = nre < 0
         istate[0] = step
         done += 1
         if track:
@@ -606,3 +786,27 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             if stop and istate[1] >= window:
                 break
     return nb_start, nb_j, nb_zeta, nb_t0, full_start, full_j, full_p, done
+
+
+@contextlib.contextmanager
+def exact_every_step():
+    """Debug switch: inside the ``with`` block every run of the time loop applies the full
+    support rules to every disk every step (no skip), as a reference for the skip.
+
+    Examples
+    --------
+    >>> from granarch.engine import kernel
+    >>> with kernel.exact_every_step():  # doctest: +SKIP
+    ...     sim.run(1000)
+    """
+    global run_steps
+    compiled = run_steps
+
+    def exact(*args):
+        return compiled(*args, True)
+
+    run_steps = exact
+    try:
+        yield
+    finally:
+        run_steps = compiled

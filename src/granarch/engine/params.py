@@ -1,23 +1,187 @@
-"""Physical parameters: the contact law and the container.
+"""Physical parameters: the contact law and the container, and the one way parameters are
+declared and validated.
 
 Reduced units throughout: lengths in the disk diameter d, masses in the disk mass m, time in
 sqrt(d/g). Every default is the value of Arevalo, Maza & Pugnaloni (2006), Sec. IV.
+
+Every parameter is declared once, as a dataclass field made by :func:`param`: its default,
+its unit and its allowed values (a :class:`Spec`). :func:`validate` checks an instance
+against those declarations; the run config (:mod:`granarch.io.config`) declares its own
+sections the same way and uses :class:`ContactParams` itself as its ``contact`` section.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import numbers
 from dataclasses import asdict, dataclass, field
+from typing import Any
+
+__all__ = ["Box", "ContactParams", "ParameterError", "ParameterTypeError", "Spec", "param",
+           "specs", "validate"]
 
 
-def _check_finite_nonneg(owner: str, name: str, value: float, positive: bool = False) -> None:
-    if not isinstance(value, int | float) or isinstance(value, bool):
-        raise TypeError(f"{owner}.{name} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
-    if value < 0 or (positive and value == 0):
-        need = "> 0" if positive else ">= 0"
-        raise ValueError(f"{owner}.{name} must be {need}, got {value!r}")
+class ParameterError(ValueError):
+    """A parameter given a value it may not take.
+
+    Attributes
+    ----------
+    owner : str
+        Where the parameter lives (``"ContactParams"``, a config section such as ``"bed"``).
+    name : str
+        The parameter.
+    problem : str
+        What is wrong, e.g. ``"must be > 0, got -1.0"``.
+    """
+
+    def __init__(self, owner: str, name: str, problem: str):
+        self.owner, self.name, self.problem = owner, name, problem
+        super().__init__(f"{owner}.{name} {problem}" if owner else f"{name} {problem}")
+
+
+class ParameterTypeError(ParameterError, TypeError):
+    """A parameter of the wrong type (a string where a number is needed)."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """The unit and the allowed values of one parameter.
+
+    Parameters
+    ----------
+    unit : str
+        Reduced unit, e.g. ``"mg/d"``; ``"1"`` for a pure number.
+    kind : {"real", "integer", "bool", "choice", "text"}
+        A finite real number (converted to ``float``), an integer (an integral float is
+        converted to ``int``), ``True``/``False``, one of ``choices``, or a non-empty string.
+    lo, hi : float, optional
+        Bounds of a number.
+    lo_open, hi_open : bool
+        Strict bounds (``> lo``, ``< hi``).
+    choices : tuple of str
+        The allowed values of a ``"choice"``.
+    optional : bool
+        ``None`` is allowed (it stands for a default derived from other parameters).
+    """
+
+    unit: str = "1"
+    kind: str = "real"
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple = ()
+    optional: bool = False
+
+    def _fmt(self, bound: float) -> str:
+        return str(int(bound)) if self.kind == "integer" else f"{bound:g}"
+
+    def describe(self) -> str:
+        """The allowed values in words, e.g. ``"real > 0"``, ``"integer >= 1"``."""
+        if self.kind == "bool":
+            return "true or false"
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind == "text":
+            return "a non-empty string"
+        parts = [self.kind]
+        if self.lo is not None:
+            parts.append(f"{'>' if self.lo_open else '>='} {self._fmt(self.lo)}")
+        if self.hi is not None:
+            parts.append(f"{'<' if self.hi_open else '<='} {self._fmt(self.hi)}")
+        return " ".join(parts)
+
+    def check(self, value: Any) -> tuple[Any, type[ParameterError] | None, str]:
+        """Convert ``value`` and say what is wrong with it.
+
+        Returns
+        -------
+        value
+            The value converted (``float`` for a real, ``int`` for an integer).
+        error : type or None
+            :class:`ParameterTypeError` (wrong type), :class:`ParameterError` (out of
+            range), or None when the value is allowed.
+        problem : str
+            The problem in words ("must be > 0, got -1.0"); empty when allowed.
+        """
+        if value is None and self.optional:
+            return value, None, ""
+        if self.kind == "bool":
+            if not isinstance(value, bool):
+                return value, ParameterTypeError, f"must be true or false, got {value!r}"
+            return value, None, ""
+        if self.kind == "choice":
+            if value not in self.choices:
+                return value, ParameterError, f"must be one of {self.choices}, got {value!r}"
+            return value, None, ""
+        if self.kind == "text":
+            if not isinstance(value, str) or not value:
+                return value, ParameterTypeError, f"must be a non-empty string, got {value!r}"
+            return value, None, ""
+        integer = self.kind == "integer"
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            kind = "an integer" if integer else "a number"
+            return value, ParameterTypeError, f"must be {kind}, got {value!r}"
+        if integer:
+            if not isinstance(value, numbers.Integral):
+                if not float(value).is_integer():
+                    return value, ParameterError, f"must be an integer, got {value!r}"
+            value = int(value)
+        else:
+            value = float(value)
+            if not math.isfinite(value):
+                return value, ParameterError, f"must be finite, got {value!r}"
+        for bound, is_open, below in ((self.lo, self.lo_open, True),
+                                      (self.hi, self.hi_open, False)):
+            if bound is None:
+                continue
+            ok = ((value > bound if is_open else value >= bound) if below
+                  else (value < bound if is_open else value <= bound))
+            if not ok:
+                op = (">" if is_open else ">=") if below else ("<" if is_open else "<=")
+                return value, ParameterError, f"must be {op} {self._fmt(bound)}, got {value!r}"
+        return value, None, ""
+
+
+def param(default: Any, unit: str = "1", **spec: Any) -> Any:
+    """Declare a dataclass field with its default, unit and allowed values (see :class:`Spec`).
+
+    Examples
+    --------
+    >>> kn: float = param(1.0e5, "mg/d", lo=0, lo_open=True)
+    """
+    return field(default=default, metadata={"spec": Spec(unit, **spec)})
+
+
+def specs(cls_or_obj) -> dict[str, Spec]:
+    """The declared :class:`Spec` of every field of a dataclass, by name, in field order."""
+    return {f.name: f.metadata["spec"] for f in dataclasses.fields(cls_or_obj)
+            if "spec" in f.metadata}
+
+
+def validate(obj, owner: str) -> None:
+    """Check and convert every declared field of the frozen dataclass ``obj`` in place.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        Fields made by :func:`param`; converted values are written back.
+    owner : str
+        Named in the error before the field (``"ContactParams"`` -> ``ContactParams.kn``).
+
+    Raises
+    ------
+    ParameterTypeError
+        A value of the wrong type (a ``TypeError`` and a ``ValueError``).
+    ParameterError
+        A value out of its allowed range; the message names ``owner.name``.
+    """
+    for name, spec in specs(obj).items():
+        value, error, problem = spec.check(getattr(obj, name))
+        if error is not None:
+            raise error(owner, name, problem)
+        object.__setattr__(obj, name, value)
 
 
 @dataclass(frozen=True)
@@ -42,18 +206,25 @@ class ContactParams:
         Coulomb friction coefficient [1]. Paper: 0.5.
     """
 
-    kn: float = 1.0e5
-    gamma_n: float = 300.0
-    ks: float | None = None
-    gamma_s: float = 200.0
-    mu: float = 0.5
+    kn: float = param(1.0e5, "mg/d", lo=0, lo_open=True)
+    gamma_n: float = param(300.0, "m sqrt(g/d)", lo=0)
+    ks: float | None = param(None, "mg/d", lo=0, optional=True)
+    gamma_s: float = param(200.0, "m sqrt(g/d)", lo=0)
+    mu: float = param(0.5, "1", lo=0)
+    # ks was left out (None) and is 2/3 kn; not part of the law's identity (compare=False)
+    _ks_from_kn: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.ks is None:
+        validate(self, "ContactParams")
+        if self.ks is None:  # the paper's k_s = 2/3 k_n
+            object.__setattr__(self, "_ks_from_kn", True)
             object.__setattr__(self, "ks", 2.0 / 3.0 * self.kn)
-        _check_finite_nonneg("ContactParams", "kn", self.kn, positive=True)
-        for name in ("gamma_n", "ks", "gamma_s", "mu"):
-            _check_finite_nonneg("ContactParams", name, getattr(self, name))
+
+    @property
+    def ks_follows_kn(self) -> bool:
+        """``ks`` was left out and is the paper's ``2/3 kn``: a changed ``kn`` (in
+        :meth:`granarch.io.config.RunConfig.replace`) changes it too."""
+        return self._ks_from_kn
 
     def contact_time(self, mass: float = 1.0, wall: bool = False) -> float:
         """Duration of a head-on collision [sqrt(d/g)] of two disks of ``mass`` (or one disk
@@ -81,7 +252,10 @@ class ContactParams:
         return math.exp(-beta * math.pi / math.sqrt(wsq))
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The five parameters, ``ks`` resolved; ``ContactParams(**d)`` rebuilds the law."""
+        d = asdict(self)
+        d.pop("_ks_from_kn")
+        return d
 
 
 @dataclass(frozen=True)
@@ -106,21 +280,20 @@ class Box:
         Per-wall override of ``walls``.
     """
 
-    width: float = 13.91
+    width: float = param(13.91, "d", lo=0, lo_open=True)
     walls: bool = True
     base: bool = True
-    base_y: float = 0.0
-    ceiling: float = 1.0e4
+    base_y: float = param(0.0, "d")
+    ceiling: float = param(1.0e4, "d")
     left_wall: bool | None = None
     right_wall: bool | None = None
     _flags: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _check_finite_nonneg("Box", "width", self.width, positive=True)
-        if not math.isfinite(self.base_y):
-            raise ValueError(f"Box.base_y must be finite, got {self.base_y!r}")
-        if not math.isfinite(self.ceiling) or self.ceiling <= self.base_y:
-            raise ValueError(f"Box.ceiling must be finite and above base_y, got {self.ceiling!r}")
+        validate(self, "Box")
+        if self.ceiling <= self.base_y:
+            raise ParameterError("Box", "ceiling",
+                                 f"must be above base_y = {self.base_y:g}, got {self.ceiling!r}")
         left = self.walls if self.left_wall is None else self.left_wall
         right = self.walls if self.right_wall is None else self.right_wall
         object.__setattr__(self, "_flags", (bool(self.base), bool(left), bool(right)))

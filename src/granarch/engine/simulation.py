@@ -6,16 +6,19 @@ chunks of many steps.
 
 from __future__ import annotations
 
+import functools
 import math
+import numbers
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import kernel as K
+from .geometry import overlapping_pairs, wall_contacts
+from .interrupt import deferred_sigint
 from .params import Box, ContactParams
 
 TAP_OMEGA = 2.0  # w = 2 sqrt(g/d), Sec. IV
@@ -27,6 +30,64 @@ class SimulationError(RuntimeError):
 
 class NotSettledError(SimulationError):
     """``settle`` reached ``max_time`` with supports still changing."""
+
+
+def _count(name: str, value, *, lo: int = 0) -> int:
+    """An integer argument >= ``lo`` (Python or NumPy integer; 3.0 but not 1.5 or True)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if not isinstance(value, numbers.Integral):
+        if not (math.isfinite(value) and float(value).is_integer()):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+    v = int(value)
+    if v < lo:
+        raise ValueError(f"{name} must be >= {lo}, got {value!r}")
+    return v
+
+
+def _real(name: str, value, *, positive: bool = False) -> float:
+    """A finite number >= 0 (> 0 with ``positive``)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < 0 or (positive and v == 0):
+        raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'}, "
+                         f"got {value!r}")
+    return v
+
+
+def _copy_state(v):
+    if isinstance(v, np.ndarray):
+        return v.copy()
+    if isinstance(v, tuple) and v and all(isinstance(a, np.ndarray) for a in v):
+        return tuple(a.copy() for a in v)
+    return v
+
+
+def _all_or_nothing(method):
+    """A stepping call either completes or leaves the Simulation as it was before it.
+
+    On any exception (a :class:`SimulationError`, Ctrl-C, ...) the state saved at the start
+    of the outermost such call is put back; a :class:`SimulationError`'s message says so.
+    """
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        if getattr(self, "_in_call", False):
+            return method(self, *args, **kwargs)
+        saved = {k: _copy_state(v) for k, v in vars(self).items() if k.startswith("_")}
+        self._in_call = True
+        try:
+            return method(self, *args, **kwargs)
+        except BaseException as exc:
+            vars(self).update(saved)
+            if isinstance(exc, SimulationError) and exc.args:
+                exc.args = (f"{exc.args[0]}; the Simulation is back at its state before "
+                            f"this call (step {self.step_count}) and can be used again",
+                            *exc.args[1:])
+            raise
+        finally:
+            self._in_call = False
+    return wrapper
 
 
 @dataclass(frozen=True)
@@ -50,6 +111,13 @@ class SettleReport:
     wall_seconds: float
     unsupported: np.ndarray
 
+    def __repr__(self) -> str:
+        u = np.asarray(self.unsupported)
+        few = ", ".join(str(int(i)) for i in u[:5]) + (", ..." if u.size > 5 else "")
+        return (f"SettleReport(steps={self.steps}, sim_time={self.sim_time:.4g} sqrt(d/g), "
+                f"wall_seconds={self.wall_seconds:.3g}, unsupported={u.size} disks"
+                + (f" [{few}]" if u.size else "") + ")")
+
 
 @dataclass(frozen=True)
 class TapReport:
@@ -63,6 +131,10 @@ class TapReport:
     @property
     def steps(self) -> int:
         return self.lift_steps + self.settle.steps
+
+    def __repr__(self) -> str:
+        return (f"TapReport(gamma={self.gamma:g} g, amplitude={self.amplitude:.4g} d, "
+                f"lift_steps={self.lift_steps}, settle={self.settle!r})")
 
 
 def _as_array(name: str, a, shape: tuple, dtype=np.float64) -> np.ndarray:
@@ -80,6 +152,12 @@ class Simulation:
 
     Build one with :meth:`from_arrays` (or :func:`granarch.random_initial`,
     :func:`granarch.deposit`). Units: lengths [d], masses [m], time [sqrt(d/g)].
+
+    The stepping calls (:meth:`run`, :meth:`settle`, :meth:`lift`, :meth:`tap`) either
+    complete or leave the Simulation exactly as it was before the call: after a
+    :class:`SimulationError` (a disk that left the box, a blow-up, no rest within
+    ``max_time``) or a Ctrl-C it can be used again. Ctrl-C is answered between two chunks of
+    the compiled loop.
 
     Attributes
     ----------
@@ -187,16 +265,10 @@ class Simulation:
         mass = 4.0 * rad**2 if masses is None else _as_array("masses", masses, (n,))
         if np.any(mass <= 0):
             raise ValueError(f"masses must be > 0 (disk {int(np.flatnonzero(mass <= 0)[0])})")
-        for name, v in (("dt", dt), ("gravity", gravity), ("skin", skin),
-                        ("air_speed", air_speed), ("overlap_tol", overlap_tol)):
-            if not math.isfinite(v) or v < 0:
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        if dt <= 0:
-            raise ValueError(f"dt must be > 0, got {dt!r}")
-        if skin <= 0:
-            raise ValueError(f"skin must be > 0, got {skin!r}")
-        if int(settle_window) < 1:
-            raise ValueError(f"settle_window must be >= 1, got {settle_window!r}")
+        gravity, air_speed, overlap_tol = (_real(k, v) for k, v in (
+            ("gravity", gravity), ("air_speed", air_speed), ("overlap_tol", overlap_tol)))
+        dt, skin = _real("dt", dt, positive=True), _real("skin", skin, positive=True)
+        settle_window = _count("settle_window", settle_window, lo=1)
         mmin = float(mass.min())
         tc = min(params.contact_time(mmin), params.contact_time(mmin, wall=True))
         if dt > tc / 20.0:
@@ -219,6 +291,7 @@ class Simulation:
         self.settle_window = int(settle_window)
         self.air_speed = float(air_speed)
         self.threads = 1
+        self._in_call = False
         self._pos, self._vel, self._omega, self._radius, self._mass = pos, vel, om, rad, mass
         self._alloc()
         self._first_forces()
@@ -241,8 +314,9 @@ class Simulation:
         self._rebuild()
 
     def _rebuild(self) -> None:
-        skin = K.choose_skin(self._vel, self.skin, self.adaptive_skin)
-        self._nb = K.build_verlet(self._pos, self._radius, skin, *self._nb[:4])
+        with deferred_sigint():
+            skin = K.choose_skin(self._vel, self.skin, self.adaptive_skin)
+            self._nb = K.build_verlet(self._pos, self._radius, skin, *self._nb[:4])
         self._fstate = np.array([skin])  # skin of the list in hand
         self._ref[:] = self._pos
         self._istate[2] += 1
@@ -261,6 +335,10 @@ class Simulation:
 
     def _first_forces(self) -> None:
         # dt_hist = 0: evaluating forces of a new state must not integrate shear history
+        with deferred_sigint():
+            self._first_forces_kernel()
+
+    def _first_forces_kernel(self) -> None:
         K.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
                          self._radius, *self._nb[:4], self._wall_zeta, self._wall_t0,
                          self._istate[0], 0.0, self._fpar(),
@@ -368,43 +446,81 @@ class Simulation:
     # ------------------------------------------------------------------ running
     def _kernel(self, nsteps: int, *, track: bool, stop: bool, amp: float = 0.0,
                 tap0: int = -1, tap1: int = -2, rebuild: bool = False) -> int:
-        if self.threads > 1:
-            numba.set_num_threads(min(int(self.threads), numba.config.NUMBA_NUM_THREADS))
-        out = K.run_steps(self._pos, self._vel, self._omega, self._force, self._torque,
-                          self._radius, self._inv_mass, self._inv_inertia, self._ref,
-                          *self._nb, self._wall_zeta, self._wall_t0, self._left, self._right,
-                          self._istate, self._fstate,
-                          self._fpar(amp), self._ipar(track, stop, tap0, tap1, rebuild),
-                          int(nsteps))
-        self._nb = out[:7]
-        self._raise_on_error()
+        t = self.threads
+        if not isinstance(t, numbers.Integral) or isinstance(t, bool) or t < 1:
+            raise ValueError(f"threads must be an integer >= 1, got {t!r}")
+        if t > 1:
+            numba.set_num_threads(min(int(t), numba.config.NUMBA_NUM_THREADS))
+        # Ctrl-C waits for the chunk to end: raised inside the compiled call it would come
+        # out as a SystemError with the arrays half updated
+        with deferred_sigint():
+            out = K.run_steps(self._pos, self._vel, self._omega, self._force, self._torque,
+                              self._radius, self._inv_mass, self._inv_inertia, self._ref,
+                              *self._nb, self._wall_zeta, self._wall_t0, self._left,
+                              self._right, self._istate, self._fstate,
+                              self._fpar(amp), self._ipar(track, stop, tap0, tap1, rebuild),
+                              int(nsteps))
+            self._nb = out[:7]
+        self._raise_on_error(amp, tap0, tap1)
         return int(out[7])
 
-    def _raise_on_error(self) -> None:
+    def _raise_on_error(self, amp: float = 0.0, tap0: int = -1, tap1: int = -2) -> None:
         code, disk, step = (int(v) for v in self._istate[3:6])
         if code == K.ERR_NONE:
             return
         self._istate[3] = K.ERR_NONE
         x, y = self._pos[disk]
-        where = f"at step {step} (t = {step * self.dt:.6g}), disk {disk} at ({x:.6g}, {y:.6g})"
+        r = self._radius[disk]
+        where = (f"at step {step} (t = {step * self.dt:.6g}), disk {disk} at "
+                 f"({x:.6g}, {y:.6g}) with radius {r:.4g}")
         if code == K.ERR_NONFINITE:
             raise SimulationError(
                 f"the simulation blew up {where}: non-finite position or spin "
                 "(time step too large for the contact law, or bad input)")
-        raise SimulationError(f"a disk left the box {where}")
+        b = self.box
+        # where base and walls were at that step (they move together during a lift)
+        lift = amp * math.sin(TAP_OMEGA * (step - tap0) * self.dt) if tap0 <= step <= tap1 else 0.0
+        base = b.base_y + lift
+        side = []
+        if b.has_left:
+            side.append("left wall x = 0")
+        if b.has_right:
+            side.append(f"right wall x = {b.width:g}")
+        if b.has_base and y < base - r:
+            what = "below the base"
+        elif b.has_left and x < -r:
+            what = "beyond the left wall"
+        elif b.has_right and x > b.width + r:
+            what = "beyond the right wall"
+        else:
+            what = "above the ceiling"
+        walls = ", ".join([*([f"base y = {base:.6g}"] if b.has_base else []), *side,
+                           f"ceiling y = {b.ceiling:g}"])
+        raise SimulationError(f"a disk left the box {where}: {what} ({walls} at that step"
+                              f"{f', the lift raising the base by {lift:.4g}' if lift else ''})")
 
+    @_all_or_nothing
     def run(self, steps: int, *, chunk: int = 50_000,
             progress: Callable[[int], None] | None = None) -> None:
         """Advance ``steps`` time steps with the base and walls at rest.
 
+        Parameters
+        ----------
+        steps : int
+            Number of time steps (>= 0).
+        chunk : int
+            Steps per call of the compiled loop (>= 1); Ctrl-C is answered between chunks.
+        progress : callable, optional
+            Called with the steps done after each chunk.
+
         Raises
         ------
         SimulationError
-            On a non-finite value or a disk leaving the box, naming the step and the disk.
+            On a non-finite value or a disk leaving the box, naming the step and the disk;
+            the Simulation is then back at its state before the call (as after Ctrl-C).
         """
-        steps = int(steps)
-        if steps < 0:
-            raise ValueError(f"steps must be >= 0, got {steps}")
+        steps = _count("steps", steps)
+        chunk = _count("chunk", chunk, lo=1)
         done = 0
         while done < steps:
             k = self._kernel(min(chunk, steps - done), track=self.track_supports, stop=False)
@@ -412,6 +528,7 @@ class Simulation:
             if progress is not None:
                 progress(k)
 
+    @_all_or_nothing
     def settle(self, max_time: float = 200.0, *, chunk: int = 20_000,
                progress: Callable[[int], None] | None = None) -> SettleReport:
         """Run until the supports have not changed for ``settle_window`` steps (the paper's
@@ -420,14 +537,19 @@ class Simulation:
         Parameters
         ----------
         max_time : float
-            Give up after this much simulated time [sqrt(d/g)].
+            Give up after this much simulated time [sqrt(d/g)] (> 0).
+        chunk : int
+            Steps per call of the compiled loop (>= 1).
 
         Raises
         ------
         NotSettledError
             ``max_time`` passed first; the message says how many disks still change
-            supports and how many lack two supports.
+            supports and how many lack two supports. As after any error, the Simulation is
+            back at its state before the call.
         """
+        max_time = _real("max_time", max_time, positive=True)
+        chunk = _count("chunk", chunk, lo=1)
         if not self.track_supports:
             raise SimulationError("settle needs support tracking (track_supports=True)")
         t_wall = _time.perf_counter()
@@ -447,11 +569,11 @@ class Simulation:
         return SettleReport(done, done * self.dt, _time.perf_counter() - t_wall,
                             self.unsupported())
 
+    @_all_or_nothing
     def lift(self, gamma: float, *, progress: Callable[[int], None] | None = None) -> int:
         """Move base and walls up and down along half a sine period, ``y = A sin(w t)`` for
         ``0 <= t <= pi/w``, ``w = 2 sqrt(g/d)``, ``Gamma = A w^2`` [g]; returns steps run."""
-        if not math.isfinite(gamma) or gamma < 0:
-            raise ValueError(f"gamma must be finite and >= 0, got {gamma!r}")
+        gamma = _real("gamma", gamma)
         amp = gamma / TAP_OMEGA**2
         nsteps = int(round(math.pi / TAP_OMEGA / self.dt))
         tap0 = int(self._istate[0])
@@ -462,6 +584,7 @@ class Simulation:
             progress(k)
         return k
 
+    @_all_or_nothing
     def tap(self, gamma: float, *, settle: bool = True, max_time: float = 200.0,
             progress: Callable[[int], None] | None = None) -> TapReport:
         """One tap of the paper's protocol: the half-sine lift at peak acceleration
@@ -470,7 +593,15 @@ class Simulation:
         Returns
         -------
         TapReport
+
+        Raises
+        ------
+        SimulationError
+            The tap failed (a disk left the box, the bed blew up, or it did not settle
+            within ``max_time``); the Simulation is back at its state before the tap.
         """
+        gamma = _real("gamma", gamma)
+        max_time = _real("max_time", max_time, positive=True)
         t_wall = _time.perf_counter()
         lift_steps = self.lift(gamma, progress=progress)
         if settle and self.track_supports:
@@ -516,6 +647,7 @@ class Simulation:
         self.settle_window = int(s["settle_window"])
         self.air_speed = float(s["air_speed"])
         self.threads = 1
+        self._in_call = False
         f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)
         self._pos, self._vel = f64(state["positions"]).copy(), f64(state["velocities"]).copy()
         self._omega, self._radius = f64(state["omega"]).copy(), f64(state["radii"]).copy()
@@ -529,8 +661,9 @@ class Simulation:
         np.add.at(start, pi + 1, 1)
         old = (np.cumsum(start), np.asarray(state["pair_j"], np.int64)[order],
                f64(state["pair_zeta"])[order], np.asarray(state["pair_since"], np.int64)[order])
-        skin = K.choose_skin(self._vel, self.skin, self.adaptive_skin)
-        self._nb = K.build_verlet(self._pos, self._radius, skin, *old)
+        with deferred_sigint():
+            skin = K.choose_skin(self._vel, self.skin, self.adaptive_skin)
+            self._nb = K.build_verlet(self._pos, self._radius, skin, *old)
         self._fstate = np.array([skin])
         self._wall_zeta[:] = state["wall_zeta"]
         self._wall_t0[:] = state["wall_since"]
@@ -577,6 +710,51 @@ class Simulation:
         return (f"Simulation(n={self.n}, t={self.time:.4g}, width={self.box.width:g}, "
                 f"unsupported={len(self.unsupported())})")
 
+    # ------------------------------------------------------------------ drawing
+    # The one upward import of the engine: granarch.plots, lazily, only when drawing.
+    def plot(self, ax=None, arches: bool = True, **kwargs):
+        """Draw the bed, Fig. 2 style: disks to scale, walls and base, and (``arches``) a
+        segment between every two mutually stable disks coloured by the size of their arch.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; a new figure by default.
+        arches : bool
+            Draw the arches found from ``left``/``right``.
+        **kwargs
+            ``title``, ``colorbar`` of :func:`granarch.plots.figures.plot_bed`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from ..plots.figures import plot_bed
+
+        return plot_bed(self._pos, self._radius, self._left, self._right,
+                        width=self.box.width if self.box.has_right else None,
+                        arches=arches and self.track_supports, ax=ax, **kwargs)
+
+    def _repr_png_(self) -> bytes:
+        """The bed with its arches as a PNG, for Jupyter."""
+        import io
+
+        import matplotlib
+        from matplotlib.figure import Figure
+
+        from ..plots.style import RC
+
+        with matplotlib.rc_context(RC):
+            top = float(np.max(self._pos[:, 1])) if self.n else 1.0
+            span = max(float(self.box.width), 1.0)
+            fig = Figure(figsize=(3.2, min(8.0, max(2.0, 3.2 * top / span + 0.6))),
+                         layout="constrained")
+            self.plot(ax=fig.add_subplot(),
+                      title=f"N = {self.n}, t = {self.time:.4g} " r"$\sqrt{d/g}$")
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=100)
+        return buf.getvalue()
+
 
 def spatial_order(positions: np.ndarray, block: float = 16.0, row: float = 1.0) -> np.ndarray:
     """A numbering of disks that keeps neighbours close: vertical blocks ``block`` [d] wide,
@@ -590,30 +768,22 @@ def spatial_order(positions: np.ndarray, block: float = 16.0, row: float = 1.0) 
 
 
 def _check_overlaps(pos: np.ndarray, rad: np.ndarray, tol: float) -> None:
-    tree = cKDTree(pos)
-    pairs = tree.query_pairs(2.0 * float(rad.max()), output_type="ndarray")
-    if len(pairs) == 0:
-        return
-    i, j = pairs[:, 0], pairs[:, 1]
-    ov = rad[i] + rad[j] - np.linalg.norm(pos[i] - pos[j], axis=1)
-    bad = np.flatnonzero(ov > tol)
-    if len(bad):
-        k = bad[np.argmax(ov[bad])]
+    """Refuse two disks that overlap by more than ``tol`` [d] (see :mod:`.geometry`)."""
+    pairs, ov = overlapping_pairs(pos, rad, tol)
+    if len(pairs):
+        k = int(np.argmax(ov))
         raise ValueError(
-            f"initial disks {int(i[k])} and {int(j[k])} overlap by {ov[k]:.4g} d "
-            f"(more than overlap_tol = {tol:g}); {len(bad)} overlapping pairs in all")
+            f"initial disks {int(pairs[k, 0])} and {int(pairs[k, 1])} overlap by {ov[k]:.4g} d "
+            f"(more than overlap_tol = {tol:g}); {len(pairs)} overlapping pairs in all")
 
 
 def _check_inside(pos: np.ndarray, rad: np.ndarray, box: Box, tol: float) -> None:
-    checks = []
-    if box.has_base:
-        checks.append(("below the base", pos[:, 1] - rad < box.base_y - tol))
-    if box.has_left:
-        checks.append(("beyond the left wall (x = 0)", pos[:, 0] - rad < -tol))
-    if box.has_right:
-        checks.append((f"beyond the right wall (x = {box.width:g})",
-                       pos[:, 0] + rad > box.width + tol))
-    checks.append((f"above the ceiling (y = {box.ceiling:g})", pos[:, 1] > box.ceiling))
+    """Refuse a disk that crosses a wall or the base by more than ``tol`` [d] (see
+    :mod:`.geometry`), or whose centre is above the ceiling."""
+    base, left, right = wall_contacts(pos, rad, box, tol)
+    checks = [("below the base", base), ("beyond the left wall (x = 0)", left),
+              (f"beyond the right wall (x = {box.width:g})", right),
+              (f"above the ceiling (y = {box.ceiling:g})", pos[:, 1] > box.ceiling)]
     for what, mask in checks:
         if mask.any():
             k = int(np.flatnonzero(mask)[0])

@@ -1,0 +1,1 @@
+"""Experiments layer (above plots): runs, ensembles, demo, figure data, reproduction."""

@@ -4,37 +4,128 @@ One deposition, then ``taps`` taps at each Γ in turn (default 0.71 then 4.99), 
 fixed-Γ run archived by :func:`granarch.experiments.runner.run` (the second starts from the
 last tap of the first). For each Γ the last configuration is exported for OVITO
 (:func:`granarch.io.export.export_tap`) and drawn Fig. 2 style
-(:func:`granarch.plots.plot_snapshot`) into ``snapshots.png``. With the defaults (the paper's
-512-disk bed, 3 taps at each Γ) it takes about 1-2 minutes on one core.
+(:func:`granarch.plots.figures.plot_bed`) into ``snapshots.png``. With the defaults (the
+paper's 512-disk bed, 3 taps at each Γ) it takes about a minute on one core.
+
+What it prints (:func:`format_report`): one row per tap with the structure in words, a key
+to the columns, the arches of every size found after each tap (disks in no arch are counted
+apart, not as arches of one disk), and a plain statement that a few taps from one deposit
+are not the steady state the paper measures, with the commands that are.
 """
 
 from __future__ import annotations
 
 import os
+import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run_demo", "format_table"]
+__all__ = ["run_demo", "format_table", "format_arches", "format_report", "STEADY_COMMANDS"]
 
+#: Commands that run the paper's steady-state statistics (shown by the demo).
+STEADY_COMMANDS = (
+    ("granarch fixed examples/paper-fixed.toml -o fixed.h5",
+     "1000 taps at Γ = 0.71 on the paper's bed; --gamma 4.99 for the loose state"),
+    ("granarch reproduce --standard -o report/",
+     "the paper's ramps (ΔΓ = 0.0134) on 2 beds, then 100 taps at Γ = 0.71 and 4.99: the "
+     "paper's figures and a report of each claim (hours: see --help)"),
+)
 
-def _ns_text(n_s: np.ndarray, smax: int = 6) -> str:
-    parts = [f"{int(v)}" for v in n_s[:smax]]
-    return " ".join(parts) + (" …" if n_s.size > smax else "")
+_COLUMNS = (
+    # (header line 1, header line 2, width, key in a row, format)
+    ("Γ", "[g]", 6, "gamma", "{:6.2f}"),
+    ("tap", "", 4, "tap", "{:4d}"),
+    ("⟨z⟩", "", 6, "z_mean", "{:6.3f}"),
+    ("support", "counted", 8, "z_support_direct", "{:8.3f}"),
+    ("support", "Eq. 1", 8, "z_support_eq1", "{:8.3f}"),
+    ("φ", "bulk", 7, "phi_bulk", "{:7.4f}"),
+    ("arches", "per disk", 8, "arches_per_disk", "{:8.4f}"),
+)
+
+_KEY = (
+    "⟨z⟩: contacts per disk (a base contact counts twice). support: supporting contacts per "
+    "disk, ⟨z⟩_support, counted from the contacts and from the arch sizes by the paper's "
+    "Eq. (1); the two agree when every disk has two supports. φ bulk: packing fraction of "
+    "the slab away from the base and the free surface. arches per disk: number of arches / "
+    "number of disks."
+)
 
 
 def format_table(rows: Sequence[dict]) -> str:
-    """Fixed-width text table of demo rows (keys as written by :func:`run_demo`)."""
-    head = (f"{'Γ [g]':>6} {'tap':>4} {'⟨z⟩':>6} {'zs(dir)':>7} {'zs(Eq1)':>7} "
-            f"{'φ bulk':>7} {'arch/N':>7}  n(s), s = 1, 2, ...")
-    lines = [head, "-" * len(head)]
+    """Fixed-width table of demo rows, one per tap, headers in words (keys as written by
+    :func:`run_demo`)."""
+    head1 = " ".join(f"{c[0]:>{c[2]}}" for c in _COLUMNS)
+    head2 = " ".join(f"{c[1]:>{c[2]}}" for c in _COLUMNS)
+    lines = [head1, head2, "-" * len(head1)]
     for r in rows:
-        lines.append(f"{r['gamma']:6.2f} {r['tap']:4d} {r['z_mean']:6.3f} "
-                     f"{r['z_support_direct']:7.3f} {r['z_support_eq1']:7.3f} "
-                     f"{r['phi_bulk']:7.4f} {r['arches_per_disk']:7.4f}  {r['n_s']}")
+        lines.append(" ".join(c[4].format(r[c[3]]) for c in _COLUMNS))
     return "\n".join(lines)
+
+
+def format_arches(rows: Sequence[dict]) -> str:
+    """The arches after each tap as a table: the disks in no arch, then the number of arches
+    of every size ``s >= 2`` up to the largest seen in any row (no size left out).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`run_demo` (``gamma``, ``tap``, ``n_s``: n(s) with ``n_s[0]`` the
+        disks in no arch and ``n_s[s - 1]`` the arches of ``s >= 2`` disks).
+    """
+    counts = [np.asarray(r["n_s"], dtype=np.int64) for r in rows]
+    smax = max([c.size for c in counts] + [2])
+    w = max(3, len(str(max([int(c[1:].max(initial=0)) for c in counts] + [0]))) + 1)
+    head = (f"{'Γ':>6} {'tap':>4} {'in no arch':>10} | {'arches':>6}  s = "
+            + " ".join(f"{s:>{w}d}" for s in range(2, smax + 1)))
+    lines = [head, "-" * len(head)]
+    for r, c in zip(rows, counts, strict=True):
+        c = np.pad(c, (0, smax - c.size))
+        lines.append(f"{r['gamma']:6.2f} {r['tap']:4d} {int(c[0]):10d} | {int(c[1:].sum()):6d}"
+                     "      " + " ".join(f"{int(v):>{w}d}" for v in c[1:]))
+    return "\n".join(lines)
+
+
+def _steady_note(rows: Sequence[dict], gammas: Sequence[float], taps: int,
+                 seconds_per_tap: float | None) -> str:
+    from ..plots.style import format_value
+
+    parts = []
+    for g in gammas:
+        phi = np.array([r["phi_bulk"] for r in rows if abs(r["gamma"] - g) < 1e-9])
+        if phi.size:
+            err = phi.std(ddof=1) / np.sqrt(phi.size) if phi.size > 1 else None
+            parts.append(f"Γ = {g:g}: φ bulk = {format_value(float(phi.mean()), err)}")
+    what = "these taps" if taps != 1 else "this tap"
+    lines = [
+        f"Not a steady state: {taps} tap{'s' if taps != 1 else ''} at each Γ from one "
+        f"deposit {'are' if taps != 1 else 'is'} far too few. The bed keeps the memory of "
+        "its deposition, so the dense state at Γ = 0.71 and the loose state at Γ = 4.99 are "
+        f"not reached yet ({'; '.join(parts)}, mean ± s.e. over {what}; the paper's "
+        "steady states differ clearly, its Fig. 3). Steady-state statistics take hundreds "
+        "of taps at each Γ:",
+    ]
+    text = textwrap.fill(lines[0], width=92, break_on_hyphens=False)
+    cmds = [[c, why] for c, why in STEADY_COMMANDS]
+    if seconds_per_tap:
+        cmds[0][1] += (f"\n      about {1000 * seconds_per_tap / 3600:.1f} h at this "
+                       "machine's speed")
+    return text + "\n" + "\n".join(f"  {c}\n      {why}" for c, why in cmds)
+
+
+def format_report(rows: Sequence[dict], *, gammas: Sequence[float], taps: int,
+                  seconds_per_tap: float | None = None) -> str:
+    """Everything the demo prints: the table, its key, the arches after each tap and the
+    note on the steady state."""
+    n_disks = int(np.sum(np.arange(1, len(rows[0]["n_s"]) + 1) * rows[0]["n_s"])) if rows else 0
+    parts = [format_table(rows), textwrap.fill(_KEY, width=92), "",
+             textwrap.fill(f"Arches after each tap: the number of the {n_disks} disks that are "
+                           "in no arch, then the number of arches of s disks for every s "
+                           "(an arch is a chain of s >= 2 mutually stable disks).", width=92),
+             format_arches(rows), "", _steady_note(rows, gammas, taps, seconds_per_tap)]
+    return "\n".join(parts)
 
 
 def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: float = 13.91,
@@ -62,8 +153,10 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
     Returns
     -------
     dict
-        ``rows`` (one per tap: gamma, tap, the statistics, n_s text), ``table`` (text),
-        ``archives``, ``snapshot`` (PNG path), ``exports`` (paths), ``wall_seconds``.
+        ``rows`` (one per tap: ``gamma`` [g], ``tap``, the statistics, ``n_s`` as an int64
+        array with ``n_s[0]`` the disks in no arch), ``table`` (the text the demo prints,
+        :func:`format_report`), ``archives``, ``snapshot`` (PNG path), ``exports`` (paths),
+        ``seconds_per_tap`` (wall-clock seconds per tap of the last Γ), ``wall_seconds``.
     """
     import matplotlib.pyplot as plt
 
@@ -71,8 +164,7 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
     from ..io.archive import load_tap, read_taps
     from ..io.config import RunConfig
     from ..io.export import export_tap
-    from ..plots.data import snapshot_data
-    from ..plots.figures import plot_snapshot
+    from ..plots.figures import plot_bed
     from ..plots.style import new_figure, save
     from .runner import run
 
@@ -83,33 +175,38 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
                                   "protocol.kind": "fixed", "protocol.taps": taps})
     archives: list[Path] = []
     start = "deposit"
+    per_tap = None
     for g in gammas:
         cfg = base.replace(**{"protocol.gamma": float(g), "protocol.start": start})
         path = outdir / f"demo-gamma-{g:g}.h5"
+        t_run = time.perf_counter()
         run(cfg, path, progress=progress, overwrite=overwrite)
+        if start != "deposit":  # a run without the deposition: the time of its taps alone
+            per_tap = (time.perf_counter() - t_run) / taps
         archives.append(path)
         start = str(path.resolve())
 
-    rows, exports, snaps = [], [], []
+    rows, exports, beds = [], [], []
     for path in archives:
         t = read_taps(path)
         for j in range(len(t["tap"])):
             conf = load_tap(path, int(t["tap"][j]))
-            n_s = size_distribution(arch_labels(conf["left"], conf["right"]))
             rows.append({"gamma": float(t["gamma"][j]), "tap": int(t["tap"][j]),
                          **{k: float(t[k][j]) for k in ("z_mean", "z_support_direct",
                                                           "z_support_eq1", "phi_bulk",
                                                           "arches_per_disk")},
-                         "n_s": _ns_text(n_s)})
-        last = load_tap(path, -1)
-        snaps.append(snapshot_data(last, title=rf"$\Gamma = {last['gamma']:g}$"))
-        exports += export_tap(path, -1, outdir / f"ovito-gamma-{last['gamma']:g}")
+                         "n_s": size_distribution(arch_labels(conf["left"], conf["right"]))})
+        beds.append(load_tap(path, -1))
+        exports += export_tap(path, -1, outdir / f"ovito-gamma-{beds[-1]['gamma']:g}")
 
-    fig, axes = new_figure(1, len(snaps), width=3.3, height=3.3 + 0.12 * n / width,
+    fig, axes = new_figure(1, len(beds), width=3.3, height=3.3 + 0.12 * n / width,
                            layout="constrained")
-    for ax, d in zip(axes[0], snaps, strict=True):
-        plot_snapshot(d, ax=ax)
+    for ax, b in zip(axes[0], beds, strict=True):
+        plot_bed(b["positions"], b["radii"], b["left"], b["right"], width=b["box"].width,
+                 ax=ax, title=rf"$\Gamma = {b['gamma']:g}$, tap {b['tap']}")
     png, _ = save(fig, outdir, "snapshots")
     plt.close(fig)
-    return {"rows": rows, "table": format_table(rows), "archives": archives,
-            "snapshot": png, "exports": exports, "wall_seconds": time.perf_counter() - t0}
+    return {"rows": rows,
+            "table": format_report(rows, gammas=gammas, taps=taps, seconds_per_tap=per_tap),
+            "archives": archives, "snapshot": png, "exports": exports,
+            "seconds_per_tap": per_tap, "wall_seconds": time.perf_counter() - t0}

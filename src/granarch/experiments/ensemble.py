@@ -36,10 +36,11 @@ def child_seeds(seed: int, runs: int) -> list[int]:
 
 def _summary(path: Path, index: int, seed: int) -> dict:
     t = A.read_taps(path)
-    out = {"run": index, "seed": seed, "path": str(path), "n_taps": int(len(t["tap"]))}
+    out = {"run": index, "seed": seed, "path": str(path), "n_taps": len(t)}
     for s in ("z_mean", "z_support_direct", "phi_bulk", "arches_per_disk"):
-        out[f"mean_{s}"] = float(np.mean(t[s])) if len(t[s]) else float("nan")
-    out["final_step_count"] = int(t["step_count"][-1]) if len(t["tap"]) else 0
+        v = t[s].to_numpy(float)  # NaN stays NaN (pandas' mean would skip it)
+        out[f"mean_{s}"] = float(np.mean(v)) if len(v) else float("nan")
+    out["final_step_count"] = int(t["step_count"].iloc[-1]) if len(t) else 0
     return out
 
 
@@ -97,6 +98,13 @@ def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: st
                  progress=progress, desc="ensemble")
 
 
+def _quiet_distributed() -> None:
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
 def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
           n_workers: int | None = None, serial: bool = False, progress: bool = True,
           desc: str = "runs") -> list:
@@ -139,6 +147,11 @@ def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
                 results[futs[fut]] = fut.result()
                 bar.update(1)
             return [results[k] for k in range(len(tasks))]
+        except KeyboardInterrupt:
+            # Ctrl-C: stop the workers without their shutdown chatter; every archive keeps
+            # its finished taps (each append is a commit)
+            _quiet_distributed()
+            raise
         finally:
             client.close()
             if cluster is not None:

@@ -19,12 +19,30 @@ from tqdm.auto import tqdm
 
 from .. import __version__
 from ..analysis.structure import structure
+from ..engine.interrupt import is_interrupt
 from ..engine.simulation import Simulation
 from ..io import archive as A
 from ..io.config import ConfigError, RunConfig
+from ..jit import compile_notice
 from ..protocol.deposit import deposit
 
-__all__ = ["gamma_schedule", "resume", "run", "start_state"]
+__all__ = ["RunInterrupted", "gamma_schedule", "n_done", "resume", "run", "start_state"]
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a run: the archive keeps every finished tap.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The archive.
+    done, planned : int
+        Finished and planned taps.
+    """
+
+    def __init__(self, path: Path, done: int, planned: int):
+        super().__init__(f"{path}: interrupted after {done} of {planned} taps")
+        self.path, self.done, self.planned = Path(path), int(done), int(planned)
 
 
 def gamma_schedule(cfg: RunConfig) -> list[tuple[float, str, int]]:
@@ -62,11 +80,19 @@ def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
     if p.start == "deposit":
         b = cfg.bed
         # the length of a deposition is not known in advance: the bar counts steps
-        bar = tqdm(desc="deposition", unit="step", unit_scale=True, disable=not progress)
+        note = compile_notice()  # cold kernel cache: the first chunk compiles for a minute
+        bar = tqdm(desc=f"deposition: {note}" if note else "deposition", unit="step",
+                   unit_scale=True, disable=not progress)
+
+        def tick(k: int) -> None:
+            if note and bar.n == 0:
+                bar.set_description("deposition", refresh=False)
+            bar.update(k)
+
         try:
             return deposit(b.n, b.width, cfg.seed, height=b.height,
                            max_time=cfg.integration.max_settle_time, radii=b.radius,
-                           velocity_std=b.velocity_std, box=cfg.box(), progress=bar.update,
+                           velocity_std=b.velocity_std, box=cfg.box(), progress=tick,
                            **cfg.sim_kwargs())
         finally:
             bar.close()
@@ -78,6 +104,8 @@ def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
         raise ConfigError(f"protocol.start: {src} was run with a different bed, contact law "
                           f"or integration ({'; '.join(diff)})")
     state, _ = A.load_checkpoint(src)
+    if progress and (note := compile_notice()):
+        tqdm.write(f"granarch: {note}")
     return Simulation.from_state(state)
 
 
@@ -108,6 +136,7 @@ def _tap_loop(path: Path, cfg: RunConfig, sim: Simulation,
               schedule: list[tuple[float, str, int]], first: int, progress: bool) -> Path:
     bar = tqdm(total=len(schedule), initial=first, unit="tap", disable=not progress,
                desc=path.name, dynamic_ncols=True)
+    k = first
     try:
         for k in range(first, len(schedule)):
             gamma, branch, cycle = schedule[k]
@@ -116,6 +145,11 @@ def _tap_loop(path: Path, cfg: RunConfig, sim: Simulation,
             row, arrays = _measure(sim, k, gamma, branch, cycle, rep)
             A.append_tap(path, cfg, row, arrays, sim.state_dict())
             bar.update(1)
+    except BaseException as exc:
+        if is_interrupt(exc) and not isinstance(exc, RunInterrupted):
+            done = A.n_taps(path)
+            raise RunInterrupted(path, done, len(schedule)) from None
+        raise
     finally:
         bar.close()
     return path
@@ -129,7 +163,8 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     ----------
     cfg : RunConfig
     path : path-like
-        The archive to write (one per run).
+        The archive to write (one per run): the head file ``path`` and its tap folder
+        ``<path>.taps`` (:mod:`granarch.io.archive`).
     progress : bool
         Show a tqdm bar over taps (taps done, current Γ, time left).
     overwrite : bool
@@ -144,7 +179,10 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     Raises
     ------
     ArchiveError
-        ``path`` exists and ``overwrite`` is false.
+        ``path`` exists and ``overwrite`` is false, or its folder does not exist.
+    RunInterrupted
+        Ctrl-C (a ``KeyboardInterrupt``): the archive keeps the finished taps; continue
+        with :func:`resume`.
     granarch.SimulationError
         The deposition or a tap did not settle within ``integration.max_settle_time``, or the
         simulation blew up (the archive keeps every finished tap and resumes from there).
@@ -161,6 +199,9 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
             pass
         raise A.ArchiveError(f"{path}: already exists ({what}); continue it with "
                              "resume(path) or pass overwrite=True")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise A.ArchiveError(f"{path}: the folder {parent} does not exist")
     schedule = gamma_schedule(cfg)
     sim = start_state(cfg, progress=progress)
     A.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim), sim.state_dict(),
@@ -183,11 +224,15 @@ def resume(path: str | Path, *, progress: bool = True) -> Path:
     ------
     ArchiveError
         Not a run archive of this schema, or its stored schedule does not match its config.
+    RunInterrupted
+        Ctrl-C; the archive keeps the finished taps.
     """
     path = Path(path)
     cfg = A.read_config(path)
-    schedule = gamma_schedule(cfg)
     stored = A.read_schedule(path)
+    if len(stored["gamma"]) == 0:  # a deposit (granarch deposit -o bed.h5): no taps planned
+        return path
+    schedule = gamma_schedule(cfg)
     if (len(stored["gamma"]) != len(schedule)
             or not np.array_equal(stored["gamma"], [g for g, _, _ in schedule])
             or list(stored["branch"]) != [b for _, b, _ in schedule]):

@@ -15,36 +15,37 @@ The ``granarch static`` CLI subcommand is a thin wrapper over this function.
 
 from __future__ import annotations
 
-import csv
-import json
+import math
+import numbers
 import os
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from ..analysis.arches import arch_labels, arch_table
 from ..analysis.static import static_supports
 from ..analysis.structure import find_contacts, structure
 from ..io.positions_csv import read_positions_csv
+from ..io.tables import to_jsonable, write_csv, write_json
 
-__all__ = ["analyze_positions_file", "to_jsonable"]
+__all__ = ["OUTPUT_FILES", "analyze_positions_file", "to_jsonable"]
+
+#: the files written into ``outdir``
+OUTPUT_FILES = ("arches.csv", "disks.csv", "structure.json")
 
 
-def to_jsonable(obj):
-    """Convert numpy scalars/arrays and dicts with int keys into JSON-ready objects
-    (non-finite floats become None)."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.integer | np.bool_):
-        return obj.item()
-    if isinstance(obj, float | np.floating):
-        v = float(obj)
-        return v if np.isfinite(v) else None
-    return obj
+def _number(name: str, value, *, lo: float | None = None, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if positive and not v > 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if lo is not None and v < lo:
+        raise ValueError(f"{name} must be >= {lo:g}, got {value!r}")
+    return v
 
 
 def analyze_positions_file(
@@ -57,6 +58,7 @@ def analyze_positions_file(
     radius: float = 0.5,
     left_x: float = 0.0,
     base_y: float = 0.0,
+    overwrite: bool = True,
 ) -> dict:
     """Static-criterion arch analysis of a positions file.
 
@@ -78,6 +80,9 @@ def analyze_positions_file(
         [d] Disk radius when the file has no radius column.
     left_x, base_y : float
         [d] Left wall and base in the file's frame.
+    overwrite : bool
+        Replace output files that exist; without it an existing ``arches.csv``,
+        ``disks.csv`` or ``structure.json`` in ``outdir`` is an error.
 
     Returns
     -------
@@ -86,8 +91,29 @@ def analyze_positions_file(
         ``n_without_two_supports``, ``z_support_eq1``, ``z_support_direct``, ``z_mean``,
         ``phi_bulk``, ``phi_bed``, and the paths of the three files written
         (``arches_csv``, ``disks_csv``, ``structure_json``).
+
+    Raises
+    ------
+    ValueError
+        A bad argument (named in the message), e.g. ``contact_tol`` negative or NaN.
+    FileExistsError
+        An output file exists and ``overwrite`` is false.
     """
+    width = _number("width", width, positive=True)
+    contact_tol = _number("contact_tol", contact_tol, lo=0.0)
+    radius = _number("radius", radius, positive=True)
+    left_x, base_y = _number("left_x", left_x), _number("base_y", base_y)
+    if criterion not in ("random", "lowest"):
+        raise ValueError(f"criterion must be 'random' or 'lowest', got {criterion!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     outdir = Path(outdir)
+    if outdir.exists() and not outdir.is_dir():
+        raise NotADirectoryError(f"output {outdir} exists and is not a folder")
+    there = [f for f in OUTPUT_FILES if (outdir / f).exists()]
+    if there and not overwrite:
+        raise FileExistsError(f"{outdir} already holds {', '.join(there)} (pass --overwrite "
+                              "to replace them)")
     outdir.mkdir(parents=True, exist_ok=True)
     pos, rad, box = read_positions_csv(
         csv_path, radius=radius, left_x=left_x, base_y=base_y, width=width
@@ -100,25 +126,17 @@ def analyze_positions_file(
     st = structure(positions=pos, radii=rad, left=left, right=right, box=box,
                    contact_tol=contact_tol, contacts=contacts)
 
-    arches_csv = outdir / "arches.csv"
-    cols = ["label", "size", "left_end", "right_end", "left_base", "right_base", "span",
-            "height", "disks"]
-    with open(arches_csv, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for k in range(table["label"].size):
-            row = [int(table[c][k]) for c in cols[:6]]
-            row += [repr(float(table["span"][k])), repr(float(table["height"][k]))]
-            row.append(" ".join(str(int(d)) for d in table["disks"][k]))
-            w.writerow(row)
+    ints = ["label", "size", "left_end", "right_end", "left_base", "right_base"]
+    arches = pd.DataFrame({c: np.asarray(table[c], np.int64) for c in ints})
+    arches["span"] = np.asarray(table["span"], np.float64)
+    arches["height"] = np.asarray(table["height"], np.float64)
+    arches["disks"] = [" ".join(str(int(d)) for d in ds) for ds in list(table["disks"])]
+    arches_csv = write_csv(outdir / "arches.csv", arches)
 
-    disks_csv = outdir / "disks.csv"
-    with open(disks_csv, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["disk", "x", "y", "radius", "left", "right", "arch"])
-        for i in range(pos.shape[0]):
-            w.writerow([i, repr(float(pos[i, 0])), repr(float(pos[i, 1])), repr(float(rad[i])),
-                        int(left[i]), int(right[i]), int(labels[i])])
+    disks_csv = write_csv(outdir / "disks.csv", {
+        "disk": np.arange(pos.shape[0]), "x": pos[:, 0], "y": pos[:, 1], "radius": rad,
+        "left": np.asarray(left, np.int64), "right": np.asarray(right, np.int64),
+        "arch": np.asarray(labels, np.int64)})
 
     stats = {k: v for k, v in st.items() if k not in ("labels", "table")}
     meta = {
@@ -131,9 +149,7 @@ def analyze_positions_file(
         "left_x": left_x,
         "base_y": base_y,
     }
-    structure_json = outdir / "structure.json"
-    with open(structure_json, "w") as fh:
-        json.dump(to_jsonable({"inputs": meta, "structure": stats}), fh, indent=2)
+    structure_json = write_json(outdir / "structure.json", {"inputs": meta, "structure": stats})
 
     return {
         "n_disks": int(pos.shape[0]),

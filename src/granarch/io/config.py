@@ -2,31 +2,33 @@
 
 A :class:`RunConfig` is a frozen dataclass of frozen sections. It is validated when it is
 built; every error is a :class:`ConfigError` that names the offending key in dotted form
-(``protocol.dgamma must be > 0, got -1``, ``unknown key 'bed.nn'``).
+(``protocol.dgamma must be > 0, got -1.0``, ``unknown key 'bed.nn'``).
 
-Sections and keys (units are the reduced units of the package: lengths [d], masses [m],
-time [sqrt(d/g)], accelerations [g]) are documented on each dataclass and in
-``docs/experiments.md``. The config is written back as TOML with ``tomli-w`` (printing the
-defaults, storing the config inside the run archive); ``tomllib`` reads it.
+Each key is declared once, with its default, unit and allowed values, by
+:func:`granarch.engine.params.param`, and checked by the one validator,
+:func:`granarch.engine.params.validate`. The ``contact`` section *is*
+:class:`granarch.ContactParams` (declared in :mod:`granarch.engine.params`); the other
+sections are declared here. Units are the reduced units of the package: lengths [d], masses
+[m], time [sqrt(d/g)], accelerations [g]; keys are also listed in ``docs/experiments.md``.
+The config is written back as TOML with ``tomli-w`` (printing the defaults, storing the
+config inside the run archive); ``tomllib`` reads it.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import tomllib
-from dataclasses import dataclass, field, fields
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
-from ..engine.params import ContactParams
+from ..engine.params import Box, ContactParams, ParameterError, param, specs, validate
 
 __all__ = [
     "BedConfig",
     "ConfigError",
-    "ContactConfig",
     "IntegrationConfig",
     "ProtocolConfig",
     "RunConfig",
@@ -39,26 +41,20 @@ class ConfigError(ValueError):
     """A config value or key that is not allowed; the message names the key."""
 
 
-def _num(key: str, value: Any, *, lo: float | None = None, lo_open: bool = False,
-         integer: bool = False) -> float | int:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        kind = "an integer" if integer else "a number"
-        raise ConfigError(f"{key} must be {kind}, got {value!r}")
-    if integer:
-        if isinstance(value, float):
-            if not value.is_integer():
-                raise ConfigError(f"{key} must be an integer, got {value!r}")
-            value = int(value)
-    else:
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(f"{key} must be finite, got {value!r}")
-    if lo is not None:
-        if lo_open and not value > lo:
-            raise ConfigError(f"{key} must be > {lo:g}, got {value!r}")
-        if not lo_open and not value >= lo:
-            raise ConfigError(f"{key} must be >= {lo:g}, got {value!r}")
-    return value
+@contextmanager
+def _keys_of(section: str):
+    """Turn a :class:`ParameterError` of the validator into a :class:`ConfigError` that
+    names ``section.key``."""
+    try:
+        yield
+    except ParameterError as exc:
+        raise ConfigError(f"{section}.{exc.name} {exc.problem}") from None
+
+
+def _validated(obj, section: str) -> None:
+    """:func:`validate` for a config section."""
+    with _keys_of(section):
+        validate(obj, section)
 
 
 @dataclass(frozen=True)
@@ -68,7 +64,7 @@ class BedConfig:
     Parameters
     ----------
     n : int
-        Number of disks. Paper: 512.
+        Number of disks [1]. Paper: 512.
     width : float
         Box width [d]. Paper: 13.91.
     height : float
@@ -80,54 +76,17 @@ class BedConfig:
         value, 1 is our choice.
     """
 
-    n: int = 512
-    width: float = 13.91
-    height: float = 100.0
-    radius: float = 0.5
-    velocity_std: float = 1.0
+    n: int = param(512, "1", kind="integer", lo=1)
+    width: float = param(13.91, "d", lo=0, lo_open=True)
+    height: float = param(100.0, "d", lo=0, lo_open=True)
+    radius: float = param(0.5, "d", lo=0, lo_open=True)
+    velocity_std: float = param(1.0, "sqrt(g d)", lo=0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "n", _num("bed.n", self.n, lo=1, integer=True))
-        for k in ("width", "height", "radius"):
-            object.__setattr__(self, k, _num(f"bed.{k}", getattr(self, k), lo=0, lo_open=True))
-        object.__setattr__(self, "velocity_std", _num("bed.velocity_std", self.velocity_std,
-                                                      lo=0))
+        _validated(self, "bed")
         if 2 * self.radius > self.width:
             raise ConfigError(f"bed.width must be >= the disk diameter {2 * self.radius:g}, "
                               f"got {self.width!r}")
-
-
-@dataclass(frozen=True)
-class ContactConfig:
-    """Contact law, Eqs. (2)-(6) (see :class:`granarch.ContactParams`).
-
-    Parameters
-    ----------
-    kn : float
-        Normal stiffness [mg/d]. Paper: 1e5.
-    gamma_n : float
-        Normal damping [m sqrt(g/d)]. Paper: 300.
-    ks : float, optional
-        Tangential stiffness [mg/d]. Paper: 2/3 kn (the default when left out).
-    gamma_s : float
-        Tangential damping [m sqrt(g/d)]. Paper: 200.
-    mu : float
-        Coulomb friction coefficient [1]. Paper: 0.5.
-    """
-
-    # the defaults are ContactParams' own (one place for the paper's values)
-    kn: float = ContactParams.kn
-    gamma_n: float = ContactParams.gamma_n
-    ks: float | None = None
-    gamma_s: float = ContactParams.gamma_s
-    mu: float = ContactParams.mu
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "kn", _num("contact.kn", self.kn, lo=0, lo_open=True))
-        if self.ks is None:  # ContactParams' rule: k_s = 2/3 k_n
-            object.__setattr__(self, "ks", ContactParams(kn=self.kn).ks)
-        for k in ("gamma_n", "ks", "gamma_s", "mu"):
-            object.__setattr__(self, k, _num(f"contact.{k}", getattr(self, k), lo=0))
 
 
 @dataclass(frozen=True)
@@ -143,7 +102,7 @@ class IntegrationConfig:
         Verlet-list skin [d] (the largest, with ``adaptive_skin``). 0.3.
     adaptive_skin : bool
         Choose the skin at each rebuild from the fastest disk's speed (exact either way;
-        faster on settled beds). true.
+        faster on settled beds) [1]. true.
     settle_window : int
         Steps with unchanged supports that define rest [steps]. Paper: 10^4.
     max_settle_time : float
@@ -154,24 +113,15 @@ class IntegrationConfig:
         zero. 0.1.
     """
 
-    dt: float = 1.0e-4
-    skin: float = 0.3
-    adaptive_skin: bool = True
-    settle_window: int = 10_000
-    max_settle_time: float = 200.0
-    air_speed: float = 0.1
+    dt: float = param(1.0e-4, "sqrt(d/g)", lo=0, lo_open=True)
+    skin: float = param(0.3, "d", lo=0, lo_open=True)
+    adaptive_skin: bool = param(True, "1", kind="bool")
+    settle_window: int = param(10_000, "steps", kind="integer", lo=1)
+    max_settle_time: float = param(200.0, "sqrt(d/g)", lo=0, lo_open=True)
+    air_speed: float = param(0.1, "sqrt(g d)", lo=0)
 
     def __post_init__(self) -> None:
-        for k in ("dt", "skin", "max_settle_time"):
-            object.__setattr__(self, k, _num(f"integration.{k}", getattr(self, k), lo=0,
-                                             lo_open=True))
-        if not isinstance(self.adaptive_skin, bool):
-            raise ConfigError(f"integration.adaptive_skin must be true or false, got "
-                              f"{self.adaptive_skin!r}")
-        object.__setattr__(self, "settle_window", _num(
-            "integration.settle_window", self.settle_window, lo=1, integer=True))
-        object.__setattr__(self, "air_speed", _num("integration.air_speed", self.air_speed,
-                                                   lo=0))
+        _validated(self, "integration")
 
 
 PROTOCOL_KINDS = ("anneal", "fixed")
@@ -190,45 +140,51 @@ class ProtocolConfig:
     dgamma : float
         Step of the annealing ramp [g]. Paper: 0.0134.
     cycles : int
-        Number of up-and-down cycles of the ramp. 2 (the first increasing ramp is the
+        Number of up-and-down cycles of the ramp [1]. 2 (the first increasing ramp is the
         irreversible branch, every later ramp the reversible one).
     gamma : float
         Peak acceleration of the fixed-Γ run [g]. Paper: 0.71 (and 4.99).
     taps : int
-        Number of taps of the fixed-Γ run. Paper: 1000.
+        Number of taps of the fixed-Γ run [1]. Paper: 1000.
     start : str
         ``"deposit"`` (a new deposition from the random initial state) or the path of a
         run archive whose last finished tap is the starting state (fixed-Γ runs only).
     """
 
-    kind: str = "anneal"
-    gamma_max: float = 6.41
-    dgamma: float = 0.0134
-    cycles: int = 2
-    gamma: float = 0.71
-    taps: int = 1000
-    start: str = "deposit"
+    kind: str = param("anneal", "1", kind="choice", choices=PROTOCOL_KINDS)
+    gamma_max: float = param(6.41, "g", lo=0)
+    dgamma: float = param(0.0134, "g", lo=0, lo_open=True)
+    cycles: int = param(2, "1", kind="integer", lo=1)
+    gamma: float = param(0.71, "g", lo=0)
+    taps: int = param(1000, "1", kind="integer", lo=1)
+    start: str = param("deposit", "1", kind="text")
 
     def __post_init__(self) -> None:
-        if self.kind not in PROTOCOL_KINDS:
-            raise ConfigError(f"protocol.kind must be one of {PROTOCOL_KINDS}, got {self.kind!r}")
-        object.__setattr__(self, "gamma_max", _num("protocol.gamma_max", self.gamma_max, lo=0))
-        object.__setattr__(self, "dgamma", _num("protocol.dgamma", self.dgamma, lo=0,
-                                                lo_open=True))
-        object.__setattr__(self, "cycles", _num("protocol.cycles", self.cycles, lo=1,
-                                                integer=True))
-        object.__setattr__(self, "gamma", _num("protocol.gamma", self.gamma, lo=0))
-        object.__setattr__(self, "taps", _num("protocol.taps", self.taps, lo=1, integer=True))
-        if not isinstance(self.start, str) or not self.start:
-            raise ConfigError(f"protocol.start must be 'deposit' or an archive path, "
-                              f"got {self.start!r}")
+        _validated(self, "protocol")
         if self.kind == "anneal" and self.start != "deposit":
             raise ConfigError("protocol.start must be 'deposit' for an anneal run "
                               f"(got {self.start!r}); a given start state is for fixed runs")
 
 
-_SECTIONS = {"bed": BedConfig, "contact": ContactConfig, "integration": IntegrationConfig,
+# the sections in TOML order; "contact" is the engine's contact law itself
+_SECTIONS = {"bed": BedConfig, "contact": ContactParams, "integration": IntegrationConfig,
              "protocol": ProtocolConfig}
+
+
+def _keys(section: type) -> list[str]:
+    """The keys a section takes (its init fields)."""
+    return [f.name for f in fields(section) if f.init]
+
+
+def _section(name: str, value: dict):
+    """Build section ``name`` from a table; errors name ``name.key``."""
+    cls = _SECTIONS[name]
+    known = _keys(cls)
+    for k in value:
+        if k not in known:
+            raise ConfigError(f"unknown key '{name}.{k}' (known: {', '.join(sorted(known))})")
+    with _keys_of(name):  # the contact section is validated by the contact law itself
+        return cls(**value)
 
 
 @dataclass(frozen=True)
@@ -237,27 +193,34 @@ class RunConfig:
 
     Parameters
     ----------
-    bed, contact, integration, protocol
-        The sections (see their classes).
+    bed : BedConfig
+        The bed and its initial state.
+    contact : granarch.ContactParams
+        The contact law (Eqs. 2-6); ``ks`` left out is 2/3 ``kn``.
+    integration : IntegrationConfig
+        Time integration and the rest criterion.
+    protocol : ProtocolConfig
+        The tapping protocol.
     seed : int
-        Seed of the random initial state (>= 0, < 2**63). The taps draw no random numbers.
+        Seed of the random initial state [1] (>= 0, < 2**63). The taps draw no random
+        numbers.
     """
 
     bed: BedConfig = field(default_factory=BedConfig)
-    contact: ContactConfig = field(default_factory=ContactConfig)
+    contact: ContactParams = field(default_factory=ContactParams)
     integration: IntegrationConfig = field(default_factory=IntegrationConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
-    seed: int = 1
+    seed: int = param(1, "1", kind="integer", lo=0, hi=2**63, hi_open=True)
 
     def __post_init__(self) -> None:
         for name, cls in _SECTIONS.items():
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"{name} must be a {cls.__name__}, "
                                   f"got {type(getattr(self, name)).__name__}")
-        seed = _num("seed", self.seed, lo=0, integer=True)
-        if seed >= 2**63:
-            raise ConfigError(f"seed must be < 2**63, got {seed!r}")
-        object.__setattr__(self, "seed", seed)
+        value, error, problem = specs(RunConfig)["seed"].check(self.seed)
+        if error is not None:
+            raise ConfigError(f"seed {problem}")
+        object.__setattr__(self, "seed", value)
 
     # ------------------------------------------------------------------ conversions
     @classmethod
@@ -282,23 +245,16 @@ class RunConfig:
                                   "and seed)")
             if not isinstance(value, dict):
                 raise ConfigError(f"{key} must be a table, got {value!r}")
-            sec = _SECTIONS[key]
-            names = {f.name for f in fields(sec)}
-            for k in value:
-                if k not in names:
-                    known = ", ".join(sorted(names))
-                    raise ConfigError(f"unknown key '{key}.{k}' (known: {known})")
-            try:
-                kwargs[key] = sec(**value)
-            except TypeError as exc:  # pragma: no cover - guarded by the name check above
-                raise ConfigError(f"{key}: {exc}") from exc
+            kwargs[key] = _section(key, value)
         return cls(**kwargs)
 
     def to_dict(self) -> dict:
-        """Nested plain dict (every key, resolved defaults included); ``from_dict`` inverts it."""
+        """Nested plain dict (every key, resolved defaults included: ``contact.ks`` is a
+        number); ``from_dict`` inverts it."""
         out: dict[str, Any] = {}
         for name in _SECTIONS:
-            out[name] = dataclasses.asdict(getattr(self, name))
+            sec = getattr(self, name)
+            out[name] = {k: v for k, v in asdict(sec).items() if k in _keys(type(sec))}
         out["seed"] = self.seed
         return out
 
@@ -320,12 +276,15 @@ class RunConfig:
     def replace(self, **dotted: Any) -> RunConfig:
         """A copy with some values changed, by dotted key.
 
+        ``contact.ks`` follows ``contact.kn`` (stays 2/3 kn) when it was left out of this
+        config and is not among the changes; a ``ks`` that was given, or read back from an
+        archive (which stores every value), stays as it is.
+
         Examples
         --------
         >>> cfg = RunConfig().replace(**{"protocol.gamma": 4.99, "seed": 3})
         """
         d = self.to_dict()
-        touched_kn = False
         for key, value in dotted.items():
             parts = key.split(".")
             if len(parts) == 1:
@@ -339,23 +298,18 @@ class RunConfig:
             if k not in d[sec]:
                 raise ConfigError(f"unknown key {key!r}")
             d[sec][k] = value
-            touched_kn |= key == "contact.kn"
-        follows = self.contact.ks == 2.0 / 3.0 * self.contact.kn
-        if touched_kn and "contact.ks" not in dotted and follows:
-            d["contact"]["ks"] = None  # ks follows kn as in the paper unless set explicitly
+        if self.contact.ks_follows_kn and "contact.ks" not in dotted:
+            d["contact"]["ks"] = None  # still 2/3 kn, whatever kn now is
         return RunConfig.from_dict(d)
 
     # ------------------------------------------------------------------ engine objects
-    def box(self):
+    def box(self) -> Box:
         """The :class:`granarch.Box` of this run."""
-        from ..engine.params import Box
-
         return Box(width=self.bed.width)
 
-    def contact_params(self):
-        """The :class:`granarch.ContactParams` of this run."""
-        c = self.contact
-        return ContactParams(kn=c.kn, gamma_n=c.gamma_n, ks=c.ks, gamma_s=c.gamma_s, mu=c.mu)
+    def contact_params(self) -> ContactParams:
+        """The :class:`granarch.ContactParams` of this run (the ``contact`` section)."""
+        return self.contact
 
     def sim_kwargs(self) -> dict:
         """Keyword arguments for :meth:`granarch.Simulation.from_arrays`."""

@@ -3,9 +3,9 @@
 Three files per tap. Two plain-text files in LAMMPS' dump conventions:
 
 - ``tap-XXXXX.dump``: a LAMMPS *custom* dump (``ITEM: TIMESTEP``, ``ITEM: NUMBER OF
-  ATOMS``, ``ITEM: BOX BOUNDS``, ``ITEM: ATOMS id x y z radius left right arch size``), one
-  row per disk. OVITO opens it directly (File > Load File) and maps ``radius`` to the disk
-  radius; colour by ``arch`` or ``size`` with the Color coding modifier.
+  ATOMS``, ``ITEM: BOX BOUNDS``, ``ITEM: ATOMS id x y z radius left right left_id right_id
+  arch size``), one row per disk. OVITO opens it directly (File > Load File) and maps
+  ``radius`` to the disk radius; colour by ``arch`` or ``size`` with the Color coding modifier.
 - ``tap-XXXXX.bonds``: the mutually stable pairs as a LAMMPS *dump local* file with the
   ``BONDS`` label (``ITEM: NUMBER OF BONDS``, ``ITEM: BONDS index batom1 batom2``), the
   format LAMMPS writes with ``dump local`` + ``dump_modify label BONDS``. In OVITO, add a
@@ -18,10 +18,12 @@ directly: the disk centres as points (``z = 0``) with point data ``radius``, ``l
 pairs as line cells. In ParaView, a *Glyph* filter (sphere, scale by ``radius``, factor 2)
 draws the disks; the lines are the arches.
 
-Conventions of the dump files: atom ids are 1-based (disk ``i`` has id ``i + 1``); ``z = 0``; in the
-``left``/``right`` columns a disk support is given by its atom id, ``0`` means a side wall
-or the base (``-1`` in granarch), ``-1`` means undefined (``-2`` in granarch); ``arch`` is the
-arch label (0 = in no arch) and ``size`` the size of the disk's arch (1 for a disk in none).
+Supports are written in one convention in every file, the archive's: ``left``/``right``
+hold the 0-based index of the supporting disk, ``-1`` for a side wall or the base and
+``-2`` for undefined. The dump files number atoms from 1 (disk ``i`` has id ``i + 1``), so
+the dump also has ``left_id``/``right_id``: the atom id of the supporting disk, ``0`` when
+the support is not a disk (wall, base or undefined). ``z = 0``; ``arch`` is the arch label
+(0 = in no arch) and ``size`` the size of the disk's arch (1 for a disk in none).
 """
 
 from __future__ import annotations
@@ -75,8 +77,9 @@ def _bounds(positions: np.ndarray, radii: np.ndarray, box: Box | None) -> list[t
 
 
 def _support_ids(s: np.ndarray) -> np.ndarray:
+    """Atom id (1-based) of a supporting disk, 0 for a support that is not a disk."""
     s = np.asarray(s, np.int64)
-    return np.where(s >= 0, s + 1, np.where(s == -1, 0, -1))
+    return np.where(s >= 0, s + 1, 0)
 
 
 def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, sizes,
@@ -91,7 +94,8 @@ def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, s
     radii : (N,) array_like or float
         [d]
     left, right : (N,) int array_like
-        granarch support arrays (disk index, -1 wall/base, -2 undefined).
+        granarch support arrays (disk index, -1 wall/base, -2 undefined), written as they
+        are and as atom ids (``left_id``/``right_id``, 0 for no disk).
     labels : (N,) int array_like
         Arch label per disk (0 = no arch).
     sizes : (N,) int array_like
@@ -114,11 +118,15 @@ def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, s
     lines = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(n),
              "ITEM: BOX BOUNDS ff ff pp"]
     lines += [f"{lo:.10g} {hi:.10g}" for lo, hi in b]
-    lines.append("ITEM: ATOMS id x y z radius left right arch size")
-    lid, rid = _support_ids(cols[0]), _support_ids(cols[1])
+    lines.append("ITEM: ATOMS id x y z radius left right left_id right_id arch size")
+    left_, right_ = (np.asarray(c, np.int64) for c in cols[:2])
+    if ((left_ < -2) | (left_ >= n) | (right_ < -2) | (right_ >= n)).any():
+        raise ValueError(f"left and right must hold disk indices 0..{n - 1}, -1 or -2")
+    lid, rid = _support_ids(left_), _support_ids(right_)
     for i in range(n):
         lines.append(f"{i + 1} {pos[i, 0]:.10g} {pos[i, 1]:.10g} 0 {r[i]:.10g} "
-                     f"{lid[i]} {rid[i]} {int(cols[2][i])} {int(cols[3][i])}")
+                     f"{left_[i]} {right_[i]} {lid[i]} {rid[i]} {int(cols[2][i])} "
+                     f"{int(cols[3][i])}")
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
     return path
 

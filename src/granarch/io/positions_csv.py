@@ -23,8 +23,8 @@ import os
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from ..engine.geometry import overlapping_pairs, wall_contacts
 from ..engine.params import Box
 
 __all__ = ["PositionsFileError", "read_positions_csv"]
@@ -156,33 +156,30 @@ def read_positions_csv(
             raise PositionsFileError(path, lineno, f"radius must be > 0, got {rad[k]!r}")
 
     tol = float(overlap_tol)
-    x, y = pos[:, 0], pos[:, 1]
-    for k in range(n):
-        if x[k] - rad[k] < -tol:
-            problem = f"disk at x = {x[k]:g} (box frame) crosses the left wall at x = 0"
-        elif x[k] + rad[k] > W + tol:
-            problem = f"disk at x = {x[k]:g} (box frame) crosses the right wall at x = {W:g}"
-        elif y[k] - rad[k] < -tol:
-            problem = f"disk at y = {y[k]:g} (box frame) is below the base at y = 0"
+    box = Box(width=W, walls=True, base=True, base_y=0.0)
+    # the engine's geometry (engine/geometry.py): crossing a wall or overlapping by > tol
+    base, lw, rw = wall_contacts(pos, rad, box, tol)
+    out = np.flatnonzero(base | lw | rw)
+    if out.size:
+        k = int(out[0])  # the first such line of the file
+        if lw[k]:
+            problem = f"disk at x = {pos[k, 0]:g} (box frame) crosses the left wall at x = 0"
+        elif rw[k]:
+            problem = (f"disk at x = {pos[k, 0]:g} (box frame) crosses the right wall at "
+                       f"x = {W:g}")
         else:
-            continue
+            problem = f"disk at y = {pos[k, 1]:g} (box frame) is below the base at y = 0"
         raise PositionsFileError(path, int(lines[k]), problem + " (outside the box)")
-    if n >= 2:
-        tree = cKDTree(pos)
-        pairs = tree.query_pairs(2.0 * rad.max(), output_type="ndarray")
-        if pairs.size:
-            i, j = pairs[:, 0], pairs[:, 1]
-            ov = rad[i] + rad[j] - np.hypot(x[j] - x[i], y[j] - y[i])
-            bad = np.flatnonzero(ov > tol)
-            if bad.size:
-                b = bad[np.argmin(np.minimum(lines[i[bad]], lines[j[bad]]))]
-                a, c = sorted((int(lines[i[b]]), int(lines[j[b]])))
-                raise PositionsFileError(
-                    path, a,
-                    f"disks on lines {a} and {c} overlap by {ov[b]:.4g} d (> overlap_tol = "
-                    f"{tol:g})",
-                )
-    return pos, rad, Box(width=W, walls=True, base=True, base_y=0.0)
+    pairs, ov = overlapping_pairs(pos, rad, tol)
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        b = int(np.argmin(np.minimum(lines[i], lines[j])))
+        a, c = sorted((int(lines[i[b]]), int(lines[j[b]])))
+        raise PositionsFileError(
+            path, a,
+            f"disks on lines {a} and {c} overlap by {ov[b]:.4g} d (> overlap_tol = {tol:g})",
+        )
+    return pos, rad, box
 
 
 def _numbered_rows(fh):

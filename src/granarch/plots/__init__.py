@@ -1,5 +1,5 @@
-"""Figures of the paper (Figs. 2-7): plot functions that only draw, the data assembly that
-calls the library, and :func:`make_figures` for a set of archives."""
+"""Plots layer: the paper's figures (Figs. 2-7) drawn from dicts of arrays; computes nothing
+(the figure data are in :mod:`granarch.experiments.figdata`)."""
 
 from .figures import (
     plot_arches_per_disk,
@@ -11,13 +11,10 @@ from .figures import (
     plot_spans,
     plot_static_comparison,
 )
-from .make import PAPER_GAMMAS, build_figures, collect, make_figures
+from .make import build_figures
 
 __all__ = [
-    "PAPER_GAMMAS",
     "build_figures",
-    "collect",
-    "make_figures",
     "plot_arches_per_disk",
     "plot_branches",
     "plot_coordination",

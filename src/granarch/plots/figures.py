@@ -1,7 +1,9 @@
 """Plot functions for the paper's Figs. 2-7: ``plot_*(data, ax=None) -> Axes``.
 
 No science happens here: every function takes arrays or dicts of arrays that library
-functions computed (:mod:`granarch.plots.data` assembles them from archives) and only draws.
+functions computed (:mod:`granarch.experiments.figdata` assembles them from archives) and
+only draws. :func:`plot_bed` labels the arches of given support arrays (one library call) to
+draw a bed; :func:`place_legend` keeps legends off the data.
 Units: lengths in disk diameters d, Γ in units of g.
 """
 
@@ -12,10 +14,14 @@ from collections.abc import Mapping
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.collections import EllipseCollection, LineCollection
+from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from .style import BRANCH_STYLE, gamma_color
 
 __all__ = [
+    "place_legend",
+    "plot_bed",
     "plot_snapshot",
     "plot_coordination",
     "plot_packing_fraction",
@@ -45,6 +51,91 @@ def _ax(ax: Axes | None) -> Axes:
     return ax
 
 
+def _sample_display_points(ax: Axes) -> np.ndarray:
+    """Display coordinates of the drawn data: the vertices of every line, error bar and
+    step outline of ``ax``, with points along each straight piece between them."""
+    pts = []
+    artists = [*ax.lines, *ax.collections, *ax.patches]
+    for a in artists:
+        if not a.get_visible() or a.get_label() == "_legend_proxy":
+            continue
+        if isinstance(a, EllipseCollection):  # disks fill the axes on purpose
+            continue
+        paths = a.get_paths() if hasattr(a, "get_paths") else [a.get_path()]
+        trans = a.get_transform()
+        for path in paths:
+            v = trans.transform(path.vertices)
+            if v.shape[0] > 1 and not (isinstance(a, Line2D) and a.get_linestyle() in
+                                       ("None", "none", " ", "")):
+                t = np.linspace(0.0, 1.0, 8)[:, None, None]
+                v = (v[:-1] + t * (v[1:] - v[:-1])).reshape(-1, 2)
+            pts.append(v)
+    return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+
+def _legend_hits_data(ax: Axes, legend) -> bool:
+    canvas = ax.figure.canvas
+    if not hasattr(canvas, "get_renderer"):  # a backend without a renderer: trust "best"
+        return False
+    ax.get_ylim()  # settles pending autoscaling, so transData maps the data as drawn
+    # a margin of a fifth of the legend's size: the layout (tight_layout, constrained)
+    # shrinks the axes after this check, and the legend keeps its size in points
+    box = legend.get_window_extent(canvas.get_renderer()).expanded(1.2, 1.4).padded(3.0)
+    pts = _sample_display_points(ax)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    inside = ((pts[:, 0] > box.x0) & (pts[:, 0] < box.x1) & (pts[:, 1] > box.y0)
+              & (pts[:, 1] < box.y1))
+    return bool(inside.any())
+
+
+def _add_headroom(ax: Axes, fraction: float) -> None:
+    """Raise the top of the y axis by ``fraction`` of its span (in decades on a log axis)."""
+    lo, hi = ax.get_ylim()
+    if ax.get_yscale() == "log":
+        ax.set_ylim(lo, hi * (hi / lo) ** fraction)
+    else:
+        ax.set_ylim(lo, hi + fraction * (hi - lo))
+
+
+#: Where :func:`place_legend` tries the legend, in order (the upper corners first: room is
+#: made at the top when all are taken).
+_LEGEND_PLACES = ("upper right", "upper left", "lower left", "lower right", "center right",
+                  "center left", "upper center", "lower center")
+
+
+def place_legend(ax: Axes, **kwargs):
+    """A legend that covers no data.
+
+    The first of the upper and lower corners, then the middles of the sides, where no data
+    point, line or error bar lies under the legend (with a margin for the layout that comes
+    after); when none is free, the top of the y axis is raised to make room, and as the
+    last resort the legend goes outside the axes on the right. The place is fixed, so a later
+    layout change does not move the legend onto the data.
+
+    Parameters
+    ----------
+    ax : Axes
+    **kwargs
+        Passed to :meth:`Axes.legend` (default ``frameon=False``).
+
+    Returns
+    -------
+    matplotlib.legend.Legend
+    """
+    kwargs.setdefault("frameon", False)
+    legend = ax.legend(loc=_LEGEND_PLACES[0], **kwargs)
+    for attempt in range(7):
+        places = _LEGEND_PLACES if attempt == 0 else _LEGEND_PLACES[:2]
+        for loc in places:
+            legend.set_loc(loc)
+            if not _legend_hits_data(ax, legend):
+                return legend
+        _add_headroom(ax, 0.15)
+    legend.remove()
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                     **kwargs)
+
+
 def _err(data: Mapping, key: str):
     e = data.get(key + "_err")
     return None if e is None else np.asarray(e, dtype=float)
@@ -59,7 +150,8 @@ def _errorbar(ax: Axes, data: Mapping, key: str, **kw):
                        **kw)
 
 
-def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis") -> Axes:
+def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis",
+                  colorbar: bool = True) -> Axes:
     """Fig. 2: a packing with its disks to scale and segments joining mutually stable disks.
 
     Parameters
@@ -73,6 +165,9 @@ def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis
     ax : Axes, optional
     cmap : str
         Colour map of the arch sizes.
+    colorbar : bool
+        Draw the colour scale of the arch sizes: a thin bar on the right of the panel, 70 %
+        of its height. Panels that share ``size_max`` need it only once.
 
     Returns
     -------
@@ -94,8 +189,14 @@ def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis
         norm = mpl.colors.BoundaryNorm(np.arange(1.5, smax + 1.5), mpl.colormaps[cmap].N)
         segs = LineCollection(pos[pairs], array=sizes, cmap=cmap, norm=norm, linewidths=1.6)
         ax.add_collection(segs)
-        cb = ax.figure.colorbar(segs, ax=ax, ticks=np.arange(2, smax + 1), shrink=0.8)
-        cb.set_label("arch size $s$")
+        if colorbar:
+            # in the panel's own coordinates: as tall as 70 % of the drawn bed whatever its
+            # aspect, thin, and counted by the layout so it does not crowd the next panel
+            cax = ax.inset_axes((1.03, 0.15, 0.04, 0.7))
+            cb = ax.figure.colorbar(segs, cax=cax)
+            cb.set_ticks(np.arange(2, smax + 1, max(1, (smax - 1) // 8)))
+            cb.minorticks_off()
+            cb.set_label("arch size $s$ [disks]")
     width = data.get("width")
     top = float(np.max(pos[:, 1] + r)) if pos.size else 1.0
     if width is not None:
@@ -110,6 +211,56 @@ def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis
     if "title" in data:
         ax.set_title(data["title"])
     return ax
+
+
+def plot_bed(positions, radii, left=None, right=None, *, width: float | None = None,
+             arches: bool = True, ax: Axes | None = None, title: str | None = None,
+             colorbar: bool = True) -> Axes:
+    """A bed with the arches found from its support arrays, Fig. 2 style.
+
+    The drawing behind :meth:`granarch.Simulation.plot`; it serves any supports, those of
+    the dynamics (``sim.left``, ``sim.right``) or of a static criterion
+    (:func:`granarch.static_supports`).
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Disk centres [d].
+    radii : float or array_like, shape (N,)
+        Disk radii [d].
+    left, right : array_like of int, shape (N,), optional
+        Support arrays (-1 wall or base, -2 undefined); needed when ``arches`` is true.
+    width : float, optional
+        Box width [d]: side walls drawn at x = 0 and ``width`` and the base at y = 0.
+    arches : bool
+        Draw a segment between every two mutually stable disks, coloured by arch size.
+    ax : Axes, optional
+    title : str, optional
+    colorbar : bool
+        The colour scale of the arch sizes.
+
+    Returns
+    -------
+    Axes
+    """
+    from ..analysis.arches import arch_labels, mutual_pairs
+
+    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+    data: dict = {"positions": pos,
+                  "radii": np.broadcast_to(np.asarray(radii, dtype=float), (pos.shape[0],))}
+    if arches:
+        if left is None or right is None:
+            raise ValueError("plot_bed(arches=True) needs the support arrays left and right")
+        labels = arch_labels(left, right)
+        pairs = mutual_pairs(left, right)
+        data["pairs"] = pairs
+        data["pair_size"] = np.bincount(labels)[labels[pairs[:, 0]]] if pairs.size else (
+            np.zeros(0, dtype=np.int64))
+    if width is not None:
+        data["width"] = float(width)
+    if title is not None:
+        data["title"] = title
+    return plot_snapshot(data, ax=ax, colorbar=colorbar)
 
 
 def plot_coordination(data: Mapping, ax: Axes | None = None) -> Axes:
@@ -133,9 +284,9 @@ def plot_coordination(data: Mapping, ax: Axes | None = None) -> Axes:
                   mfc="white", label=_LABELS["z_support_eq1"])
     ax.set_xlabel(GAMMA_LABEL)
     ax.set_ylabel(r"$\langle z\rangle$, $\langle z\rangle_{\rm support}$")
-    ax.legend(frameon=False)
     if "title" in data:
         ax.set_title(data["title"])
+    place_legend(ax)
     return ax
 
 
@@ -154,9 +305,9 @@ def plot_packing_fraction(data: Mapping, ax: Axes | None = None, *,
     _errorbar(ax, data, key, color="k", marker="o", linestyle="-", label=_LABELS.get(key, key))
     ax.set_xlabel(GAMMA_LABEL)
     ax.set_ylabel(r"packing fraction $\phi$")
-    ax.legend(frameon=False)
     if "title" in data:
         ax.set_title(data["title"])
+    place_legend(ax)
     return ax
 
 
@@ -177,7 +328,7 @@ def plot_branches(data: Mapping[str, Mapping], ax: Axes | None = None, *,
         _errorbar(ax, d, key, label=branch, markersize=3, **style)
     ax.set_xlabel(GAMMA_LABEL)
     ax.set_ylabel(_LABELS.get(key, key))
-    ax.legend(frameon=False)
+    place_legend(ax)
     return ax
 
 
@@ -194,14 +345,19 @@ def plot_arches_per_disk(data: Mapping, ax: Axes | None = None) -> Axes:
               label="reversible branch" if "label" not in data else data["label"])
     ax.set_xlabel(GAMMA_LABEL)
     ax.set_ylabel("arches per disk")
-    ax.legend(frameon=False)
     if "title" in data:
         ax.set_title(data["title"])
+    place_legend(ax)
     return ax
 
 
 def plot_size_distribution(data: Mapping[str, Mapping], ax: Axes | None = None) -> Axes:
     """Fig. 5: n(s) on a semilog scale with the second-order polynomial fits of ln n(s).
+
+    On the log axis a lower error bar that would reach zero or below (a size seen in few
+    configurations) stops at the bottom of the axis, which is set a factor 3 below the
+    smallest mean, so the axis keeps the decades of the data. Each fit has its own legend
+    entry.
 
     Parameters
     ----------
@@ -212,23 +368,35 @@ def plot_size_distribution(data: Mapping[str, Mapping], ax: Axes | None = None) 
     """
     ax = _ax(ax)
     markers = ["^", "v", "o", "s", "D"]
+    positive = [np.asarray(d["n_s"], dtype=float) for d in data.values()]
+    positive = np.concatenate([n[n > 0] for n in positive]) if positive else np.zeros(0)
+    floor = positive.min() / 3.0 if positive.size else None
+    handles = []  # each state's points, then its fit
     for i, (label, d) in enumerate(data.items()):
         s = np.asarray(d["s"], dtype=float)
         n = np.asarray(d["n_s"], dtype=float)
         color = gamma_color(d.get("gamma", np.nan), i)
         ok = n > 0
         e = d.get("n_s_err")
-        ax.errorbar(s[ok], n[ok], yerr=None if e is None else np.asarray(e)[ok],
-                    marker=markers[i % len(markers)], linestyle="none", color=color,
-                    capsize=2, label=label)
+        yerr = None
+        if e is not None:
+            e = np.nan_to_num(np.asarray(e, dtype=float)[ok])
+            # clip the lower bar at the axis floor: log(0) would stretch the axis to 1e-17
+            yerr = np.vstack([np.minimum(e, n[ok] - floor), e])
+        handles.append(ax.errorbar(s[ok], n[ok], yerr=yerr, marker=markers[i % len(markers)],
+                                   linestyle="none", color=color, capsize=2, label=label))
         fit = d.get("fit")
         if fit is not None and np.all(np.isfinite(fit)) and ok.any():
             ss = np.linspace(1, s[ok].max(), 100)
-            ax.plot(ss, np.exp(np.polyval(fit, ss)), color=color, lw=1.0)
+            handles += ax.plot(ss, np.exp(np.polyval(fit, ss)), color=color, lw=1.0,
+                               label=f"fit, {label}")
     ax.set_yscale("log")
+    if floor is not None:
+        ax.set_ylim(bottom=floor)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # s counts disks
     ax.set_xlabel("arch size $s$ [disks]")
     ax.set_ylabel(r"$n(s)$ [per configuration]")
-    ax.legend(frameon=False)
+    place_legend(ax, handles=handles, labels=[h.get_label() for h in handles])
     return ax
 
 
@@ -256,7 +424,8 @@ def plot_spans(data: Mapping, ax: Axes | None = None) -> Axes:
     ax.set_xlabel("horizontal span [$d$]")
     ax.set_ylabel("probability density [$d^{-1}$]")
     ax.set_title(f"$s = {int(data['s'])}$")
-    ax.legend(frameon=False)
+    ax.set_ylim(bottom=0.0)
+    place_legend(ax)
     return ax
 
 
@@ -281,9 +450,10 @@ def plot_static_comparison(data: Mapping, ax: Axes | None = None) -> Axes:
         ax.plot(s[ok], n[ok], marker=marker, linestyle="-" if key == "dynamic" else "--",
                 mfc="white" if key != "dynamic" else None, label=label)
     ax.set_yscale("log")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # s counts disks
     ax.set_xlabel("arch size $s$ [disks]")
     ax.set_ylabel(r"$n(s)$ [per configuration]")
     if "title" in data:
         ax.set_title(data["title"])
-    ax.legend(frameon=False)
+    place_legend(ax)
     return ax

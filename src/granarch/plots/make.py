@@ -1,26 +1,14 @@
-"""All of the paper's figures from a set of archives: :func:`collect`, :func:`build_figures`,
-:func:`make_figures`.
+"""All of the paper's figures from the data of :func:`granarch.experiments.figdata.collect`.
 
-Which archive feeds which figure:
-
-- Figs. 3 and 4: the annealing-ramp archives (branches ``irreversible`` and ``reversible``),
-  mean and standard error per Γ over taps and runs (:func:`granarch.plots.data.branch_curves`).
-- Figs. 2, 5, 6, 7: the configurations at Γ = 0.71 and 4.99: the fixed-Γ runs at exactly
-  that Γ when present, else the reversible-branch taps nearest to it
-  (:func:`granarch.plots.data.select_taps`).
-
-A figure whose data are missing (no ramp archive, no configuration) is skipped.
+:func:`build_figures` only draws: every number it shows was computed in
+:mod:`granarch.experiments.figdata`. A figure whose data are missing is skipped (``collect``
+says why in its ``skipped`` entry).
 """
 
 from __future__ import annotations
 
-import os
-from collections.abc import Sequence
-from pathlib import Path
-
 import matplotlib
 
-from . import data as fd
 from .figures import (
     plot_arches_per_disk,
     plot_branches,
@@ -31,60 +19,13 @@ from .figures import (
     plot_spans,
     plot_static_comparison,
 )
-from .style import RC, new_figure, save
+from .style import RC, new_figure
 
-__all__ = ["PAPER_GAMMAS", "collect", "build_figures", "make_figures"]
-
-#: The paper's two states: dense, ordered (0.71) and loose, disordered (4.99) [g].
-PAPER_GAMMAS = (0.71, 4.99)
-
-
-def _label(confs: list[dict], target: float) -> str:
-    gs = sorted({round(float(c["gamma"]), 4) for c in confs})
-    g = gs[0] if len(gs) == 1 else target
-    return rf"$\Gamma = {g:g}$"
-
-
-def collect(archives: Sequence[str | os.PathLike], gammas: Sequence[float] = PAPER_GAMMAS,
-            *, span_sizes: Sequence[int] = (2, 3, 4), seed: int = 0) -> dict:
-    """Compute every figure's data from the archives (library calls only).
-
-    Returns
-    -------
-    dict
-        ``curves`` (branch -> columns, see :func:`granarch.plots.data.branch_curves`),
-        ``states``: Γ -> dict with ``label``, ``n_conf``, ``snapshot``, ``sizes``,
-        ``static`` (or an empty dict when no configuration is stored at that Γ);
-        ``spans``: s -> :func:`granarch.plots.data.spans_data` output.
-    """
-    archives = [Path(p) for p in archives]
-    out: dict = {"archives": [str(p) for p in archives], "curves": {}, "states": {},
-                 "spans": {}}
-    out["curves"] = fd.branch_curves(archives) if archives else {}
-    by_label = {}
-    for g in gammas:
-        confs = fd.load_configurations(archives, g)
-        if not confs:
-            out["states"][g] = {}
-            continue
-        label = _label(confs, g)
-        by_label[label] = (g, confs)
-        out["states"][g] = {
-            "label": label,
-            "gamma_used": sorted({float(c["gamma"]) for c in confs}),
-            "n_conf": len(confs),
-            "snapshot": fd.snapshot_data(confs[-1], title=label),
-            "sizes": fd.size_distribution_data(confs, gamma=g),
-            "static": fd.static_comparison_data(confs, seed=seed, title=label),
-        }
-    if by_label:
-        for s in span_sizes:
-            out["spans"][s] = fd.spans_data(by_label, s, seed=seed)
-    return out
+__all__ = ["build_figures"]
 
 
 def build_figures(collected: dict) -> dict:
-    """Matplotlib figures from :func:`collect`'s output.
+    """Matplotlib figures from :func:`granarch.experiments.figdata.collect`'s output.
 
     Returns
     -------
@@ -100,8 +41,11 @@ def build_figures(collected: dict) -> dict:
             fig, axes = new_figure(1, len(states), width=3.3, height=5.2, layout="constrained")
             smax = max([int(st["snapshot"]["pair_size"].max(initial=2))
                         for st in states.values()])
-            for ax, st in zip(axes[0], states.values(), strict=True):
-                plot_snapshot({**st["snapshot"], "size_max": smax}, ax=ax)
+            # one shared colour scale: its bar beside the last panel only
+            last = len(states) - 1
+            for k, (ax, st) in enumerate(zip(axes[0], states.values(), strict=True)):
+                plot_snapshot({**st["snapshot"], "size_max": smax}, ax=ax,
+                              colorbar=k == last)
             figs["fig2_snapshots"] = fig
         curves = collected["curves"]
         rev = curves.get("reversible")
@@ -138,24 +82,3 @@ def build_figures(collected: dict) -> dict:
             fig.tight_layout()
             figs["fig7_static_criteria"] = fig
     return figs
-
-
-def make_figures(archives: Sequence[str | os.PathLike], outdir: str | os.PathLike,
-                 **collect_kwargs) -> list[Path]:
-    """Write the paper's figures (PNG at 200 dpi and PDF) for ``archives`` into ``outdir``.
-
-    Returns
-    -------
-    list of Path
-        The files written (figures without data are skipped).
-    """
-    import matplotlib.pyplot as plt
-
-    figs = build_figures(collect(archives, **collect_kwargs))
-    paths: list[Path] = []
-    for name, fig in figs.items():
-        paths += save(fig, outdir, name)
-        plt.close(fig)
-    return paths
-
-

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..engine.params import Box, ContactParams
-from ..engine.simulation import Simulation
+from ..engine.simulation import Simulation, _count, _real
 
 
 def random_positions(n: int, width: float, height: float, rng: np.random.Generator,
@@ -70,12 +70,25 @@ def random_initial(n: int = 512, width: float = 13.91, height: float = 100.0, se
     box, params, **sim_kwargs
         Passed to :meth:`Simulation.from_arrays` (``box`` defaults to a box of ``width``).
     """
-    if int(n) < 1:
-        raise ValueError(f"n must be >= 1, got {n!r}")
+    n = _count("n", n, lo=1)
+    width = _real("width", width, positive=True)
+    height = _real("height", height, positive=True)
+    seed = _count("seed", seed)
+    velocity_std = _real("velocity_std", velocity_std)
     rng = np.random.default_rng(seed)
-    rad = np.full(n, 0.5) if radii is None else np.broadcast_to(
-        np.asarray(radii, float), (n,)).copy()
+    try:
+        rad = np.full(n, 0.5) if radii is None else np.broadcast_to(
+            np.asarray(radii, float), (n,)).copy()
+    except ValueError as exc:
+        raise ValueError(f"radii must be a number or {n} numbers ({exc})") from None
+    if not np.all(np.isfinite(rad)) or np.any(rad <= 0):
+        raise ValueError("radii must be finite and > 0")
+    if 2.0 * rad.max() > width:
+        raise ValueError(f"width = {width:g} d is narrower than the largest disk "
+                         f"(diameter {2.0 * rad.max():g} d)")
     box = Box(width=width) if box is None else box
+    if not isinstance(box, Box):
+        raise TypeError(f"box must be a granarch.Box, got {type(box).__name__}")
     if abs(box.width - width) > 1e-12:
         raise ValueError(f"width {width} differs from box.width {box.width}")
     pos = random_positions(n, width, height, rng, rad, box.base_y)
@@ -97,6 +110,7 @@ def deposit(n: int = 512, width: float = 13.91, seed: int = 1, *, height: float 
     (:meth:`~granarch.engine.simulation.Simulation.renumbered`): the numbering of a fresh
     deposit is arbitrary, and neighbours with nearby numbers make every later tap faster.
     """
+    max_time = _real("max_time", max_time, positive=True)
     sim = random_initial(n, width, height, seed, **kwargs)
     rep = sim.settle(max_time, progress=progress)
     if sim.n >= RENUMBER_FROM:

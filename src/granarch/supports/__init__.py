@@ -1,0 +1,1 @@
+"""Support layer (above granarch.jit): the compiled support rules and the chord test."""

@@ -19,7 +19,7 @@ Contact points:
 
 from __future__ import annotations
 
-from ..engine.jit import jit
+from ..jit import jit
 
 
 @jit(inline="always")

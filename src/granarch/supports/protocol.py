@@ -2,15 +2,15 @@
 
 ``left[i]``/``right[i]`` hold the left/right supporting disk of disk ``i``; ``-1`` is a wall or
 the base (``left = right = -1``: the base alone; ``-1`` on one side only: that side wall),
-``-2`` undefined. All start at ``-2``. The rules are cases (a)-(e) of
-``shared/spec/support-protocol.md``; the code names each case where it applies it.
+``-2`` undefined. All start at ``-2``. The rules are cases (a)-(f) as stated in full in
+``docs/supports.md``; the code names each case where it applies it.
 
 The rules for disk ``i`` read only ``i``'s own support state, the positions and the contacts
 of ``i`` (never another disk's supports), so "repeat the sweep until nothing changes" is
 exactly "repeat the rules for each disk until its state is a fixed point": the kernel does
 that disk by disk, in one pass, which gives the same result as repeated global sweeps.
 
-Choices where the paper is silent (also in ``docs/supports.md``):
+Choices where the paper is silent (stated with the rules in ``docs/supports.md``):
 
 - "``k`` right of ``i``" is ``x_k > x_i``; "left of" is its negation, ``x_k <= x_i``, so a
   disk exactly above another is on its left and no rule can swap sides back and forth.
@@ -32,10 +32,12 @@ Choices where the paper is silent (also in ``docs/supports.md``):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ..engine.jit import jit
-from .geometry import stable_on_disks, stable_on_wall_and_disk
+from ..jit import jit
+from .geometry import contact_point, stable_on_disks, stable_on_wall_and_disk
 
 # unsigned indices in the hot loop: no negative-index wrap-around (see engine/kernel.py)
 U = np.uint64
@@ -210,10 +212,157 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     contact bookkeeping is needed in the force loop; only the rare searches (c1, e2) walk the
     neighbour list.
     """
+    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
+                        right, width, lo, hi, airv2, None, None, None, None, None, 0.0, False,
+                        False, False)
+
+
+@jit
+def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
+                     right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
+                     base_y, has_base, has_left, has_right):
+    """:func:`update_supports` on the disks ``idx[:nidx]``, and for each the margin by which
+    its new state's tests passed, for the exact skip of the time loop.
+
+    The outcome of a disk's rules at its fixed point ``(l, r)`` is that of one application of
+    the rule of its case, which reads a few tests on the disk itself, its supports and (cases
+    (c) and (e)) its listed partners: overlaps, sides, heights, chords. Each test keeps its
+    outcome while every disk it reads stays within a distance ``eps`` [d] of where it is now
+    (bounds below); so the state cannot change while those disks stay within ``eps`` of
+    their present positions. With ``e_k = |pos_k - ref_pos_k|`` (``ref_pos``: each disk's
+    reference position, which the time loop moves only while it rechecks every disk whose
+    tests read it) that holds while every disk ``k`` read keeps ``e_k < T = eps - max
+    e_k(now)`` (triangle inequality); ``T**2`` is pushed into ``budget2[k]`` (minimum of the
+    pushes) for each such ``k``, and the time loop rechecks a disk and all its listed partners
+    (which hold every disk whose tests read it) as soon as its ``e_k**2`` reaches
+    ``budget2[k]``. When the disks read have already moved more than ``eps`` from their
+    references, a zero budget is pushed instead (they start again from where they are at the
+    next step).
+
+    Bounds (each disk moves less than ``eps``): a distance changes by less than ``2 eps`` (an
+    overlap test keeps its outcome while ``|r_i + r_j - D| > 2 eps``), so does a difference of
+    ``x`` or ``y`` (side and height tests), a wall overlap by less than ``eps``; a contact
+    point moves by less than ``a eps`` (``a = 1`` for equal disks and walls, see
+    :func:`_point_factor`), and the chord test's cross product by less than ``eps K``
+    (:func:`_chord_slack`).
+
+    ``mode[i]`` is set to 0 (skip until a budget is used up), 2 (skip; state (-2, -2): only
+    the flight test, from ``touch_any[i]``, runs every step) or 1 (recheck every step: no
+    fixed point in the rounds allowed, a margin below the rounding slack, or an outcome that
+    depends on the sign of the velocity: a disk in the air moving up while it touches a disk
+    below it or the base).
+
+    Returns ``(changed, flying)`` as :func:`update_supports`, over these disks.
+    """
+    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
+                        right, width, 0, nidx, airv2, idx, ref_pos, budget2, mode, touch_any,
+                        base_y, has_base, has_left, has_right)
+
+
+# skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
+# positions and of the tests is below 1e-12 d for coordinates up to 1e4 d); the margin of a
+# disk is at most EPS_CAP r_i, which keeps the contact points' bound linear
+SLACK = 1e-9
+EPS_CAP = 0.05
+SAFE = 0.999
+RESET = 100.0
+
+
+@jit(inline="always")
+def _point_factor(xi, yi, ri, xj, yj, rj, cap):
+    """A bound ``a`` on how far the contact point of ``i`` with ``j`` moves, ``< a eps``,
+    when both centres move less than ``eps <= cap`` [d]; ``inf`` when not bounded.
+
+    ``p = (1 - f) x_i + f x_j``, ``f = 1/2 + (r_i^2 - r_j^2) / (2 D^2)``: ``|dp| <=
+    (|1 - f| + |f| + 2 |df|) eps + D |df|`` and ``|df| <= |r_i^2 - r_j^2| 2 eps / D_min^3``,
+    ``D_min = D - 2 cap``.
+    """
+    if ri == rj:
+        return 1.0
+    dx = xj - xi
+    dy = yj - yi
+    dd = math.sqrt(dx * dx + dy * dy)
+    dmin = dd - 2.0 * cap
+    if dmin <= 0.5 * dd:
+        return np.inf
+    f = 0.5 + (ri * ri - rj * rj) / (2.0 * dd * dd)
+    c = 2.0 * abs(ri * ri - rj * rj) / (dmin * dmin * dmin)  # |df| / eps
+    return abs(1.0 - f) + abs(f) + 2.0 * c * cap + c * dd
+
+
+@jit(inline="always")
+def _chord_slack(xi, yi, pxl, pyl, pxr, pyr, al, ar, cap, want):
+    """Distance [d] every disk may move (below ``cap``) while :func:`above_chord` keeps the
+    outcome ``want``; 0 when it may not.
+
+    With ``u = p_r - p_l``, ``w = c - p_l`` the test is ``u_x > 0`` and ``u x w > 0``; the
+    contact points move less than ``al eps``, ``ar eps`` and the centre less than ``eps``, so
+    ``|du| < (al + ar) eps``, ``|dw| < (1 + al) eps`` and ``|d(u x w)| < eps K`` with
+    ``K = (al + ar) |w| + (1 + al) |u| + (al + ar) (1 + al) cap``.
+    """
+    ux = pxr - pxl
+    uy = pyr - pyl
+    wx = xi - pxl
+    wy = yi - pyl
+    cross = wy * ux - uy * wx
+    s = al + ar
+    kk = s * math.sqrt(wx * wx + wy * wy) + (1.0 + al) * math.sqrt(ux * ux + uy * uy) \
+        + s * (1.0 + al) * cap
+    m_den = ux / s
+    m_cross = cross / kk
+    if want:
+        return max(0.0, min(m_den, m_cross))
+    return max(0.0, -m_den, -m_cross)
+
+
+@jit(inline="always")
+def _disks_chord_slack(xi, yi, ri, xl, yl, rl, xr, yr, rr, cap, want):
+    """:func:`_chord_slack` of :func:`stable_on_disks`."""
+    pxl, pyl = contact_point(xi, yi, ri, xl, yl, rl)
+    pxr, pyr = contact_point(xi, yi, ri, xr, yr, rr)
+    al = _point_factor(xi, yi, ri, xl, yl, rl, cap)
+    ar = _point_factor(xi, yi, ri, xr, yr, rr, cap)
+    if not (al < np.inf and ar < np.inf):
+        return 0.0
+    return _chord_slack(xi, yi, pxl, pyl, pxr, pyr, al, ar, cap, want)
+
+
+@jit(inline="always")
+def _wall_chord_slack(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left, cap, want):
+    """:func:`_chord_slack` of :func:`stable_on_wall_and_disk` (the wall's point moves with
+    the centre's height: ``a = 1``)."""
+    px, py = contact_point(xi, yi, ri, xj, yj, rj)
+    a = _point_factor(xi, yi, ri, xj, yj, rj, cap)
+    if not (a < np.inf):
+        return 0.0
+    if wall_is_left:
+        return _chord_slack(xi, yi, wall_x, yi, px, py, 1.0, a, cap, want)
+    return _chord_slack(xi, yi, px, py, wall_x, yi, a, 1.0, cap, want)
+
+
+@jit(inline="always")
+def _gap(xi, yi, ri, xj, yj, rj):
+    """``|r_i + r_j - D|`` [d]: how much the distance must change to flip the overlap test."""
+    dx = xi - xj
+    dy = yi - yj
+    return abs(ri + rj - math.sqrt(dx * dx + dy * dy))
+
+
+@jit
+def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
+                 width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any, base_y,
+                 has_base, has_left, has_right):
+    """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
+    ``idx[lo:hi]``, then with the margins of :func:`recheck_supports` (``idx`` given; the
+    version without is compiled without that code)."""
     changed = 0
     flying = False
     one = ONE
-    for i in range(U(lo), U(hi)):
+    for ii in range(U(lo), U(hi)):
+        if idx is None:
+            i = ii
+        else:
+            i = U(idx[ii])
         l0 = left[i]
         r0 = right[i]
         lft = l0
@@ -221,6 +370,7 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         xi = pos[i, 0]
         yi = pos[i, 1]
         ri = radius[i]
+        fast = False
         if lft >= 0 and rgt >= 0:
             # fast path for the common case (b1), same tests as _rule: nothing changes
             ul = U(lft)
@@ -234,104 +384,256 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
                 rr = radius[ur]
                 if (_touch(xi, yi, ri, xl, yl, rl) and _touch(xi, yi, ri, xr, yr, rr)
                         and stable_on_disks(xi, yi, ri, xl, yl, rl, xr, yr, rr)):
-                    continue
+                    if idx is None:
+                        continue
+                    fast = True
         vy = vel[i, 1]
         on_base = wall_t0[i, 0] >= 0
         t_lw = wall_t0[i, 1] >= 0
         t_rw = wall_t0[i, 2] >= 0
         if lft == WALL and rgt == WALL and on_base:  # fast path (a1)
-            continue
-        for _ in range(MAX_ROUNDS):
-            xl = yl = rl = xr = yr = rr = 0.0
-            tl = tr = False
-            if lft >= 0:
-                xl = pos[U(lft), 0]
-                yl = pos[U(lft), 1]
-                rl = radius[U(lft)]
-                tl = _touch(xi, yi, ri, xl, yl, rl)
-            if rgt >= 0:
-                xr = pos[U(rgt), 0]
-                yr = pos[U(rgt), 1]
-                rr = radius[U(rgt)]
-                tr = _touch(xi, yi, ri, xr, yr, rr)
-            action, nl, nr = _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
-                                   tl, xl, yl, rl, tr, xr, yr, rr, width)
-            if action == SEARCH_LEFT or action == SEARCH_RIGHT:
-                # (c1): oldest contact on the other side that passes the chord test, then the
-                # lowest index; the side wall has index -1 and wins ties of age
-                k_right = action == SEARCH_LEFT
-                best = UNDEFINED
-                best_age = -1
-                wall_k = 1 if k_right else 2
-                if wall_t0[i, wall_k] >= 0:
+            if idx is None:
+                continue
+            fast = True
+        fixed = fast
+        if not fast:
+            for _ in range(MAX_ROUNDS):
+                xl = yl = rl = xr = yr = rr = 0.0
+                tl = tr = False
+                if lft >= 0:
+                    xl = pos[U(lft), 0]
+                    yl = pos[U(lft), 1]
+                    rl = radius[U(lft)]
+                    tl = _touch(xi, yi, ri, xl, yl, rl)
+                if rgt >= 0:
+                    xr = pos[U(rgt), 0]
+                    yr = pos[U(rgt), 1]
+                    rr = radius[U(rgt)]
+                    tr = _touch(xi, yi, ri, xr, yr, rr)
+                action, nl, nr = _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
+                                       tl, xl, yl, rl, tr, xr, yr, rr, width)
+                if action == SEARCH_LEFT or action == SEARCH_RIGHT:
+                    # (c1): oldest contact on the other side that passes the chord test, then
+                    # the lowest index; the side wall has index -1 and wins ties of age
+                    k_right = action == SEARCH_LEFT
+                    best = UNDEFINED
+                    best_age = -1
+                    wall_k = 1 if k_right else 2
+                    if wall_t0[i, wall_k] >= 0:
+                        if k_right:
+                            ok = _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, width)
+                        else:
+                            ok = _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, width)
+                        if ok:
+                            best = WALL
+                            best_age = wall_t0[i, wall_k]
+                    for q in range(full_start[i], full_start[i + one]):
+                        j = full_j[q]
+                        xj = pos[U(j), 0]
+                        if j == lft or j == rgt or (xj > xi) == k_right:
+                            continue
+                        yj = pos[U(j), 1]
+                        rj = radius[U(j)]
+                        if not _touch(xi, yi, ri, xj, yj, rj):
+                            continue
+                        if k_right:
+                            ok = stable_on_disks(xi, yi, ri, xj, yj, rj, xr, yr, rr)
+                        else:
+                            ok = stable_on_disks(xi, yi, ri, xl, yl, rl, xj, yj, rj)
+                        if not ok:
+                            continue
+                        # the age only for a candidate that passes: a disk stuck in (c)
+                        # repeats this search every step, mostly in vain
+                        age = nb_t0[U(full_p[q])]
+                        if best == UNDEFINED or age < best_age or (age == best_age and j < best):
+                            best = j
+                            best_age = age
                     if k_right:
-                        ok = _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, width)
-                    else:
-                        ok = _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, width)
-                    if ok:
-                        best = WALL
-                        best_age = wall_t0[i, wall_k]
-                for q in range(full_start[i], full_start[i + one]):
-                    j = full_j[q]
-                    xj = pos[U(j), 0]
-                    if j == lft or j == rgt or (xj > xi) == k_right:
-                        continue
-                    yj = pos[U(j), 1]
-                    rj = radius[U(j)]
-                    if not _touch(xi, yi, ri, xj, yj, rj):
-                        continue
-                    if k_right:
-                        ok = stable_on_disks(xi, yi, ri, xj, yj, rj, xr, yr, rr)
-                    else:
-                        ok = stable_on_disks(xi, yi, ri, xl, yl, rl, xj, yj, rj)
-                    if not ok:
-                        continue
-                    # the age only for a candidate that passes: a disk stuck in (c) repeats
-                    # this search every step, mostly in vain
-                    age = nb_t0[U(full_p[q])]
-                    if best == UNDEFINED or age < best_age or (age == best_age and j < best):
-                        best = j
-                        best_age = age
-                if k_right:
-                    nl = best
-                else:
-                    nr = best
-            elif action == SEARCH_BELOW:
-                # (e2): the oldest contact with a disk below i, then the lowest index
-                best = UNDEFINED
-                best_age = -1
-                for q in range(full_start[i], full_start[i + one]):
-                    j = full_j[q]
-                    uj = U(j)
-                    if not (pos[uj, 1] < yi):
-                        continue
-                    if not _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
-                        continue
-                    age = nb_t0[U(full_p[q])]
-                    if best == UNDEFINED or age < best_age or (age == best_age and j < best):
-                        best = j
-                        best_age = age
-                if best >= 0:
-                    if pos[U(best), 0] > xi:
-                        nr = best
-                    else:
                         nl = best
-            if nl == lft and nr == rgt:
-                break
-            lft = nl
-            rgt = nr
-        if lft != l0 or rgt != r0:
-            left[i] = lft
-            right[i] = rgt
-            changed += 1
-        elif lft == UNDEFINED and rgt == UNDEFINED and not flying:
-            # in flight: fast, or touching nothing at all (at the top of its flight a disk is
-            # slow but still in the air; a disk at rest always touches something)
-            flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw)
-            if flying and not (vel[i, 0] ** 2 + vy * vy > airv2):
-                for q in range(full_start[i], full_start[i + one]):
-                    uj = U(full_j[q])
-                    if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
-                        flying = False
-                        break
+                    else:
+                        nr = best
+                elif action == SEARCH_BELOW:
+                    # (e2): the oldest contact with a disk below i, then the lowest index
+                    best = UNDEFINED
+                    best_age = -1
+                    for q in range(full_start[i], full_start[i + one]):
+                        j = full_j[q]
+                        uj = U(j)
+                        if not (pos[uj, 1] < yi):
+                            continue
+                        if not _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
+                            continue
+                        age = nb_t0[U(full_p[q])]
+                        if best == UNDEFINED or age < best_age or (age == best_age and j < best):
+                            best = j
+                            best_age = age
+                    if best >= 0:
+                        if pos[U(best), 0] > xi:
+                            nr = best
+                        else:
+                            nl = best
+                if nl == lft and nr == rgt:
+                    fixed = True
+                    break
+                lft = nl
+                rgt = nr
+            if lft != l0 or rgt != r0:
+                left[i] = lft
+                right[i] = rgt
+                changed += 1
+            elif lft == UNDEFINED and rgt == UNDEFINED and not flying:
+                # in flight: fast, or touching nothing at all (at the top of its flight a disk
+                # is slow but still in the air; a disk at rest always touches something)
+                flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw)
+                if flying and not (vel[i, 0] ** 2 + vy * vy > airv2):
+                    for q in range(full_start[i], full_start[i + one]):
+                        uj = U(full_j[q])
+                        if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
+                            flying = False
+                            break
+        if idx is not None:
+            _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_start,
+                     full_j, width, ref_pos, budget2, mode, touch_any, base_y, has_base,
+                     has_left, has_right)
     return changed, flying
+
+
+@jit(inline="always")
+def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_start, full_j,
+             width, ref_pos, budget2, mode, touch_any, base_y, has_base, has_left, has_right):
+    """Margin of disk ``i`` at its new state and the pushes of :func:`recheck_supports`."""
+    one = ONE
+    cap = EPS_CAP * ri
+    eps = cap
+    newmode = 1
+    partners = False  # the tests read every listed partner (cases c, e)
+    ov_b = ri - (yi - base_y) if has_base else -np.inf
+    ov_lw = ri - xi if has_left else -np.inf
+    ov_rw = ri - (width - xi) if has_right else -np.inf
+    xl = yl = rl = xr = yr = rr = 0.0
+    if lft >= 0:
+        xl = pos[U(lft), 0]
+        yl = pos[U(lft), 1]
+        rl = radius[U(lft)]
+    if rgt >= 0:
+        xr = pos[U(rgt), 0]
+        yr = pos[U(rgt), 1]
+        rr = radius[U(rgt)]
+    if not fixed:
+        pass
+    elif lft == WALL and rgt == WALL:  # (a): on the base
+        eps = min(eps, ov_b)
+        newmode = 0
+    elif lft >= 0 and rgt >= 0:  # (b1): touching, sides, chord
+        eps = min(eps, 0.5 * _gap(xi, yi, ri, xl, yl, rl), 0.5 * _gap(xi, yi, ri, xr, yr, rr),
+                  0.5 * (xr - xi), 0.5 * (xi - xl),
+                  _disks_chord_slack(xi, yi, ri, xl, yl, rl, xr, yr, rr, cap, True))
+        newmode = 0
+    elif lft >= 0 and rgt == WALL:  # (d1): left disk and right wall
+        eps = min(eps, 0.5 * _gap(xi, yi, ri, xl, yl, rl), ov_rw, 0.5 * (xi - xl),
+                  _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap, True))
+        newmode = 0
+    elif lft == WALL and rgt >= 0:  # (d1) mirrored
+        eps = min(eps, 0.5 * _gap(xi, yi, ri, xr, yr, rr), ov_lw, 0.5 * (xr - xi),
+                  _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap, True))
+        newmode = 0
+    elif (lft == UNDEFINED) != (rgt == UNDEFINED):  # (c): one disk k, (c1) found nothing
+        k_right = rgt >= 0
+        if k_right:
+            eps = min(eps, 0.5 * _gap(xi, yi, ri, xr, yr, rr), 0.5 * (xr - xi), -ov_b)
+            # the left wall: not touching, or the chord fails
+            if has_left:
+                eps = min(eps, max(-ov_lw, _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True,
+                                                             cap, False)))
+        else:
+            eps = min(eps, 0.5 * _gap(xi, yi, ri, xl, yl, rl), 0.5 * (xi - xl), -ov_b)
+            if has_right:
+                eps = min(eps, max(-ov_rw, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width,
+                                                             False, cap, False)))
+        for q in range(full_start[i], full_start[i + one]):
+            j = full_j[q]
+            if j == lft or j == rgt:
+                continue
+            uj = U(j)
+            xj = pos[uj, 0]
+            yj = pos[uj, 1]
+            rj = radius[uj]
+            # a partner is no candidate while on the wrong side, not touching, or failing
+            # the chord: the largest of the margins of what holds now
+            m = 0.0
+            if k_right:
+                if xj > xi:
+                    m = 0.5 * (xj - xi)
+                ch = _disks_chord_slack(xi, yi, ri, xj, yj, rj, xr, yr, rr, cap, False)
+            else:
+                if not (xj > xi):
+                    m = 0.5 * (xi - xj)
+                ch = _disks_chord_slack(xi, yi, ri, xl, yl, rl, xj, yj, rj, cap, False)
+            if not _touch(xi, yi, ri, xj, yj, rj):
+                m = max(m, 0.5 * _gap(xi, yi, ri, xj, yj, rj))
+            eps = min(eps, max(m, ch))
+        partners = True
+        newmode = 0
+    elif lft == UNDEFINED and rgt == UNDEFINED:  # (e): in the air
+        # the walls' and every partner's overlap test must keep its outcome (flight test,
+        # e2); a touching partner must stay not below; touching the base or a disk below
+        # while moving up: the outcome waits on the sign of vy, recheck every step
+        anyt = ov_lw > 0.0 or ov_rw > 0.0
+        eps = min(eps, -ov_b, abs(ov_lw), abs(ov_rw))
+        below = on_base
+        for q in range(full_start[i], full_start[i + one]):
+            uj = U(full_j[q])
+            xj = pos[uj, 0]
+            yj = pos[uj, 1]
+            rj = radius[uj]
+            eps = min(eps, 0.5 * _gap(xi, yi, ri, xj, yj, rj))
+            if _touch(xi, yi, ri, xj, yj, rj):
+                anyt = True
+                if yj < yi:
+                    below = True
+                eps = min(eps, 0.5 * (yj - yi))
+        if not below:
+            touch_any[i] = anyt
+            newmode = 2
+        partners = True
+    # what the disks read have moved since the reference, and the rounding slack
+    dx = pos[i, 0] - ref_pos[i, 0]
+    dy = pos[i, 1] - ref_pos[i, 1]
+    e2 = dx * dx + dy * dy
+    if newmode != 1:
+        if partners:
+            for q in range(full_start[i], full_start[i + one]):
+                uj = U(full_j[q])
+                dx = pos[uj, 0] - ref_pos[uj, 0]
+                dy = pos[uj, 1] - ref_pos[uj, 1]
+                e2 = max(e2, dx * dx + dy * dy)
+        else:
+            if lft >= 0:
+                dx = xl - ref_pos[U(lft), 0]
+                dy = yl - ref_pos[U(lft), 1]
+                e2 = max(e2, dx * dx + dy * dy)
+            if rgt >= 0:
+                dx = xr - ref_pos[U(rgt), 0]
+                dy = yr - ref_pos[U(rgt), 1]
+                e2 = max(e2, dx * dx + dy * dy)
+    t = SAFE * eps - math.sqrt(e2) - SLACK
+    if newmode == 1 or not (t > 0.0):
+        mode[i] = 1
+        if newmode == 1 or not (SAFE * eps > RESET * SLACK):
+            return
+        # a margin, used up by what the disks read had moved before: a zero budget makes
+        # them all start again from where they are next step (and i is rechecked then)
+        t = 0.0
+    else:
+        mode[i] = newmode
+    t2 = t * t
+    budget2[i] = min(budget2[i], t2)
+    if partners:
+        for q in range(full_start[i], full_start[i + one]):
+            uj = U(full_j[q])
+            budget2[uj] = min(budget2[uj], t2)
+    else:
+        if lft >= 0:
+            budget2[U(lft)] = min(budget2[U(lft)], t2)
+        if rgt >= 0:
+            budget2[U(rgt)] = min(budget2[U(rgt)], t2)

@@ -1,0 +1,284 @@
+"""One statistics module: means, standard errors of correlated series, n(s) tables, fits.
+
+Conventions, used everywhere in granarch:
+
+- A standard error is named ``*_err``. It is NaN when it cannot be estimated (fewer than two
+  samples); it is never replaced by 0.
+- Consecutive taps of one run are correlated. The error of the mean of such a series is
+  ``std * sqrt(g / n)`` with ``g = 1 + 2 sum_t rho(t)`` the *statistical inefficiency*
+  (twice Sokal's integrated autocorrelation time; ``g = 1`` for independent samples), summed
+  up to Sokal's automatic window ``t <= c * g(t)``. Independent runs are combined as
+  independent samples.
+- n(s) vectors are indexed from s = 1 (``n[0]`` counts the disks in no arch).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.special import gammaln
+
+__all__ = [
+    "SeriesMean",
+    "inefficiency",
+    "mean_err",
+    "ns_polyfit",
+    "pad_counts",
+    "pooled_mean",
+    "poisson_polyfit",
+    "ratio_of_means",
+    "series_mean",
+]
+
+
+def mean_err(values, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard error of the mean of independent samples along ``axis``.
+
+    The error is ``std(ddof=1) / sqrt(n)``: NaN for one sample; mean and error NaN for none.
+    """
+    v = np.asarray(values, dtype=float)
+    if v.ndim == 0:
+        v = v[None]
+    n = v.shape[axis]
+    shape = tuple(np.delete(np.array(v.shape), axis))
+    if n == 0:
+        return np.full(shape, np.nan), np.full(shape, np.nan)
+    m = v.mean(axis=axis)
+    if n < 2:
+        return m, np.full(np.shape(m), np.nan)
+    return m, v.std(axis=axis, ddof=1) / math.sqrt(n)
+
+
+def inefficiency(x, c: float = 5.0) -> float:
+    """Statistical inefficiency ``g = 1 + 2 sum_{t>=1} rho(t)`` of a series.
+
+    The autocorrelation ``rho`` is estimated by FFT and summed up to Sokal's automatic window
+    (the first ``t`` with ``t >= c g(t)``). ``g`` is clipped to at least 1 (anticorrelated
+    noise is not credited) and to at most ``n``. NaN for fewer than 4 samples; 1 for a
+    constant series.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+    c : float
+        Window constant (5 is Sokal's choice for roughly exponential decay).
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    if n < 4 or not np.all(np.isfinite(x)):
+        return float("nan")
+    d = x - x.mean()
+    var = float(d @ d) / n
+    if var == 0.0:
+        return 1.0
+    m = 1 << int(2 * n - 1).bit_length()
+    f = np.fft.rfft(d, m)
+    acf = np.fft.irfft(f * np.conj(f), m)[:n] / (var * n)
+    g = 1.0
+    for t in range(1, n):
+        g += 2.0 * acf[t]
+        if t >= c * g:
+            break
+    return float(min(max(g, 1.0), n))
+
+
+class SeriesMean(tuple):
+    """``(mean, err, n, g)`` of a series: mean, its standard error, samples, inefficiency."""
+
+    __slots__ = ()
+
+    def __new__(cls, mean: float, err: float, n: int, g: float):
+        return super().__new__(cls, (float(mean), float(err), int(n), float(g)))
+
+    mean = property(lambda self: self[0])
+    err = property(lambda self: self[1])
+    n = property(lambda self: self[2])
+    g = property(lambda self: self[3])
+
+
+def series_mean(x, g: float | None = None) -> SeriesMean:
+    """Mean of a correlated series and its standard error ``std sqrt(g/n)``.
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+    g : float, optional
+        The statistical inefficiency to use (for instance one measured on a longer series
+        of the same process); by default :func:`inefficiency` of ``x``.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    if n == 0:
+        return SeriesMean(np.nan, np.nan, 0, np.nan)
+    if g is None:
+        g = inefficiency(x)
+    if n < 2 or not math.isfinite(g):
+        return SeriesMean(x.mean(), np.nan, n, g)
+    return SeriesMean(x.mean(), x.std(ddof=1) * math.sqrt(g / n), n, g)
+
+
+def pooled_mean(parts: Sequence[SeriesMean]) -> tuple[float, float]:
+    """Mean over independent runs, each weighted by its number of samples, and its error.
+
+    ``parts`` are :class:`SeriesMean` of independent series (runs); the error adds the runs'
+    errors in quadrature with the same weights. NaN error if any part's error is NaN.
+    """
+    parts = [p for p in parts if p.n > 0]
+    if not parts:
+        return float("nan"), float("nan")
+    w = np.array([p.n for p in parts], dtype=float)
+    w /= w.sum()
+    m = float(np.dot(w, [p.mean for p in parts]))
+    e = float(math.sqrt(np.dot(w**2, np.square([p.err for p in parts]))))
+    return m, e
+
+
+def ratio_of_means(a_runs: Sequence, b_runs: Sequence) -> tuple[float, float]:
+    """``sum(a) / sum(b)`` over paired, correlated series of independent runs, and its error.
+
+    The error linearises the ratio: ``u_t = a_t - r b_t`` has mean zero, and
+    ``err(r) = err(mean u) / mean(b)`` with ``err(mean u)`` from :func:`series_mean` per run
+    (so the correlation between consecutive samples is accounted for).
+
+    Parameters
+    ----------
+    a_runs, b_runs : sequence of 1-D arrays
+        One pair of equal-length series per independent run.
+    """
+    if len(a_runs) != len(b_runs):
+        raise ValueError("a_runs and b_runs must hold the same number of runs")
+    a = [np.asarray(x, float) for x in a_runs]
+    b = [np.asarray(x, float) for x in b_runs]
+    for x, y in zip(a, b, strict=True):
+        if x.shape != y.shape:
+            raise ValueError("each run's a and b series must have the same length")
+    sa = sum(float(x.sum()) for x in a)
+    sb = sum(float(y.sum()) for y in b)
+    ntot = sum(x.size for x in a)
+    if sb == 0 or ntot == 0:
+        return float("nan"), float("nan")
+    r = sa / sb
+    parts = [series_mean(x - r * y) for x, y in zip(a, b, strict=True) if x.size]
+    _, e_u = pooled_mean(parts)
+    return r, e_u / (sb / ntot)
+
+
+def pad_counts(rows: Sequence) -> np.ndarray:
+    """Stack n(s) vectors of different lengths into a ``(len(rows), s_max)`` float array
+    padded with zeros (``s_max`` at least 1)."""
+    smax = max((len(r) for r in rows), default=1)
+    out = np.zeros((len(rows), max(smax, 1)))
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = r
+    return out
+
+
+def poisson_polyfit(s, counts, degree: int = 2, *, exposure=None) -> dict:
+    """Maximum-likelihood fit of ``ln mu(s) = sum_k c_k s^k`` to Poisson counts.
+
+    The fit of ln n(s) used everywhere (Fig. 5, the reproduction's curvature test). Sizes with
+    zero counts take part (they are data, not missing values), which a least-squares fit of
+    ``ln n`` cannot do.
+
+    Parameters
+    ----------
+    s : array_like, shape (K,)
+        Sizes.
+    counts : array_like, shape (K,)
+        Counts (summed over configurations), >= 0.
+    degree : int
+        Polynomial degree in ``s``.
+    exposure : float, optional
+        Counts are divided by it in ``mu`` (e.g. the number of configurations): the fitted
+        curve is then per configuration.
+
+    Returns
+    -------
+    dict
+        ``coef`` (degree + 1,) highest power first (``numpy.polyval`` order), ``cov``
+        (their covariance from the inverse Fisher information), ``loglike``, ``deviance``,
+        ``pearson_chi2``, ``dof`` (``K - degree - 1``), ``converged``.
+    """
+    s = np.asarray(s, dtype=float)
+    y = np.asarray(counts, dtype=float)
+    if s.shape != y.shape or s.ndim != 1:
+        raise ValueError("s and counts must be 1-D arrays of the same length")
+    if np.any(y < 0) or not np.all(np.isfinite(y)):
+        raise ValueError("counts must be finite and >= 0")
+    if s.size < degree + 1:
+        raise ValueError(f"need at least {degree + 1} sizes for degree {degree}")
+    off = math.log(exposure) if exposure else 0.0
+    # centred, scaled powers keep the Hessian well conditioned
+    s0, sc = s.mean(), max(s.std(), 1.0)
+    X = np.vander((s - s0) / sc, degree + 1, increasing=True)
+    # Newton's method on the (convex) Poisson log-likelihood: a handful of 3x3 solves. A
+    # general-purpose optimiser costs ~1000x more, and this fit runs inside Monte-Carlo
+    # calibrations; the result is the same maximum.
+    b = np.zeros(degree + 1)
+    b[0] = math.log(max(y.mean(), 1e-12)) - off
+    converged = False
+    for _ in range(100):
+        mu = np.exp(np.clip(X @ b + off, -700, 700))
+        H = X.T @ (X * mu[:, None])
+        step = np.linalg.lstsq(H, X.T @ (y - mu), rcond=None)[0]
+        # halve the step while the likelihood does not improve (overshoot from far away)
+        ll0 = float(y @ (X @ b) - mu.sum())
+        t = 1.0
+        while t > 1e-6:
+            bt = b + t * step
+            mut = np.exp(np.clip(X @ bt + off, -700, 700))
+            if float(y @ (X @ bt) - mut.sum()) >= ll0 - 1e-12:
+                break
+            t *= 0.5
+        b = b + t * step
+        if np.max(np.abs(t * step)) < 1e-10:
+            converged = True
+            break
+    mu = np.exp(X @ b + off)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        term = np.where(y > 0, y * np.log(y / mu), 0.0)
+    deviance = float(2.0 * np.sum(term - (y - mu)))
+    pearson = float(np.sum((y - mu) ** 2 / mu))
+    cov_b = np.linalg.pinv(X.T @ (X * mu[:, None]))
+    # back to powers of s: c = T b with T the map from centred-scaled to raw powers
+    T = np.zeros((degree + 1, degree + 1))
+    for j in range(degree + 1):  # (s - s0)^j / sc^j = sum_k binom(j,k) s^k (-s0)^(j-k) / sc^j
+        for k in range(j + 1):
+            T[k, j] = math.comb(j, k) * (-s0) ** (j - k) / sc**j
+    c_inc = T @ b
+    cov_inc = T @ cov_b @ T.T
+    loglike = float(np.sum(y * np.log(np.where(mu > 0, mu, 1.0)) - mu - gammaln(y + 1)))
+    return {"coef": c_inc[::-1].copy(), "cov": cov_inc[::-1, ::-1].copy(),
+            "loglike": loglike, "deviance": deviance, "pearson_chi2": pearson,
+            "dof": int(s.size - degree - 1), "converged": converged}
+
+
+def ns_polyfit(n_s, n_conf: int = 1, degree: int = 2) -> np.ndarray | None:
+    """The fit of ln n(s) used everywhere (paper Fig. 5): :func:`poisson_polyfit` over the
+    arch sizes ``s >= 2`` up to the largest one seen.
+
+    Parameters
+    ----------
+    n_s : array_like, shape (K,)
+        Counts of arches of each size summed over ``n_conf`` configurations; index 0 is
+        s = 1 (the disks in no arch, which are not arches and are left out of the fit).
+    n_conf : int
+        Configurations summed: the fitted curve is then per configuration.
+
+    Returns
+    -------
+    ndarray, shape (degree + 1,) or None
+        Coefficients of ln n(s), highest power first; None with fewer than ``degree + 1``
+        sizes.
+    """
+    n = np.asarray(n_s, dtype=float)
+    s = np.arange(1, n.size + 1, dtype=float)
+    seen = np.flatnonzero((n > 0) & (s >= 2))
+    if seen.size == 0:
+        return None
+    keep = (s >= 2) & (s <= s[seen[-1]])
+    if keep.sum() < degree + 1:
+        return None
+    return poisson_polyfit(s[keep], n[keep], degree, exposure=max(int(n_conf), 1))["coef"]

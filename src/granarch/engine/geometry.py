@@ -1,0 +1,101 @@
+"""Contact geometry from positions: which disks overlap each other or a wall, written once.
+
+Used to validate a new simulation (:meth:`granarch.Simulation.from_arrays`), to check a
+positions file (:func:`granarch.read_positions_csv`) and to find the contacts of a packing
+(:func:`granarch.find_contacts`, and through it the static criteria). The callers only word
+their errors.
+
+Convention (reduced units, lengths [d]; left wall at ``x = 0``, right wall at
+``x = box.width``, base at ``y = box.base_y``): the *overlap* of two disks is
+``r_i + r_j - |x_j - x_i|``, of a disk and the base ``r_i - (y_i - base_y)``, of a disk and
+the left/right wall ``r_i - x_i`` / ``r_i - (width - x_i)``. A pair is selected when its
+overlap is strictly larger than a threshold ``t``:
+
+- contacts: ``t = -contact_tol`` (0, the default, is the force law's "overlap > 0"; a
+  positive tolerance accepts small gaps in measured positions);
+- validation: ``t = overlap_tol`` (a new state may overlap by at most ``overlap_tol``).
+
+For the walls the test is written on the disk's extent, ``y_i - r_i < base_y - t``,
+``x_i - r_i < -t``, ``x_i + r_i > width + t``. The compiled kernels test touching with
+squared distances, ``|x_j - x_i|^2 < (r_i + r_j)^2``: the same convention in other
+arithmetic, which can differ from the one here only for a gap within rounding of zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .params import Box
+
+__all__ = ["overlapping_pairs", "wall_contacts"]
+
+
+def overlapping_pairs(positions: np.ndarray, radii: np.ndarray,
+                      threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Disk pairs whose overlap is larger than ``threshold``.
+
+    Parameters
+    ----------
+    positions : ndarray of float64, shape (N, 2)
+        Disk centres [d].
+    radii : ndarray of float64, shape (N,)
+        Disk radii [d], > 0.
+    threshold : float
+        [d] A pair is listed when ``r_i + r_j - |x_j - x_i| > threshold``; negative values
+        list pairs with a gap smaller than ``-threshold``.
+
+    Returns
+    -------
+    pairs : ndarray of int64, shape (M, 2)
+        ``(i, j)`` with ``i < j``, sorted lexicographically.
+    overlap : ndarray of float64, shape (M,)
+        The overlap of each pair [d].
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    if pos.shape[0] < 2:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+    # every listed pair is closer than 2 r_max - threshold; the margin covers rounding
+    reach = 2.0 * float(r.max()) + max(-float(threshold), 0.0) + 1e-12
+    cand = cKDTree(pos).query_pairs(reach, output_type="ndarray")
+    cand = np.sort(cand.astype(np.int64).reshape(-1, 2), axis=1)
+    i, j = cand[:, 0], cand[:, 1]
+    overlap = r[i] + r[j] - np.hypot(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1])
+    keep = overlap > threshold
+    pairs, overlap = cand[keep], overlap[keep]
+    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    return pairs[order], overlap[order]
+
+
+def wall_contacts(positions: np.ndarray, radii: np.ndarray, box: Box,
+                  threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Disks whose overlap with the base, the left and the right wall is above ``threshold``.
+
+    Parameters
+    ----------
+    positions : ndarray of float64, shape (N, 2)
+        Disk centres [d].
+    radii : ndarray of float64, shape (N,)
+        Disk radii [d].
+    box : granarch.Box
+        The container; a wall or base that is absent touches nothing.
+    threshold : float
+        [d] Same meaning as in :func:`overlapping_pairs`: ``-contact_tol`` for contacts,
+        ``overlap_tol`` for "crosses the wall by more than the tolerance".
+
+    Returns
+    -------
+    base, left, right : ndarray of bool, shape (N,)
+        ``y_i - r_i < base_y - threshold``, ``x_i - r_i < -threshold``,
+        ``x_i + r_i > width + threshold`` (each False where that wall is absent).
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    x, y = pos[:, 0], pos[:, 1]
+    t = float(threshold)
+    none = np.zeros(pos.shape[0], dtype=bool)
+    base = (y - r < box.base_y - t) if box.has_base else none
+    left = (x - r < -t) if box.has_left else none.copy()
+    right = (x + r > box.width + t) if box.has_right else none.copy()
+    return base, left, right

@@ -1,0 +1,234 @@
+"""Experiments that explain the claims a run cannot confirm, written into the report.
+
+Each function returns ``{"title", "text", "table"}`` (``table``: markdown lines) or None when
+its data are missing:
+
+- :func:`power_needed`: for every claim that is not confirmed, how much more data would
+  give the verdict 80 % power (errors shrink as one over the square root of the number of
+  independent beds or taps).
+- :func:`slab_choice`: the φ minimum with other choices of the bulk slab (the paper does
+  not say which part of the bed its φ measures).
+- :func:`vertical_pairs`: the 2-disk arches of span ≈ 0 (Fig. 6): where they are and which
+  rule makes them mutually stable.
+- :func:`ramp_rate`: ⟨z⟩_support at low Γ against the ramp rate ΔΓ and the number of
+  cycles, from extra ramps under ``outdir/extra`` when present.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ...analysis.arches import arch_labels, arch_table
+from ...analysis.structure import packing_fractions
+from ...io.archive import load_tap, read_taps
+from .claims import EDGE, HALF, SLIGHT, Claim, _fmt
+from .data import ReproData
+from .verdicts import AGREES, Ramp, Z, decide_effect, extremum_contrast
+
+__all__ = ["explanations", "ns_shape", "power_needed", "ramp_rate", "slab_choice",
+           "vertical_pairs"]
+
+
+def power_needed(claims: Sequence[Claim]) -> dict | None:
+    """Data needed for 80 % power, for each claim not confirmed."""
+    rows = ["| claim | verdict | error σ | δ | power | data needed for 80 % power |",
+            "|---|---|---|---|---|---|"]
+    z80 = 0.8416
+    n = 0
+    for c in claims:
+        if c.verdict == AGREES or not c.calibration:
+            continue
+        if not (math.isfinite(c.err) and math.isfinite(c.delta) and c.err > 0):
+            continue
+        need = (c.delta / (Z + z80)) ** 2
+        factor = (c.err**2) / need
+        rows.append(f"| {c.claim} | {c.verdict} | {_fmt(c.err)} | {_fmt(c.delta)} | "
+                    f"{100 * c.calibration['power']:.0f} % | "
+                    f"{'this run' if factor <= 1 else f'{factor:.1f}× as many beds / taps'} |")
+        n += 1
+    if not n:
+        return None
+    return {"title": "How much more data each open claim needs",
+            "text": "A verdict reaches 80 % power when its error is δ/(z + 0.84); errors fall "
+                    "as the square root of the number of independent samples (beds for the "
+                    "ramps, beds × taps/g for fixed-Γ runs). The factors below are for the "
+                    "same protocol with more beds (ramp claims) or more taps (fixed-Γ "
+                    "claims).", "table": rows}
+
+
+def _ramp_configs(data: ReproData, paths: Sequence[Path]):
+    """Positions of every reversible-branch tap of each bed: (gamma, list of confs)."""
+    out = []
+    for p in paths:
+        t = read_taps(p)
+        br = np.asarray(t["branch"]).astype(str)
+        idx = np.flatnonzero(br == "reversible")
+        gam = np.asarray(t["gamma"], float)[idx]
+        confs = [load_tap(p, int(k)) for k in np.asarray(t["tap"])[idx]]
+        order = np.argsort(gam, kind="stable")
+        out.append((gam[order], [confs[i] for i in order]))
+    return out
+
+
+def slab_choice(data: ReproData, ramp_paths: Sequence[Path],
+                slabs=((2.0, 2.0), (1.0, 4.0), (4.0, 4.0), (0.0, 0.0))) -> dict | None:
+    """The φ-minimum contrast for several bulk slabs (distance from the base, from the top
+    [d]); (0, 0) is the whole bed to the top of the highest disk."""
+    if "reversible" not in data.ramps or len(ramp_paths) < 2:
+        return None
+    beds = _ramp_configs(data, ramp_paths)
+    if any(not np.array_equal(beds[0][0], b[0]) for b in beds):
+        return None
+    rows = ["| slab (from base, from top) [d] | fall from low Γ | rise at high Γ | decision |",
+            "|---|---|---|---|"]
+    for lo, hi in slabs:
+        y = []
+        for _, confs in beds:
+            y.append([packing_fractions(c["positions"], c["radii"], c["box"], bulk=(lo, hi))[
+                "phi_bed" if (lo, hi) == (0.0, 0.0) else "phi_bulk"] for c in confs])
+        r = Ramp(beds[0][0], np.asarray(y))
+        i = extremum_contrast(r, "min", edge=EDGE, half=HALF)
+        v = decide_effect(i["high"], i["high_err"], SLIGHT * abs(i["low"]))
+        if v == AGREES and not i["low"] > Z * i["low_err"]:
+            v = "inconclusive"
+        rows.append(f"| {lo:g}, {hi:g} | {_fmt(i['low'], i['low_err'])} | "
+                    f"{_fmt(i['high'], i['high_err'])} | {v} |")
+    return {"title": "φ: the choice of slab",
+            "text": "The paper does not say which part of the bed φ measures. The same "
+                    "cross-fitted minimum test on φ measured in other slabs of the same "
+                    "configurations (reversible branch) shows whether the verdict on the "
+                    "slight rise at high Γ depends on that choice.", "table": rows}
+
+
+def vertical_pairs(data: ReproData, collected: dict, *, span_max: float = 0.1) -> dict | None:
+    """Where the near-vertical 2-disk arches are, and the chord that makes the lower disk
+    count the upper one as a support."""
+    rows = ["| Γ | 2-disk arches | span < 0.1 d | of those within 1 d of a side wall | "
+            "lower disk's chord within 10° of vertical | three disks in a vertical line |",
+            "|---|---|---|---|---|---|"]
+    found = False
+    for g, st in sorted((collected.get("states") or {}).items()):
+        if not st or not st.get("confs"):
+            continue
+        n2 = nv = nwall = nchord = ncol = 0
+        for c in st["confs"][data.burn:]:
+            pos, rad = np.asarray(c["positions"]), np.asarray(c["radii"])
+            left, right = np.asarray(c["left"]), np.asarray(c["right"])
+            t = arch_table(arch_labels(left, right), pos, left, right)
+            size = np.asarray(t["size"])
+            span = np.asarray(t["span"])
+            n2 += int((size == 2).sum())
+            for a in np.flatnonzero((size == 2) & (span < span_max)):
+                members = np.asarray(t["disks"].iloc[a])
+                nv += 1
+                lo_d, up_d = members[np.argsort(pos[members, 1])]
+                x = pos[lo_d, 0]
+                if min(x - rad[lo_d], c["box"].width - x - rad[lo_d]) < 1.0:
+                    nwall += 1
+                other = right[lo_d] if left[lo_d] == up_d else left[lo_d]
+                if other >= 0:
+                    v_up = pos[up_d] - pos[lo_d]
+                    v_dn = pos[other] - pos[lo_d]
+                    p_up = pos[lo_d] + v_up * rad[lo_d] / np.hypot(*v_up)
+                    p_dn = pos[lo_d] + v_dn * rad[lo_d] / np.hypot(*v_dn)
+                    ch = p_up - p_dn
+                    ang = math.degrees(math.atan2(abs(ch[0]), abs(ch[1])))
+                    if ang < 10.0:
+                        nchord += 1
+                    if abs(v_dn[0]) < 0.1 and v_dn[1] < 0:
+                        ncol += 1
+        if n2:
+            found = True
+            rows.append(f"| {g:g} | {n2} | {nv} ({100 * nv / n2:.1f} %) | "
+                        f"{nwall} ({100 * nwall / max(nv, 1):.0f} %) | "
+                        f"{nchord} ({100 * nchord / max(nv, 1):.0f} %) | "
+                        f"{ncol} ({100 * ncol / max(nv, 1):.0f} %) |")
+    if not found:
+        return None
+    return {"title": "The spike at span ≈ 0 for s = 2 (Fig. 6): near-vertical mutual pairs",
+            "text": "A disk i counts a disk j above it as a support when the chord between "
+                    "its two contact points passes below its centre. With its other support "
+                    "nearly straight below and j nearly straight above, the chord is almost "
+                    "vertical and crosses x = x_i far below the centre whenever the lower "
+                    "contact is a hair to one side and the upper one a hair to the other: the "
+                    "chord test passes and i and j become mutually stable. The paper's rules "
+                    "as written do this: the chord test (Sec. III) has no condition on the "
+                    "slope of the chord, and the side rule (x_k <= x_i is 'left') only decides "
+                    "which slot j takes. The table counts these pairs in the stored "
+                    "configurations, where they are (side walls or bulk), and how many have "
+                    "the nearly vertical chord and a third disk straight below.",
+            "table": rows}
+
+
+def ramp_rate(outdir: Path, data: ReproData) -> dict | None:
+    """⟨z⟩_support by Eq. (1) at Γ <= 0.6 on each ramp under ``outdir/extra`` (and on the
+    standard ramps), per ΔΓ and cycle."""
+    extra = sorted((Path(outdir) / "extra").glob("*.h5"))
+    if not extra:
+        return None
+    from ...io.archive import read_config
+    from ..aggregate import tap_frame
+
+    rows = ["| ramps | ΔΓ | cycle | branch | ⟨z⟩_support (Eq. 1), Γ ≤ 0.6 | taps |",
+            "|---|---|---|---|---|---|"]
+    frames = [("standard ramps", data.taps[data.taps["kind"] == "ramp"], 0.0134)]
+    for p in extra:
+        cfg = read_config(p)
+        frames.append((p.stem, tap_frame([read_taps(p)]), cfg.protocol.dgamma))
+    for name, f, dg in frames:
+        low = f[f["gamma"] <= EDGE + 1e-9]
+        for (cyc, br), grp in low.groupby(["cycle", "branch"]):
+            v = grp["z_support_eq1"].to_numpy(float)
+            e = v.std(ddof=1) / math.sqrt(v.size) if v.size > 1 else float("nan")
+            rows.append(f"| {name} | {dg:g} | {cyc} | {br} | {_fmt(v.mean(), e)} | {v.size} |")
+    return {"title": "⟨z⟩_support at low Γ against the ramp rate and the number of cycles",
+            "text": "The paper reads ⟨z⟩_support ≈ 3.5 after a slow anneal. Faster ramps "
+                    "(larger ΔΓ) and more cycles show how far the low-Γ state of this run is "
+                    "from an annealed limit (errors here treat the taps as independent).",
+            "table": rows}
+
+
+def ns_shape(data: ReproData, claims: Sequence[Claim]) -> dict | None:
+    """n(s) per configuration, ln n(s) and its successive slopes at each Γ whose curvature
+    claim is not confirmed: a straight ln n(s) is an exponential, a concave one bends."""
+    open_ids = {c.id for c in claims if c.id.startswith("ns_concave") and c.verdict != AGREES}
+    rows = ["| Γ | s | n(s) per configuration | ln n(s) | slope to s + 1 |",
+            "|---|---|---|---|---|"]
+    found = False
+    for g, cs in sorted(data.confs.items()):
+        if f"ns_concave_{g:g}" not in open_ids:
+            continue
+        dyn = cs.ns["dynamic"]
+        m = sum(a.sum(axis=0) for a in dyn) / max(sum(len(a) for a in dyn), 1)
+        for s in range(2, m.size + 1):
+            v = m[s - 1]
+            if v <= 0:
+                break
+            nxt = m[s] if s < m.size else 0.0
+            slope = f"{math.log(nxt) - math.log(v):.2f}" if nxt > 0 else "—"
+            rows.append(f"| {g:g} | {s} | {v:.4g} | {math.log(v):.2f} | {slope} |")
+            found = True
+    if not found:
+        return None
+    return {"title": "The shape of n(s) where the second-order claim is not confirmed",
+            "text": "At Γ = 0.71 arches of more than a few disks are rare, so ln n(s) is "
+                    "measured over few sizes. Equal slopes from size to size mean a straight "
+                    "ln n(s) (an exponential n(s)); the paper's fit lines bend down. The "
+                    "smallest bend the claim allows (a factor 2 over the sizes seen) is large "
+                    "when the sizes are few, and this run excludes it.", "table": rows}
+
+
+def explanations(data: ReproData, collected: dict, claims: Sequence[Claim],
+                 outdir: Path | None = None) -> list[dict]:
+    """All explanations whose data are present."""
+    ramp_paths = sorted({Path(a) for a in collected.get("archives", [])
+                         if "ramps" in Path(a).parts})
+    out = [power_needed(claims), ns_shape(data, claims), vertical_pairs(data, collected),
+           slab_choice(data, ramp_paths)]
+    if outdir is not None:
+        out.append(ramp_rate(outdir, data))
+    return [e for e in out if e]

@@ -1,0 +1,324 @@
+"""Verdicts that can fail, and their error rates by Monte Carlo.
+
+Every claim of the paper is reduced to an *effect* ``theta`` (positive when the claim holds),
+its standard error ``err`` and the *smallest effect the paper's wording allows*, ``delta``
+(or, for "≈" claims, a target and a tolerance). Two decisions, both pure functions:
+
+:func:`decide_effect`
+    ``agrees`` when ``theta > z err`` (the effect is there); ``disagrees`` when
+    ``theta < delta - z err`` (this run excludes an effect as large as the smallest one the
+    paper's wording allows); else ``inconclusive``.
+:func:`decide_equivalent`
+    ``agrees`` when ``|value - target| + z err <= tol``; ``disagrees`` when
+    ``|value - target| - z err > tol``; else ``inconclusive``.
+
+Their false-positive rate and power are not assumed from normal theory: :func:`calibrate`
+reruns the claim's whole estimator (error bars and all) on synthetic data that carry the
+noise measured in the run (amplitude and autocorrelation), with no effect (``agrees`` must
+be rare) and with the smallest allowed effect (``agrees`` is the power).
+
+The synthetic models are :class:`Ramp` (one noisy series per bed along the Γ ramp) and
+AR(1) series (:func:`ar1`) for fixed-Γ runs and per-configuration counts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from ...analysis.stats import inefficiency, pooled_mean, series_mean
+
+__all__ = [
+    "AGREES",
+    "DISAGREES",
+    "INCONCLUSIVE",
+    "Ramp",
+    "ar1",
+    "calibrate",
+    "decide_effect",
+    "decide_equivalent",
+    "extremum_contrast",
+    "extremum_shapes",
+    "fixed_series_noise",
+    "runs_mean",
+    "synthetic_runs",
+]
+
+AGREES, DISAGREES, INCONCLUSIVE = "agrees", "disagrees", "inconclusive"
+
+#: z of every decision: two standard errors.
+Z = 2.0
+
+
+def _finite(*xs) -> bool:
+    return all(x is not None and math.isfinite(float(x)) for x in xs)
+
+
+def decide_effect(theta: float, err: float, delta: float, z: float = Z) -> str:
+    """Three-way decision on a claim "the effect ``theta`` is positive".
+
+    Parameters
+    ----------
+    theta, err : float
+        The measured effect and its standard error (same units).
+    delta : float
+        The smallest effect the paper's wording allows (> 0).
+    z : float
+        Standard errors required.
+
+    Returns
+    -------
+    str
+        ``agrees`` (``theta > z err``), ``disagrees`` (``theta < delta - z err``: an effect
+        of size ``delta`` is excluded), else ``inconclusive``; ``inconclusive`` for
+        non-finite input.
+    """
+    if not _finite(theta, err, delta) or err < 0:
+        return INCONCLUSIVE
+    if delta <= 0:
+        raise ValueError(f"delta must be > 0, got {delta!r}")
+    if theta > z * err:
+        return AGREES
+    if theta < delta - z * err:
+        return DISAGREES
+    return INCONCLUSIVE
+
+
+def decide_equivalent(value: float, err: float, target: float, tol: float,
+                      z: float = Z) -> str:
+    """Three-way decision on a claim "``value`` ≈ ``target`` within ``tol``".
+
+    Returns
+    -------
+    str
+        ``agrees`` when the whole ``z``-sigma interval lies within ``target ± tol``,
+        ``disagrees`` when it lies wholly outside, else ``inconclusive`` (also for
+        non-finite input).
+    """
+    if not _finite(value, err, target, tol) or err < 0:
+        return INCONCLUSIVE
+    if tol <= 0:
+        raise ValueError(f"tol must be > 0, got {tol!r}")
+    d = abs(value - target)
+    if d + z * err <= tol:
+        return AGREES
+    if d - z * err > tol:
+        return DISAGREES
+    return INCONCLUSIVE
+
+
+def ar1(rng: np.random.Generator, n: int, g: float, size: int = 1) -> np.ndarray:
+    """``size`` AR(1) series of length ``n``, unit variance, statistical inefficiency ``g``
+    (``rho = (g - 1) / (g + 1)``), started in the stationary state. Shape ``(size, n)``."""
+    g = max(float(g), 1.0) if math.isfinite(g) else 1.0
+    rho = (g - 1.0) / (g + 1.0)
+    e = rng.standard_normal((size, n))
+    e[:, 1:] *= math.sqrt(1.0 - rho * rho)
+    return signal.lfilter([1.0], [1.0, -rho], e, axis=1)
+
+
+# ------------------------------------------------------------------------ ramp model
+def _running_mean(y: np.ndarray, w: int) -> np.ndarray:
+    """Centred running mean over ``2 w + 1`` points (shorter at the ends)."""
+    c = np.concatenate([[0.0], np.cumsum(y)])
+    i = np.arange(y.size)
+    lo, hi = np.maximum(i - w, 0), np.minimum(i + w + 1, y.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+@dataclass
+class Ramp:
+    """One statistic along one branch of the Γ ramp, one row per independent bed.
+
+    Noise is measured from differences of beds: two beds run the same schedule, so
+    ``D = y_a - y_b`` carries no trend, and its variance is twice the noise variance at
+    each Γ; its statistical inefficiency is that of the noise along the ramp (consecutive
+    taps are correlated).
+
+    Attributes
+    ----------
+    gamma : ndarray, shape (K,)
+        Γ of each tap [g], increasing.
+    y : ndarray, shape (B, K)
+        The statistic per bed (B >= 2).
+    """
+
+    gamma: np.ndarray
+    y: np.ndarray
+    smooth: float = 0.3
+
+    def __post_init__(self) -> None:
+        self.gamma = np.asarray(self.gamma, float)
+        self.y = np.atleast_2d(np.asarray(self.y, float))
+        if self.y.shape[1] != self.gamma.size:
+            raise ValueError("y must have one column per Γ value")
+        if self.y.shape[0] < 2:
+            raise ValueError("a Ramp needs at least two independent beds")
+        order = np.argsort(self.gamma, kind="stable")
+        self.gamma, self.y = self.gamma[order], self.y[:, order]
+        step = np.median(np.diff(self.gamma)) if self.gamma.size > 1 else 1.0
+        self._w = max(int(round(self.smooth / step)), 1)
+        d = self.y[0::2][: self.y.shape[0] // 2] - self.y[1::2][: self.y.shape[0] // 2]
+        gs = [inefficiency(r) for r in d]
+        self.g = float(np.nanmean(gs)) if np.any(np.isfinite(gs)) else float("nan")
+        self.sigma = np.sqrt(_running_mean((d**2).mean(axis=0) / 2.0, self._w))
+
+    @property
+    def mean_curve(self) -> np.ndarray:
+        """The bed-averaged statistic, smoothed over ±``smooth`` in Γ."""
+        return _running_mean(self.y.mean(axis=0), self._w)
+
+    def window(self, lo: float, hi: float, beds=None) -> tuple[float, float, int]:
+        """Mean over the taps with ``lo <= Γ <= hi`` of the given beds (default all), its
+        standard error (noise ``sigma``, inefficiency ``g``, beds independent) and the
+        number of taps per bed."""
+        rows = self.y if beds is None else self.y[beds]
+        m = (self.gamma >= lo - 1e-9) & (self.gamma <= hi + 1e-9)
+        n = int(m.sum())
+        if n == 0:
+            return float("nan"), float("nan"), 0
+        s2 = float(np.mean(self.sigma[m] ** 2))
+        neff = max(n / self.g, 1.0) if math.isfinite(self.g) else 1.0
+        return float(rows[:, m].mean()), math.sqrt(s2 / neff / rows.shape[0]), n
+
+    def synthetic(self, rng: np.random.Generator, curve: np.ndarray) -> Ramp:
+        """A ramp with the same Γ grid and beds whose mean is ``curve`` (K,) and whose
+        noise has this ramp's ``sigma(Γ)`` and ``g``."""
+        noise = ar1(rng, self.gamma.size, self.g, self.y.shape[0]) * self.sigma
+        return Ramp(self.gamma, np.asarray(curve)[None, :] + noise, self.smooth)
+
+
+def extremum_contrast(ramp: Ramp, kind: str = "min", *, edge: float = 0.6,
+                      half: float = 0.3) -> dict:
+    """How far a curve rises (``kind="min"``) or falls (``"max"``) from an interior extremum
+    towards both ends, with the extremum located on *other* beds than those that measure
+    the rise.
+
+    The beds are split in two halves (even and odd rows). The extremum Γ* is located on
+    the smoothed mean of one half, among the Γ whose window ``Γ* ± half`` stays clear of the
+    end windows ``[Γ_min, Γ_min + edge]`` and ``[Γ_max - edge, Γ_max]``; the other half
+    measures the window means there. Both directions are averaged (errors averaged, not
+    added in quadrature: the two are not independent). Choosing the point on the data that
+    test it would bias the test: the minimum of noise is low.
+
+    Returns
+    -------
+    dict
+        ``high``/``high_err``: end window at high Γ minus the extremum window (sign flipped
+        for a maximum, so a rise towards the end is positive); ``low``/``low_err``: the same
+        at low Γ; ``gamma_star``: the mean located Γ*.
+    """
+    if kind not in ("min", "max"):
+        raise ValueError(f"kind must be 'min' or 'max', got {kind!r}")
+    sgn = 1.0 if kind == "min" else -1.0
+    g0, g1 = ramp.gamma[0], ramp.gamma[-1]
+    inside = (ramp.gamma >= g0 + edge + half) & (ramp.gamma <= g1 - edge - half)
+    if not inside.any():
+        raise ValueError("the ramp is too short for its end windows and extremum window")
+    rows = np.arange(ramp.y.shape[0])
+    halves = (rows[0::2], rows[1::2])
+    out = {"high": [], "high_err": [], "low": [], "low_err": [], "gamma_star": []}
+    for sel, test in (halves, halves[::-1]):
+        curve = _running_mean(ramp.y[sel].mean(axis=0), ramp._w)
+        idx = np.flatnonzero(inside)
+        gs = float(ramp.gamma[idx[np.argmin(sgn * curve[idx])]])
+        ext = ramp.window(gs - half, gs + half, test)
+        top = ramp.window(g1 - edge, g1, test)
+        low = ramp.window(g0, g0 + edge, test)
+        out["high"].append(sgn * (top[0] - ext[0]))
+        out["high_err"].append(math.hypot(top[1], ext[1]))
+        out["low"].append(sgn * (low[0] - ext[0]))
+        out["low_err"].append(math.hypot(low[1], ext[1]))
+        out["gamma_star"].append(gs)
+    return {k: float(np.mean(v)) for k, v in out.items()}
+
+
+def extremum_shapes(ramp: Ramp, kind: str, delta: float, *, edge: float = 0.6,
+                    half: float = 0.3) -> dict[str, np.ndarray]:
+    """Mean curves for the calibration of an extremum claim, built from the measured one.
+
+    ``flat``: constant; ``falls_then_flat``: the measured curve up to the measured extremum,
+    constant after it (no rise); ``smallest_rise``: the same, then a linear rise after the
+    extremum whose end-window contrast is exactly ``delta`` (sign flipped for a maximum).
+    """
+    sgn = 1.0 if kind == "min" else -1.0
+    f = ramp.mean_curve
+    info = extremum_contrast(ramp, kind, edge=edge, half=half)
+    gs = info["gamma_star"]
+    fe = float(np.interp(gs, ramp.gamma, f))
+    base = np.where(ramp.gamma <= gs, f, fe)
+    ramp_up = np.clip(ramp.gamma - gs, 0.0, None)
+    g1 = ramp.gamma[-1]
+    top = (ramp.gamma >= g1 - edge - 1e-9)
+    ext = np.abs(ramp.gamma - gs) <= half + 1e-9
+    unit = ramp_up[top].mean() - ramp_up[ext].mean()
+    rise = sgn * delta * ramp_up / unit if unit > 0 else np.zeros_like(f)
+    return {"flat": np.full_like(f, f.mean()), "falls_then_flat": base,
+            "smallest_rise": base + rise}
+
+
+# ------------------------------------------------------------------------ calibration
+def calibrate(estimate: Callable[[np.random.Generator, str], tuple[str, float, float]],
+              nulls: Sequence[str], effect: str, *, reps: int = 400,
+              seed: int = 0) -> dict:
+    """Error rates of a verdict by Monte Carlo.
+
+    Parameters
+    ----------
+    estimate : callable
+        ``estimate(rng, truth) -> (verdict, theta, err)``: draws one synthetic data set of
+        the named truth and runs the claim's estimator and decision on it.
+    nulls : sequence of str
+        Truths under which the claim is false (``agrees`` is a false positive).
+    effect : str
+        The truth with the smallest effect the paper's wording allows.
+    reps : int
+        Synthetic data sets per truth.
+
+    Returns
+    -------
+    dict
+        ``false_positive`` (largest rate of ``agrees`` over the nulls),
+        ``false_positive_by_null``, ``power`` (rate of ``agrees`` under ``effect``),
+        ``false_disagree`` (rate of ``disagrees`` under ``effect``), ``reps``.
+    """
+    if reps < 1:
+        raise ValueError(f"reps must be >= 1, got {reps!r}")
+    rng = np.random.default_rng(seed)
+
+    def rates(truth):
+        v = [estimate(rng, truth)[0] for _ in range(reps)]
+        return v.count(AGREES) / reps, v.count(DISAGREES) / reps
+
+    by_null = {t: rates(t)[0] for t in nulls}
+    power, fd = rates(effect)
+    return {"false_positive": max(by_null.values()) if by_null else float("nan"),
+            "false_positive_by_null": by_null, "power": power, "false_disagree": fd,
+            "reps": reps}
+
+
+def fixed_series_noise(runs: Sequence[np.ndarray]) -> tuple[float, float, list[int]]:
+    """Noise of a statistic over independent fixed-Γ runs: pooled standard deviation,
+    mean statistical inefficiency and the run lengths (for :func:`synthetic_runs`)."""
+    runs = [np.asarray(r, float) for r in runs if len(r) > 1]
+    if not runs:
+        return float("nan"), float("nan"), []
+    sd = math.sqrt(np.mean([r.var(ddof=1) for r in runs]))
+    gs = [inefficiency(r) for r in runs]
+    g = float(np.nanmean(gs)) if np.any(np.isfinite(gs)) else 1.0
+    return sd, g, [r.size for r in runs]
+
+
+def synthetic_runs(rng: np.random.Generator, mean: float, sd: float, g: float,
+                   lengths: Sequence[int]) -> list[np.ndarray]:
+    """Independent AR(1) runs of the given lengths with this mean, sd and inefficiency."""
+    return [mean + sd * ar1(rng, n, g)[0] for n in lengths]
+
+
+def runs_mean(runs: Sequence[np.ndarray]) -> tuple[float, float]:
+    """Mean over independent correlated runs (weighted by length) and its error."""
+    return pooled_mean([series_mean(r) for r in runs if len(r)])

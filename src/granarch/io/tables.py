@@ -1,0 +1,69 @@
+"""Tables and JSON files written by the command line and the experiments.
+
+CSV through pandas (``DataFrame.to_csv``): floats are written with Python's shortest
+round-trip repr, so reading a file back gives the same numbers bit for bit. JSON through
+:func:`to_jsonable` (numpy scalars and arrays to plain Python, non-finite floats to
+``null``, dict keys to strings).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["to_jsonable", "write_csv", "write_json"]
+
+
+def to_jsonable(obj):
+    """Convert numpy scalars/arrays, DataFrames and dicts with int keys into JSON-ready
+    objects (non-finite floats become None)."""
+    if isinstance(obj, pd.DataFrame):
+        return to_jsonable(obj.to_dict(orient="list"))
+    if isinstance(obj, pd.Series):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.integer | np.bool_):
+        return obj.item()
+    if isinstance(obj, float | np.floating):
+        v = float(obj)
+        return v if np.isfinite(v) else None
+    if isinstance(obj, os.PathLike):
+        return str(obj)
+    return obj
+
+
+def write_csv(path: str | os.PathLike, table) -> Path:
+    """Write a table as CSV with a header row, creating the folder.
+
+    Parameters
+    ----------
+    path : path-like
+    table : pandas.DataFrame or dict of equal-length columns
+        Written without the index.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    path = Path(path)
+    df = table if isinstance(table, pd.DataFrame) else pd.DataFrame(dict(table))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(path, index=False)
+    return path
+
+
+def write_json(path: str | os.PathLike, obj, *, indent: int = 2) -> Path:
+    """Write ``to_jsonable(obj)`` as JSON, creating the folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(to_jsonable(obj), indent=indent))
+    return path

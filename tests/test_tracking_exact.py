@@ -1,0 +1,96 @@
+"""The exact skip of the support rules changes nothing: the same supports after every chunk,
+the same settle steps and the same positions, bit for bit, as the full rules applied to every
+disk every step (the debug switch :func:`granarch.engine.kernel.exact_every_step`).
+
+The skip restarts from a full check at every call of the time loop, so the runs below use
+both short calls (compared every 100 steps) and the long calls of ``settle`` and ``tap``
+(whose settle steps depend on every step's outcome over the whole rest window).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import granarch as ga
+from granarch.engine import kernel as K
+
+
+def _same(a: ga.Simulation, b: ga.Simulation, what: str) -> None:
+    assert np.array_equal(a.left, b.left), f"left differs {what}"
+    assert np.array_equal(a.right, b.right), f"right differs {what}"
+    assert np.array_equal(a.positions, b.positions), f"positions differ {what}"
+    assert np.array_equal(a.velocities, b.velocities), f"velocities differ {what}"
+    # step, rest clock, rebuilds, error, disks changed in the last step
+    assert np.array_equal(a._istate, b._istate), f"step counters differ {what}"
+
+
+def _exact(method, *args, **kwargs):
+    with K.exact_every_step():
+        return method(*args, **kwargs)
+
+
+def test_switch_runs_the_full_rules():
+    """The switch replaces the time loop inside its block only, and a short fall onto the
+    base gives the same supports either way."""
+    compiled = K.run_steps
+    sim0 = ga.random_initial(10, 4.0, 6.0, seed=2)
+    sim, ref = sim0.copy(), sim0.copy()
+    with K.exact_every_step():
+        assert K.run_steps is not compiled
+        ref.run(40_000)
+    assert K.run_steps is compiled
+    sim.run(40_000)
+    _same(sim, ref, "after 40 000 steps")
+    assert (sim.left != -2).any()  # some disk landed: the rules had work to do
+
+
+@pytest.mark.slow
+def test_deposition_and_taps_are_bit_identical():
+    """A 100-disk bed falls, lands and settles (compared every 100 steps), then is deposited
+    with ``settle`` and tapped at three accelerations including the paper's largest."""
+    a0 = ga.random_initial(100, 6.0, 40.0, seed=5)
+    a, b = a0.copy(), a0.copy()  # copies: the same Verlet list
+    landed = False
+    for _ in range(1200):  # 120 000 steps: fall, landing, most of the settling
+        a.run(100)
+        _exact(b.run, 100)
+        _same(a, b, f"after {a.step_count} steps")
+        landed = landed or (a.left >= 0).sum() > 50
+    assert landed, "the bed never formed: nothing was compared on a packed bed"
+    ra = a.settle()
+    rb = _exact(b.settle)
+    assert ra.steps == rb.steps
+    _same(a, b, "after settle")
+    assert (a.left != -2).sum() > 80  # a supported bed
+    for gamma in (0.71, 2.5, 4.99):
+        ta = a.tap(gamma)
+        tb = _exact(b.tap, gamma)
+        assert ta.lift_steps == tb.lift_steps
+        assert ta.settle.steps == tb.settle.steps, f"settle steps differ at Gamma {gamma}"
+        _same(a, b, f"after the tap at Gamma {gamma}")
+        # short calls on the tapped bed as it rests
+        for _ in range(20):
+            a.run(100)
+            _exact(b.run, 100)
+            _same(a, b, f"after {a.step_count} steps (Gamma {gamma})")
+
+
+@pytest.mark.slow
+def test_polydisperse_bed_and_two_threads_are_bit_identical():
+    """Unequal disks (the contact points move with the radii) and the two-thread path, which
+    rechecks after the parallel force pass."""
+    rng = np.random.default_rng(7)
+    radii = rng.uniform(0.4, 0.6, 80)
+    a0 = ga.random_initial(80, 6.0, 40.0, seed=7, radii=radii)
+    a, b = a0.copy(), a0.copy()
+    a.threads = b.threads = 2
+    for _ in range(10):
+        a.run(12_000)
+        _exact(b.run, 12_000)
+        _same(a, b, f"after {a.step_count} steps")
+    ra = a.settle()
+    rb = _exact(b.settle)
+    assert ra.steps == rb.steps
+    _same(a, b, "after settle")
+    assert (a.left != -2).sum() > 60

@@ -1,0 +1,171 @@
+"""Verdicts that can fail: each decision gives each of agrees / disagrees / inconclusive on
+data made to give it, and the Monte-Carlo calibration finds the error rates it must.
+
+The synthetic ramps mimic the standard run: 2 beds, ΔΓ = 0.0134 up to 6.4, noise σ with
+inefficiency g along the ramp.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from granarch.experiments.reproduce.claims import Claim, _fmt, claims_table
+from granarch.experiments.reproduce.data import ReproData
+from granarch.experiments.reproduce.verdicts import (
+    AGREES,
+    DISAGREES,
+    INCONCLUSIVE,
+    Ramp,
+    calibrate,
+    decide_effect,
+    decide_equivalent,
+    extremum_contrast,
+    extremum_shapes,
+)
+
+GAMMA = np.arange(0, 478) * 0.0134
+
+
+def _ramp(curve, sigma=0.003, g=3.0, beds=2, seed=0) -> Ramp:
+    rng = np.random.default_rng(seed)
+    r = Ramp(GAMMA, np.zeros((beds, GAMMA.size)))
+    r.sigma = np.full(GAMMA.size, sigma)
+    r.g = g
+    return r.synthetic(rng, curve)
+
+
+def _falls(rise=0.0):
+    """0.84 at Γ = 0 falling to 0.80 at Γ = 3.5, then rising linearly by ``rise``."""
+    f = 0.84 - 0.04 * np.clip(GAMMA / 3.5, 0, 1)
+    return f + rise * np.clip((GAMMA - 3.5) / (GAMMA[-1] - 3.5), 0, None)
+
+
+def test_decide_effect_three_ways_and_input():
+    assert decide_effect(1.0, 0.1, 0.5) == AGREES
+    assert decide_effect(0.0, 0.1, 0.5) == DISAGREES  # excludes an effect of 0.5
+    assert decide_effect(0.1, 0.2, 0.5) == INCONCLUSIVE
+    assert decide_effect(float("nan"), 0.1, 0.5) == INCONCLUSIVE
+    assert decide_effect(1.0, float("nan"), 0.5) == INCONCLUSIVE
+    with pytest.raises(ValueError, match="delta"):
+        decide_effect(1.0, 0.1, 0.0)
+
+
+def test_decide_equivalent_three_ways():
+    assert decide_equivalent(3.48, 0.01, 3.5, 0.1) == AGREES
+    assert decide_equivalent(3.33, 0.012, 3.5, 0.1) == DISAGREES  # the old "agrees" case
+    assert decide_equivalent(3.45, 0.05, 3.5, 0.1) == INCONCLUSIVE
+    assert decide_equivalent(3.5, float("nan"), 3.5, 0.1) == INCONCLUSIVE
+    with pytest.raises(ValueError, match="tol"):
+        decide_equivalent(3.5, 0.1, 3.5, 0.0)
+
+
+def test_ramp_noise_is_measured_from_bed_differences():
+    r = _ramp(_falls(), sigma=0.004, g=3.0, seed=1)
+    fresh = Ramp(r.gamma, r.y)  # re-measure from the data alone
+    assert np.median(fresh.sigma) == pytest.approx(0.004, rel=0.2)
+    assert fresh.g == pytest.approx(3.0, rel=0.35)
+    with pytest.raises(ValueError, match="two independent beds"):
+        Ramp(GAMMA, np.zeros((1, GAMMA.size)))
+
+
+def test_extremum_contrast_locates_on_other_beds_and_measures_the_rise():
+    r = _ramp(_falls(rise=0.01), sigma=0.001, seed=2)
+    i = extremum_contrast(Ramp(r.gamma, r.y), "min")
+    assert abs(i["gamma_star"] - 3.5) < 0.7
+    assert i["high"] == pytest.approx(0.01 * 0.93, abs=0.003)  # window means, not endpoints
+    assert i["low"] > 0.03
+    j = extremum_contrast(Ramp(r.gamma, -r.y), "max")
+    assert j["high"] == pytest.approx(i["high"]) and j["low"] == pytest.approx(i["low"])
+
+
+def _extremum_verdict(r: Ramp, delta: float) -> str:
+    i = extremum_contrast(Ramp(r.gamma, r.y), "min")
+    if i["low"] < -2 * i["low_err"]:
+        return DISAGREES
+    if i["high"] > 2 * i["high_err"] and i["low"] > 2 * i["low_err"]:
+        return AGREES
+    v = decide_effect(i["high"], i["high_err"], delta)
+    return INCONCLUSIVE if v == AGREES else v
+
+
+def test_extremum_verdict_gives_each_outcome():
+    assert _extremum_verdict(_ramp(_falls(rise=0.01), 0.001, seed=3), 0.004) == AGREES
+    assert _extremum_verdict(_ramp(_falls(rise=0.0), 0.001, seed=3), 0.004) == DISAGREES
+    assert _extremum_verdict(_ramp(_falls(rise=0.004), 0.01, seed=3), 0.004) == INCONCLUSIVE
+    rising = _ramp(0.80 + 0.01 * GAMMA, 0.001, seed=3)
+    assert _extremum_verdict(rising, 0.004) == DISAGREES  # no fall from low Γ at all
+
+
+def test_the_old_biased_test_is_gone():
+    """Picking the minimum of noise and testing the rise from that same point says
+    'agrees' on a flat curve about a third of the time (the bug this replaces); the
+    cross-fitted test stays below 5 %."""
+    rng = np.random.default_rng(5)
+    old = new = 0
+    reps = 150
+    base = _ramp(np.zeros(GAMMA.size), 0.003, g=1.0)
+    for _ in range(reps):
+        r = base.synthetic(rng, np.full(GAMMA.size, 0.8))
+        y = r.y.mean(axis=0)
+        i = int(np.argmin(y))
+        e = 0.003 / math.sqrt(2)
+        if 0 < i < y.size - 1 and y[0] - y[i] > 2 * math.hypot(e, e) \
+                and y[-1] - y[i] > 2 * math.hypot(e, e):
+            old += 1
+        new += _extremum_verdict(Ramp(r.gamma, r.y), 0.001) == AGREES
+    assert old / reps > 0.15
+    assert new / reps < 0.05
+
+
+def test_calibration_of_the_extremum_claim_meets_its_targets():
+    """False positive <= 5 % with no rise (flat; falls then flat), power >= 80 % for the
+    smallest rise at a noise level where the rise is 8 error bars."""
+    measured = _ramp(_falls(rise=0.005), sigma=0.002, g=3.0, seed=6)
+    r = Ramp(measured.gamma, measured.y)
+    delta = 0.004
+    shapes = extremum_shapes(r, "min", delta)
+
+    def estimate(rng, truth):
+        syn = r.synthetic(rng, shapes[truth])
+        return _extremum_verdict(syn, delta), 0.0, 0.0
+
+    cal = calibrate(estimate, ("flat", "falls_then_flat"), "smallest_rise", reps=150, seed=1)
+    assert cal["false_positive"] <= 0.06
+    assert cal["power"] >= 0.8
+    assert cal["false_disagree"] <= 0.06
+
+
+def test_calibrate_checks_reps():
+    with pytest.raises(ValueError, match="reps"):
+        calibrate(lambda rng, t: (AGREES, 0, 0), ("a",), "b", reps=0)
+
+
+def test_an_unreliable_disagreement_becomes_inconclusive_and_low_power_is_said():
+    c = Claim("x", "x", "x", "x", theta=0.0, err=1.0, delta=0.5, verdict=DISAGREES,
+              estimate=lambda rng, truth: (DISAGREES, 0.0, 1.0), nulls=("none",),
+              effect="smallest")
+    c.calibrate(reps=20)
+    assert c.verdict == INCONCLUSIVE and "100%" in c.note
+    c = Claim("y", "y", "y", "y", theta=0.0, err=1.0, delta=0.5, verdict=INCONCLUSIVE,
+              estimate=lambda rng, truth: (INCONCLUSIVE, 0.0, 1.0), nulls=("none",),
+              effect="smallest")
+    c.calibrate(reps=20)
+    assert c.verdict == INCONCLUSIVE and "power 0.00" in c.note
+
+
+def test_format_never_prints_minus_zero():
+    assert _fmt(-0.0001, 0.026) == "0.000 ± 0.026"
+    assert _fmt(-0.162, 0.01) == "-0.162 ± 0.010"
+    assert _fmt(float("nan")) == "n/a"
+
+
+def test_claims_table_without_data_is_all_inconclusive():
+    import pandas as pd
+
+    data = ReproData(taps=pd.DataFrame(), ramps={}, fixed={}, confs={}, burn=0)
+    rows = claims_table(data, calibrate_reps=0)
+    assert len(rows) >= 9 and all(c.verdict == INCONCLUSIVE for c in rows)
+    assert all("not measured" in c.measured for c in rows)
