@@ -180,7 +180,7 @@ def test_deposit_tap_analyze_export_resume(tmp_path, capsys):
     assert main(["export", str(run), "--tap", "7", "-q", "-o", str(tmp_path / "ex2")]) == 2
 
 
-def test_anneal_fixed_with_start_and_figures(tmp_path):
+def test_anneal_fixed_with_start_and_figures(tmp_path, capsys):
     cfg = _config(tmp_path)
     ramp = tmp_path / "ramp.h5"
     assert main(["anneal", cfg, "-q", "-o", str(ramp)]) == 0
@@ -195,6 +195,12 @@ def test_anneal_fixed_with_start_and_figures(tmp_path):
     assert main(["figures", str(ramp), str(fixed), "-q", "-o", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
     assert {"fig3_structure.png", "fig4_arches_per_disk.pdf", "fig7_static_criteria.png"} <= names
+    # a fixed-Γ archive alone: the ramp figures are skipped, and the command says why
+    capsys.readouterr()
+    assert main(["figures", str(fixed), "-o", str(tmp_path / "figs-fixed")]) == 0
+    said = capsys.readouterr().out
+    assert "skipped fig3_structure" in said and "granarch anneal" in said
+    assert "fig3_structure.png" not in {p.name for p in (tmp_path / "figs-fixed").iterdir()}
 
 
 def test_ensemble_serial(tmp_path):

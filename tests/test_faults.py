@@ -259,7 +259,7 @@ def tiny_ref(tmp_path_factory):
 
 
 def test_a_run_killed_inside_an_append_resumes_bit_identically(tmp_path, tiny_ref):
-    # a kill point in the middle of the 9 appends of the tiny run (each has ~35 events)
+    # a kill point among the 9 appends of the tiny run (~34 file operations each)
     rng = np.random.default_rng(5)
     done = _killed_run_resumes(tmp_path, tiny_ref, int(rng.integers(60, 200)))
     assert 0 <= done < 9
@@ -268,7 +268,7 @@ def test_a_run_killed_inside_an_append_resumes_bit_identically(tmp_path, tiny_re
 @pytest.mark.slow
 def test_runs_killed_at_many_points_resume_bit_identically(tmp_path, tiny_ref):
     rng = np.random.default_rng(6)
-    points = sorted(int(k) for k in rng.integers(1, 600, size=6))  # ~650 in the run
+    points = sorted(int(k) for k in rng.integers(1, 300, size=6))  # ~310 in the run
     done = [_killed_run_resumes(tmp_path, tiny_ref, k) for k in points]
     assert len(done) == 6
     print(f"real runs killed at events {points}: {done} taps kept, all resumed")

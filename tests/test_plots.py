@@ -192,3 +192,17 @@ def test_snapshot_colour_scale_can_be_shared():
     ax = plot_snapshot({**fd.snapshot_data(_hand_built_arch()), "size_max": 6})
     seg = [c for c in ax.collections if isinstance(c, LineCollection)][0]
     assert seg.norm.boundaries[-1] == 6.5
+
+
+def test_collect_says_which_figures_it_skips_and_why():
+    """A set of archives without a ramp (fixed-Γ runs only) or without configurations at the
+    paper's two Γ: each missing figure is named with its reason, none is drawn."""
+    from granarch.plots import build_figures
+
+    d = fd.collect([])
+    assert set(d["skipped"]) == {"fig2_snapshots", "fig3_structure", "fig4_arches_per_disk",
+                                 "fig5_size_distribution", "fig6_spans",
+                                 "fig7_static_criteria"}
+    assert "granarch anneal" in d["skipped"]["fig3_structure"]
+    assert "0.71" in d["skipped"]["fig5_size_distribution"]
+    assert build_figures(d) == {}

@@ -268,6 +268,11 @@ def _zs_vs_z(z: Ramp, zs: Ramp) -> list[Claim]:
     out = []
     edges = np.arange(0.0, z.gamma[-1] + 1e-9, EDGE)
     wins = [(a, min(a + EDGE, z.gamma[-1])) for a in edges if a < z.gamma[-1] - 1e-9]
+    # only windows that hold taps (a coarse ramp leaves some empty)
+    wins = [(lo, hi) for lo, hi in wins
+            if np.any((z.gamma >= lo - 1e-9) & (z.gamma <= hi + 1e-9))]
+    if not wins:
+        raise ValueError("no Γ window holds a tap")
     gap_curve = z.mean_curve - zs.mean_curve
 
     def gaps(R):
