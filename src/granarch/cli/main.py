@@ -470,7 +470,6 @@ def cmd_analyze(args) -> int:
     if not any(len(t) for t in tables):
         raise UsageError("no finished taps in " + ", ".join(map(str, paths)))
     agg = pd.DataFrame(aggregate(paths))
-    err = "err" if any(c.endswith("_err") for c in agg.columns) else "sem"
     stats = ("z_mean", "z_support_direct", "z_support_eq1", "phi_bulk", "arches_per_disk")
     if not args.quiet:
         print(f"{'branch':>12} {'Γ [g]':>7} {'taps':>5} " +
@@ -478,7 +477,7 @@ def cmd_analyze(args) -> int:
         for _, r in agg.iterrows():
             cells = []
             for s in stats:
-                m, e = r[f"{s}_mean"], r[f"{s}_{err}"]
+                m, e = r[f"{s}_mean"], r[f"{s}_err"]
                 cells.append(f"{m:10.4f} ± {e:7.4f}" if np.isfinite(e) else f"{m:20.4f}")
             print(f"{r['branch']:>12} {r['gamma']:7.4g} {int(r['n_taps']):5d} "
                   + " ".join(f"{c:>20}" for c in cells))
