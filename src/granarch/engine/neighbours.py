@@ -10,9 +10,25 @@ old list to the new one, so contact history survives rebuilds.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..jit import jit
+
+__all__ = ["VerletList", "build_verlet"]
+
+
+class VerletList(NamedTuple):
+    """The Verlet list in CSR form with the pair history (see :func:`build_verlet`)."""
+
+    start: np.ndarray  #: (N+1,) int64: row starts of the half list
+    j: np.ndarray  #: (M,) int64: partner ``j > i`` of each pair
+    zeta: np.ndarray  #: (M,) float: shear displacement of each pair [d]
+    t0: np.ndarray  #: (M,) int64: step at which the contact began (-1: not in contact)
+    full_start: np.ndarray  #: (N+1,) int32: row starts of the symmetric list
+    full_j: np.ndarray  #: (2M,) int32: every partner of ``i``, both ways
+    full_p: np.ndarray  #: (2M,) int32: the pair of each entry in the half list
 
 
 @jit
@@ -33,18 +49,12 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
 
     Returns
     -------
-    start : (N+1,) int64
-    nbr : (M,) int64
-    zeta : (M,) float64
-    t0 : (M,) int64
-    full_start : (N+1,) int32
-    full_j : (2M,) int32
-    full_p : (2M,) int32
-        The same pairs as a symmetric list (every partner of ``i``, both ways), each entry
-        pointing to its pair ``p`` in the half list: the support protocol searches the
-        contacts of one disk there (32-bit: only the few disks that search read it, each
-        from a cold cache line; half the bytes is 10 % of the protocol's time at 131072
-        disks, measured).
+    VerletList
+        The half list (``start``, ``j``, ``zeta``, ``t0``) and the same pairs as a symmetric
+        list (``full_*``: every partner of ``i``, both ways), each entry pointing to its pair
+        ``p`` in the half list: the support protocol searches the contacts of one disk there
+        (32-bit: only the few disks that search read it, each from a cold cache line; half
+        the bytes is 10 % of the protocol's time at 131072 disks, measured).
     """
     n = pos.shape[0]
     rmax = 0.0
@@ -159,4 +169,4 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
             full_j[fill[j]] = i
             full_p[fill[j]] = p
             fill[j] += 1
-    return start, nbr, zeta, t0, full_start, full_j, full_p
+    return VerletList(start, nbr, zeta, t0, full_start, full_j, full_p)

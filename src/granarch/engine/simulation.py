@@ -19,9 +19,9 @@ import numpy as np
 from . import kernel as K
 from .geometry import overlapping_pairs, wall_contacts
 from .interrupt import deferred_sigint
+from .neighbours import VerletList
 from .params import Box, ContactParams
-
-TAP_OMEGA = 2.0  # w = 2 sqrt(g/d), Sec. IV
+from .runparams import TAP_LAWS, TAP_OMEGA, RunParams, run_params
 
 
 class SimulationError(RuntimeError):
@@ -60,7 +60,8 @@ def _copy_state(v):
     if isinstance(v, np.ndarray):
         return v.copy()
     if isinstance(v, tuple) and v and all(isinstance(a, np.ndarray) for a in v):
-        return tuple(a.copy() for a in v)
+        return type(v)(*(a.copy() for a in v)) if hasattr(v, "_fields") else tuple(
+            a.copy() for a in v)
     return v
 
 
@@ -309,29 +310,29 @@ class Simulation:
         self._left = np.full(n, -2, np.int64)
         self._right = np.full(n, -2, np.int64)
         self._istate = np.zeros(7, np.int64)
-        self._nb = (np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0),
-                    np.zeros(0, np.int64))  # replaced by the 7 arrays of build_verlet
+        i0, i32 = np.zeros(0, np.int64), np.zeros(0, np.int32)
+        self._nb = VerletList(np.zeros(n + 1, np.int64), i0, np.zeros(0), i0,
+                              np.zeros(n + 1, np.int32), i32, i32)  # no pairs yet
+        self._fstate = np.array([self.skin])
         self._rebuild()
 
     def _rebuild(self) -> None:
+        """A new Verlet list at the current positions (the pair history carried over)."""
         with deferred_sigint():
-            skin = K.choose_skin(self._vel, self.skin, self.adaptive_skin)
-            self._nb = K.build_verlet(self._pos, self._radius, skin, *self._nb[:4])
-        self._fstate = np.array([skin])  # skin of the list in hand
-        self._ref[:] = self._pos
-        self._istate[2] += 1
+            self._nb = K.rebuild_list(self._pos, self._vel, self._radius, self._ref,
+                                      VerletList(*self._nb), self._istate, self._fstate,
+                                      self.skin, self.adaptive_skin)
 
-    def _fpar(self, amp: float = 0.0) -> np.ndarray:
+    def _run_params(self, track: bool, stop: bool, amp: float = 0.0, tap0: int = -1,
+                    tap1: int = -2, rebuild: bool = False, law: str = "sine") -> RunParams:
         p, b = self.params, self.box
-        return np.array([self.dt, self.gravity, p.kn, p.gamma_n, p.ks, p.gamma_s, p.mu,
-                         b.width, b.base_y, b.ceiling, self.skin, amp, TAP_OMEGA,
-                         self.air_speed])
-
-    def _ipar(self, track: bool, stop: bool, tap0: int = -1, tap1: int = -2,
-              rebuild: bool = False) -> np.ndarray:
-        b = self.box
-        return np.array([b.has_base, b.has_left, b.has_right, track, stop, self.settle_window,
-                         tap0, tap1, rebuild, self.threads, self.adaptive_skin], np.int64)
+        return run_params(dt=self.dt, g=self.gravity, kn=p.kn, gn=p.gamma_n, ks=p.ks,
+                          gs=p.gamma_s, mu=p.mu, width=b.width, base_y=b.base_y,
+                          ceiling=b.ceiling, skin=self.skin, amp=amp, omega=TAP_OMEGA,
+                          air_speed=self.air_speed, has_base=b.has_base, has_left=b.has_left,
+                          has_right=b.has_right, track=track, stop=stop, rebuild=rebuild,
+                          adapt=self.adaptive_skin, window=self.settle_window, tap0=tap0,
+                          tap1=tap1, threads=self.threads, law=law)
 
     def _first_forces(self) -> None:
         # dt_hist = 0: evaluating forces of a new state must not integrate shear history
@@ -341,8 +342,8 @@ class Simulation:
     def _first_forces_kernel(self) -> None:
         K.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
                          self._radius, *self._nb[:4], self._wall_zeta, self._wall_t0,
-                         self._istate[0], 0.0, self._fpar(),
-                         self._ipar(self.track_supports, False), self.box.base_y, 0.0)
+                         self._istate[0], 0.0, self._run_params(self.track_supports, False),
+                         self.box.base_y, 0.0)
 
     # ------------------------------------------------------------------ state
     @property
@@ -445,26 +446,27 @@ class Simulation:
 
     # ------------------------------------------------------------------ running
     def _kernel(self, nsteps: int, *, track: bool, stop: bool, amp: float = 0.0,
-                tap0: int = -1, tap1: int = -2, rebuild: bool = False) -> int:
+                tap0: int = -1, tap1: int = -2, rebuild: bool = False,
+                law: str = "sine") -> int:
         t = self.threads
         if not isinstance(t, numbers.Integral) or isinstance(t, bool) or t < 1:
             raise ValueError(f"threads must be an integer >= 1, got {t!r}")
         if t > 1:
             numba.set_num_threads(min(int(t), numba.config.NUMBA_NUM_THREADS))
+        p = self._run_params(track, stop, amp, tap0, tap1, rebuild, law)
         # Ctrl-C waits for the chunk to end: raised inside the compiled call it would come
         # out as a SystemError with the arrays half updated
         with deferred_sigint():
-            out = K.run_steps(self._pos, self._vel, self._omega, self._force, self._torque,
-                              self._radius, self._inv_mass, self._inv_inertia, self._ref,
-                              *self._nb, self._wall_zeta, self._wall_t0, self._left,
-                              self._right, self._istate, self._fstate,
-                              self._fpar(amp), self._ipar(track, stop, tap0, tap1, rebuild),
-                              int(nsteps))
-            self._nb = out[:7]
-        self._raise_on_error(amp, tap0, tap1)
-        return int(out[7])
+            self._nb, done = K.run_steps(self._pos, self._vel, self._omega, self._force,
+                                         self._torque, self._radius, self._inv_mass,
+                                         self._inv_inertia, self._ref, VerletList(*self._nb),
+                                         self._wall_zeta, self._wall_t0, self._left,
+                                         self._right, self._istate, self._fstate, p,
+                                         int(nsteps))
+        self._raise_on_error(p)
+        return int(done)
 
-    def _raise_on_error(self, amp: float = 0.0, tap0: int = -1, tap1: int = -2) -> None:
+    def _raise_on_error(self, p: RunParams) -> None:
         code, disk, step = (int(v) for v in self._istate[3:6])
         if code == K.ERR_NONE:
             return
@@ -479,7 +481,7 @@ class Simulation:
                 "(time step too large for the contact law, or bad input)")
         b = self.box
         # where base and walls were at that step (they move together during a lift)
-        lift = amp * math.sin(TAP_OMEGA * (step - tap0) * self.dt) if tap0 <= step <= tap1 else 0.0
+        lift = K.wall_motion(step, p)[0]
         base = b.base_y + lift
         side = []
         if b.has_left:
@@ -570,25 +572,46 @@ class Simulation:
                             self.unsupported())
 
     @_all_or_nothing
-    def lift(self, gamma: float, *, progress: Callable[[int], None] | None = None) -> int:
-        """Move base and walls up and down along half a sine period, ``y = A sin(w t)`` for
-        ``0 <= t <= pi/w``, ``w = 2 sqrt(g/d)``, ``Gamma = A w^2`` [g]; returns steps run."""
+    def lift(self, gamma: float, *, law: str = "sine",
+             progress: Callable[[int], None] | None = None) -> int:
+        """Move base and walls up and back down with peak acceleration ``gamma`` [g].
+
+        Parameters
+        ----------
+        gamma : float
+            Γ = A w² [g], ``w = 2 sqrt(g/d)``.
+        law : {"sine", "cosine"}
+            ``"sine"`` (the paper's): half a sine period, ``y = A sin(w t)`` for
+            ``0 <= t <= pi/w`` (the base starts with velocity ``A w``); ``"cosine"``:
+            ``y = A (1 - cos(w t))`` for ``0 <= t <= 2 pi/w`` (starts and ends at rest).
+        progress : callable, optional
+            Called with the steps done.
+
+        Returns
+        -------
+        int
+            Steps run.
+        """
         gamma = _real("gamma", gamma)
+        if law not in TAP_LAWS:
+            raise ValueError(f"law: unknown tap law {law!r}; allowed: {', '.join(TAP_LAWS)}")
         amp = gamma / TAP_OMEGA**2
-        nsteps = int(round(math.pi / TAP_OMEGA / self.dt))
+        period = math.pi if law == "sine" else 2.0 * math.pi
+        nsteps = int(round(period / TAP_OMEGA / self.dt))
         tap0 = int(self._istate[0])
         # a rebuild at every tap makes a resumed run repeat the uninterrupted one bit for bit
         k = self._kernel(nsteps, track=self.track_supports, stop=False, amp=amp, tap0=tap0,
-                         tap1=tap0 + nsteps, rebuild=True)
+                         tap1=tap0 + nsteps, rebuild=True, law=law)
         if progress is not None:
             progress(k)
         return k
 
     @_all_or_nothing
     def tap(self, gamma: float, *, settle: bool = True, max_time: float = 200.0,
-            progress: Callable[[int], None] | None = None) -> TapReport:
-        """One tap of the paper's protocol: the half-sine lift at peak acceleration
-        ``gamma`` [g], then (``settle=True``) settling to rest.
+            law: str = "sine", progress: Callable[[int], None] | None = None) -> TapReport:
+        """One tap of the paper's protocol: the lift at peak acceleration ``gamma`` [g]
+        (:meth:`lift`; ``law="sine"`` is the paper's half sine), then (``settle=True``)
+        settling to rest (:meth:`settle`, at most ``max_time`` [sqrt(d/g)]).
 
         Returns
         -------
@@ -603,7 +626,7 @@ class Simulation:
         gamma = _real("gamma", gamma)
         max_time = _real("max_time", max_time, positive=True)
         t_wall = _time.perf_counter()
-        lift_steps = self.lift(gamma, progress=progress)
+        lift_steps = self.lift(gamma, law=law, progress=progress)
         if settle and self.track_supports:
             self._istate[1] = 0  # the rest clock starts when the base is back at rest
             rep = self.settle(max_time, progress=progress)

@@ -141,7 +141,8 @@ def _tap_loop(path: Path, cfg: RunConfig, sim: Simulation,
         for k in range(first, len(schedule)):
             gamma, branch, cycle = schedule[k]
             bar.set_postfix_str(f"Γ={gamma:.4g} {branch}")
-            rep = sim.tap(gamma, max_time=cfg.integration.max_settle_time)
+            rep = sim.tap(gamma, max_time=cfg.integration.max_settle_time,
+                          law=cfg.protocol.tap_law)
             row, arrays = _measure(sim, k, gamma, branch, cycle, rep)
             A.append_tap(path, cfg, row, arrays, sim.state_dict())
             bar.update(1)

@@ -25,6 +25,7 @@ from typing import Any
 import tomli_w
 
 from ..engine.params import Box, ContactParams, ParameterError, param, specs, validate
+from ..engine.runparams import TAP_LAWS
 
 __all__ = [
     "BedConfig",
@@ -149,6 +150,10 @@ class ProtocolConfig:
     start : str
         ``"deposit"`` (a new deposition from the random initial state) or the path of a
         run archive whose last finished tap is the starting state (fixed-Γ runs only).
+    tap_law : {"sine", "cosine"}
+        The lift of each tap (:meth:`granarch.Simulation.lift`). Paper: ``"sine"``, half a
+        period of ``A sin(w t)``; ``"cosine"``: one period of ``A (1 - cos(w t))``, which
+        starts without the velocity jump.
     """
 
     kind: str = param("anneal", "1", kind="choice", choices=PROTOCOL_KINDS)
@@ -158,6 +163,7 @@ class ProtocolConfig:
     gamma: float = param(0.71, "g", lo=0)
     taps: int = param(1000, "1", kind="integer", lo=1)
     start: str = param("deposit", "1", kind="text")
+    tap_law: str = param("sine", "1", kind="choice", choices=TAP_LAWS)
 
     def __post_init__(self) -> None:
         _validated(self, "protocol")

@@ -36,12 +36,10 @@ import math
 
 import numpy as np
 
-from ..jit import jit
+from ..jit import U, jit
 from .geometry import contact_point, stable_on_disks, stable_on_wall_and_disk
 
-# unsigned indices in the hot loop: no negative-index wrap-around (see engine/kernel.py)
-U = np.uint64
-ONE = np.uint64(1)
+ONE = U(1)  # unsigned indices in the hot loop (see granarch.jit.U)
 
 UNDEFINED = -2
 WALL = -1

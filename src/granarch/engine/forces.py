@@ -1,0 +1,289 @@
+"""Contact forces: the paper's contact law (:func:`~granarch.engine.contact.contact_force`)
+summed over the pairs of the half Verlet list and the walls, on one thread or several.
+
+Every function here reads positions and velocities and writes forces, torques and the
+contact history (shear displacement ``zeta`` and start step ``t0`` of each pair and of each
+disk's wall contacts); the time loop (:mod:`granarch.engine.kernel`) calls them once per
+step. The walls are the base (at ``wall_y``, moving with velocity ``wall_v`` during a tap)
+and the two side walls at x = 0 and x = width, all of infinite mass and diameter.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ..jit import U, jit
+from .contact import contact_force
+
+__all__ = ["compute_forces", "compute_forces_parallel", "force_rows", "partition",
+           "wall_candidates"]
+
+
+@jit
+def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_left,
+                    has_right):
+    """Disks within ``margin`` [d] of a present wall (base at rest at ``base_y``), or with
+    wall history to clear, in increasing order: the only disks the wall loop must visit
+    until the disks have moved ``margin`` (the caller rebuilds the list before that)."""
+    n = pos.shape[0]
+    keep = np.empty(n, np.int64)
+    m = 0
+    for i in range(U(0), U(n)):
+        x = pos[i, 0]
+        ri = radius[i]
+        if ((has_base and pos[i, 1] - ri - base_y < margin) or (has_left and x - ri < margin)
+                or (has_right and width - x - ri < margin)
+                or ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
+            keep[m] = i
+            m += 1
+    return keep[:m].copy()
+
+
+@jit
+def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
+                inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
+                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v):
+    """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
+    in rows ``lo:hi`` of the half Verlet list (gravity excluded).
+
+    The walls act on the disks ``wall_list[wl_lo:wl_hi]`` (which must hold every disk of
+    ``lo:hi`` that may touch a wall), or on every disk of ``lo:hi`` when ``wl_lo < 0``.
+
+    The reaction on a partner ``j >= hi`` (another thread's disk) goes to ``cross[p]``
+    instead of ``force[j]``, so threads never write the same disk; ``cross=None`` (one
+    thread) compiles a version without that test.
+
+    With ``inv_mass`` given (one thread only) the second half kick of velocity-Verlet is done
+    here too, row by row: partners are later rows (``j > i``), so when row ``i`` ends no other
+    contact can add to ``force[i]`` and nothing later reads disk ``i``; the result is the same
+    as a separate kick, bit for bit, without a second pass over the disks (which at large N
+    comes from main memory). ``inv_mass=None`` compiles a version without it.
+
+    With ``zero`` the forces of disks ``lo:hi`` are set to zero first; without, the caller
+    has zeroed every disk (blocks of rows run one after the other add to later blocks).
+
+    ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
+    loop, 0 for the first evaluation of a new state). Updates the pair and wall history
+    (shear displacement, contact start step) in place.
+    """
+    kn = p.kn
+    gn = p.gn
+    ks = p.ks
+    gs = p.gs
+    mu = p.mu
+    width = p.width
+    half = 0.5 * p.dt
+    has_base = p.has_base
+    has_left = p.has_left
+    has_right = p.has_right
+    one = U(1)
+    ulo = U(lo)
+    uhi = U(hi)
+    if zero:
+        for i in range(ulo, uhi):
+            force[i, 0] = 0.0
+            force[i, 1] = 0.0
+            torque[i] = 0.0
+    # walls first and in their own loop: inside the pair loop their code slows the pairs
+    # (measured), and the fused kick needs each disk's force complete at the end of its row
+    if has_base or has_left or has_right:
+        ylo = wall_y if has_base else -np.inf
+        xlo = 0.0 if has_left else -np.inf
+        xhi = width if has_right else np.inf
+        use_list = wl_lo >= 0
+        k0 = U(wl_lo) if use_list else ulo
+        k1 = U(wl_hi) if use_list else uhi
+        for k in range(k0, k1):
+            i = U(wall_list[k]) if use_list else k
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            ri = radius[i]
+            # one branch: in contact now or in the last step (history to drop)
+            if not ((yi - ri < ylo) | (xi - ri < xlo) | (xi + ri > xhi)
+                    | ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
+                continue
+            vxi = vel[i, 0]
+            vyi = vel[i, 1]
+            wi = omega[i]
+            fxi = 0.0
+            fyi = 0.0
+            ti = 0.0
+            # infinite mass and diameter, same contact law; normal n points into the disk,
+            # (tx, ty) is the tangent along which vt is measured
+            for w in range(3):  # base, left wall, right wall
+                if w == 0:
+                    if not has_base:
+                        continue
+                    ov = ri - (yi - wall_y)
+                    vn = vyi - wall_v
+                    vt = -vxi - ri * wi
+                    nx, ny, tx, ty = 0.0, 1.0, -1.0, 0.0
+                elif w == 1:
+                    if not has_left:
+                        continue
+                    ov = ri - xi
+                    vn = vxi
+                    vt = (vyi - wall_v) - ri * wi
+                    nx, ny, tx, ty = 1.0, 0.0, 0.0, 1.0
+                else:
+                    if not has_right:
+                        continue
+                    ov = ri - (width - xi)
+                    vn = -vxi
+                    vt = -(vyi - wall_v) - ri * wi
+                    nx, ny, tx, ty = -1.0, 0.0, 0.0, -1.0
+                uw = U(w)
+                if ov > 0.0:
+                    if wall_t0[i, uw] < 0:
+                        wall_t0[i, uw] = step
+                        wall_zeta[i, uw] = 0.0
+                    fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, kn, gn, ks,
+                                              gs, mu)
+                    wall_zeta[i, uw] = z
+                    fxi += fn * nx + ft * tx
+                    fyi += fn * ny + ft * ty
+                    ti -= ri * ft
+                elif wall_t0[i, uw] >= 0:
+                    wall_t0[i, uw] = -1
+                    wall_zeta[i, uw] = 0.0
+            force[i, 0] += fxi
+            force[i, 1] += fyi
+            torque[i] += ti
+    for i in range(ulo, uhi):
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ri = radius[i]
+        vxi = vel[i, 0]
+        vyi = vel[i, 1]
+        wi = omega[i]
+        fxi = 0.0
+        fyi = 0.0
+        ti = 0.0
+        for pp in range(nb_start[i], nb_start[i + one]):
+            p = U(pp)
+            j = U(nb_j[p])
+            dx = xi - pos[j, 0]
+            dy = yi - pos[j, 1]
+            rj = radius[j]
+            rs = ri + rj
+            d2 = dx * dx + dy * dy
+            if d2 < rs * rs:
+                d = math.sqrt(d2)
+                nx = dx / d
+                ny = dy / d
+                dvx = vxi - vel[j, 0]
+                dvy = vyi - vel[j, 1]
+                vn = dvx * nx + dvy * ny
+                vt = -dvx * ny + dvy * nx - (ri * wi + rj * omega[j])
+                if nb_t0[p] < 0:
+                    nb_t0[p] = step
+                    nb_zeta[p] = 0.0
+                fn, ft, z = contact_force(rs - d, vn, vt, nb_zeta[p], dt_hist, kn, gn, ks, gs, mu)
+                nb_zeta[p] = z
+                fx = fn * nx - ft * ny
+                fy = fn * ny + ft * nx
+                fxi += fx
+                fyi += fy
+                ti -= ri * ft
+                if cross is None:  # serial: pruned at compile time, no branch in the loop
+                    force[j, 0] -= fx
+                    force[j, 1] -= fy
+                    torque[j] -= rj * ft
+                elif j < uhi:
+                    force[j, 0] -= fx
+                    force[j, 1] -= fy
+                    torque[j] -= rj * ft
+                else:
+                    cross[p, 0] = fx
+                    cross[p, 1] = fy
+                    cross[p, 2] = rj * ft
+            else:
+                if nb_t0[p] >= 0:
+                    nb_t0[p] = -1
+                    nb_zeta[p] = 0.0
+                if cross is not None:
+                    if j >= uhi:
+                        cross[p, 0] = 0.0
+                        cross[p, 1] = 0.0
+                        cross[p, 2] = 0.0
+        fxi += force[i, 0]
+        fyi += force[i, 1]
+        ti += torque[i]
+        force[i, 0] = fxi
+        force[i, 1] = fyi
+        torque[i] = ti
+        if inv_mass is not None:  # the fused second half kick (pruned at compile time)
+            vel[i, 0] = vxi + half * fxi * inv_mass[i]
+            vel[i, 1] = vyi + half * (fyi * inv_mass[i] - g)
+            omega[i] = wi + half * ti * inv_inertia[i]
+
+
+@jit
+def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta, nb_t0,
+                   wall_zeta, wall_t0, step, dt_hist, p, wall_y, wall_v):
+    """All contact forces [mg] and torques [mg d] at the current positions, one thread,
+    walls checked on every disk.
+
+    ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
+    loop, 0 for the first evaluation of a new state).
+    """
+    force_rows(0, pos.shape[0], True, None, pos, vel, omega, force, torque, radius, None, None,
+                nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, nb_j, -1, -1, step,
+                dt_hist, 0.0, p, wall_y, wall_v)
+
+
+@jit
+def partition(nb_start, nb_j, nthreads):
+    """Split the rows of the half list into ``nthreads`` blocks of about equal pair counts,
+    and list the pairs whose partner lies in a later block (their reactions are added after
+    the parallel loop)."""
+    n = nb_start.shape[0] - 1
+    m = nb_start[n]
+    bounds = np.empty(nthreads + 1, np.int64)
+    bounds[0] = 0
+    t = 1
+    for i in range(n):
+        if t < nthreads and nb_start[i] >= (m * t) // nthreads:
+            bounds[t] = i
+            t += 1
+    while t <= nthreads:
+        bounds[t] = n
+        t += 1
+    ncross = 0
+    for b in range(nthreads):
+        for p in range(nb_start[bounds[b]], nb_start[bounds[b + 1]]):
+            if nb_j[p] >= bounds[b + 1]:
+                ncross += 1
+    cross_p = np.empty(ncross, np.int64)
+    k = 0
+    for b in range(nthreads):
+        for p in range(nb_start[bounds[b]], nb_start[bounds[b + 1]]):
+            if nb_j[p] >= bounds[b + 1]:
+                cross_p[k] = p
+                k += 1
+    return bounds, cross_p
+
+
+@jit(parallel=True)
+def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force, torque,
+                            radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                            wall_list, use_list, step, dt_hist, p, wall_y, wall_v):
+    """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
+    floating-point sums); block ``t`` owns rows ``bounds[t]:bounds[t+1]`` and, when
+    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``."""
+    nt = bounds.shape[0] - 1
+    for t in numba.prange(nt):
+        wl0 = wbounds[t] if use_list else -1
+        force_rows(bounds[t], bounds[t + 1], True, cross, pos, vel, omega, force, torque,
+                    radius, None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                    wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, p, wall_y, wall_v)
+    for k in range(cross_p.shape[0]):
+        p = U(cross_p[k])
+        j = U(nb_j[p])
+        force[j, 0] -= cross[p, 0]
+        force[j, 1] -= cross[p, 1]
+        torque[j] -= cross[p, 2]
+

@@ -1,0 +1,172 @@
+"""Support tracking inside the time loop: the paper's rules
+(:mod:`granarch.supports.protocol`) on every disk, on threads, or with the exact skip of the
+disks whose outcome cannot have changed.
+
+The skip keeps, per disk, the margin by which the tests of its rules passed (as a squared
+displacement budget from a reference position, ``SkipState.budget2``/``sref``); the drift
+(:func:`granarch.engine.integrate.drift`) flags the disks whose budget is used up, and only
+those and their listed partners are rechecked. The supports after every step are those of
+the full rules (tested bit for bit against :func:`granarch.engine.kernel.exact_every_step`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from ..jit import U, jit
+from ..supports.protocol import recheck_supports, update_supports
+
+__all__ = ["SkipState", "skip_state", "supports_parallel", "tracked_step"]
+
+
+class SkipState(NamedTuple):
+    """Per-disk arrays of the exact skip (length 0 when the skip is off)."""
+
+    budget2: np.ndarray  #: (N,) squared displacement [d²] each disk may make from ``sref``
+    sref: np.ndarray  #: (N, 2) reference positions [d]
+    mode: np.ndarray  #: (N,) int8: 0 skip, 1 recheck every step, 2 flight test only
+    touch_any: np.ndarray  #: (N,) bool: the disk touched something at its last recheck
+    viol: np.ndarray  #: (N,) int64: disks flagged by the drift (first ``nv``)
+    rset: np.ndarray  #: (N,) int64: disks to recheck this step
+    mark: np.ndarray  #: (N,) int64: stamp of the step a disk was put in ``rset``
+
+
+@jit
+def skip_state(n):
+    """Fresh skip arrays for ``n`` disks (``n = 0``: the skip is off)."""
+    return SkipState(np.full(n, np.inf), np.empty((n, 2)), np.zeros(n, np.int8),
+                     np.zeros(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
+                     np.full(n, -1, np.int64))
+
+
+@jit(parallel=True)
+def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
+                       left, right, width, airv2):
+    """Support update of each block of disks on its own thread (a disk's rules write only its
+    own supports). Returns (changed disks, some unsupported disk still flies)."""
+    nt = db.shape[0] - 1
+    for t in numba.prange(nt):
+        c, fl = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
+                                left, right, width, db[t], db[t + 1], airv2)
+        out[t, 0] = c
+        out[t, 1] = 1.0 if fl else 0.0
+    changed = 0
+    flying = False
+    for t in range(nt):
+        changed += int(out[t, 0])
+        flying = flying or out[t, 1] > 0.0
+    return changed, flying
+
+
+# the exact skip gives way to the full rules for SKIP_COOL steps (doubled at each such step
+# in a row, up to SKIP_COOL_MAX) when more than a 1 / SKIP_HEAVY of the disks would be
+# rechecked (a bed in motion: a recheck with margins costs a few plain ones)
+SKIP_HEAVY = 4
+SKIP_COOL = 64
+SKIP_COOL_MAX = 1024
+# nor does it pay while the Verlet list is rebuilt often (a falling or flowing bed: each
+# rebuild starts it again from a full check with margins): it waits until the last rebuild
+# is SKIP_GAP steps old or came SKIP_GAP steps after the one before
+SKIP_GAP = 1000
+
+
+@jit
+def _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, stamp, dirty):
+    """The support rules with the exact skip: rechecks only the disks whose outcome may have
+    changed (all when ``dirty``; else the disks ``sk.viol[:nv]`` flagged by the drift whose
+    budget is used up, with all their listed partners, and those in mode 1), and runs the
+    flight test of the disks in mode 2 (see
+    :func:`granarch.supports.protocol.recheck_supports`). ``sk.sref``: each disk's reference
+    position, moved to the disk when its budget is used up (all its dependents are then
+    rechecked) and for all disks when ``dirty``. ``stamp`` (the step) marks the disks already
+    in this step's recheck set.
+
+    Returns ``(changed, flying, rechecked)``; ``rechecked < 0``: too many disks to recheck,
+    the plain rules ran instead and the margins are stale (the caller must start again with
+    ``dirty``).
+    """
+    full_start, full_j, full_p, nb_t0 = nb.full_start, nb.full_j, nb.full_p, nb.t0
+    width = p.width
+    airv2 = p.air_speed**2
+    sref, budget2, mode, touch_any = sk.sref, sk.budget2, sk.mode, sk.touch_any
+    viol, rset, mark = sk.viol, sk.rset, sk.mark
+    n = pos.shape[0]
+    m = 0
+    if dirty:
+        for i in range(n):
+            budget2[i] = np.inf
+            sref[i, 0] = pos[i, 0]
+            sref[i, 1] = pos[i, 1]
+            rset[i] = i
+            mark[i] = stamp
+        m = n
+    else:
+        one = U(1)
+        for k in range(nv):
+            i = U(viol[k])
+            dx = pos[i, 0] - sref[i, 0]
+            dy = pos[i, 1] - sref[i, 1]
+            if dx * dx + dy * dy >= budget2[i]:
+                # every disk whose tests read i is i or a listed partner of i: all are
+                # rechecked, so i's budget and reference start again
+                budget2[i] = np.inf
+                sref[i, 0] = pos[i, 0]
+                sref[i, 1] = pos[i, 1]
+                if mark[i] != stamp:
+                    mark[i] = stamp
+                    rset[m] = i
+                    m += 1
+                for q in range(full_start[i], full_start[i + one]):
+                    j = full_j[q]
+                    if mark[j] != stamp:
+                        mark[j] = stamp
+                        rset[m] = j
+                        m += 1
+        for k in range(nv):
+            i = viol[k]
+            if mode[i] == 1 and mark[i] != stamp:
+                mark[i] = stamp
+                rset[m] = i
+                m += 1
+        if m * SKIP_HEAVY > n:
+            c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                   wall_t0, left, right, width, 0, n, airv2)
+            return c, f, -1
+    changed = 0
+    flying = False
+    if m > 0:
+        changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
+                                           nb_t0, wall_t0, left, right, width, rset, m, airv2,
+                                           sref, budget2, mode, touch_any, p.base_y,
+                                           p.has_base, p.has_left, p.has_right)
+    if not flying and not dirty:
+        # the flight test of the skipped disks in the air (mode 2)
+        for k in range(nv):
+            i = viol[k]
+            if mode[i] == 2 and mark[i] != stamp:
+                if vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2 or not touch_any[i]:
+                    flying = True
+                    break
+    return changed, flying, m
+
+
+@jit
+def tracked_step(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, step, dirty, cool,
+                 cool_len):
+    """One step of support tracking with the exact skip, and the skip's feedback.
+
+    Returns ``(changed, flying, dirty, cool, cool_len)``: after a step with too many
+    rechecks (the plain rules ran) the margins are stale (``dirty``) and the full rules run
+    for ``cool`` steps, a period that doubles at each such step in a row (up to
+    ``SKIP_COOL_MAX``) and starts again at ``SKIP_COOL`` after a step that skipped.
+    """
+    changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p,
+                                             sk, nv, step, dirty)
+    if nre < 0:
+        return changed, flying, True, cool_len, min(2 * cool_len, SKIP_COOL_MAX)
+    if not dirty:
+        cool_len = SKIP_COOL
+    return changed, flying, False, cool, cool_len
