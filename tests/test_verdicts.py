@@ -17,13 +17,19 @@ from granarch.experiments.reproduce.data import ReproData
 from granarch.experiments.reproduce.verdicts import (
     AGREES,
     DISAGREES,
+    FPR_MAX,
+    FPR_SELECT,
     INCONCLUSIVE,
     Ramp,
+    Z,
     calibrate,
+    calibrate_threshold,
+    current_z,
     decide_effect,
     decide_equivalent,
     extremum_contrast,
     extremum_shapes,
+    threshold,
 )
 
 GAMMA = np.arange(0, 478) * 0.0134
@@ -154,6 +160,66 @@ def test_an_unreliable_disagreement_becomes_inconclusive_and_low_power_is_said()
               effect="smallest")
     c.calibrate(reps=20)
     assert c.verdict == INCONCLUSIVE and "power 0.00" in c.note
+
+
+def _gaussian_estimator(shrink: float, delta: float = 1.0):
+    """A mean of 30 unit-variance draws (shift 0 or ``delta``) whose error bar is the true
+    one times ``shrink``: below 1 the bar is too small and z = 2 says 'agrees' too often,
+    ``P(N > 2 shrink)`` under the null."""
+    def estimate(rng, truth):
+        shift = 0.0 if truth == "none" else delta
+        x = rng.standard_normal(30) + shift
+        th, er = float(x.mean()), shrink / math.sqrt(30)
+        return decide_effect(th, er, delta), th, er
+    return estimate
+
+
+def test_threshold_context_sets_and_restores_z():
+    assert current_z() == Z
+    with threshold(3.0):
+        assert current_z() == 3.0
+        assert decide_effect(2.5, 1.0, 4.0) == INCONCLUSIVE
+    assert current_z() == Z and decide_effect(2.5, 1.0, 4.0) == AGREES
+    with pytest.raises(ValueError, match="z"):
+        with threshold(-1.0):
+            pass
+
+
+def test_a_sound_estimator_keeps_z_two():
+    """Honest error bars: P(N > 2) = 2.3 % < 4 %, so z stays 2 (400 sets: the rate is 2.3 %
+    within ±0.75 %, far below the 4 % that would raise it)."""
+    cal = calibrate_threshold(_gaussian_estimator(1.0), ("none",), "smallest", reps=400,
+                              seed=3)
+    assert cal["z"] == Z and list(cal["z_search"]) == [Z]
+    assert cal["false_positive"] < FPR_MAX
+
+
+def test_too_small_error_bars_raise_z_until_the_rate_is_five_percent():
+    """Bars 0.7 of the truth: at z = 2 the false-positive rate is P(N > 1.4) = 8.1 %; it is
+    at most 4 % from z = 1.75 / 0.7 = 2.5 on, so the search stops at 2.5 or 2.75 (Monte-Carlo
+    noise), and the independent sample's rate there is within its error of <= 4 % (the
+    power at delta = 1, 5.5 true standard errors, stays 100 %)."""
+    cal = calibrate_threshold(_gaussian_estimator(0.7), ("none",), "smallest", reps=400,
+                              seed=5)
+    assert cal["z_search"][Z] > FPR_MAX
+    assert cal["z"] in (2.5, 2.75)
+    assert cal["false_positive"] <= FPR_MAX
+    assert cal["power"] == 1.0
+
+
+def test_a_claim_whose_threshold_rises_is_decided_again():
+    """θ = 2.2 σ agrees at z = 2; with bars 0.7 of the truth the threshold rises to 2.5 or
+    more, where 2.2 σ no longer agrees."""
+    est = _gaussian_estimator(0.7, delta=4.0)
+    theta, err, delta = 2.2, 1.0, 4.0
+    c = Claim("x", "x", "x", "x", theta=theta, err=err, delta=delta,
+              verdict=decide_effect(theta, err, delta), estimate=est, nulls=("none",),
+              effect="smallest", redecide=lambda: decide_effect(theta, err, delta))
+    assert c.verdict == AGREES
+    c.calibrate(reps=400, seed=5)
+    assert c.z >= 2.5 and c.verdict == INCONCLUSIVE
+    assert c.row()["z"] == c.z and c.row()["false_positive"] <= FPR_MAX
+    assert FPR_SELECT < FPR_MAX
 
 
 def test_format_never_prints_minus_zero():

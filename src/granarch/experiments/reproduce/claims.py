@@ -41,7 +41,8 @@ from .verdicts import (
     Ramp,
     Z,
     ar1,
-    calibrate,
+    calibrate_threshold,
+    current_z,
     decide_effect,
     decide_equivalent,
     extremum_contrast,
@@ -49,6 +50,7 @@ from .verdicts import (
     fixed_series_noise,
     runs_mean,
     synthetic_runs,
+    threshold,
 )
 
 __all__ = ["Claim", "claims_table", "fig7_table", "MIN_POWER"]
@@ -70,7 +72,8 @@ class Claim:
     ``delta``: the smallest effect the wording allows (``target``/``tol`` for an
     equivalence); ``estimate(rng, truth) -> (verdict, theta, err)`` reruns the estimator on
     synthetic data of the named truth (``nulls``: the claim is false; ``effect``: the
-    smallest allowed effect).
+    smallest allowed effect); ``redecide()`` decides the measured data again under the ``z``
+    in force (:func:`.verdicts.threshold`); ``z``: the standard errors the verdict required.
     """
 
     id: str
@@ -88,17 +91,27 @@ class Claim:
     effect: str = ""
     calibration: dict = field(default_factory=dict)
     note: str = ""
+    redecide: Callable[[], str] | None = None
+    z: float = Z
 
     def calibrate(self, reps: int = 400, seed: int = 0) -> dict:
-        """Measure this verdict's error rates (see :func:`.verdicts.calibrate`) and apply
-        the power rule: an ``inconclusive`` from a run with power below :data:`MIN_POWER`
-        says so; a ``disagrees`` is kept only if it is rare (<= 5 %) when the smallest
-        allowed effect is true, else it becomes ``inconclusive``."""
+        """Choose the threshold and measure this verdict's error rates (see
+        :func:`.verdicts.calibrate_threshold`), decide again if the threshold rose, and
+        apply the power rule: an ``inconclusive`` from a run with power below
+        :data:`MIN_POWER` says so; a ``disagrees`` is kept only if it is rare (<= 5 %) when
+        the smallest allowed effect is true, else it becomes ``inconclusive``."""
         if self.estimate is None:
             self.calibration = {}
             return {}
-        self.calibration = calibrate(self.estimate, self.nulls, self.effect, reps=reps,
-                                     seed=seed)
+        self.calibration = calibrate_threshold(self.estimate, self.nulls, self.effect,
+                                               reps=reps, seed=seed)
+        self.z = self.calibration["z"]
+        if self.z != Z:
+            if self.redecide is None:
+                raise RuntimeError(f"claim {self.id}: the threshold rose to z = {self.z:g} "
+                                   "but the claim cannot decide its data again")
+            with threshold(self.z):
+                self.verdict = self.redecide()
         p = self.calibration["power"]
         if self.verdict == DISAGREES and self.calibration["false_disagree"] > 0.05:
             self.note = (f"the estimate disagrees, but this run says 'disagrees' "
@@ -119,6 +132,7 @@ class Claim:
                 "false_positive_by_null": c.get("false_positive_by_null", {}),
                 "power": c.get("power", float("nan")),
                 "false_disagree": c.get("false_disagree", float("nan")),
+                "z": self.z, "z_search": {f"{k:g}": v for k, v in c.get("z_search", {}).items()},
                 "calibration_reps": c.get("reps", 0)}
 
 
@@ -156,7 +170,8 @@ def _ramp_claim(cid: str, claim: str, paper: str, ramps: dict[str, Ramp],
         return stat(syn)
 
     return Claim(cid, claim, paper, "", theta=theta, err=err, verdict=verdict,
-                 estimate=estimate, nulls=nulls, effect=effect, **kw)
+                 estimate=estimate, nulls=nulls, effect=effect,
+                 redecide=lambda: stat(ramps)[0], **kw)
 
 
 def _range(r: Ramp) -> float:
@@ -170,9 +185,10 @@ def _extremum_claim(cid, claim, paper, ramp: Ramp, kind: str) -> Claim:
 
     def stat(R):
         i = extremum_contrast(R["y"], kind, edge=EDGE, half=HALF)
-        if i["low"] < -Z * i["low_err"]:
+        z = current_z()
+        if i["low"] < -z * i["low_err"]:
             v = DISAGREES  # no fall from low Γ at all
-        elif i["high"] > Z * i["high_err"] and i["low"] > Z * i["low_err"]:
+        elif i["high"] > z * i["high_err"] and i["low"] > z * i["low_err"]:
             v = AGREES
         else:
             v = decide_effect(i["high"], i["high_err"], delta)
@@ -360,7 +376,7 @@ def _contrast_claim(cid, claim, paper, a_runs, b_runs, delta, delta_why, what,
     return Claim(cid, claim, paper, f"{what[0]} {_fmt(ma, ea)} vs {what[1]} {_fmt(mb, eb)}; "
                  f"difference {_fmt(d, e)}", theta=d, err=e, delta=delta, delta_why=delta_why,
                  verdict=decide_effect(d, e, delta), estimate=estimate if ok else None,
-                 nulls=("equal",), effect="smallest",
+                 nulls=("equal",), effect="smallest", redecide=lambda: decide_effect(d, e, delta),
                  source=f"{src}: {len(la)} and {len(lb)} independent series, "
                         f"g = {ga:.1f} and {gb:.1f}")
 
@@ -399,6 +415,7 @@ def _ratio_claim(cid, claim, paper, a_runs, b_runs, *, r0: float, sign: int, del
     return Claim(cid, claim, paper, f"{what} {_fmt(r, e)}", theta=theta, err=e, delta=delta,
                  delta_why=delta_why, verdict=decide(r, e) if ok else INCONCLUSIVE,
                  estimate=estimate if ok else None, nulls=nulls, effect=effect,
+                 redecide=lambda: decide(r, e),
                  source=f"{src}, {len(lb)} independent series, g = {gb:.1f}")
 
 
@@ -479,6 +496,7 @@ def _curvature_claim(g: float, cs) -> Claim:
                  delta_why=f"bends the curve by a factor 2 over s = 2..{smax}: |c| ≥ "
                  f"{delta:.3f}", verdict=decide_effect(theta, e2, delta), estimate=estimate,
                  nulls=("exponential", "power_law"), effect="smallest",
+                 redecide=lambda: decide_effect(theta, e2, delta),
                  source=f"{cs.source}: {sum(lengths)} configurations in {len(lengths)} "
                         f"series, Poisson fit, block jackknife (blocks of {block} taps)")
 
@@ -543,6 +561,7 @@ def _smax_claim(cs) -> Claim:
                  err=e, delta=tol, delta_why="'up to six' read as 6 ± 1",
                  verdict=decide_equivalent(m, e, target, tol) if ok else INCONCLUSIVE,
                  estimate=estimate if ok else None, nulls=("below", "above"), effect="at_6",
+                 redecide=lambda: decide_equivalent(m, e, target, tol),
                  source=f"{cs.source}, {len(lengths)} independent series, g = {gg:.1f}")
 
 

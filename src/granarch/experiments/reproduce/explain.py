@@ -12,6 +12,8 @@ its data are missing:
   rule makes them mutually stable.
 - :func:`ramp_rate`: ⟨z⟩_support at low Γ against the ramp rate ΔΓ and the number of
   cycles, from extra ramps under ``outdir/extra`` when present.
+- :func:`tap_law`: the fixed-Γ state under the smooth tap law ``A (1 - cos w t)`` against
+  the paper's half sine, from extra fixed-Γ runs under ``outdir/extra`` when present.
 """
 
 from __future__ import annotations
@@ -25,11 +27,11 @@ import numpy as np
 from ...analysis.arches import arch_labels, arch_table
 from ...analysis.structure import packing_fractions
 from ...io.archive import load_tap, read_taps
-from .claims import EDGE, HALF, SLIGHT, Claim, _fmt
-from .data import ReproData
-from .verdicts import AGREES, Ramp, Z, decide_effect, extremum_contrast
+from .claims import EDGE, HALF, SLIGHT, Claim, _curvature_claim, _fmt
+from .data import ConfStats, ReproData
+from .verdicts import AGREES, Ramp, Z, decide_effect, extremum_contrast, runs_mean
 
-__all__ = ["explanations", "ns_shape", "power_needed", "ramp_rate", "slab_choice",
+__all__ = ["explanations", "ns_shape", "power_needed", "ramp_rate", "slab_choice", "tap_law",
            "vertical_pairs"]
 
 
@@ -44,7 +46,7 @@ def power_needed(claims: Sequence[Claim]) -> dict | None:
             continue
         if not (math.isfinite(c.err) and math.isfinite(c.delta) and c.err > 0):
             continue
-        need = (c.delta / (Z + z80)) ** 2
+        need = (c.delta / (c.z + z80)) ** 2
         factor = (c.err**2) / need
         rows.append(f"| {c.claim} | {c.verdict} | {_fmt(c.err)} | {_fmt(c.delta)} | "
                     f"{100 * c.calibration['power']:.0f} % | "
@@ -178,6 +180,8 @@ def ramp_rate(outdir: Path, data: ReproData) -> dict | None:
     frames = [("standard ramps", data.taps[data.taps["kind"] == "ramp"], 0.0134)]
     for p in extra:
         cfg = read_config(p)
+        if cfg.protocol.kind != "anneal":
+            continue
         frames.append((p.stem, tap_frame([read_taps(p)]), cfg.protocol.dgamma))
     for name, f, dg in frames:
         low = f[f["gamma"] <= EDGE + 1e-9]
@@ -189,6 +193,71 @@ def ramp_rate(outdir: Path, data: ReproData) -> dict | None:
             "text": "The paper reads ⟨z⟩_support ≈ 3.5 after a slow anneal. Faster ramps "
                     "(larger ΔΓ) and more cycles show how far the low-Γ state of this run is "
                     "from an annealed limit (errors here treat the taps as independent).",
+            "table": rows}
+
+
+def _arch_counts(path: Path, burn: int) -> np.ndarray:
+    """n(s) of every tap of an archive after the first ``burn``: (T, K), index 0 is s = 1."""
+    from ...io.archive import n_taps
+
+    rows = []
+    for k in range(burn, n_taps(path)):
+        c = load_tap(path, k)
+        t = arch_table(arch_labels(c["left"], c["right"]), c["positions"], c["left"],
+                       c["right"])
+        rows.append(np.bincount(np.asarray(t["size"], int), minlength=2)[1:])
+    K = max((r.size for r in rows), default=1)
+    return np.array([np.pad(r, (0, K - r.size)) for r in rows], float).reshape(-1, K)
+
+
+def tap_law(outdir: Path, data: ReproData) -> dict | None:
+    """The state at fixed Γ under the tap law ``A (1 - cos w t)`` (extra fixed-Γ runs under
+    ``outdir/extra`` whose config says ``protocol.tap_law = "cosine"``) against the
+    paper's half sine (this run's fixed-Γ runs at the same Γ): ⟨z⟩_support, φ, arches per
+    disk, the share of 2-disk arches and the curvature of ln n(s), with errors over the
+    independent runs (consecutive taps correlated)."""
+    from ...io.archive import read_config
+
+    extra = [p for p in sorted((Path(outdir) / "extra").glob("*.h5"))
+             if read_config(p).protocol.tap_law != "sine"]
+    if not extra:
+        return None
+    by_gamma: dict[float, list[Path]] = {}
+    for p in extra:
+        by_gamma.setdefault(float(read_config(p).protocol.gamma), []).append(p)
+    stats = ("z_support_eq1", "phi_bulk", "arches_per_disk")
+    rows = ["| Γ | tap law | runs × taps | ⟨z⟩_support (Eq. 1) | φ_bulk | arches per disk | "
+            "share of s = 2 | curvature c of ln n(s) |", "|---|---|---|---|---|---|---|---|"]
+    for g, paths in sorted(by_gamma.items()):
+        law = read_config(paths[0]).protocol.tap_law
+        cosine = {s: [read_taps(p)[s].to_numpy(float)[data.burn:] for p in paths]
+                  for s in stats}
+        cs = ConfStats(runs=[p.stem for p in paths],
+                       ns={"dynamic": [_arch_counts(p, data.burn) for p in paths]},
+                       source=f"{law} law")
+        K = max(a.shape[1] for a in cs.ns["dynamic"])
+        cs.ns["dynamic"] = [np.pad(a, ((0, 0), (0, K - a.shape[1]))) for a in cs.ns["dynamic"]]
+        sine = data.fixed.get(g)
+        sine_cs = data.confs.get(g)
+        for name, series, conf in (("sine (paper)", sine, sine_cs), (law, cosine, cs)):
+            if not series or conf is None:
+                continue
+            cells = [_fmt(*runs_mean(series[s])) for s in stats]
+            two = sum(a[:, 1].sum() for a in conf.ns["dynamic"])
+            tot = sum(a[:, 1:].sum() for a in conf.ns["dynamic"])
+            curv = _curvature_claim(g, conf)
+            c = _fmt(-curv.theta, curv.err) if math.isfinite(curv.theta) else "n/a"
+            ntap = sum(len(a) for a in conf.ns["dynamic"])
+            rows.append(f"| {g:g} | {name} | {len(conf.ns['dynamic'])} × "
+                        f"{ntap // max(len(conf.ns['dynamic']), 1)} | {' | '.join(cells)} | "
+                        f"{two / tot if tot else float('nan'):.3f} | {c} |")
+    return {"title": "The tap law: half sine against A (1 − cos ωt)",
+            "text": "The paper's lift y = A sin ωt starts with a jump of the base's velocity "
+                    "to Aω, a blow to the bed; y = A (1 − cos ωt) over one period has the same "
+                    "peak acceleration Γ = Aω² but starts and ends at rest. Both runs start "
+                    "from the end of the same ramps, with the same seeds; the first "
+                    f"{data.burn} taps of each run are left out. A state that does not depend "
+                    "on the tap law shows the same numbers within their errors.",
             "table": rows}
 
 
@@ -230,5 +299,5 @@ def explanations(data: ReproData, collected: dict, claims: Sequence[Claim],
     out = [power_needed(claims), ns_shape(data, claims), vertical_pairs(data, collected),
            slab_choice(data, ramp_paths)]
     if outdir is not None:
-        out.append(ramp_rate(outdir, data))
+        out += [ramp_rate(outdir, data), tap_law(outdir, data)]
     return [e for e in out if e]

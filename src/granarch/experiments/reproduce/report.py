@@ -15,7 +15,7 @@ import pandas as pd
 from ...io.tables import to_jsonable
 from .claims import MIN_POWER, Claim, _fmt
 from .data import TAP_COLUMNS, ReproData
-from .verdicts import AGREES, DISAGREES, INCONCLUSIVE, Z, fixed_series_noise
+from .verdicts import AGREES, DISAGREES, FPR_SELECT, INCONCLUSIVE, Z_STEP, Z, fixed_series_noise
 
 __all__ = ["write_claims_json", "write_report", "write_taps_csv"]
 
@@ -90,11 +90,16 @@ def write_report(outdir: str | os.PathLike, claims: Sequence[Claim], figures: Se
         "## How to read the verdicts",
         "",
         "Each claim is an effect θ that is positive when the paper is right, measured with "
-        f"its standard error σ, and the smallest effect δ the paper's wording allows. "
-        f"**agrees**: θ > {Z:g}σ. **disagrees**: θ < δ − {Z:g}σ (this run excludes an effect "
+        "its standard error σ, and the smallest effect δ the paper's wording allows. "
+        "**agrees**: θ > zσ. **disagrees**: θ < δ − zσ (this run excludes an effect "
         "as large as δ). **inconclusive**: neither. For a claim 'X ≈ target': agrees when "
-        f"the {Z:g}σ interval lies within the tolerance, disagrees when it lies wholly outside.",
+        "the zσ interval lies within the tolerance, disagrees when it lies wholly outside.",
         "",
+        f"- *z* is {Z:g} unless that lets the claim's estimator say 'agrees' on more than "
+        f"{FPR_SELECT:.0%} of its null data sets (a first Monte-Carlo sample); then z rises in "
+        f"steps of {Z_STEP:g} until it does not, and every rate in the table is measured at "
+        "that z on a second, independent sample, so that the choice does not bias it. The "
+        "verdict is the one at that z.",
         "- *False positive*: how often the verdict says 'agrees' when the claim is false "
         "(no effect: for an extremum both a flat curve and a curve that falls and then stays "
         "flat; the worst case is shown). *Power*: how often it says 'agrees' when the effect "
@@ -113,14 +118,14 @@ def write_report(outdir: str | os.PathLike, claims: Sequence[Claim], figures: Se
         "",
         "## Claims",
         "",
-        "| claim | paper | measured | smallest effect δ | verdict | false positive | power |",
-        "|---|---|---|---|---|---|---|",
+        "| claim | paper | measured | smallest effect δ | verdict | z | false positive | power |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for c in claims:
         cal = c.calibration
         v = f"**{c.verdict}**" + (f" ({c.note})" if c.note else "")
         lines.append(f"| {c.claim} | {c.paper} | {c.measured} ({c.source}) | "
-                     f"{_fmt(c.delta)}: {c.delta_why} | {v} | "
+                     f"{_fmt(c.delta)}: {c.delta_why} | {v} | {c.z:g} | "
                      f"{_pct(cal.get('false_positive', float('nan')))} | "
                      f"{_pct(cal.get('power', float('nan')))} |")
     reps = {c.calibration.get("reps") for c in claims if c.calibration}

@@ -137,6 +137,9 @@ def run_archives(outdir: Path, plan: ReproducePlan, *, scheduler=None, n_workers
                                   "protocol.start": str(ramp.resolve()),
                                   "seed": int(ramp_sum[j]["seed"])})
             tasks.append((cfg, fixed_dir / f"gamma-{g:g}-run-{j:03d}.h5", len(tasks)))
+    # longest first (the high-Γ runs settle longest): 2 workers then each run one high- and
+    # one low-Γ run instead of one of them running both high-Γ runs
+    tasks.sort(key=lambda t: -tap_seconds(t[0].protocol.gamma, plan.n))
     fixed_sum = apply(run_one, tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
                       progress=progress, desc="fixed-Γ runs") if tasks else []
     fixed = [Path(r["path"]) for r in fixed_sum]

@@ -17,14 +17,23 @@ reruns the claim's whole estimator (error bars and all) on synthetic data that c
 noise measured in the run (amplitude and autocorrelation), with no effect (``agrees`` must
 be rare) and with the smallest allowed effect (``agrees`` is the power).
 
+The number of standard errors ``z`` is :data:`Z` unless that lets a claim's estimator say
+``agrees`` on more than :data:`FPR_MAX` of its null data sets (an estimator whose error bar
+is a little small, or whose statistic is not normal): :func:`calibrate_threshold` then
+raises it, in steps of :data:`Z_STEP`, until the rate measured on one Monte-Carlo sample is
+at most :data:`FPR_SELECT`, and measures the rates at that ``z`` on an independent sample.
+Every decision reads the ``z`` in force (:func:`threshold`, :func:`current_z`).
+
 The synthetic models are :class:`Ramp` (one noisy series per bed along the Γ ramp) and
 AR(1) series (:func:`ar1`) for fixed-Γ runs and per-configuration counts.
 """
 
 from __future__ import annotations
 
+import contextvars
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +48,8 @@ __all__ = [
     "Ramp",
     "ar1",
     "calibrate",
+    "calibrate_threshold",
+    "current_z",
     "decide_effect",
     "decide_equivalent",
     "extremum_contrast",
@@ -46,19 +57,46 @@ __all__ = [
     "fixed_series_noise",
     "runs_mean",
     "synthetic_runs",
+    "threshold",
 ]
 
 AGREES, DISAGREES, INCONCLUSIVE = "agrees", "disagrees", "inconclusive"
 
-#: z of every decision: two standard errors.
+#: z of every decision unless calibration raises it: two standard errors.
 Z = 2.0
+#: the largest false-positive rate a verdict may have
+FPR_MAX = 0.05
+#: the rate the threshold search aims at on its own sample (a margin of about one
+#: Monte-Carlo standard error at 400 data sets, so the independent sample stays <= FPR_MAX)
+FPR_SELECT = 0.04
+Z_STEP = 0.25
+Z_CAP = 4.0
+
+_Z = contextvars.ContextVar("granarch_verdict_z", default=Z)
+
+
+def current_z() -> float:
+    """The number of standard errors every decision requires now (:func:`threshold`)."""
+    return _Z.get()
+
+
+@contextmanager
+def threshold(z: float) -> Iterator[float]:
+    """Decide with ``z`` standard errors inside the ``with`` block."""
+    if not (math.isfinite(z) and z > 0):
+        raise ValueError(f"z must be a positive number, got {z!r}")
+    token = _Z.set(float(z))
+    try:
+        yield float(z)
+    finally:
+        _Z.reset(token)
 
 
 def _finite(*xs) -> bool:
     return all(x is not None and math.isfinite(float(x)) for x in xs)
 
 
-def decide_effect(theta: float, err: float, delta: float, z: float = Z) -> str:
+def decide_effect(theta: float, err: float, delta: float, z: float | None = None) -> str:
     """Three-way decision on a claim "the effect ``theta`` is positive".
 
     Parameters
@@ -67,8 +105,8 @@ def decide_effect(theta: float, err: float, delta: float, z: float = Z) -> str:
         The measured effect and its standard error (same units).
     delta : float
         The smallest effect the paper's wording allows (> 0).
-    z : float
-        Standard errors required.
+    z : float, optional
+        Standard errors required (default: :func:`current_z`).
 
     Returns
     -------
@@ -79,6 +117,7 @@ def decide_effect(theta: float, err: float, delta: float, z: float = Z) -> str:
     """
     if not _finite(theta, err, delta) or err < 0:
         return INCONCLUSIVE
+    z = current_z() if z is None else z
     if delta <= 0:
         raise ValueError(f"delta must be > 0, got {delta!r}")
     if theta > z * err:
@@ -89,7 +128,7 @@ def decide_effect(theta: float, err: float, delta: float, z: float = Z) -> str:
 
 
 def decide_equivalent(value: float, err: float, target: float, tol: float,
-                      z: float = Z) -> str:
+                      z: float | None = None) -> str:
     """Three-way decision on a claim "``value`` ≈ ``target`` within ``tol``".
 
     Returns
@@ -101,6 +140,7 @@ def decide_equivalent(value: float, err: float, target: float, tol: float,
     """
     if not _finite(value, err, target, tol) or err < 0:
         return INCONCLUSIVE
+    z = current_z() if z is None else z
     if tol <= 0:
         raise ValueError(f"tol must be > 0, got {tol!r}")
     d = abs(value - target)
@@ -263,8 +303,8 @@ def extremum_shapes(ramp: Ramp, kind: str, delta: float, *, edge: float = 0.6,
 
 # ------------------------------------------------------------------------ calibration
 def calibrate(estimate: Callable[[np.random.Generator, str], tuple[str, float, float]],
-              nulls: Sequence[str], effect: str, *, reps: int = 400,
-              seed: int = 0) -> dict:
+              nulls: Sequence[str], effect: str | None, *, reps: int = 400,
+              seed: int = 0, z: float | None = None) -> dict:
     """Error rates of a verdict by Monte Carlo.
 
     Parameters
@@ -274,31 +314,62 @@ def calibrate(estimate: Callable[[np.random.Generator, str], tuple[str, float, f
         the named truth and runs the claim's estimator and decision on it.
     nulls : sequence of str
         Truths under which the claim is false (``agrees`` is a false positive).
-    effect : str
-        The truth with the smallest effect the paper's wording allows.
+    effect : str or None
+        The truth with the smallest effect the paper's wording allows (None: not run).
     reps : int
         Synthetic data sets per truth.
+    z : float, optional
+        Standard errors of the decisions (default :func:`current_z`).
 
     Returns
     -------
     dict
         ``false_positive`` (largest rate of ``agrees`` over the nulls),
         ``false_positive_by_null``, ``power`` (rate of ``agrees`` under ``effect``),
-        ``false_disagree`` (rate of ``disagrees`` under ``effect``), ``reps``.
+        ``false_disagree`` (rate of ``disagrees`` under ``effect``), ``reps``, ``z``.
     """
     if reps < 1:
         raise ValueError(f"reps must be >= 1, got {reps!r}")
+    z = current_z() if z is None else z
     rng = np.random.default_rng(seed)
 
     def rates(truth):
-        v = [estimate(rng, truth)[0] for _ in range(reps)]
+        with threshold(z):
+            v = [estimate(rng, truth)[0] for _ in range(reps)]
         return v.count(AGREES) / reps, v.count(DISAGREES) / reps
 
     by_null = {t: rates(t)[0] for t in nulls}
-    power, fd = rates(effect)
+    power, fd = rates(effect) if effect is not None else (float("nan"), float("nan"))
     return {"false_positive": max(by_null.values()) if by_null else float("nan"),
             "false_positive_by_null": by_null, "power": power, "false_disagree": fd,
-            "reps": reps}
+            "reps": reps, "z": z}
+
+
+def calibrate_threshold(estimate: Callable[[np.random.Generator, str], tuple[str, float, float]],
+                        nulls: Sequence[str], effect: str, *, reps: int = 400,
+                        seed: int = 0) -> dict:
+    """The smallest ``z`` (from :data:`Z` in steps of :data:`Z_STEP`, at most :data:`Z_CAP`)
+    whose false-positive rate is at most :data:`FPR_SELECT` on one Monte-Carlo sample, and
+    the error rates at that ``z`` measured on an independent sample (:func:`calibrate`).
+
+    Returns
+    -------
+    dict
+        :func:`calibrate`'s rates at the chosen ``z`` (from the independent sample, so the
+        choice does not bias them), plus ``z_search``: the false-positive rate at each ``z``
+        tried, on the selection sample.
+    """
+    z = Z
+    search = {}
+    while True:
+        fp = calibrate(estimate, nulls, None, reps=reps, seed=seed, z=z)["false_positive"]
+        search[z] = fp
+        if not fp > FPR_SELECT or z >= Z_CAP:
+            break
+        z = min(z + Z_STEP, Z_CAP)
+    out = calibrate(estimate, nulls, effect, reps=reps, seed=seed + 7919, z=z)
+    out["z_search"] = search
+    return out
 
 
 def fixed_series_noise(runs: Sequence[np.ndarray]) -> tuple[float, float, list[int]]:
