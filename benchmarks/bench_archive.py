@@ -27,6 +27,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from granarch import Box, ContactParams, State
 from granarch.io import archive as A
 from granarch.io import archive_v1 as V1
 from granarch.io.config import RunConfig
@@ -34,7 +35,7 @@ from granarch.io.config import RunConfig
 CASES = [(512, 10), (512, 1000), (512, 10000), (131072, 10), (131072, 100)]
 
 
-def synthetic(n: int, rng: np.random.Generator) -> tuple[dict, dict, dict, dict]:
+def synthetic(n: int, rng: np.random.Generator) -> tuple[dict, dict, State, dict]:
     """Row, tap arrays, checkpoint state and initial arrays of an ``n``-disk bed."""
     m = int(1.3 * n)  # contacts
     a = max(1, n // 8)  # arches
@@ -43,18 +44,20 @@ def synthetic(n: int, rng: np.random.Generator) -> tuple[dict, dict, dict, dict]
               "left": rng.integers(-2, n, n), "right": rng.integers(-2, n, n),
               "n_s": rng.integers(0, 50, 12), "arch_size": rng.integers(2, 8, a),
               "arch_span": rng.uniform(0, 5, a)}
-    state = {"positions": pos, "velocities": rng.normal(size=(n, 2)),
-             "omega": arrays["omega"], "radii": np.full(n, 0.5), "masses": np.ones(n),
-             "force": rng.normal(size=(n, 2)), "torque": rng.normal(size=n),
-             "pair_i": rng.integers(0, n, m), "pair_j": rng.integers(0, n, m),
-             "pair_zeta": rng.normal(size=m), "pair_since": rng.integers(0, 10**6, m),
-             "wall_zeta": np.zeros((n, 3)), "wall_since": np.full((n, 3), -1),
-             "left": arrays["left"], "right": arrays["right"],
-             "istate": np.zeros(7, np.int64), "settings": {"dt": 1e-4},
-             "box": {"width": 13.91}, "params": {"mu": 0.5}}
+    vel, force, torque = rng.normal(size=(n, 2)), rng.normal(size=(n, 2)), rng.normal(size=n)
+    pair_i = rng.integers(0, n - 1, m)  # a valid state: 0 <= pair_i < pair_j < n
+    state = State(positions=pos, velocities=vel, omega=arrays["omega"], radii=np.full(n, 0.5),
+                  masses=np.ones(n), force=force, torque=torque, pair_i=pair_i,
+                  pair_j=rng.integers(pair_i + 1, n), pair_zeta=rng.normal(size=m),
+                  pair_since=rng.integers(0, 10**6, m), wall_zeta=np.zeros((n, 3)),
+                  wall_since=np.full((n, 3), -1), left=arrays["left"], right=arrays["right"],
+                  istate=np.zeros(7, np.int64), box=Box(), params=ContactParams(), dt=1e-4,
+                  gravity=1.0, skin=0.3, adaptive_skin=True, track_supports=True,
+                  settle_window=10_000, air_speed=0.1)
     row = {k: (0.5 if d is np.float64 else "irreversible" if d == "str" else 0)
            for k, d in A.SCALAR_COLUMNS.items()}
-    initial = {k: state[k] for k in ("positions", "velocities", "omega", "left", "right")}
+    initial = {k: getattr(state, k) for k in ("positions", "velocities", "omega", "left",
+                                              "right")}
     return row, arrays, state, initial
 
 

@@ -33,6 +33,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +72,7 @@ def tiled(base: Simulation, k: int) -> Simulation:
     full state (velocities, contact history, supports): a bed whose static-friction springs
     were reset would slump and re-settle. Every other copy is mirrored, so the columns that
     leaned on a side wall meet their mirror image at the seams."""
-    st = base.state_dict()
+    st = base.state()
     w = base.box.width
     n = base.n
     flip = np.array([-1.0, 1.0])
@@ -80,33 +81,31 @@ def tiled(base: Simulation, k: int) -> Simulation:
                                      "wall_zeta", "wall_since", "left", "right")}
     for i in range(k):
         m = i % 2 == 1
-        p = st["positions"].copy()
+        p = st.positions.copy()
         if m:
             p[:, 0] = w - p[:, 0]
         out["positions"].append(p + [i * w, 0.0])
-        out["velocities"].append(st["velocities"] * (flip if m else 1.0))
-        out["force"].append(st["force"] * (flip if m else 1.0))
+        out["velocities"].append(st.velocities * (flip if m else 1.0))
+        out["force"].append(st.force * (flip if m else 1.0))
         # mirroring reverses spins, torques and the sense of every shear displacement
-        out["omega"].append(-st["omega"] if m else st["omega"])
-        out["torque"].append(-st["torque"] if m else st["torque"])
-        out["pair_zeta"].append(-st["pair_zeta"] if m else st["pair_zeta"])
-        out["pair_i"].append(st["pair_i"] + i * n)
-        out["pair_j"].append(st["pair_j"] + i * n)
-        out["pair_since"].append(st["pair_since"])
-        wz, ws = st["wall_zeta"].copy(), st["wall_since"].copy()
+        out["omega"].append(-st.omega if m else st.omega)
+        out["torque"].append(-st.torque if m else st.torque)
+        out["pair_zeta"].append(-st.pair_zeta if m else st.pair_zeta)
+        out["pair_i"].append(st.pair_i + i * n)
+        out["pair_j"].append(st.pair_j + i * n)
+        out["pair_since"].append(st.pair_since)
+        wz, ws = st.wall_zeta.copy(), st.wall_since.copy()
         if m:
             wz = -wz[:, [0, 2, 1]]
             ws = ws[:, [0, 2, 1]]
         out["wall_zeta"].append(wz)
         out["wall_since"].append(ws)
-        lft, rgt = (st["right"], st["left"]) if m else (st["left"], st["right"])
+        lft, rgt = (st.right, st.left) if m else (st.left, st.right)
         out["left"].append(np.where(lft >= 0, lft + i * n, lft))
         out["right"].append(np.where(rgt >= 0, rgt + i * n, rgt))
-    state = dict(st)
-    state.update({key: np.concatenate(v) for key, v in out.items()})
-    state["radii"] = np.tile(st["radii"], k)
-    state["masses"] = np.tile(st["masses"], k)
-    state["box"] = dict(st["box"], width=k * w)
+    state = replace(st, **{key: np.concatenate(v) for key, v in out.items()},
+                    radii=np.tile(st.radii, k), masses=np.tile(st.masses, k),
+                    box=replace(st.box, width=k * w))
     sim = Simulation.from_state(state)
     sim.run(5000)  # let the seams relax (their wall contacts are gone)
     return sim

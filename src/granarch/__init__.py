@@ -23,6 +23,7 @@ from .engine.simulation import (
     SimulationError,
     TapReport,
 )
+from .engine.state import State
 from .io.positions_csv import PositionsFileError, read_positions_csv
 from .protocol.deposit import deposit, random_initial
 
@@ -51,6 +52,7 @@ __all__ = [
     "SettleReport",
     "Simulation",
     "SimulationError",
+    "State",
     "TapReport",
     "deposit",
     "random_initial",

@@ -1,1 +1,5 @@
 """Engine layer (above supports): parameters, contact law, time loop, Simulation."""
+
+from .state import State
+
+__all__ = ["State"]

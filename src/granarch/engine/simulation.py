@@ -10,8 +10,8 @@ import functools
 import math
 import numbers
 import time as _time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
@@ -20,6 +20,7 @@ from . import kernel as K
 from .geometry import overlapping_pairs, wall_contacts
 from .interrupt import deferred_sigint
 from .params import Box, ContactParams
+from .state import SETTINGS, State, as_state
 
 TAP_OMEGA = 2.0  # w = 2 sqrt(g/d), Sec. IV
 
@@ -159,20 +160,51 @@ class Simulation:
     ``max_time``) or a Ctrl-C it can be used again. Ctrl-C is answered between two chunks of
     the compiled loop.
 
+    A Simulation holds three kinds of things:
+
+    - its **state** (a :class:`State`: :meth:`state`, :meth:`from_state`): the disks, their
+      contact history, supports and counters, the box, the contact law and the settings
+      below from ``dt`` to ``air_speed``. It is what checkpoints and state files store.
+    - **run settings** that are not state: ``threads``.
+    - the **last report** attached to it: ``last_settle``.
+
+    Besides, it keeps a Verlet list with its reference positions (rebuilt on restore, kept
+    by :meth:`copy`) and scratch arrays (inverse masses, force buffers).
+
     Attributes
     ----------
-    positions, velocities : (N, 2) arrays
-        Centres [d] and velocities [sqrt(g d)] (views of the live state).
-    omega : (N,) array
+    positions, velocities : (N, 2) float arrays
+        Centres [d] and velocities [sqrt(g d)] (views of the live state, as are the arrays
+        below).
+    omega : (N,) float array
         Spins [sqrt(g/d)], counter-clockwise positive.
-    radii, masses : (N,) arrays
+    radii, masses : (N,) float arrays
         Radii [d] and masses [m].
+    forces : (N, 2) float array
+        Contact forces [m g] at the current state (gravity excluded); ``torques`` (N,)
+        [m g d].
     left, right : (N,) int64 arrays
         Supporting contacts (the paper's nL, nR): disk index, -1 wall or base, -2 undefined.
+    step_count, stable_steps, rebuilds : int
+        Steps run, consecutive steps with unchanged supports, Verlet rebuilds (read-only);
+        ``time`` = ``step_count * dt`` [sqrt(d/g)].
+    box : Box
+        The container.
+    params : ContactParams
+        The contact law.
+    dt, gravity, skin, adaptive_skin, track_supports, settle_window, air_speed
+        The settings of :meth:`from_arrays`: time step [sqrt(d/g)], gravity [g], largest
+        Verlet skin [d], skin from the fastest disk, support tracking, steps that define
+        rest, speed [sqrt(g d)] of a disk in flight.
     threads : int
         Threads of the force loop (default 1). Worth it from about 10^4 disks. A run is
         deterministic for a given thread count; different counts differ in the last bits
-        (the order of floating-point sums).
+        (the order of floating-point sums). Not state: :meth:`from_state` sets 1,
+        :meth:`copy` and :meth:`renumbered` keep it.
+    last_settle : SettleReport or None
+        The settling that made this bed, attached by :func:`granarch.deposit` (None
+        otherwise; :meth:`settle` returns its report and does not set it). Kept by
+        :meth:`copy` and :meth:`renumbered`, None after :meth:`from_state`.
     """
 
     def __init__(self) -> None:  # use from_arrays / from_state
@@ -291,6 +323,7 @@ class Simulation:
         self.settle_window = int(settle_window)
         self.air_speed = float(air_speed)
         self.threads = 1
+        self.last_settle = None
         self._in_call = False
         self._pos, self._vel, self._omega, self._radius, self._mass = pos, vel, om, rad, mass
         self._alloc()
@@ -612,74 +645,83 @@ class Simulation:
         return TapReport(float(gamma), gamma / TAP_OMEGA**2, lift_steps, rep)
 
     # ------------------------------------------------------------------ checkpoints
-    def state_dict(self) -> dict:
-        """Full state as plain arrays and numbers: enough to continue bit-identically."""
+    def state(self) -> State:
+        """The full state, arrays copied: enough to continue bit-identically (settings and
+        reports that are not state, ``threads`` and ``last_settle``, are not in it)."""
         c = self.contacts()
-        return {
-            "positions": self._pos.copy(), "velocities": self._vel.copy(),
-            "omega": self._omega.copy(), "radii": self._radius.copy(),
-            "masses": self._mass.copy(), "force": self._force.copy(),
-            "torque": self._torque.copy(), "pair_i": c["i"], "pair_j": c["j"],
-            "pair_zeta": c["zeta"], "pair_since": c["since"],
-            "wall_zeta": self._wall_zeta.copy(), "wall_since": self._wall_t0.copy(),
-            "left": self._left.copy(), "right": self._right.copy(),
-            "istate": self._istate.copy(),
-            "settings": {"dt": self.dt, "gravity": self.gravity, "skin": self.skin,
-                         "adaptive_skin": self.adaptive_skin,
-                         "track_supports": self.track_supports,
-                         "settle_window": self.settle_window, "air_speed": self.air_speed},
-            "box": self.box.to_dict(), "params": self.params.to_dict(),
-        }
+        return State(
+            positions=self._pos.copy(), velocities=self._vel.copy(), omega=self._omega.copy(),
+            radii=self._radius.copy(), masses=self._mass.copy(), force=self._force.copy(),
+            torque=self._torque.copy(), pair_i=c["i"], pair_j=c["j"], pair_zeta=c["zeta"],
+            pair_since=c["since"], wall_zeta=self._wall_zeta.copy(),
+            wall_since=self._wall_t0.copy(), left=self._left.copy(), right=self._right.copy(),
+            istate=self._istate.copy(), box=self.box, params=self.params,
+            **{k: getattr(self, k) for k in SETTINGS})
+
+    def state_dict(self) -> dict:
+        """:meth:`state` as plain arrays and numbers (:meth:`State.to_dict`), as the archive,
+        the ``.npz`` state files and pickles hold it."""
+        return self.state().to_dict()
 
     @classmethod
-    def from_state(cls, state: dict) -> Simulation:
-        """Rebuild a simulation from :meth:`state_dict` (no overlap checks: a settled bed
-        overlaps a little)."""
+    def from_state(cls, state: State | Mapping) -> Simulation:
+        """Rebuild a simulation from a :class:`State` or its dict form (:meth:`state_dict`,
+        also of older granarch versions). No overlap checks: a settled bed overlaps a
+        little. ``threads`` is 1 and ``last_settle`` None (neither is state).
+
+        Raises
+        ------
+        ValueError
+            A field of the state is missing or wrong; the message names it.
+        """
+        st = as_state(state)
         self = object.__new__(cls)
-        self.box = Box(**state["box"])
-        self.params = ContactParams(**state["params"])
-        s = state["settings"]
-        self.dt = float(s["dt"])
-        self.gravity = float(s["gravity"])
-        self.skin = float(s["skin"])
-        self.adaptive_skin = bool(s.get("adaptive_skin", True))
-        self.track_supports = bool(s["track_supports"])
-        self.settle_window = int(s["settle_window"])
-        self.air_speed = float(s["air_speed"])
+        self.box = st.box
+        self.params = st.params
+        for k in SETTINGS:
+            setattr(self, k, getattr(st, k))
         self.threads = 1
+        self.last_settle = None
         self._in_call = False
-        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)
-        self._pos, self._vel = f64(state["positions"]).copy(), f64(state["velocities"]).copy()
-        self._omega, self._radius = f64(state["omega"]).copy(), f64(state["radii"]).copy()
-        self._mass = f64(state["masses"]).copy()
-        n = len(self._radius)
+        self._pos, self._vel = st.positions.copy(), st.velocities.copy()
+        self._omega, self._radius = st.omega.copy(), st.radii.copy()
+        self._mass = st.masses.copy()
         self._alloc()
         # inject the saved pair history into a list holding exactly the saved contacts
-        pi = np.asarray(state["pair_i"], np.int64)
-        order = np.lexsort((np.asarray(state["pair_j"]), pi))
-        start = np.zeros(n + 1, np.int64)
-        np.add.at(start, pi + 1, 1)
-        old = (np.cumsum(start), np.asarray(state["pair_j"], np.int64)[order],
-               f64(state["pair_zeta"])[order], np.asarray(state["pair_since"], np.int64)[order])
+        order = np.lexsort((st.pair_j, st.pair_i))
+        start = np.zeros(st.n + 1, np.int64)
+        np.add.at(start, st.pair_i + 1, 1)
+        old = (np.cumsum(start), st.pair_j[order], st.pair_zeta[order], st.pair_since[order])
         with deferred_sigint():
             skin = K.choose_skin(self._vel, self.skin, self.adaptive_skin)
             self._nb = K.build_verlet(self._pos, self._radius, skin, *old)
         self._fstate = np.array([skin])
-        self._wall_zeta[:] = state["wall_zeta"]
-        self._wall_t0[:] = state["wall_since"]
-        self._left[:] = state["left"]
-        self._right[:] = state["right"]
-        self._istate[:] = state["istate"]
-        self._force[:] = state["force"]
-        self._torque[:] = state["torque"]
+        self._wall_zeta[:] = st.wall_zeta
+        self._wall_t0[:] = st.wall_since
+        self._left[:] = st.left
+        self._right[:] = st.right
+        self._istate[:] = st.istate
+        self._force[:] = st.force
+        self._torque[:] = st.torque
         return self
 
     def copy(self) -> Simulation:
-        return Simulation.from_state(self.state_dict())
+        """An independent copy that runs bit for bit as this one: the same state, settings
+        (``threads`` too), ``last_settle`` and Verlet list in hand."""
+        sim = Simulation.from_state(self.state())
+        # the list in hand and its reference positions decide the next rebuilds, whose
+        # skins decide the pairs listed: a list rebuilt now would run slightly differently
+        sim._nb = tuple(a.copy() for a in self._nb)
+        sim._ref[:] = self._ref
+        sim._fstate = self._fstate.copy()
+        sim.threads = self.threads
+        sim.last_settle = self.last_settle
+        return sim
 
     def renumbered(self, order=None) -> Simulation:
         """The same bed with its disks renumbered: disk ``k`` of the result is disk
-        ``order[k]`` of this one (supports, contact history and all).
+        ``order[k]`` of this one (supports, contact history, the disks of ``last_settle``
+        and all; ``threads`` kept).
 
         Parameters
         ----------
@@ -688,22 +730,12 @@ class Simulation:
             with nearby numbers keep the force loop in cache: a wide bed in random order (as
             deposited from random positions) runs about 1.4x slower at 32768 disks.
         """
-        order = spatial_order(self._pos) if order is None else np.asarray(order, np.int64)
-        if order.shape != (self.n,) or not np.array_equal(np.sort(order), np.arange(self.n)):
-            raise ValueError(f"order must be a permutation of 0..{self.n - 1}")
-        inv = np.empty_like(order)
-        inv[order] = np.arange(self.n)
-        st = self.state_dict()
-        for key in ("positions", "velocities", "omega", "radii", "masses", "force", "torque",
-                    "wall_zeta", "wall_since"):
-            st[key] = st[key][order]
-        for key in ("left", "right"):
-            v = st[key][order]
-            st[key] = np.where(v >= 0, inv[np.maximum(v, 0)], v)
-        i, j = inv[st["pair_i"]], inv[st["pair_j"]]
-        st["pair_i"], st["pair_j"] = np.minimum(i, j), np.maximum(i, j)
-        sim = Simulation.from_state(st)
+        order = spatial_order(self._pos) if order is None else order
+        sim = Simulation.from_state(self.state().renumbered(order))
         sim.threads = self.threads
+        if self.last_settle is not None:  # new disk k is unsupported if old disk order[k] was
+            sim.last_settle = replace(self.last_settle, unsupported=np.flatnonzero(
+                np.isin(order, self.last_settle.unsupported)))
         return sim
 
     def __repr__(self) -> str:

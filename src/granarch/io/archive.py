@@ -10,8 +10,9 @@ Layout (schema version 2)::
         /schedule/         gamma, branch, cycle: the planned taps, one row each
         /bed/radii         (N,) [d]
         /initial/          the start state: positions, velocities, omega, left, right
-        /checkpoint/       Simulation.state_dict() after the last finished tap; attrs
-                           next_tap (= n_taps), settings/box/params (JSON)
+        /checkpoint/       the State after the last finished tap (State.to_dict(): arrays
+                           as datasets; attrs settings/box/params as JSON), attr
+                           next_tap (= n_taps)
         /taps/             HDF5 *external* datasets whose bytes live in run.h5.taps/:
             table (T,)     compound row of the scalar columns (SCALAR_COLUMNS)
             positions (T,N,2), omega (T,N), left (T,N), right (T,N)
@@ -40,7 +41,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,7 @@ import numpy as np
 import pandas as pd
 
 from ..engine.interrupt import deferred_sigint
+from ..engine.state import DICT_FIELDS, State
 from .config import ConfigError, RunConfig
 
 __all__ = [
@@ -173,15 +175,43 @@ def _check_writable_dir(path: Path) -> None:
         raise ArchiveError(f"{path}: the folder {parent} is not writable")
 
 
+# ---------------------------------------------------------------------- the checkpoint
+# Writers store what they are given (a State as its to_dict(), a dict as it is); the
+# readers of a state for a Simulation (load_checkpoint, read_state) check it as a State.
+def _write_checkpoint(c: h5py.Group, state: State | Mapping) -> None:
+    """Store ``state`` in the new group ``c`` (either schema version): arrays as datasets,
+    the dicts (:data:`~granarch.engine.state.DICT_FIELDS`) as JSON attributes."""
+    d = state.to_dict() if isinstance(state, State) else state
+    for k, v in d.items():
+        if k in DICT_FIELDS:
+            c.attrs[k] = json.dumps(v)
+        else:
+            c.create_dataset(k, data=np.asarray(v))
+
+
+def _read_checkpoint(c: h5py.Group, path: Path) -> dict[str, Any]:
+    """The dict stored by :func:`_write_checkpoint` in the group ``c`` of ``path``."""
+    d: dict[str, Any] = {k: v[()] for k, v in c.items()}
+    for k in DICT_FIELDS:
+        if k not in c.attrs:
+            raise ArchiveError(f"{path}: checkpoint lacks {k!r} (truncated?)")
+        d[k] = json.loads(_text(c.attrs[k]))
+    return d
+
+
+def _checked(d: Mapping, what: str) -> dict[str, Any]:
+    """``d`` checked as a State (:meth:`~granarch.engine.state.State.from_dict`), in its
+    dict form; ``what`` names the file in the error."""
+    try:
+        return State.from_dict(d).to_dict()
+    except ValueError as exc:
+        raise ArchiveError(f"{what}: not a valid granarch state: {exc}") from exc
+
+
 # ---------------------------------------------------------------------- the head
 def _read_head(f: h5py.File, path: Path) -> dict:
     """Everything of a head except the tap extents, in memory (to write the next head)."""
     s = f["schedule"]
-    ck = f["checkpoint"]
-    state: dict[str, Any] = {k: v[()] for k, v in ck.items()}
-    for k in ("settings", "box", "params"):
-        if k in ck.attrs:
-            state[k] = json.loads(_text(ck.attrs[k]))
     return {
         "attrs": {k: f.attrs[k] for k in ("format", "granarch_version", "config", "seed",
                                           "created", "n_planned")},
@@ -189,7 +219,7 @@ def _read_head(f: h5py.File, path: Path) -> dict:
                      "cycle": s["cycle"][()]},
         "radii": f["bed"]["radii"][()],
         "initial": {k: v[()] for k, v in f["initial"].items()},
-        "state": state,
+        "state": _read_checkpoint(f["checkpoint"], path),
         "taps_dir": path.name + ".taps",
     }
 
@@ -215,11 +245,7 @@ def _write_head(path: Path, head: dict, ext: dict[str, int]) -> None:
         for k, v in head["initial"].items():
             ini[k] = v
         c = f.create_group("checkpoint")
-        for k, v in head["state"].items():
-            if isinstance(v, dict):
-                c.attrs[k] = json.dumps(v)
-            else:
-                c.create_dataset(k, data=np.asarray(v))
+        _write_checkpoint(c, head["state"])
         c.attrs["next_tap"] = int(ext["table"])
         t = f.create_group("taps")
         specs = {"table": (TABLE_DTYPE, ())}
@@ -404,8 +430,10 @@ def create_archive(path: str | Path, cfg: RunConfig, schedule: list[tuple[float,
         The planned taps (empty for a deposit).
     radii : (N,) array
         [d]
-    initial, state : dict
-        Start arrays and :meth:`granarch.Simulation.state_dict` of the start.
+    initial : dict
+        Start arrays.
+    state : State or dict
+        The start: :meth:`granarch.Simulation.state` (or its dict form, stored as it is).
     version : str
         granarch version written into the head.
     """
@@ -465,7 +493,8 @@ def _append_raw(raw: Path, committed: int, data: bytes) -> None:
         os.close(fd)
 
 
-def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict, state: dict) -> None:
+def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
+               state: State | Mapping) -> None:
     """Append one finished tap and the checkpoint after it, crash-safely (see the module
     docstring); a version-1 archive is upgraded to version 2 first.
 
@@ -476,8 +505,9 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict, state:
     arrays : dict
         ``positions (N,2)`` [d], ``omega (N,)`` [sqrt(g/d)], ``left, right (N,)``,
         ``n_s (S,)``, ``arch_size (A,)``, ``arch_span (A,)`` [d].
-    state : dict
-        :meth:`granarch.Simulation.state_dict` after the tap.
+    state : State or dict
+        :meth:`granarch.Simulation.state` after the tap (or its dict form, stored as it
+        is).
 
     Raises
     ------
@@ -598,25 +628,28 @@ def config_diff(a: RunConfig, b: RunConfig) -> list[str]:
 
 
 # ---------------------------------------------------------------------- state files (.npz)
-def write_state(path: str | Path, state: dict) -> Path:
-    """Save :meth:`granarch.Simulation.state_dict` as a NumPy ``.npz`` file (arrays as
-    they are, ``settings``/``box``/``params`` as JSON text): a full restartable state,
+def write_state(path: str | Path, state: State | Mapping) -> Path:
+    """Save a :class:`~granarch.engine.state.State` (or its dict form,
+    :meth:`granarch.Simulation.state_dict`) as a NumPy ``.npz`` file (arrays as they are,
+    ``settings``/``box``/``params`` as JSON text): a full restartable state,
     ``Simulation.from_state(read_state(path))``."""
     path = Path(path)
-    arrays = {k: (np.array(json.dumps(v)) if isinstance(v, dict) else np.asarray(v))
-              for k, v in state.items()}
+    d = state.to_dict() if isinstance(state, State) else state
+    arrays = {k: (np.array(json.dumps(v)) if k in DICT_FIELDS else np.asarray(v))
+              for k, v in d.items()}
     arrays["format"] = np.array("granarch-state")
     np.savez(path, **arrays)
     return path
 
 
 def read_state(path: str | Path) -> dict:
-    """The state saved by :func:`write_state` (for :meth:`granarch.Simulation.from_state`).
+    """The state saved by :func:`write_state`, as a dict (:meth:`State.to_dict
+    <granarch.engine.state.State.to_dict>`, for :meth:`granarch.Simulation.from_state`).
 
     Raises
     ------
     ArchiveError
-        Missing file, or a ``.npz`` that is not a granarch state.
+        Missing file, or a ``.npz`` that is not a valid granarch state.
     """
     path = Path(path)
     if not path.is_file():
@@ -630,13 +663,12 @@ def read_state(path: str | Path) -> dict:
             for k in z.files:
                 if k == "format":
                     continue
-                out[k] = (json.loads(str(z[k])) if k in ("settings", "box", "params")
-                          else z[k])
-            return out
+                out[k] = json.loads(str(z[k])) if k in DICT_FIELDS else z[k]
     except (OSError, ValueError) as exc:
         if isinstance(exc, ArchiveError):
             raise
         raise ArchiveError(f"{path}: not a readable .npz file ({exc})") from exc
+    return _checked(out, str(path))
 
 
 # ---------------------------------------------------------------------- reading
@@ -722,23 +754,20 @@ def load_checkpoint(path: str | Path) -> tuple[dict, int]:
     Returns
     -------
     state : dict
-        For :meth:`granarch.Simulation.from_state`.
+        :meth:`State.to_dict <granarch.engine.state.State.to_dict>` of the stored state,
+        for :meth:`granarch.Simulation.from_state`.
     next_tap : int
     """
     path = Path(path)
     with _Arc(path) as a:
         c = a.f["checkpoint"]
-        state: dict[str, Any] = {k: v[()] for k, v in c.items()}
-        for k in ("settings", "box", "params"):
-            if k not in c.attrs:
-                raise ArchiveError(f"{path}: checkpoint lacks {k!r} (truncated?)")
-            state[k] = json.loads(_text(c.attrs[k]))
+        state = _read_checkpoint(c, path)
         nxt = int(c.attrs["next_tap"])
         have = a.T
     if nxt != have:
         raise ArchiveError(f"{path}: checkpoint is for tap {nxt} but the archive holds "
                            f"{have} taps")
-    return state, nxt
+    return _checked(state, f"{path}: checkpoint"), nxt
 
 
 def read_spans(path: str | Path, taps: Iterable[int] | None = None) -> dict[int, np.ndarray]:

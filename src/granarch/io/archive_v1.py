@@ -9,17 +9,28 @@ append); ``docs/archive.md`` describes both layouts.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from .archive import _STR, FORMAT, SCALAR_COLUMNS, ArchiveError, _dtype, config_diff, read_config
+from ..engine.state import State
+from .archive import (
+    _STR,
+    FORMAT,
+    SCALAR_COLUMNS,
+    ArchiveError,
+    _dtype,
+    _fsync_dir,
+    _fsync_file,
+    _write_checkpoint,
+    config_diff,
+    read_config,
+)
 from .config import RunConfig
 
 __all__ = ["SCHEMA_VERSION", "append_tap", "atomic_update", "create_archive"]
@@ -27,25 +38,8 @@ __all__ = ["SCHEMA_VERSION", "append_tap", "atomic_update", "create_archive"]
 SCHEMA_VERSION = 1
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path.parent, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-
-
 def _tmp_path(path: Path) -> Path:
     return path.with_name(path.name + ".tmp")
-
-
 
 
 def atomic_update(path: str | Path, change: Callable[[h5py.File], None], *,
@@ -67,19 +61,14 @@ def atomic_update(path: str | Path, change: Callable[[h5py.File], None], *,
     kw = {"fs_strategy": "fsm", "fs_persist": True, "libver": ("v110", "latest")} if create else {}
     with h5py.File(tmp, mode, **kw) as f:
         change(f)
-    fd = os.open(tmp, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    _fsync_file(tmp)
     os.replace(tmp, path)
-    _fsync_dir(path)
-
-
+    _fsync_dir(path.parent)
 
 
 def create_archive(path: str | Path, cfg: RunConfig, schedule: list[tuple[float, str, int]],
-                   radii: np.ndarray, initial: dict, state: dict, *, version: str) -> None:
+                   radii: np.ndarray, initial: dict, state: State | Mapping, *,
+                   version: str) -> None:
     """Write a new archive with no finished tap and the start state as checkpoint."""
     radii = np.asarray(radii, np.float64)
     n = radii.shape[0]
@@ -111,25 +100,17 @@ def create_archive(path: str | Path, cfg: RunConfig, schedule: list[tuple[float,
             t.create_dataset(k, data=np.zeros(1, np.int64), maxshape=(None,), chunks=(256,))
         for k, d in (("n_s", np.int64), ("arch_size", np.int64), ("arch_span", np.float64)):
             t.create_dataset(k, shape=(0,), maxshape=(None,), dtype=d, chunks=(4096,))
-        _write_checkpoint(f, state, next_tap=0)
+        _replace_checkpoint(f, state, next_tap=0)
 
     atomic_update(path, change, create=True)
 
 
-
-
-def _write_checkpoint(f: h5py.File, state: dict, next_tap: int) -> None:
+def _replace_checkpoint(f: h5py.File, state: State | Mapping, next_tap: int) -> None:
     if "checkpoint" in f:
         del f["checkpoint"]
     c = f.create_group("checkpoint")
-    for k, v in state.items():
-        if isinstance(v, dict):
-            c.attrs[k] = json.dumps(v)
-        else:
-            c.create_dataset(k, data=np.asarray(v))
+    _write_checkpoint(c, state)
     c.attrs["next_tap"] = int(next_tap)
-
-
 
 
 def _append(ds: h5py.Dataset, values) -> None:
@@ -140,9 +121,8 @@ def _append(ds: h5py.Dataset, values) -> None:
     ds[k:k + m] = values
 
 
-
-
-def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict, state: dict) -> None:
+def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
+               state: State | Mapping) -> None:
     """Append one finished tap and the checkpoint after it, atomically.
 
     Parameters
@@ -152,8 +132,9 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict, state:
     arrays : dict
         ``positions (N,2), omega (N,), left (N,), right (N,), n_s (S,), arch_size (A,),
         arch_span (A,)``.
-    state : dict
-        :meth:`granarch.Simulation.state_dict` after the tap.
+    state : State or dict
+        :meth:`granarch.Simulation.state` after the tap (or its dict form, stored as it
+        is).
 
     Raises
     ------
@@ -183,8 +164,6 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict, state:
             _append(t[flat], arrays[flat])
             _append(t[off], [t[flat].shape[0]])
         _append(t["arch_span"], arrays["arch_span"])
-        _write_checkpoint(f, state, next_tap=have + 1)
+        _replace_checkpoint(f, state, next_tap=have + 1)
 
     atomic_update(path, change)
-
-

@@ -112,8 +112,7 @@ def deposit(n: int = 512, width: float = 13.91, seed: int = 1, *, height: float 
     """
     max_time = _real("max_time", max_time, positive=True)
     sim = random_initial(n, width, height, seed, **kwargs)
-    rep = sim.settle(max_time, progress=progress)
+    sim.last_settle = sim.settle(max_time, progress=progress)
     if sim.n >= RENUMBER_FROM:
-        sim = sim.renumbered()
-    sim.last_settle = rep
+        sim = sim.renumbered()  # last_settle's disks renumbered with the rest
     return sim
