@@ -133,6 +133,7 @@ class Claim:
                 "power": c.get("power", float("nan")),
                 "false_disagree": c.get("false_disagree", float("nan")),
                 "z": self.z, "z_search": {f"{k:g}": v for k, v in c.get("z_search", {}).items()},
+                "z_checks": c.get("z_checks", 0),
                 "calibration_reps": c.get("reps", 0)}
 
 

@@ -98,7 +98,8 @@ def write_report(outdir: str | os.PathLike, claims: Sequence[Claim], figures: Se
         f"- *z* is {Z:g} unless that lets the claim's estimator say 'agrees' on more than "
         f"{FPR_SELECT:.0%} of its null data sets (a first Monte-Carlo sample); then z rises in "
         f"steps of {Z_STEP:g} until it does not, and every rate in the table is measured at "
-        "that z on a second, independent sample, so that the choice does not bias it. The "
+        "that z on a second, independent sample (z rises further while that sample says more "
+        "than 5 %), so that the choice does not bias them. The "
         "verdict is the one at that z.",
         "- *False positive*: how often the verdict says 'agrees' when the claim is false "
         "(no effect: for an extremum both a flat curve and a curve that falls and then stays "

@@ -18,11 +18,12 @@ noise measured in the run (amplitude and autocorrelation), with no effect (``agr
 be rare) and with the smallest allowed effect (``agrees`` is the power).
 
 The number of standard errors ``z`` is :data:`Z` unless that lets a claim's estimator say
-``agrees`` on more than :data:`FPR_MAX` of its null data sets (an estimator whose error bar
+``agrees`` on more than its allowed share of null data sets (an estimator whose error bar
 is a little small, or whose statistic is not normal): :func:`calibrate_threshold` then
-raises it, in steps of :data:`Z_STEP`, until the rate measured on one Monte-Carlo sample is
-at most :data:`FPR_SELECT`, and measures the rates at that ``z`` on an independent sample.
-Every decision reads the ``z`` in force (:func:`threshold`, :func:`current_z`).
+raises it, in steps of :data:`Z_STEP`, until the rate on a selection sample is at most
+:data:`FPR_SELECT`, and reports the rates at that ``z`` from an independent sample (raising
+``z`` further while that sample's rate exceeds :data:`FPR_MAX`). Every decision reads the
+``z`` in force (:func:`threshold`, :func:`current_z`).
 
 The synthetic models are :class:`Ramp` (one noisy series per bed along the Γ ramp) and
 AR(1) series (:func:`ar1`) for fixed-Γ runs and per-configuration counts.
@@ -66,8 +67,8 @@ AGREES, DISAGREES, INCONCLUSIVE = "agrees", "disagrees", "inconclusive"
 Z = 2.0
 #: the largest false-positive rate a verdict may have
 FPR_MAX = 0.05
-#: the rate the threshold search aims at on its own sample (a margin of about one
-#: Monte-Carlo standard error at 400 data sets, so the independent sample stays <= FPR_MAX)
+#: the rate the threshold search aims at on its selection sample (800 data sets: a margin
+#: of about 1.5 Monte-Carlo standard errors below FPR_MAX)
 FPR_SELECT = 0.04
 Z_STEP = 0.25
 Z_CAP = 4.0
@@ -348,27 +349,40 @@ def calibrate(estimate: Callable[[np.random.Generator, str], tuple[str, float, f
 def calibrate_threshold(estimate: Callable[[np.random.Generator, str], tuple[str, float, float]],
                         nulls: Sequence[str], effect: str, *, reps: int = 400,
                         seed: int = 0) -> dict:
-    """The smallest ``z`` (from :data:`Z` in steps of :data:`Z_STEP`, at most :data:`Z_CAP`)
-    whose false-positive rate is at most :data:`FPR_SELECT` on one Monte-Carlo sample, and
-    the error rates at that ``z`` measured on an independent sample (:func:`calibrate`).
+    """The threshold ``z`` of a verdict and its error rates at that ``z``.
+
+    Selection: from :data:`Z` up in steps of :data:`Z_STEP` (at most :data:`Z_CAP`), the
+    first ``z`` whose false-positive rate is at most :data:`FPR_SELECT` on a selection
+    sample of ``2 reps`` data sets per null. Check: the rates at that ``z`` on an independent
+    sample of ``reps`` data sets per truth (:func:`calibrate`); if its false-positive rate
+    is above :data:`FPR_MAX` (the selection stopped on a low fluctuation), ``z`` rises one
+    more step and a new independent sample checks it, until one passes. The rates returned
+    are those of the last check, never of the sample that chose ``z``.
 
     Returns
     -------
     dict
-        :func:`calibrate`'s rates at the chosen ``z`` (from the independent sample, so the
-        choice does not bias them), plus ``z_search``: the false-positive rate at each ``z``
-        tried, on the selection sample.
+        :func:`calibrate`'s rates at the chosen ``z``, plus ``z_search`` (the selection
+        sample's false-positive rate at each ``z`` tried) and ``z_checks`` (independent
+        samples drawn).
     """
     z = Z
     search = {}
     while True:
-        fp = calibrate(estimate, nulls, None, reps=reps, seed=seed, z=z)["false_positive"]
+        fp = calibrate(estimate, nulls, None, reps=2 * reps, seed=seed, z=z)["false_positive"]
         search[z] = fp
         if not fp > FPR_SELECT or z >= Z_CAP:
             break
         z = min(z + Z_STEP, Z_CAP)
-    out = calibrate(estimate, nulls, effect, reps=reps, seed=seed + 7919, z=z)
+    checks = 0
+    while True:
+        checks += 1
+        out = calibrate(estimate, nulls, effect, reps=reps, seed=seed + 7919 * checks, z=z)
+        if not out["false_positive"] > FPR_MAX or z >= Z_CAP:
+            break
+        z = min(z + Z_STEP, Z_CAP)
     out["z_search"] = search
+    out["z_checks"] = checks
     return out
 
 
