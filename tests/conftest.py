@@ -1,5 +1,6 @@
 """Shared fixtures and helpers of the physics tests; the matplotlib backend (Agg) is set
-here, once. Hand-built scenes live in ``tests/scenes.py``.
+here, once, and every test's figures are closed after it. Hand-built scenes and the tiny
+run config live in ``tests/scenes.py``.
 
 Reduced units throughout: lengths [d], masses [m], time [sqrt(d/g)].
 """
@@ -7,6 +8,7 @@ Reduced units throughout: lengths [d], masses [m], time [sqrt(d/g)].
 from __future__ import annotations
 
 import math
+import sys
 
 import matplotlib
 
@@ -14,8 +16,14 @@ matplotlib.use("Agg")  # once, for every test module: no display needed
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
 
 import granarch as ga  # noqa: E402
+
+# no wall clock in any test: on shared cores neither a per-example deadline nor the speed of
+# input generation says anything about the code
+settings.register_profile("granarch", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("granarch")
 
 # a small bed, deposited once per session: 100 monodisperse disks in a box 6 d wide,
 # dropped from at most 30 d (the paper's 512 disks are in the slow tests)
@@ -23,6 +31,14 @@ SMALL_N = 100
 SMALL_WIDTH = 6.0
 SMALL_HEIGHT = 30.0
 SMALL_SEED = 3
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Close the figures a test opened (pyplot keeps them alive otherwise)."""
+    yield
+    if "matplotlib.pyplot" in sys.modules:  # no pyplot import for tests that draw nothing
+        sys.modules["matplotlib.pyplot"].close("all")
 
 
 @pytest.fixture(scope="session")

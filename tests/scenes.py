@@ -11,8 +11,10 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 import granarch as ga
+from granarch.io import archive as A
 from granarch.io.config import RunConfig, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -212,3 +214,37 @@ def _flat(cfg: RunConfig) -> dict:
 
 
 TINY = _flat(tiny_config())  # its settings by dotted key ("bed.n", "seed", ...)
+
+
+def contents(path) -> dict:
+    """Everything an archive holds, through the archive API (either schema version)."""
+    out = {"config": A.read_config(path).to_toml(), "taps": A.read_taps(path)}
+    out.update({f"schedule/{k}": v for k, v in A.read_schedule(path).items()})
+    state, nxt = A.load_checkpoint(path)
+    out["next_tap"] = nxt
+    out.update({f"checkpoint/{k}": v for k, v in state.items()})
+    with A._Arc(path) as a:
+        for k in ("positions", "omega", "left", "right", "n_s", "arch_size", "arch_span"):
+            out[f"taps/{k}"] = a.read(k)
+        out["n_s_offsets"] = a.offsets("n_s")
+        out["arch_offsets"] = a.offsets("arch_size")
+    return out
+
+
+def assert_same_archives(a, b) -> None:
+    """Bit-identical contents (positions, supports, statistics, checkpoint, config)."""
+    da, db = contents(a), contents(b)
+    assert sorted(da) == sorted(db)
+    pd.testing.assert_frame_equal(da.pop("taps"), db.pop("taps"), check_exact=True)
+    for k in da:
+        x, y = da[k], db[k]
+        if isinstance(x, dict | str | int):
+            assert x == y, k
+            continue
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.shape == y.shape, k
+        if x.dtype.kind in "fiu":
+            assert x.dtype == y.dtype, k
+            assert x.tobytes() == y.tobytes(), f"{k} differs"
+        else:
+            assert x.tolist() == y.tolist(), f"{k} differs"

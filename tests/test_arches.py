@@ -124,7 +124,7 @@ states = st.builds(
 )
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150)
 @given(states)
 def test_arches_are_exactly_the_built_chains(state):
     rng, N, mc, pu = state
@@ -158,7 +158,7 @@ def test_arches_are_exactly_the_built_chains(state):
     assert firsts == sorted(firsts)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100)
 @given(states, st.integers(0, 2**32 - 1))
 def test_labels_invariant_under_permutation_of_disks(state, pseed):
     rng, N, mc, pu = state

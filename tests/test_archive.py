@@ -13,7 +13,7 @@ import pytest
 from granarch.io import archive as A
 from granarch.io import archive_v1 as V1
 from granarch.io.config import RunConfig
-from test_runner import (  # tests/ is on sys.path (rootdir-less layout)
+from scenes import (  # tests/ is on sys.path (rootdir-less layout)
     TINY,
     assert_same_archives,
     tiny_config,

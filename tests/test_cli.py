@@ -6,16 +6,12 @@ from __future__ import annotations
 import csv
 import json
 
-import matplotlib
+import numpy as np
+import pytest
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from granarch import __version__  # noqa: E402
-from granarch.cli.main import main  # noqa: E402
-from granarch.io.archive import (  # noqa: E402
+from granarch import __version__
+from granarch.cli.main import main
+from granarch.io.archive import (
     load_tap,
     n_taps,
     read_config,

@@ -7,7 +7,6 @@ import math
 import re
 import tomllib
 from dataclasses import fields
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -22,8 +21,7 @@ from granarch.io.config import (
     default_config_text,
     load_config,
 )
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+from scenes import EXAMPLES
 
 
 def test_defaults_are_the_papers():

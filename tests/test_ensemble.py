@@ -10,7 +10,7 @@ import pytest
 from granarch.experiments.aggregate import aggregate_tables
 from granarch.experiments.ensemble import aggregate, child_seeds, run_ensemble
 from granarch.io import archive as A
-from test_runner import assert_same_archives, tiny_config
+from scenes import assert_same_archives, tiny_config
 
 # 32 disks in a 4 d box, Γ = 0, 1, 0: three taps per run
 ENS = {"bed.n": 32, "bed.width": 4.0, "bed.height": 20.0, "protocol.gamma_max": 1.0,

@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 
 from granarch.io import archive as A
-from test_runner import TINY, assert_same_archives, tiny_config
+from scenes import TINY, assert_same_archives, tiny_config
 
 CFG3 = {"protocol.gamma_max": 1.0, "protocol.dgamma": 1.0}
 #: the calls of an append where the writer is killed (counted across appends)
@@ -201,6 +201,7 @@ def _count_events(probe, source) -> int:
     return n
 
 
+@pytest.mark.slow
 def test_kills_inside_the_append_leave_whole_taps(tmp_path, source):
     counts = kill_many(tmp_path, source, n_events=14, n_timed=6, seed=1)
     assert counts["checked"] == 20 and counts["kills"] >= 14
@@ -258,6 +259,7 @@ def tiny_ref(tmp_path_factory):
     return run(tiny_config(), tmp_path_factory.mktemp("ref") / "ref.h5", progress=False)
 
 
+@pytest.mark.slow
 def test_a_run_killed_inside_an_append_resumes_bit_identically(tmp_path, tiny_ref):
     # a kill point among the 9 appends of the tiny run (~34 file operations each)
     rng = np.random.default_rng(5)

@@ -4,18 +4,14 @@ way people write them."""
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.collections import LineCollection
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-
-import granarch as ga  # noqa: E402
-from granarch.plots.figures import (  # noqa: E402
+import granarch as ga
+from granarch.plots.figures import (
     place_legend,
     plot_bed,
     plot_coordination,
@@ -23,13 +19,7 @@ from granarch.plots.figures import (  # noqa: E402
     plot_snapshot,
     plot_spans,
 )
-from granarch.plots.style import format_polynomial, format_value, new_figure  # noqa: E402
-
-
-@pytest.fixture(autouse=True)
-def _close():
-    yield
-    plt.close("all")
+from granarch.plots.style import format_polynomial, format_value, new_figure
 
 
 def _data_points(ax) -> np.ndarray:

@@ -30,7 +30,7 @@ def _verlet_pairs(pos: np.ndarray, radius: np.ndarray, skin: float) -> set:
     return pairs
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(n=st.integers(1, 300), seed=st.integers(0, 2**32 - 1),
        skin=st.floats(0.01, 1.0), spread=st.floats(0.1, 3.0), poly=st.floats(0.0, 0.9))
 def test_cell_list_matches_brute_force(n, seed, skin, spread, poly):

@@ -3,30 +3,13 @@ and the data assembly computes what the plots are given."""
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
-import pytest
 from matplotlib.collections import EllipseCollection, LineCollection
 
 import granarch as ga
+from granarch import plots
 from granarch.experiments import figdata as fd
-from granarch.plots import (
-    plot_arches_per_disk,
-    plot_branches,
-    plot_coordination,
-    plot_packing_fraction,
-    plot_size_distribution,
-    plot_snapshot,
-    plot_spans,
-    plot_static_comparison,
-)
 from granarch.plots.style import save
-
-
-@pytest.fixture(autouse=True)
-def _close():
-    yield
-    plt.close("all")
 
 
 def _labelled(ax):
@@ -58,7 +41,7 @@ def test_snapshot_draws_disks_to_scale_and_one_segment_per_mutual_pair():
     d = fd.snapshot_data(conf, title="x")
     assert d["pairs"].tolist() == [[2, 3]]
     assert d["pair_size"].tolist() == [2]
-    ax = plot_snapshot(d)
+    ax = plots.plot_snapshot(d)
     disks = [c for c in ax.collections if isinstance(c, EllipseCollection)]
     segs = [c for c in ax.collections if isinstance(c, LineCollection)]
     assert len(disks) == 1 and len(disks[0].get_offsets()) == 4
@@ -75,12 +58,12 @@ def test_snapshot_without_arches_has_no_segments():
     conf = _hand_built_arch()
     conf["right"] = np.array([-1, -1, 1, 1])  # disk 2 no longer leans on 3
     conf["left"] = np.array([-1, -1, 0, 0])
-    ax = plot_snapshot(fd.snapshot_data(conf))
+    ax = plots.plot_snapshot(fd.snapshot_data(conf))
     assert not [c for c in ax.collections if isinstance(c, LineCollection)]
 
 
 def test_coordination_has_three_curves_with_error_bars():
-    ax = plot_coordination(_curve())
+    ax = plots.plot_coordination(_curve())
     assert len(ax.containers) == 3
     assert all(c.has_yerr for c in ax.containers)
     x, y = ax.containers[0].lines[0].get_data()
@@ -91,22 +74,22 @@ def test_coordination_has_three_curves_with_error_bars():
 
 def test_packing_fraction_and_arches_per_disk_plot_their_columns():
     c = _curve()
-    ax = plot_packing_fraction(c)
+    ax = plots.plot_packing_fraction(c)
     assert np.allclose(ax.containers[0].lines[0].get_ydata(), c["phi_bulk"])
     _labelled(ax)
-    ax = plot_arches_per_disk(c)
+    ax = plots.plot_arches_per_disk(c)
     assert np.allclose(ax.containers[0].lines[0].get_ydata(), c["arches_per_disk"])
     _labelled(ax)
 
 
 def test_plots_sort_by_gamma():
     c = {k: v[::-1] for k, v in _curve().items()}
-    ax = plot_packing_fraction(c)
+    ax = plots.plot_packing_fraction(c)
     assert np.all(np.diff(ax.containers[0].lines[0].get_xdata()) > 0)
 
 
 def test_branches_one_curve_per_branch():
-    ax = plot_branches({"irreversible": _curve(1), "reversible": _curve(2)}, key="phi_bulk")
+    ax = plots.plot_branches({"irreversible": _curve(1), "reversible": _curve(2)}, key="phi_bulk")
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == ["irreversible", "reversible"]
     assert len(ax.containers) == 2
@@ -119,7 +102,7 @@ def test_size_distribution_semilog_with_quadratic_fit_line():
     n = np.exp(np.polyval(coef, s))
     d = fd.size_distribution_data([], gamma=0.71)  # empty input gives empty curve
     assert d["fit"] is None
-    ax = plot_size_distribution({"a": {"s": s, "n_s": n, "fit": coef, "gamma": 0.71},
+    ax = plots.plot_size_distribution({"a": {"s": s, "n_s": n, "fit": coef, "gamma": 0.71},
                                  "b": {"s": s, "n_s": n * 2, "fit": None, "gamma": 4.99}})
     assert ax.get_yscale() == "log"
     assert len(ax.containers) == 2
@@ -146,7 +129,7 @@ def test_spans_histograms_and_model_curve():
         dens, _ = np.histogram(rng.uniform(0, 2, 200), bins=edges, density=True)
         meas[f"G={g}"] = {"density": dens, "edges": edges, "gamma": g}
     mdens, medges = ga.span_histogram(3, bins=edges, n_samples=10_000)
-    ax = plot_spans({"s": 3, "measured": meas, "model": {"density": mdens, "edges": medges}})
+    ax = plots.plot_spans({"s": 3, "measured": meas, "model": {"density": mdens, "edges": medges}})
     assert len(ax.patches) == 2  # two stairs
     assert len(ax.lines) == 1 and np.allclose(ax.lines[0].get_ydata(), mdens)
     assert ax.get_title() == "$s = 3$"
@@ -164,7 +147,7 @@ def test_spans_data_measures_the_arch_spans():
 
 def test_static_comparison_three_curves():
     s = np.arange(1, 5, dtype=float)
-    ax = plot_static_comparison({"s": s, "dynamic": [100, 20, 5, 1], "random": [98, 21, 6, 1],
+    ax = plots.plot_static_comparison({"s": s, "dynamic": [100, 20, 5, 1], "random": [98, 21, 6, 1],
                                  "lowest": [110, 15, 2, 0], "title": "t"})
     assert len(ax.lines) == 3
     assert len(ax.lines[2].get_xdata()) == 3  # n(s) = 0 is not drawn on a log axis
@@ -182,14 +165,14 @@ def test_static_comparison_data_on_a_hand_built_arch():
 
 
 def test_save_writes_png_and_pdf(tmp_path):
-    ax = plot_packing_fraction(_curve())
+    ax = plots.plot_packing_fraction(_curve())
     paths = save(ax.figure, tmp_path, "f")
     assert [p.suffix for p in paths] == [".png", ".pdf"]
     assert all(p.stat().st_size > 1000 for p in paths)
 
 
 def test_snapshot_colour_scale_can_be_shared():
-    ax = plot_snapshot({**fd.snapshot_data(_hand_built_arch()), "size_max": 6})
+    ax = plots.plot_snapshot({**fd.snapshot_data(_hand_built_arch()), "size_max": 6})
     seg = [c for c in ax.collections if isinstance(c, LineCollection)][0]
     assert seg.norm.boundaries[-1] == 6.5
 
@@ -197,12 +180,10 @@ def test_snapshot_colour_scale_can_be_shared():
 def test_collect_says_which_figures_it_skips_and_why():
     """A set of archives without a ramp (fixed-Γ runs only) or without configurations at the
     paper's two Γ: each missing figure is named with its reason, none is drawn."""
-    from granarch.plots import build_figures
-
     d = fd.collect([])
     assert set(d["skipped"]) == {"fig2_snapshots", "fig3_structure", "fig4_arches_per_disk",
                                  "fig5_size_distribution", "fig6_spans",
                                  "fig7_static_criteria"}
     assert "granarch anneal" in d["skipped"]["fig3_structure"]
     assert "0.71" in d["skipped"]["fig5_size_distribution"]
-    assert build_figures(d) == {}
+    assert plots.build_figures(d) == {}

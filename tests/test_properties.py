@@ -10,7 +10,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import granarch as ga
@@ -38,8 +38,8 @@ def centre_above_chord(pi, pl, pr) -> bool:
         return False
     return bool(pi[1] > pl[1] + (pr[1] - pl[1]) * (pi[0] - pl[0]) / (pr[0] - pl[0]))
 
-SETTINGS = settings(max_examples=40, deadline=None,
-                    suppress_health_check=[HealthCheck.too_slow])
+
+SETTINGS = settings(max_examples=40)
 
 
 # ---------------------------------------------------------------------- random supports

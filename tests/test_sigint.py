@@ -14,7 +14,7 @@ import pytest
 
 from granarch.cli.main import COMMANDS, main
 from granarch.io import archive as A
-from test_runner import assert_same_archives, tiny_config
+from scenes import TINY_TOML, assert_same_archives, tiny_config
 
 ENTRY = "from granarch.cli.main import entry; entry()"
 
@@ -51,10 +51,9 @@ def _taps_at_least(path, k):
     return lambda: path.exists() and A.n_taps(path) >= k
 
 
-def _config_file(tmp_path, **over):
-    p = tmp_path / "tiny.toml"
-    p.write_text(tiny_config(**over).to_toml())
-    return p
+# examples/tiny.toml as 30 taps at Γ = 1, through the command line's own overrides
+FIXED_TINY = [str(TINY_TOML), "--set", "protocol.kind=fixed", "--set", "protocol.taps=30",
+              "--set", "protocol.gamma=1.0"]
 
 
 @pytest.fixture(scope="module")
@@ -65,9 +64,8 @@ def tiny_ref(tmp_path_factory):
 
 
 def test_anneal_interrupted_keeps_its_taps_and_resumes_bit_identically(tmp_path, tiny_ref):
-    cfg = _config_file(tmp_path)
     out = tmp_path / "run.h5"
-    proc = _start(["anneal", str(cfg), "-o", str(out)], tmp_path)
+    proc = _start(["anneal", str(TINY_TOML), "-o", str(out)], tmp_path)
     _wait_for(_taps_at_least(out, 1), proc)
     rc, lines = _interrupt(proc)
     assert rc == 130
@@ -130,15 +128,13 @@ def test_deposit_interrupted(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["tap", "fixed", "resume"])
 def test_tap_fixed_resume_interrupted(kind, tmp_path):
-    cfg = _config_file(tmp_path, **{"protocol.kind": "fixed", "protocol.taps": 30,
-                                    "protocol.gamma": 1.0})
     out = tmp_path / "run.h5"
     if kind == "tap":
         dep = tmp_path / "dep.h5"
         assert main(["deposit", "-q", "--n", "48", "--width", "5", "-o", str(dep)]) == 0
         argv = ["tap", str(dep), "--gamma", "1", "--taps", "30", "-o", str(out)]
     else:
-        argv = ["fixed", str(cfg), "-o", str(out)]
+        argv = ["fixed", *FIXED_TINY, "-o", str(out)]
     proc = _start(argv, tmp_path)
     _wait_for(_taps_at_least(out, 1), proc)
     if kind == "resume":  # killed, then resumed, then interrupted
@@ -155,10 +151,8 @@ def test_tap_fixed_resume_interrupted(kind, tmp_path):
 
 @pytest.mark.slow
 def test_ensemble_interrupted(tmp_path):
-    cfg = _config_file(tmp_path, **{"protocol.kind": "fixed", "protocol.taps": 30,
-                                    "protocol.gamma": 1.0})
     out = tmp_path / "ens"
-    proc = _start(["ensemble", str(cfg), "--runs", "2", "--serial", "-o", str(out)], tmp_path)
+    proc = _start(["ensemble", *FIXED_TINY, "--runs", "2", "--serial", "-o", str(out)], tmp_path)
     _wait_for(_taps_at_least(out / "run-000.h5", 1), proc)
     rc, lines = _interrupt(proc)
     assert rc == 130 and len(lines) == 1, lines

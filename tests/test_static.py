@@ -302,7 +302,7 @@ def _arches_found_by_loop(lab_t, lab_g):
     return found
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150)
 @given(st.integers(0, 2**32 - 1), st.integers(1, 80), st.integers(1, 6),
        st.floats(0.0, 0.5), st.booleans())
 def test_arches_found_equals_the_loop_over_arches(seed, N, max_chain, p_break, independent):

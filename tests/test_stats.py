@@ -13,6 +13,7 @@ import pytest
 
 from granarch.analysis.stats import (
     inefficiency,
+    ln_ns_lstsq,
     mean_err,
     pad_counts,
     poisson_polyfit,
@@ -35,6 +36,15 @@ def test_mean_err_convention_nan_for_one_sample():
 def test_pad_counts():
     assert pad_counts([np.array([1, 2]), np.array([3])]).tolist() == [[1, 2], [3, 0]]
     assert pad_counts([]).shape == (0, 1)
+    p = pad_counts([[4], [1]], width=3, dtype=np.int64)  # at least 3 columns, integers kept
+    assert p.dtype == np.int64 and p.tolist() == [[4, 0, 0], [1, 0, 0]]
+
+
+def test_ln_ns_lstsq_is_the_curve_through_one_configuration():
+    """s = 1 included, zeros left out (ln 0), None below degree + 1 sizes."""
+    c = ln_ns_lstsq([7, 3, 0, 1])
+    assert np.polyval(c, [1, 2, 4]) == pytest.approx(np.log([7, 3, 1]))
+    assert ln_ns_lstsq([7, 0, 3]) is None
 
 
 @pytest.mark.parametrize("rho", [0.0, 0.5, 0.8])

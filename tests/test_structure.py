@@ -100,7 +100,7 @@ def _contacts_from_supports(rng, left, right, n_extra):
     return Contacts(pairs, base, lw, rw)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150)
 @given(st.integers(0, 2**32 - 1), st.integers(1, 60), st.integers(1, 7), st.integers(0, 20))
 def test_eq1_equals_direct_support_count(seed, N, max_chain, n_extra):
     """Eq. (1) under the base-counts-twice convention: exact whenever every disk has two

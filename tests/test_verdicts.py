@@ -12,19 +12,10 @@ import math
 import numpy as np
 import pytest
 
+from granarch.experiments.reproduce import verdicts as V
 from granarch.experiments.reproduce.claims import Claim, _fmt, claims_table
 from granarch.experiments.reproduce.data import ReproData
-from granarch.experiments.reproduce.verdicts import (
-    AGREES,
-    DISAGREES,
-    INCONCLUSIVE,
-    Ramp,
-    calibrate,
-    decide_effect,
-    decide_equivalent,
-    extremum_contrast,
-    extremum_shapes,
-)
+from granarch.experiments.reproduce.verdicts import AGREES, DISAGREES, INCONCLUSIVE, Ramp
 
 GAMMA = np.arange(0, 478) * 0.0134
 
@@ -44,22 +35,22 @@ def _falls(rise=0.0):
 
 
 def test_decide_effect_three_ways_and_input():
-    assert decide_effect(1.0, 0.1, 0.5) == AGREES
-    assert decide_effect(0.0, 0.1, 0.5) == DISAGREES  # excludes an effect of 0.5
-    assert decide_effect(0.1, 0.2, 0.5) == INCONCLUSIVE
-    assert decide_effect(float("nan"), 0.1, 0.5) == INCONCLUSIVE
-    assert decide_effect(1.0, float("nan"), 0.5) == INCONCLUSIVE
+    assert V.decide_effect(1.0, 0.1, 0.5) == AGREES
+    assert V.decide_effect(0.0, 0.1, 0.5) == DISAGREES  # excludes an effect of 0.5
+    assert V.decide_effect(0.1, 0.2, 0.5) == INCONCLUSIVE
+    assert V.decide_effect(float("nan"), 0.1, 0.5) == INCONCLUSIVE
+    assert V.decide_effect(1.0, float("nan"), 0.5) == INCONCLUSIVE
     with pytest.raises(ValueError, match="delta"):
-        decide_effect(1.0, 0.1, 0.0)
+        V.decide_effect(1.0, 0.1, 0.0)
 
 
 def test_decide_equivalent_three_ways():
-    assert decide_equivalent(3.48, 0.01, 3.5, 0.1) == AGREES
-    assert decide_equivalent(3.33, 0.012, 3.5, 0.1) == DISAGREES  # the old "agrees" case
-    assert decide_equivalent(3.45, 0.05, 3.5, 0.1) == INCONCLUSIVE
-    assert decide_equivalent(3.5, float("nan"), 3.5, 0.1) == INCONCLUSIVE
+    assert V.decide_equivalent(3.48, 0.01, 3.5, 0.1) == AGREES
+    assert V.decide_equivalent(3.33, 0.012, 3.5, 0.1) == DISAGREES  # the old "agrees" case
+    assert V.decide_equivalent(3.45, 0.05, 3.5, 0.1) == INCONCLUSIVE
+    assert V.decide_equivalent(3.5, float("nan"), 3.5, 0.1) == INCONCLUSIVE
     with pytest.raises(ValueError, match="tol"):
-        decide_equivalent(3.5, 0.1, 3.5, 0.0)
+        V.decide_equivalent(3.5, 0.1, 3.5, 0.0)
 
 
 def test_ramp_noise_is_measured_from_bed_differences():
@@ -73,21 +64,21 @@ def test_ramp_noise_is_measured_from_bed_differences():
 
 def test_extremum_contrast_locates_on_other_beds_and_measures_the_rise():
     r = _ramp(_falls(rise=0.01), sigma=0.001, seed=2)
-    i = extremum_contrast(Ramp(r.gamma, r.y), "min")
+    i = V.extremum_contrast(Ramp(r.gamma, r.y), "min")
     assert abs(i["gamma_star"] - 3.5) < 0.7
     assert i["high"] == pytest.approx(0.01 * 0.93, abs=0.003)  # window means, not endpoints
     assert i["low"] > 0.03
-    j = extremum_contrast(Ramp(r.gamma, -r.y), "max")
+    j = V.extremum_contrast(Ramp(r.gamma, -r.y), "max")
     assert j["high"] == pytest.approx(i["high"]) and j["low"] == pytest.approx(i["low"])
 
 
 def _extremum_verdict(r: Ramp, delta: float) -> str:
-    i = extremum_contrast(Ramp(r.gamma, r.y), "min")
+    i = V.extremum_contrast(Ramp(r.gamma, r.y), "min")
     if i["low"] < -2 * i["low_err"]:
         return DISAGREES
     if i["high"] > 2 * i["high_err"] and i["low"] > 2 * i["low_err"]:
         return AGREES
-    v = decide_effect(i["high"], i["high_err"], delta)
+    v = V.decide_effect(i["high"], i["high_err"], delta)
     return INCONCLUSIVE if v == AGREES else v
 
 
@@ -126,13 +117,13 @@ def test_calibration_of_the_extremum_claim_meets_its_targets():
     measured = _ramp(_falls(rise=0.005), sigma=0.002, g=3.0, seed=6)
     r = Ramp(measured.gamma, measured.y)
     delta = 0.004
-    shapes = extremum_shapes(r, "min", delta)
+    shapes = V.extremum_shapes(r, "min", delta)
 
     def estimate(rng, truth):
         syn = r.synthetic(rng, shapes[truth])
         return _extremum_verdict(syn, delta), 0.0, 0.0
 
-    cal = calibrate(estimate, ("flat", "falls_then_flat"), "smallest_rise", reps=150, seed=1)
+    cal = V.calibrate(estimate, ("flat", "falls_then_flat"), "smallest_rise", reps=150, seed=1)
     assert cal["false_positive"] <= 0.06
     assert cal["power"] >= 0.8
     assert cal["false_disagree"] <= 0.06
@@ -140,7 +131,7 @@ def test_calibration_of_the_extremum_claim_meets_its_targets():
 
 def test_calibrate_checks_reps():
     with pytest.raises(ValueError, match="reps"):
-        calibrate(lambda rng, t: (AGREES, 0, 0), ("a",), "b", reps=0)
+        V.calibrate(lambda rng, t: (AGREES, 0, 0), ("a",), "b", reps=0)
 
 
 def test_an_unreliable_disagreement_becomes_inconclusive_and_low_power_is_said():

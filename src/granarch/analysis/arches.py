@@ -139,7 +139,8 @@ def arch_labels(left, right) -> np.ndarray:
     Parameters
     ----------
     left, right : array_like of int, shape (N,)
-        Support arrays (see module docstring).
+        Support arrays: ``k >= 0`` the disk supporting on that side, -1 a side wall or the
+        base, -2 undefined (the module's convention).
 
     Returns
     -------

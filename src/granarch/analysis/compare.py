@@ -5,14 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from .arches import _as_supports, _mutual_pairs, arch_labels, size_distribution
+from .stats import pad_counts
 
 __all__ = ["compare_supports"]
-
-
-def _pad(a: np.ndarray, n: int) -> np.ndarray:
-    out = np.zeros(n, dtype=np.int64)
-    out[: a.size] = a
-    return out
 
 
 def _arches_found(lab_t: np.ndarray, lab_g: np.ndarray, n_true: int) -> int:
@@ -77,9 +72,8 @@ def compare_supports(true_left, true_right, guess_left, guess_right) -> dict:
     n_true = int(lab_t.max()) if N else 0
     found = _arches_found(lab_t, lab_g, n_true)
 
-    ns_t = size_distribution(lab_t)
-    ns_g = size_distribution(lab_g)
-    smax = max(ns_t.size, ns_g.size)
+    ns_t, ns_g = pad_counts([size_distribution(lab_t), size_distribution(lab_g)],
+                            dtype=np.int64)
     return {
         "fraction_exact": float(exact.mean()) if N else nan,
         "n_mutual_true": int(mt.shape[0]),
@@ -88,7 +82,7 @@ def compare_supports(true_left, true_right, guess_left, guess_right) -> dict:
         "precision": common / mg.shape[0] if mg.shape[0] else nan,
         "recall": common / mt.shape[0] if mt.shape[0] else nan,
         "fraction_arches_found": found / n_true if n_true else nan,
-        "s": np.arange(1, smax + 1),
-        "n_s_true": _pad(ns_t, smax),
-        "n_s_guess": _pad(ns_g, smax),
+        "s": np.arange(1, ns_t.size + 1),
+        "n_s_true": ns_t,
+        "n_s_guess": ns_g,
     }

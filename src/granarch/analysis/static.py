@@ -34,7 +34,7 @@ import numpy as np
 
 from ..jit import jit
 from ..supports.geometry import stable_on_disks, stable_on_wall_and_disk
-from .structure import _as_positions, find_contacts
+from .contacts import _as_positions, find_contacts
 
 __all__ = ["CRITERIA", "StabilizingPairs", "stabilizing_pairs", "static_supports"]
 

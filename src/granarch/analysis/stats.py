@@ -23,6 +23,7 @@ from scipy.special import gammaln
 __all__ = [
     "SeriesMean",
     "inefficiency",
+    "ln_ns_lstsq",
     "mean_err",
     "ns_polyfit",
     "pad_counts",
@@ -165,11 +166,21 @@ def ratio_of_means(a_runs: Sequence, b_runs: Sequence) -> tuple[float, float]:
     return r, e_u / (sb / ntot)
 
 
-def pad_counts(rows: Sequence) -> np.ndarray:
-    """Stack n(s) vectors of different lengths into a ``(len(rows), s_max)`` float array
-    padded with zeros (``s_max`` at least 1)."""
+def pad_counts(rows: Sequence, width: int = 1, dtype=float) -> np.ndarray:
+    """Stack n(s) vectors of different lengths into a ``(len(rows), K)`` array padded with
+    zeros: the n(s) padding written once.
+
+    Parameters
+    ----------
+    rows : sequence of array_like, each shape (K_i,)
+        n(s) vectors (index 0 is s = 1), or the rows of a 2-D array.
+    width : int
+        The least ``K``: ``K = max(width, max_i K_i)``.
+    dtype : numpy dtype
+        Of the result (float by default; integer counts stay integers with ``np.int64``).
+    """
     smax = max((len(r) for r in rows), default=1)
-    out = np.zeros((len(rows), max(smax, 1)))
+    out = np.zeros((len(rows), max(smax, width)), dtype=dtype)
     for i, r in enumerate(rows):
         out[i, : len(r)] = r
     return out
@@ -178,7 +189,7 @@ def pad_counts(rows: Sequence) -> np.ndarray:
 def poisson_polyfit(s, counts, degree: int = 2, *, exposure=None) -> dict:
     """Maximum-likelihood fit of ``ln mu(s) = sum_k c_k s^k`` to Poisson counts.
 
-    The fit of ln n(s) used everywhere (Fig. 5, the reproduction's curvature test). Sizes with
+    The fit of ln n(s) of every ensemble (Fig. 5, the reproduction's curvature test). Sizes with
     zero counts take part (they are data, not missing values), which a least-squares fit of
     ``ln n`` cannot do.
 
@@ -256,7 +267,7 @@ def poisson_polyfit(s, counts, degree: int = 2, *, exposure=None) -> dict:
 
 
 def ns_polyfit(n_s, n_conf: int = 1, degree: int = 2) -> np.ndarray | None:
-    """The fit of ln n(s) used everywhere (paper Fig. 5): :func:`poisson_polyfit` over the
+    """The fit of ln n(s) of an ensemble (paper Fig. 5): :func:`poisson_polyfit` over the
     arch sizes ``s >= 2`` up to the largest one seen.
 
     Parameters
@@ -282,3 +293,35 @@ def ns_polyfit(n_s, n_conf: int = 1, degree: int = 2) -> np.ndarray | None:
     if keep.sum() < degree + 1:
         return None
     return poisson_polyfit(s[keep], n[keep], degree, exposure=max(int(n_conf), 1))["coef"]
+
+
+def ln_ns_lstsq(n_s, degree: int = 2) -> np.ndarray | None:
+    """Least-squares polynomial through ln n(s) of *one* configuration, over the sizes with
+    ``n(s) > 0``, s = 1 included: ``np.polyfit(s, ln n(s), degree)``.
+
+    The curve that :func:`granarch.structure` reports as ``ln_ns_quadratic_fit`` (and
+    ``granarch static`` writes to ``structure.json``): a description of one packing, exact
+    through three sizes. It is not an estimator: zero counts cannot enter ``ln n``, and the
+    sizes are unweighted. Ensembles (Fig. 5, the reproduction) use :func:`ns_polyfit`, the
+    Poisson fit of summed counts; the two differ on purpose and this one stays so that
+    the documented per-configuration output does not change.
+
+    Parameters
+    ----------
+    n_s : array_like, shape (K,)
+        n(s) of one configuration, index 0 is s = 1.
+    degree : int
+        Polynomial degree in ``s``.
+
+    Returns
+    -------
+    ndarray, shape (degree + 1,) or None
+        Coefficients of ln n(s), highest power first; None with fewer than ``degree + 1``
+        sizes with ``n(s) > 0``.
+    """
+    n = np.asarray(n_s)
+    s = np.arange(1, n.size + 1)
+    ok = n > 0
+    if np.count_nonzero(ok) < degree + 1:
+        return None
+    return np.polyfit(s[ok], np.log(n[ok]), degree)

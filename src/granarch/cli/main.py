@@ -43,12 +43,6 @@ def _progress(args) -> bool:
     return not getattr(args, "quiet", False)
 
 
-def _write_table_csv(path: Path, cols) -> Path:
-    from ..io.tables import write_csv
-
-    return write_csv(path, cols)
-
-
 
 def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
     """Refuse an output that exists (without ``--overwrite``) or whose folder does not."""
@@ -68,6 +62,14 @@ def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
             except ArchiveError:
                 pass
         raise FileExistsError(f"{path} already exists{what}: pass --overwrite to replace it")
+
+
+def _input_file(path, what: str = "archive") -> Path:
+    """``path`` as a Path, or FileNotFoundError "``what`` ``path`` not found"."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{what} {p} not found")
+    return p
 
 
 def _int_option(name: str, value, lo: int) -> int:
@@ -95,6 +97,16 @@ def _add_set_option(p) -> None:
                    "--set bed.n=1024; VALUE is read as a TOML value (a bare word is a "
                    "string); repeat for several keys; --gamma, --taps, --start are "
                    "applied after it")
+
+
+def _add_archive_output(p) -> None:
+    """``-o FILE``, the run archive that ``tap``, ``anneal`` and ``fixed`` write, and
+    ``--overwrite``."""
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="required: run archive to write (.h5)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUTPUT if it exists (default: refuse and exit with 2; an "
+                   "interrupted run continues with `granarch resume`)")
 
 
 def _add_force_kind_option(p) -> None:
@@ -134,10 +146,7 @@ def _apply_sets(cfg, args):
 def _load_cfg(path: str):
     from ..io.config import load_config
 
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"config file {p} not found")
-    return load_config(p)
+    return load_config(_input_file(path, "config file"))
 
 
 # ----------------------------------------------------------------------------- demo
@@ -242,19 +251,14 @@ def add_tap(p):
                    help="required: peak acceleration Γ of the half-sine lift [g]")
     p.add_argument("--taps", type=int, default=1,
                    help="number of taps, each a lift then settling (default: 1)")
-    p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="required: run archive to write (.h5)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace OUTPUT if it exists (default: refuse and exit with 2)")
+    _add_archive_output(p)
 
 
 def cmd_tap(args) -> int:
     from ..experiments.runner import run
     from ..io.archive import read_config
 
-    start = Path(args.start)
-    if not start.is_file():
-        raise FileNotFoundError(f"archive {start} not found")
+    start = _input_file(args.start)
     _float_option("--gamma", args.gamma)
     _int_option("--taps", args.taps, 1)
     out = Path(args.output)
@@ -282,17 +286,18 @@ def _print_taps(args, path: Path) -> int:
 
 
 # ------------------------------------------------------------------ anneal / fixed
-def add_anneal(p):
+def _add_run_options(p, kind: str) -> None:
+    """The options ``anneal`` and ``fixed`` share: a config of ``kind``, the archive."""
     _add_set_option(p)
     _add_force_kind_option(p)
     p.add_argument("config", metavar="CONFIG",
-                   help="run config (TOML; see examples/paper-anneal.toml and "
-                   "docs/experiments.md); its protocol.kind is set to anneal")
-    p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="required: run archive to write (.h5)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace OUTPUT if it exists (default: refuse; an interrupted run "
-                   "continues with `granarch resume`)")
+                   help=f"run config (TOML; see examples/paper-{kind}.toml and "
+                   f"docs/experiments.md); its protocol.kind is set to {kind}")
+    _add_archive_output(p)
+
+
+def add_anneal(p):
+    _add_run_options(p, "anneal")
 
 
 def cmd_anneal(args) -> int:
@@ -336,13 +341,7 @@ def _run_to_archive(run, cfg, args) -> int:
 
 
 def add_fixed(p):
-    _add_set_option(p)
-    _add_force_kind_option(p)
-    p.add_argument("config", metavar="CONFIG",
-                   help="run config (TOML; see examples/paper-fixed.toml and "
-                   "docs/experiments.md); its protocol.kind is set to fixed")
-    p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="required: run archive to write (.h5)")
+    _add_run_options(p, "fixed")
     p.add_argument("--gamma", type=float, metavar="Γ",
                    help="tapping amplitude [g], replaces protocol.gamma (default: the "
                    "config's)")
@@ -351,9 +350,6 @@ def add_fixed(p):
     p.add_argument("--start", metavar="ARCHIVE",
                    help="run archive whose last state is the start, replaces "
                    "protocol.start (default: the config's, usually a new deposition)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace OUTPUT if it exists (default: refuse; an interrupted run "
-                   "continues with `granarch resume`)")
 
 
 def cmd_fixed(args) -> int:
@@ -365,10 +361,7 @@ def cmd_fixed(args) -> int:
     if args.taps is not None:
         over["protocol.taps"] = _int_option("--taps", args.taps, 1)
     if args.start is not None:
-        start = Path(args.start)
-        if not start.is_file():
-            raise FileNotFoundError(f"--start archive {start} not found")
-        over["protocol.start"] = str(start.resolve())
+        over["protocol.start"] = str(_input_file(args.start, "--start archive").resolve())
     cfg = _apply_sets(_load_cfg(args.config), args)
     cfg = _force_kind(cfg, "fixed", args, **over)
     return _run_to_archive(run, cfg, args)
@@ -383,9 +376,7 @@ def add_resume(p):
 def cmd_resume(args) -> int:
     from ..experiments.runner import n_done, resume
 
-    path = Path(args.archive)
-    if not path.is_file():
-        raise FileNotFoundError(f"archive {path} not found")
+    path = _input_file(args.archive)
     before = n_done(path)
     resume(path, progress=_progress(args))
     after = n_done(path)
@@ -439,12 +430,6 @@ def cmd_ensemble(args) -> int:
     return 0
 
 
-def _jsonable(obj):
-    from ..io.tables import to_jsonable
-
-    return to_jsonable(obj)
-
-
 # -------------------------------------------------------------------------- analyze
 def add_analyze(p):
     p.add_argument("archives", nargs="+", metavar="ARCHIVE",
@@ -462,10 +447,7 @@ def cmd_analyze(args) -> int:
     from ..io.archive import read_taps
     from ..io.tables import write_csv, write_json
 
-    paths = [Path(a) for a in args.archives]
-    for p in paths:
-        if not p.is_file():
-            raise FileNotFoundError(f"archive {p} not found")
+    paths = [_input_file(a) for a in args.archives]
     tables = [read_taps(p) for p in paths]
     if not any(len(t) for t in tables):
         raise UsageError("no finished taps in " + ", ".join(map(str, paths)))
@@ -528,9 +510,7 @@ def add_static(p):
 def cmd_static(args) -> int:
     from ..experiments.static_file import analyze_positions_file
 
-    src = Path(args.positions)
-    if not src.is_file():
-        raise FileNotFoundError(f"positions file {src} not found")
+    src = _input_file(args.positions, "positions file")
     _float_option("--width", args.width, positive=True)
     _float_option("--contact-tol", args.contact_tol)
     _float_option("--radius", args.radius, positive=True)
@@ -564,9 +544,7 @@ def add_export(p):
 def cmd_export(args) -> int:
     from ..io.export import export_tap
 
-    path = Path(args.archive)
-    if not path.is_file():
-        raise FileNotFoundError(f"archive {path} not found")
+    path = _input_file(args.archive)
     from ..io.archive import n_taps
 
     n = n_taps(path)
@@ -590,10 +568,7 @@ def add_figures(p):
 def cmd_figures(args) -> int:
     from ..experiments.figdata import make_figures
 
-    paths = [Path(a) for a in args.archives]
-    for p in paths:
-        if not p.is_file():
-            raise FileNotFoundError(f"archive {p} not found")
+    paths = [_input_file(a) for a in args.archives]
     written, skipped = make_figures(paths, args.output)
     for name, why in skipped.items():
         _say(args, f"skipped {name}: {why}")

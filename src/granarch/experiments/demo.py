@@ -75,14 +75,16 @@ def format_arches(rows: Sequence[dict]) -> str:
         Rows of :func:`run_demo` (``gamma``, ``tap``, ``n_s``: n(s) with ``n_s[0]`` the
         disks in no arch and ``n_s[s - 1]`` the arches of ``s >= 2`` disks).
     """
-    counts = [np.asarray(r["n_s"], dtype=np.int64) for r in rows]
-    smax = max([c.size for c in counts] + [2])
-    w = max(3, len(str(max([int(c[1:].max(initial=0)) for c in counts] + [0]))) + 1)
+    from ..analysis.stats import pad_counts
+
+    # at least the column s = 2, so that a table of beds without arches still reads as one
+    counts = pad_counts([r["n_s"] for r in rows], width=2, dtype=np.int64)
+    smax = counts.shape[1]
+    w = max(3, len(str(int(counts[:, 1:].max(initial=0)))) + 1)
     head = (f"{'Γ':>6} {'tap':>4} {'in no arch':>10} | {'arches':>6}  s = "
             + " ".join(f"{s:>{w}d}" for s in range(2, smax + 1)))
     lines = [head, "-" * len(head)]
     for r, c in zip(rows, counts, strict=True):
-        c = np.pad(c, (0, smax - c.size))
         lines.append(f"{r['gamma']:6.2f} {r['tap']:4d} {int(c[0]):10d} | {int(c[1:].sum()):6d}"
                      "      " + " ".join(f"{int(v):>{w}d}" for v in c[1:]))
     return "\n".join(lines)
@@ -90,14 +92,15 @@ def format_arches(rows: Sequence[dict]) -> str:
 
 def _steady_note(rows: Sequence[dict], gammas: Sequence[float], taps: int,
                  seconds_per_tap: float | None) -> str:
+    from ..analysis.stats import mean_err
     from ..plots.style import format_value
 
     parts = []
     for g in gammas:
         phi = np.array([r["phi_bulk"] for r in rows if abs(r["gamma"] - g) < 1e-9])
         if phi.size:
-            err = phi.std(ddof=1) / np.sqrt(phi.size) if phi.size > 1 else None
-            parts.append(f"Γ = {g:g}: φ bulk = {format_value(float(phi.mean()), err)}")
+            m, err = mean_err(phi)
+            parts.append(f"Γ = {g:g}: φ bulk = {format_value(float(m), float(err))}")
     what = "these taps" if taps != 1 else "this tap"
     lines = [
         f"Not a steady state: {taps} tap{'s' if taps != 1 else ''} at each Γ from one "

@@ -24,8 +24,9 @@ import numpy as np
 import pandas as pd
 
 from ..analysis.arches import arch_labels, arch_table
+from ..analysis.contacts import find_contacts
 from ..analysis.static import static_supports
-from ..analysis.structure import find_contacts, structure
+from ..analysis.structure import structure
 from ..io.positions_csv import read_positions_csv
 from ..io.tables import to_jsonable, write_csv, write_json
 

@@ -1,7 +1,9 @@
-"""Tables and JSON files written by the command line and the experiments.
+"""Tables and JSON files written by the command line and the experiments (every CSV and JSON
+file granarch writes goes through here).
 
 CSV through pandas (``DataFrame.to_csv``): floats are written with Python's shortest
-round-trip repr, so reading a file back gives the same numbers bit for bit. JSON through
+round-trip repr, so reading a file back gives the same numbers bit for bit, unless a
+``float_format`` rounds them for reading (the reproduction's tables). JSON through
 :func:`to_jsonable` (numpy scalars and arrays to plain Python, non-finite floats to
 ``null``, dict keys to strings).
 """
@@ -41,7 +43,7 @@ def to_jsonable(obj):
     return obj
 
 
-def write_csv(path: str | os.PathLike, table) -> Path:
+def write_csv(path: str | os.PathLike, table, *, float_format: str | None = None) -> Path:
     """Write a table as CSV with a header row, creating the folder.
 
     Parameters
@@ -49,6 +51,8 @@ def write_csv(path: str | os.PathLike, table) -> Path:
     path : path-like
     table : pandas.DataFrame or dict of equal-length columns
         Written without the index.
+    float_format : str, optional
+        ``%``-format of floats (e.g. ``"%.6g"``); by default the shortest round-trip repr.
 
     Returns
     -------
@@ -57,13 +61,15 @@ def write_csv(path: str | os.PathLike, table) -> Path:
     path = Path(path)
     df = table if isinstance(table, pd.DataFrame) else pd.DataFrame(dict(table))
     path.parent.mkdir(parents=True, exist_ok=True)
-    df.to_csv(path, index=False)
+    df.to_csv(path, index=False, float_format=float_format)
     return path
 
 
-def write_json(path: str | os.PathLike, obj, *, indent: int = 2) -> Path:
-    """Write ``to_jsonable(obj)`` as JSON, creating the folder."""
+def write_json(path: str | os.PathLike, obj, *, indent: int = 2,
+               ensure_ascii: bool = True) -> Path:
+    """Write ``to_jsonable(obj)`` as JSON, creating the folder; ``ensure_ascii=False`` keeps
+    Γ, ⟨z⟩ and the like readable (as :func:`json.dumps`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(to_jsonable(obj), indent=indent))
+    path.write_text(json.dumps(to_jsonable(obj), indent=indent, ensure_ascii=ensure_ascii))
     return path

@@ -33,6 +33,8 @@ __all__ = [
 ]
 
 GAMMA_LABEL = r"$\Gamma$ [$g$]"
+SIZE_LABEL = "arch size $s$ [disks]"
+NS_LABEL = r"$n(s)$ [per configuration]"
 _LABELS = {
     "z_mean": r"$\langle z\rangle$",
     "z_support_direct": r"$\langle z\rangle_{\rm support}$ (contacts)",
@@ -136,6 +138,18 @@ def place_legend(ax: Axes, **kwargs):
                      **kwargs)
 
 
+def _finish(ax: Axes, xlabel: str, ylabel: str, title: str | None = None,
+            **legend) -> Axes:
+    """The last step of every plot of a statistic: axis labels, the title when given, and a
+    legend off the data (``legend`` goes to :func:`place_legend`)."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title is not None:
+        ax.set_title(title)
+    place_legend(ax, **legend)
+    return ax
+
+
 def _err(data: Mapping, key: str):
     e = data.get(key + "_err")
     return None if e is None else np.asarray(e, dtype=float)
@@ -196,7 +210,7 @@ def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis
             cb = ax.figure.colorbar(segs, cax=cax)
             cb.set_ticks(np.arange(2, smax + 1, max(1, (smax - 1) // 8)))
             cb.minorticks_off()
-            cb.set_label("arch size $s$ [disks]")
+            cb.set_label(SIZE_LABEL)
     width = data.get("width")
     top = float(np.max(pos[:, 1] + r)) if pos.size else 1.0
     if width is not None:
@@ -282,12 +296,8 @@ def plot_coordination(data: Mapping, ax: Axes | None = None) -> Axes:
     if "z_support_eq1" in data:
         _errorbar(ax, data, "z_support_eq1", color="tab:blue", linestyle=":", marker="^",
                   mfc="white", label=_LABELS["z_support_eq1"])
-    ax.set_xlabel(GAMMA_LABEL)
-    ax.set_ylabel(r"$\langle z\rangle$, $\langle z\rangle_{\rm support}$")
-    if "title" in data:
-        ax.set_title(data["title"])
-    place_legend(ax)
-    return ax
+    return _finish(ax, GAMMA_LABEL, r"$\langle z\rangle$, $\langle z\rangle_{\rm support}$",
+                   data.get("title"))
 
 
 def plot_packing_fraction(data: Mapping, ax: Axes | None = None, *,
@@ -303,12 +313,7 @@ def plot_packing_fraction(data: Mapping, ax: Axes | None = None, *,
     """
     ax = _ax(ax)
     _errorbar(ax, data, key, color="k", marker="o", linestyle="-", label=_LABELS.get(key, key))
-    ax.set_xlabel(GAMMA_LABEL)
-    ax.set_ylabel(r"packing fraction $\phi$")
-    if "title" in data:
-        ax.set_title(data["title"])
-    place_legend(ax)
-    return ax
+    return _finish(ax, GAMMA_LABEL, r"packing fraction $\phi$", data.get("title"))
 
 
 def plot_branches(data: Mapping[str, Mapping], ax: Axes | None = None, *,
@@ -326,10 +331,7 @@ def plot_branches(data: Mapping[str, Mapping], ax: Axes | None = None, *,
     for branch, d in data.items():
         style = dict(BRANCH_STYLE.get(branch, {"marker": "o"}))
         _errorbar(ax, d, key, label=branch, markersize=3, **style)
-    ax.set_xlabel(GAMMA_LABEL)
-    ax.set_ylabel(_LABELS.get(key, key))
-    place_legend(ax)
-    return ax
+    return _finish(ax, GAMMA_LABEL, _LABELS.get(key, key))
 
 
 def plot_arches_per_disk(data: Mapping, ax: Axes | None = None) -> Axes:
@@ -343,12 +345,7 @@ def plot_arches_per_disk(data: Mapping, ax: Axes | None = None) -> Axes:
     ax = _ax(ax)
     _errorbar(ax, data, "arches_per_disk", color="k", marker="o", linestyle="-",
               label="reversible branch" if "label" not in data else data["label"])
-    ax.set_xlabel(GAMMA_LABEL)
-    ax.set_ylabel("arches per disk")
-    if "title" in data:
-        ax.set_title(data["title"])
-    place_legend(ax)
-    return ax
+    return _finish(ax, GAMMA_LABEL, _LABELS["arches_per_disk"], data.get("title"))
 
 
 def plot_size_distribution(data: Mapping[str, Mapping], ax: Axes | None = None) -> Axes:
@@ -394,10 +391,8 @@ def plot_size_distribution(data: Mapping[str, Mapping], ax: Axes | None = None) 
     if floor is not None:
         ax.set_ylim(bottom=floor)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # s counts disks
-    ax.set_xlabel("arch size $s$ [disks]")
-    ax.set_ylabel(r"$n(s)$ [per configuration]")
-    place_legend(ax, handles=handles, labels=[h.get_label() for h in handles])
-    return ax
+    return _finish(ax, SIZE_LABEL, NS_LABEL, handles=handles,
+                   labels=[h.get_label() for h in handles])
 
 
 def plot_spans(data: Mapping, ax: Axes | None = None) -> Axes:
@@ -421,12 +416,9 @@ def plot_spans(data: Mapping, ax: Axes | None = None) -> Axes:
         e = np.asarray(model["edges"], dtype=float)
         ax.plot(0.5 * (e[1:] + e[:-1]), model["density"], color="k", lw=1.2,
                 label="random-walk model")
-    ax.set_xlabel("horizontal span [$d$]")
-    ax.set_ylabel("probability density [$d^{-1}$]")
-    ax.set_title(f"$s = {int(data['s'])}$")
     ax.set_ylim(bottom=0.0)
-    place_legend(ax)
-    return ax
+    return _finish(ax, "horizontal span [$d$]", "probability density [$d^{-1}$]",
+                   f"$s = {int(data['s'])}$")
 
 
 def plot_static_comparison(data: Mapping, ax: Axes | None = None) -> Axes:
@@ -451,9 +443,4 @@ def plot_static_comparison(data: Mapping, ax: Axes | None = None) -> Axes:
                 mfc="white" if key != "dynamic" else None, label=label)
     ax.set_yscale("log")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # s counts disks
-    ax.set_xlabel("arch size $s$ [disks]")
-    ax.set_ylabel(r"$n(s)$ [per configuration]")
-    if "title" in data:
-        ax.set_title(data["title"])
-    place_legend(ax)
-    return ax
+    return _finish(ax, SIZE_LABEL, NS_LABEL, data.get("title"))

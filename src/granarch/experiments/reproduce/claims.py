@@ -424,8 +424,8 @@ def _curvature_claim(g: float, cs) -> Claim:
                 int(math.ceil(max(len(a) for a in dyn) / 10)))
 
     def fit(runs):
-        counts = sum(a.sum(axis=0) for a in runs)
-        counts = np.pad(counts, (0, max(0, smax - counts.size)))[1:smax]
+        # the runs share one n(s) width K >= smax (ConfStats), so no padding is needed
+        counts = sum(a.sum(axis=0) for a in runs)[1:smax]
         M = sum(len(a) for a in runs)
         return poisson_polyfit(s, counts, 2, exposure=M)["coef"][0]
 
@@ -448,7 +448,7 @@ def _curvature_claim(g: float, cs) -> Claim:
 
     c2, e2 = jackknife(dyn)
     theta = -c2
-    lin = poisson_polyfit(s, np.pad(tot, (0, 0))[1:smax], 1, exposure=sum(len(a) for a in dyn))
+    lin = poisson_polyfit(s, tot[1:smax], 1, exposure=sum(len(a) for a in dyn))
     mean_counts = tot[1:smax] / sum(len(a) for a in dyn)
     lengths = [len(a) for a in dyn]
     n_tot = float(mean_counts.sum())

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from ...analysis.arches import arch_labels, arch_table
+from ...analysis.stats import pad_counts
 from ...io.archive import read_taps
 from ..aggregate import tap_frame
 from .verdicts import Ramp
@@ -187,6 +188,5 @@ class ReproData:
         if allrows:
             K = max(a.shape[1] for a in allrows)
             for crit in out.ns:
-                out.ns[crit] = [np.pad(a, ((0, 0), (0, K - a.shape[1])))
-                                for a in out.ns[crit]]
+                out.ns[crit] = [pad_counts(a, K, a.dtype) for a in out.ns[crit]]
         return out

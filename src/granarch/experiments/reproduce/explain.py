@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from ...analysis.arches import arch_labels, arch_table
-from ...analysis.structure import packing_fractions
+from ...analysis.packing import packing_fractions
+from ...analysis.stats import mean_err
 from ...io.archive import load_tap, read_taps
 from .claims import EDGE, HALF, SLIGHT, Claim, _fmt
 from .data import ReproData
@@ -183,8 +184,8 @@ def ramp_rate(outdir: Path, data: ReproData) -> dict | None:
         low = f[f["gamma"] <= EDGE + 1e-9]
         for (cyc, br), grp in low.groupby(["cycle", "branch"]):
             v = grp["z_support_eq1"].to_numpy(float)
-            e = v.std(ddof=1) / math.sqrt(v.size) if v.size > 1 else float("nan")
-            rows.append(f"| {name} | {dg:g} | {cyc} | {br} | {_fmt(v.mean(), e)} | {v.size} |")
+            m, e = mean_err(v)
+            rows.append(f"| {name} | {dg:g} | {cyc} | {br} | {_fmt(m, e)} | {v.size} |")
     return {"title": "⟨z⟩_support at low Γ against the ramp rate and the number of cycles",
             "text": "The paper reads ⟨z⟩_support ≈ 3.5 after a slow anneal. Faster ramps "
                     "(larger ΔΓ) and more cycles show how far the low-Γ state of this run is "

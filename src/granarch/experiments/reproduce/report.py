@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Sequence
@@ -12,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...io.tables import to_jsonable
+from ...io.tables import write_csv, write_json
 from .claims import MIN_POWER, Claim, _fmt
 from .data import TAP_COLUMNS, ReproData
 from .verdicts import AGREES, DISAGREES, INCONCLUSIVE, Z, fixed_series_noise
@@ -26,18 +25,14 @@ def _pct(x: float) -> str:
 
 def write_taps_csv(path: str | os.PathLike, data: ReproData) -> Path:
     """One row per tap of every archive: :data:`~.data.TAP_COLUMNS`."""
-    path = Path(path)
     cols = [c for c in TAP_COLUMNS if c in data.taps.columns]
-    data.taps[cols].to_csv(path, index=False, float_format="%.6g")
-    return path
+    return write_csv(path, data.taps[cols], float_format="%.6g")
 
 
 def write_claims_json(path: str | os.PathLike, claims: Sequence[Claim], settings: dict,
                       extra: dict | None = None) -> Path:
-    path = Path(path)
     doc = {"settings": settings, "claims": [c.row() for c in claims], **(extra or {})}
-    path.write_text(json.dumps(to_jsonable(doc), indent=2, ensure_ascii=False))
-    return path
+    return write_json(path, doc, ensure_ascii=False)
 
 
 def _noise_table(data: ReproData) -> list[str]:

@@ -179,6 +179,7 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
     """
     import matplotlib.pyplot as plt
 
+    from ...io.tables import write_csv
     from ...plots import build_figures
     from ...plots.style import save
     from ..figdata import collect
@@ -228,7 +229,7 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
     write_claims_json(outdir / "claims.json", claims, settings,
                       {"fig7_sizes": fig7, "explanations": exps})
     write_taps_csv(outdir / "taps.csv", data)
-    fig7_frame(fig7).to_csv(outdir / "fig7_sizes.csv", index=False, float_format="%.6g")
+    write_csv(outdir / "fig7_sizes.csv", fig7_frame(fig7), float_format="%.6g")
     return {"report": report, "claims": claims, "figures": fig_paths,
             "archives": ramps + fixed, "wall_seconds": wall, "plan": plan, "data": data,
             "collected": collected}
