@@ -12,25 +12,10 @@ import math
 import numpy as np
 import pytest
 
+from granarch.experiments.reproduce import verdicts as V
 from granarch.experiments.reproduce.claims import Claim, _fmt, claims_table
 from granarch.experiments.reproduce.data import ReproData
-from granarch.experiments.reproduce.verdicts import (
-    AGREES,
-    DISAGREES,
-    FPR_MAX,
-    FPR_SELECT,
-    INCONCLUSIVE,
-    Ramp,
-    Z,
-    calibrate,
-    calibrate_threshold,
-    current_z,
-    decide_effect,
-    decide_equivalent,
-    extremum_contrast,
-    extremum_shapes,
-    threshold,
-)
+from granarch.experiments.reproduce.verdicts import AGREES, DISAGREES, INCONCLUSIVE, Ramp
 
 GAMMA = np.arange(0, 478) * 0.0134
 
@@ -50,22 +35,22 @@ def _falls(rise=0.0):
 
 
 def test_decide_effect_three_ways_and_input():
-    assert decide_effect(1.0, 0.1, 0.5) == AGREES
-    assert decide_effect(0.0, 0.1, 0.5) == DISAGREES  # excludes an effect of 0.5
-    assert decide_effect(0.1, 0.2, 0.5) == INCONCLUSIVE
-    assert decide_effect(float("nan"), 0.1, 0.5) == INCONCLUSIVE
-    assert decide_effect(1.0, float("nan"), 0.5) == INCONCLUSIVE
+    assert V.decide_effect(1.0, 0.1, 0.5) == AGREES
+    assert V.decide_effect(0.0, 0.1, 0.5) == DISAGREES  # excludes an effect of 0.5
+    assert V.decide_effect(0.1, 0.2, 0.5) == INCONCLUSIVE
+    assert V.decide_effect(float("nan"), 0.1, 0.5) == INCONCLUSIVE
+    assert V.decide_effect(1.0, float("nan"), 0.5) == INCONCLUSIVE
     with pytest.raises(ValueError, match="delta"):
-        decide_effect(1.0, 0.1, 0.0)
+        V.decide_effect(1.0, 0.1, 0.0)
 
 
 def test_decide_equivalent_three_ways():
-    assert decide_equivalent(3.48, 0.01, 3.5, 0.1) == AGREES
-    assert decide_equivalent(3.33, 0.012, 3.5, 0.1) == DISAGREES  # the old "agrees" case
-    assert decide_equivalent(3.45, 0.05, 3.5, 0.1) == INCONCLUSIVE
-    assert decide_equivalent(3.5, float("nan"), 3.5, 0.1) == INCONCLUSIVE
+    assert V.decide_equivalent(3.48, 0.01, 3.5, 0.1) == AGREES
+    assert V.decide_equivalent(3.33, 0.012, 3.5, 0.1) == DISAGREES  # the old "agrees" case
+    assert V.decide_equivalent(3.45, 0.05, 3.5, 0.1) == INCONCLUSIVE
+    assert V.decide_equivalent(3.5, float("nan"), 3.5, 0.1) == INCONCLUSIVE
     with pytest.raises(ValueError, match="tol"):
-        decide_equivalent(3.5, 0.1, 3.5, 0.0)
+        V.decide_equivalent(3.5, 0.1, 3.5, 0.0)
 
 
 def test_ramp_noise_is_measured_from_bed_differences():
@@ -79,21 +64,21 @@ def test_ramp_noise_is_measured_from_bed_differences():
 
 def test_extremum_contrast_locates_on_other_beds_and_measures_the_rise():
     r = _ramp(_falls(rise=0.01), sigma=0.001, seed=2)
-    i = extremum_contrast(Ramp(r.gamma, r.y), "min")
+    i = V.extremum_contrast(Ramp(r.gamma, r.y), "min")
     assert abs(i["gamma_star"] - 3.5) < 0.7
     assert i["high"] == pytest.approx(0.01 * 0.93, abs=0.003)  # window means, not endpoints
     assert i["low"] > 0.03
-    j = extremum_contrast(Ramp(r.gamma, -r.y), "max")
+    j = V.extremum_contrast(Ramp(r.gamma, -r.y), "max")
     assert j["high"] == pytest.approx(i["high"]) and j["low"] == pytest.approx(i["low"])
 
 
 def _extremum_verdict(r: Ramp, delta: float) -> str:
-    i = extremum_contrast(Ramp(r.gamma, r.y), "min")
+    i = V.extremum_contrast(Ramp(r.gamma, r.y), "min")
     if i["low"] < -2 * i["low_err"]:
         return DISAGREES
     if i["high"] > 2 * i["high_err"] and i["low"] > 2 * i["low_err"]:
         return AGREES
-    v = decide_effect(i["high"], i["high_err"], delta)
+    v = V.decide_effect(i["high"], i["high_err"], delta)
     return INCONCLUSIVE if v == AGREES else v
 
 
@@ -132,13 +117,13 @@ def test_calibration_of_the_extremum_claim_meets_its_targets():
     measured = _ramp(_falls(rise=0.005), sigma=0.002, g=3.0, seed=6)
     r = Ramp(measured.gamma, measured.y)
     delta = 0.004
-    shapes = extremum_shapes(r, "min", delta)
+    shapes = V.extremum_shapes(r, "min", delta)
 
     def estimate(rng, truth):
         syn = r.synthetic(rng, shapes[truth])
         return _extremum_verdict(syn, delta), 0.0, 0.0
 
-    cal = calibrate(estimate, ("flat", "falls_then_flat"), "smallest_rise", reps=150, seed=1)
+    cal = V.calibrate(estimate, ("flat", "falls_then_flat"), "smallest_rise", reps=150, seed=1)
     assert cal["false_positive"] <= 0.06
     assert cal["power"] >= 0.8
     assert cal["false_disagree"] <= 0.06
@@ -146,7 +131,7 @@ def test_calibration_of_the_extremum_claim_meets_its_targets():
 
 def test_calibrate_checks_reps():
     with pytest.raises(ValueError, match="reps"):
-        calibrate(lambda rng, t: (AGREES, 0, 0), ("a",), "b", reps=0)
+        V.calibrate(lambda rng, t: (AGREES, 0, 0), ("a",), "b", reps=0)
 
 
 def test_an_unreliable_disagreement_becomes_inconclusive_and_low_power_is_said():
@@ -170,28 +155,28 @@ def _gaussian_estimator(shrink: float, delta: float = 1.0):
         shift = 0.0 if truth == "none" else delta
         x = rng.standard_normal(30) + shift
         th, er = float(x.mean()), shrink / math.sqrt(30)
-        return decide_effect(th, er, delta), th, er
+        return V.decide_effect(th, er, delta), th, er
     return estimate
 
 
 def test_threshold_context_sets_and_restores_z():
-    assert current_z() == Z
-    with threshold(3.0):
-        assert current_z() == 3.0
-        assert decide_effect(2.5, 1.0, 4.0) == INCONCLUSIVE
-    assert current_z() == Z and decide_effect(2.5, 1.0, 4.0) == AGREES
+    assert V.current_z() == V.Z
+    with V.threshold(3.0):
+        assert V.current_z() == 3.0
+        assert V.decide_effect(2.5, 1.0, 4.0) == INCONCLUSIVE
+    assert V.current_z() == V.Z and V.decide_effect(2.5, 1.0, 4.0) == AGREES
     with pytest.raises(ValueError, match="z"):
-        with threshold(-1.0):
+        with V.threshold(-1.0):
             pass
 
 
 def test_a_sound_estimator_keeps_z_two():
     """Honest error bars: P(N > 2) = 2.3 % < 4 %, so z stays 2 (400 sets: the rate is 2.3 %
     within ±0.75 %, far below the 4 % that would raise it)."""
-    cal = calibrate_threshold(_gaussian_estimator(1.0), ("none",), "smallest", reps=400,
+    cal = V.calibrate_threshold(_gaussian_estimator(1.0), ("none",), "smallest", reps=400,
                               seed=3)
-    assert cal["z"] == Z and list(cal["z_search"]) == [Z]
-    assert cal["false_positive"] < FPR_MAX
+    assert cal["z"] == V.Z and list(cal["z_search"]) == [V.Z]
+    assert cal["false_positive"] < V.FPR_MAX
 
 
 def test_too_small_error_bars_raise_z_until_the_rate_is_five_percent():
@@ -199,27 +184,27 @@ def test_too_small_error_bars_raise_z_until_the_rate_is_five_percent():
     at most 4 % from z = 1.75 / 0.7 = 2.5 on, so the search stops at 2.5 or 2.75 (Monte-Carlo
     noise), and the independent sample's rate there is within its error of <= 4 % (the
     power at delta = 1, 5.5 true standard errors, stays 100 %)."""
-    cal = calibrate_threshold(_gaussian_estimator(0.7), ("none",), "smallest", reps=400,
+    cal = V.calibrate_threshold(_gaussian_estimator(0.7), ("none",), "smallest", reps=400,
                               seed=5)
-    assert cal["z_search"][Z] > FPR_MAX
+    assert cal["z_search"][V.Z] > V.FPR_MAX
     assert cal["z"] in (2.5, 2.75)
-    assert cal["false_positive"] <= FPR_MAX
+    assert cal["false_positive"] <= V.FPR_MAX
     assert cal["power"] == 1.0
 
 
 def test_a_claim_whose_threshold_rises_is_decided_again():
-    """θ = 2.2 σ agrees at z = 2; with bars 0.7 of the truth the threshold rises to 2.5 or
+    """θ = 2.2 σ agrees at z = 2; with bars 0.7 of the truth the V.threshold rises to 2.5 or
     more, where 2.2 σ no longer agrees."""
     est = _gaussian_estimator(0.7, delta=4.0)
     theta, err, delta = 2.2, 1.0, 4.0
     c = Claim("x", "x", "x", "x", theta=theta, err=err, delta=delta,
-              verdict=decide_effect(theta, err, delta), estimate=est, nulls=("none",),
-              effect="smallest", redecide=lambda: decide_effect(theta, err, delta))
+              verdict=V.decide_effect(theta, err, delta), estimate=est, nulls=("none",),
+              effect="smallest", redecide=lambda: V.decide_effect(theta, err, delta))
     assert c.verdict == AGREES
     c.calibrate(reps=400, seed=5)
     assert c.z >= 2.5 and c.verdict == INCONCLUSIVE
-    assert c.row()["z"] == c.z and c.row()["false_positive"] <= FPR_MAX
-    assert FPR_SELECT < FPR_MAX
+    assert c.row()["z"] == c.z and c.row()["false_positive"] <= V.FPR_MAX
+    assert V.FPR_SELECT < V.FPR_MAX
 
 
 def test_format_never_prints_minus_zero():
