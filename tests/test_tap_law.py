@@ -98,3 +98,14 @@ def test_bad_tap_law_is_named():
         sim.tap(0.71, law="square")
     with pytest.raises(ConfigError, match="tap_law"):
         RunConfig().replace(**{"protocol.tap_law": "square"})
+
+
+def test_tap_law_is_stored_only_when_it_is_not_the_papers():
+    """Archives of the paper's protocol keep the bytes they had before the key existed; a
+    cosine run stores its law and reads it back."""
+    sine = RunConfig()
+    assert "tap_law" not in sine.to_toml()
+    assert RunConfig.from_toml(sine.to_toml()) == sine
+    cosine = RunConfig().replace(**{"protocol.tap_law": "cosine"})
+    assert 'tap_law = "cosine"' in cosine.to_toml()
+    assert RunConfig.from_toml(cosine.to_toml()) == cosine

@@ -23,6 +23,7 @@ from .neighbours import VerletList
 from .params import Box, ContactParams
 from .runparams import TAP_LAWS, TAP_OMEGA, RunParams, run_params
 from .state import SETTINGS, State, as_state
+from .state import real_number as _real
 
 
 class SimulationError(RuntimeError):
@@ -43,17 +44,6 @@ def _count(name: str, value, *, lo: int = 0) -> int:
     v = int(value)
     if v < lo:
         raise ValueError(f"{name} must be >= {lo}, got {value!r}")
-    return v
-
-
-def _real(name: str, value, *, positive: bool = False) -> float:
-    """A finite number >= 0 (> 0 with ``positive``)."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v) or v < 0 or (positive and v == 0):
-        raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'}, "
-                         f"got {value!r}")
     return v
 
 

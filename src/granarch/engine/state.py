@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -162,7 +163,8 @@ class State:
             raise ValueError(f"State.params must be a ContactParams, got "
                              f"{type(self.params).__name__}")
         for k in ("dt", "gravity", "skin", "air_speed"):
-            set_(k, _real(k, getattr(self, k), positive=k in ("dt", "skin")))
+            set_(k, real_number(f"State.{k}", getattr(self, k), positive=k in ("dt", "skin"),
+                                not_a_number=ValueError))
         for k in ("adaptive_skin", "track_supports"):
             v = getattr(self, k)
             if not isinstance(v, bool | np.bool_):
@@ -267,11 +269,14 @@ def _shape(shape: tuple, n: int, m: int) -> str:
     return sym if sym == str(val) or min(val) < 0 else f"{sym} = {val}"
 
 
-def _real(name: str, v, *, positive: bool) -> float:
-    if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.integer | np.floating):
-        raise ValueError(f"State.{name} must be a number, got {v!r}")
-    f = float(v)
-    if not math.isfinite(f) or f < 0 or (positive and f == 0):
-        raise ValueError(f"State.{name} must be finite and {'> 0' if positive else '>= 0'}, "
-                         f"got {v!r}")
-    return f
+def real_number(name: str, value, *, positive: bool = False,
+                not_a_number: type[Exception] = TypeError) -> float:
+    """A finite number >= 0 (> 0 with ``positive``); errors name ``name``
+    (``not_a_number`` is raised for a value that is not a real number)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise not_a_number(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < 0 or (positive and v == 0):
+        raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'}, "
+                         f"got {value!r}")
+    return v

@@ -172,6 +172,9 @@ class ProtocolConfig:
                               f"(got {self.start!r}); a given start state is for fixed runs")
 
 
+# keys newer than the archive layout, written only when not at their default (to_toml)
+_WRITTEN_IF_SET = {"protocol.tap_law": "sine"}
+
 # the sections in TOML order; "contact" is the engine's contact law itself
 _SECTIONS = {"bed": BedConfig, "contact": ContactParams, "integration": IntegrationConfig,
              "protocol": ProtocolConfig}
@@ -265,8 +268,15 @@ class RunConfig:
         return out
 
     def to_toml(self) -> str:
-        """The config as TOML text (``seed`` first, then the sections)."""
+        """The config as TOML text (``seed`` first, then the sections). The keys added
+        after the archive layout was fixed (:data:`_WRITTEN_IF_SET`) are written only when
+        they differ from their default, so that a run which does not use them stores the
+        same bytes as before they existed."""
         d = self.to_dict()
+        for dotted, default in _WRITTEN_IF_SET.items():
+            sec, key = dotted.split(".")
+            if d[sec][key] == default:
+                del d[sec][key]
         ordered = {"seed": d.pop("seed"), **d}
         return tomli_w.dumps(ordered)
 
