@@ -229,6 +229,7 @@ def tap_law(outdir: Path, data: ReproData) -> dict | None:
     stats = ("z_support_eq1", "phi_bulk", "arches_per_disk")
     rows = ["| Γ | tap law | runs × taps | ⟨z⟩_support (Eq. 1) | φ_bulk | arches per disk | "
             "share of s = 2 | curvature c of ln n(s) |", "|---|---|---|---|---|---|---|---|"]
+    diffs: list[str] = []
     for g, paths in sorted(by_gamma.items()):
         law = read_config(paths[0]).protocol.tap_law
         cosine = {s: [read_taps(p)[s].to_numpy(float)[data.burn:] for p in paths]
@@ -240,6 +241,12 @@ def tap_law(outdir: Path, data: ReproData) -> dict | None:
         cs.ns["dynamic"] = [np.pad(a, ((0, 0), (0, K - a.shape[1]))) for a in cs.ns["dynamic"]]
         sine = data.fixed.get(g)
         sine_cs = data.confs.get(g)
+        if sine:
+            for s_ in stats:
+                (a, ea), (b, eb) = runs_mean(cosine[s_]), runs_mean(sine[s_])
+                d, e = a - b, math.hypot(ea, eb)
+                diffs.append(f"{s_} at Γ = {g:g}: {law} − sine = {_fmt(d, e)}"
+                             f"{' (differs by more than 2σ)' if abs(d) > 2 * e else ''}")
         for name, series, conf in (("sine (paper)", sine, sine_cs), (law, cosine, cs)):
             if not series or conf is None:
                 continue
@@ -258,7 +265,8 @@ def tap_law(outdir: Path, data: ReproData) -> dict | None:
                     "peak acceleration Γ = Aω² but starts and ends at rest. Both runs start "
                     "from the end of the same ramps, with the same seeds; the first "
                     f"{data.burn} taps of each run are left out. A state that does not depend "
-                    "on the tap law shows the same numbers within their errors.",
+                    "on the tap law shows the same numbers within their errors. Differences: "
+                    + "; ".join(diffs) + ".",
             "table": rows}
 
 
