@@ -6,6 +6,11 @@ contact history (shear displacement ``zeta`` and start step ``t0`` of each pair 
 disk's wall contacts); the time loop (:mod:`granarch.engine.kernel`) calls them once per
 step. The walls are the base (at ``wall_y``, moving with velocity ``wall_v`` during a tap)
 and the two side walls at x = 0 and x = width, all of infinite mass and diameter.
+
+With an outlet (``p.has_outlet``) the base is two segments, ``[0, out_a]`` (history column
+0) and ``[out_b, width]`` (column 3): a disk touches each at its closest point, the foot of
+the perpendicular or the corner, from above or below, with the same law; the flat part seen
+from above is computed exactly as the closed base.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_l
     wall history to clear, in increasing order: the only disks the wall loop must visit
     until the disks have moved ``margin`` (the caller rebuilds the list before that)."""
     n = pos.shape[0]
+    last = U(wall_t0.shape[1] - 1)  # column 3 with an outlet, else column 2 again
     keep = np.empty(n, np.int64)
     m = 0
     for i in range(U(0), U(n)):
@@ -36,7 +42,7 @@ def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_l
         ri = radius[i]
         if ((has_base and pos[i, 1] - ri - base_y < margin) or (has_left and x - ri < margin)
                 or (has_right and width - x - ri < margin)
-                or ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
+                or ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2] & wall_t0[i, last]) >= 0)):
             keep[m] = i
             m += 1
     return keep[:m].copy()
@@ -79,6 +85,11 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     has_base = p.has_base
     has_left = p.has_left
     has_right = p.has_right
+    has_outlet = p.has_outlet
+    out_a = p.out_a
+    out_b = p.out_b
+    nw = wall_t0.shape[1]
+    last = U(nw - 1)
     one = U(1)
     ulo = U(lo)
     uhi = U(hi)
@@ -103,7 +114,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
             ri = radius[i]
             # one branch: in contact now or in the last step (history to drop)
             if not ((yi - ri < ylo) | (xi - ri < xlo) | (xi + ri > xhi)
-                    | ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2]) >= 0)):
+                    | ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2] & wall_t0[i, last])
+                       >= 0)):
                 continue
             vxi = vel[i, 0]
             vyi = vel[i, 1]
@@ -113,14 +125,39 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
             ti = 0.0
             # infinite mass and diameter, same contact law; normal n points into the disk,
             # (tx, ty) is the tangent along which vt is measured
-            for w in range(3):  # base, left wall, right wall
-                if w == 0:
+            for w in range(nw):  # base (its left segment), left, right wall, right segment
+                if w == 0 or w == 3:
                     if not has_base:
                         continue
-                    ov = ri - (yi - wall_y)
-                    vn = vyi - wall_v
-                    vt = -vxi - ri * wi
-                    nx, ny, tx, ty = 0.0, 1.0, -1.0, 0.0
+                    # with an outlet: offset from the segment's closest point in x (0 on
+                    # the flat part, else from the corner)
+                    dx = 0.0
+                    if has_outlet:
+                        if w == 0 and xi > out_a:
+                            dx = xi - out_a
+                        elif w == 3 and xi < out_b:
+                            dx = xi - out_b
+                    dy = yi - wall_y
+                    if not has_outlet or (dx == 0.0 and dy >= 0.0):
+                        ov = ri - (yi - wall_y)
+                        vn = vyi - wall_v
+                        vt = -vxi - ri * wi
+                        nx, ny, tx, ty = 0.0, 1.0, -1.0, 0.0
+                    else:
+                        # a corner, or the segment's underside: normal from the closest
+                        # point to the centre
+                        d2 = dx * dx + dy * dy
+                        ov = -1.0
+                        nx = ny = tx = ty = vn = vt = 0.0
+                        if d2 < ri * ri:
+                            dd = math.sqrt(d2)
+                            ov = ri - dd
+                            nx = dx / dd
+                            ny = dy / dd
+                            tx = -ny
+                            ty = nx
+                            vn = vxi * nx + (vyi - wall_v) * ny
+                            vt = -vxi * ny + (vyi - wall_v) * nx - ri * wi
                 elif w == 1:
                     if not has_left:
                         continue

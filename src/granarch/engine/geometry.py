@@ -15,6 +15,11 @@ overlap is strictly larger than a threshold ``t``:
   positive tolerance accepts small gaps in measured positions);
 - validation: ``t = overlap_tol`` (a new state may overlap by at most ``overlap_tol``).
 
+With an outlet in the base (``box.has_outlet``) the base is two segments ``[0, a]`` and
+``[b, width]`` (``a, b = box.outlet_edges``); the overlap of a disk with a segment is
+``r_i`` minus the distance of its centre from the segment's closest point (the foot of the
+perpendicular or the corner), as in the force loop.
+
 For the walls the test is written on the disk's extent, ``y_i - r_i < base_y - t``,
 ``x_i - r_i < -t``, ``x_i + r_i > width + t``. The compiled kernels test touching with
 squared distances, ``|x_j - x_i|^2 < (r_i + r_j)^2``: the same convention in other
@@ -28,7 +33,7 @@ from scipy.spatial import cKDTree
 
 from .params import Box
 
-__all__ = ["overlapping_pairs", "wall_contacts"]
+__all__ = ["overlapping_pairs", "wall_contacts", "wall_overlaps"]
 
 
 def overlapping_pairs(positions: np.ndarray, radii: np.ndarray,
@@ -87,7 +92,8 @@ def wall_contacts(positions: np.ndarray, radii: np.ndarray, box: Box,
     Returns
     -------
     base, left, right : ndarray of bool, shape (N,)
-        ``y_i - r_i < base_y - threshold``, ``x_i - r_i < -threshold``,
+        ``y_i - r_i < base_y - threshold`` (with an outlet: the overlap with either base
+        segment is above ``threshold``), ``x_i - r_i < -threshold``,
         ``x_i + r_i > width + threshold`` (each False where that wall is absent).
     """
     pos = np.asarray(positions, dtype=np.float64)
@@ -95,7 +101,50 @@ def wall_contacts(positions: np.ndarray, radii: np.ndarray, box: Box,
     x, y = pos[:, 0], pos[:, 1]
     t = float(threshold)
     none = np.zeros(pos.shape[0], dtype=bool)
-    base = (y - r < box.base_y - t) if box.has_base else none
+    if box.has_outlet:  # either segment of the base
+        ov = wall_overlaps(pos, r, box)
+        base = np.maximum(ov[:, 0], ov[:, 3]) > t
+    else:
+        base = (y - r < box.base_y - t) if box.has_base else none
     left = (x - r < -t) if box.has_left else none.copy()
     right = (x + r > box.width + t) if box.has_right else none.copy()
     return base, left, right
+
+
+def wall_overlaps(positions: np.ndarray, radii: np.ndarray, box: Box) -> np.ndarray:
+    """Overlap [d] of every disk with each wall, in the columns of the wall contact history.
+
+    Parameters
+    ----------
+    positions : ndarray of float64, shape (N, 2)
+        Disk centres [d].
+    radii : ndarray of float64, shape (N,)
+        Disk radii [d].
+    box : granarch.Box
+        The container (present or not, every wall gets its column).
+
+    Returns
+    -------
+    overlap : ndarray of float64, shape (N, box.wall_slots)
+        Columns: the base (with an outlet its left segment ``[0, a]``), the left wall, the
+        right wall, and with an outlet the right segment ``[b, width]``. The closed base is
+        a half plane, ``r - (y - base_y)``; a segment's overlap is ``r`` minus the distance
+        to its closest point, so a disk below the segment by more than ``r`` does not touch
+        it. Positive: touching.
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    x, y = pos[:, 0], pos[:, 1]
+    dy = y - box.base_y
+    cols = [r - dy, r - x, r - (box.width - x)]
+    if box.has_outlet:
+        a, b = box.outlet_edges
+        flat = (dy >= 0.0)
+        for k, dx in ((0, np.maximum(x - a, 0.0)), (3, np.minimum(x - b, 0.0))):
+            # the closed base's formula on the flat part from above, as the force loop
+            ov = np.where((dx == 0.0) & flat, r - dy, r - np.hypot(dx, dy))
+            if k == 0:
+                cols[0] = ov
+            else:
+                cols.append(ov)
+    return np.stack(cols, axis=1)

@@ -153,7 +153,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     db = (n * np.arange(nblk + 1)) // nblk  # equal blocks of disks for the per-disk stages
     out = np.zeros((nblk, 4))
     # the exact skip of the support rules (arrays of length 0 when off)
-    skip = p.track and not exact
+    skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
     sk = skip_state(n if skip else 0)
     dirty = True
     cool = 0  # steps of full rules left after a step with too many rechecks
@@ -168,7 +168,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         step = istate[S_STEP] + 1
         wall_y, wall_v = wall_motion(step, p)
         wall_y += base0
-        ylo_w = wall_y if p.has_base else -np.inf
+        # with an outlet a disk below the base has fallen through it: not an error
+        ylo_w = wall_y if p.has_base and not p.has_outlet else -np.inf
         # this step skips (the walls at rest, margins not stale) or runs the full rules
         moving = step >= p.tap0 and step <= p.tap1
         if moving or cool > 0:

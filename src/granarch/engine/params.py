@@ -260,7 +260,8 @@ class ContactParams:
 
 @dataclass(frozen=True)
 class Box:
-    """The container: a flat base and two flat side walls that move together vertically.
+    """The container: a flat base and two flat side walls that move together vertically,
+    optionally with an outlet (a gap) in the base: a two-dimensional flat-bottomed silo.
 
     Parameters
     ----------
@@ -278,6 +279,19 @@ class Box:
         error naming it.
     left_wall, right_wall : bool or None
         Per-wall override of ``walls``.
+    outlet_width : float
+        Width D of the outlet in the base [d]; 0 (the default) is the closed base. With an
+        outlet the base is two segments, ``[0, a]`` and ``[b, width]`` at ``base_y`` with
+        ``a = outlet_x - D/2`` and ``b = outlet_x + D/2``; their inner ends are the outlet's
+        corners. Needs the base; both segments must keep a positive length.
+    outlet_x : float or None
+        Centre of the outlet [d]; ``None``: the middle of the base, ``width / 2``.
+
+    Notes
+    -----
+    A disk touches each base segment at its closest point (the foot of the perpendicular,
+    or the corner), with the paper's contact law, as a wall of infinite mass; each segment
+    keeps its own tangential history (:attr:`wall_slots`).
     """
 
     width: float = param(13.91, "d", lo=0, lo_open=True)
@@ -287,6 +301,8 @@ class Box:
     ceiling: float = param(1.0e4, "d")
     left_wall: bool | None = None
     right_wall: bool | None = None
+    outlet_width: float = param(0.0, "d", lo=0)
+    outlet_x: float | None = param(None, "d", optional=True)
     _flags: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -297,6 +313,19 @@ class Box:
         left = self.walls if self.left_wall is None else self.left_wall
         right = self.walls if self.right_wall is None else self.right_wall
         object.__setattr__(self, "_flags", (bool(self.base), bool(left), bool(right)))
+        if self.outlet_x is not None and not 0.0 <= self.outlet_x <= self.width:
+            raise ParameterError("Box", "outlet_x", f"must be within the base, 0 <= outlet_x "
+                                 f"<= width = {self.width:g}, got {self.outlet_x!r}")
+        if self.outlet_width > 0.0:
+            if not self.base:
+                raise ParameterError("Box", "outlet_width",
+                                     f"needs the base (base=True), got {self.outlet_width!r}")
+            a, b = self.outlet_edges
+            if not (a > 0.0 and b < self.width):
+                raise ParameterError(
+                    "Box", "outlet_width",
+                    f"must leave base on both sides of the outlet (edges {a:g} and {b:g} "
+                    f"strictly inside 0 and width = {self.width:g}), got {self.outlet_width!r}")
 
     @property
     def has_base(self) -> bool:
@@ -310,7 +339,31 @@ class Box:
     def has_right(self) -> bool:
         return self._flags[2]
 
+    @property
+    def has_outlet(self) -> bool:
+        """The base has an outlet (``outlet_width > 0``)."""
+        return self.outlet_width > 0.0
+
+    @property
+    def outlet_edges(self) -> tuple[float, float]:
+        """``(a, b)`` [d]: the x of the outlet's corners (``a = b = outlet_x`` when closed)."""
+        x0 = 0.5 * self.width if self.outlet_x is None else self.outlet_x
+        h = 0.5 * self.outlet_width
+        return x0 - h, x0 + h
+
+    @property
+    def wall_slots(self) -> int:
+        """Columns of the wall contact history: base, left wall, right wall, and with an
+        outlet a fourth for the right base segment (column 0 is then the left one). A closed
+        box keeps three, so its state and archives are those of a box without the field."""
+        return 4 if self.has_outlet else 3
+
     def to_dict(self) -> dict:
+        """The fields; the outlet's only when it is open or placed (a closed box's dict is
+        that of a box without outlet fields, as in archives written before them)."""
         d = asdict(self)
         d.pop("_flags")
+        if self.outlet_width == 0.0 and self.outlet_x is None:
+            d.pop("outlet_width")
+            d.pop("outlet_x")
         return d

@@ -65,12 +65,15 @@ class RunParams(NamedTuple):
     tap1: int  #: last step of the tap
     threads: int  #: threads of the force loop (1: serial)
     law: int  #: index into :data:`TAP_LAWS`
+    has_outlet: bool  #: the base has an outlet: two segments ``[0, out_a]``, ``[out_b, width]``
+    out_a: float  #: x of the outlet's left corner (the left segment's inner end)
+    out_b: float  #: x of the outlet's right corner
 
 
 def run_params(*, dt, g, kn, gn, ks, gs, mu, width, base_y, ceiling, skin, amp=0.0,
                omega=TAP_OMEGA, air_speed, has_base, has_left, has_right, track, stop,
                rebuild=False, adapt, window, tap0=-1, tap1=-2, threads=1,
-               law="sine") -> RunParams:
+               law="sine", has_outlet=False, out_a=0.0, out_b=0.0) -> RunParams:
     """A :class:`RunParams` with every field cast to its declared type (one compiled
     specialisation); ``law`` is a name of :data:`TAP_LAWS`."""
     if law not in TAP_LAWS:
@@ -80,4 +83,4 @@ def run_params(*, dt, g, kn, gn, ks, gs, mu, width, base_y, ceiling, skin, amp=0
                      f(ceiling), f(skin), f(amp), f(omega), f(air_speed), bool(has_base),
                      bool(has_left), bool(has_right), bool(track), bool(stop), bool(rebuild),
                      bool(adapt), int(window), int(tap0), int(tap1), int(threads),
-                     TAP_LAWS.index(law))
+                     TAP_LAWS.index(law), bool(has_outlet), f(out_a), f(out_b))

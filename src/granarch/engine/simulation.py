@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from . import kernel as K
-from .geometry import overlapping_pairs, wall_contacts
+from .geometry import overlapping_pairs, wall_contacts, wall_overlaps
 from .interrupt import deferred_sigint
 from .neighbours import VerletList
 from .params import Box, ContactParams
@@ -305,8 +305,8 @@ class Simulation:
         self._force = np.zeros((n, 2))
         self._torque = np.zeros(n)
         self._ref = self._pos.copy()
-        self._wall_zeta = np.zeros((n, 3))
-        self._wall_t0 = np.full((n, 3), -1, np.int64)
+        self._wall_zeta = np.zeros((n, self.box.wall_slots))
+        self._wall_t0 = np.full((n, self.box.wall_slots), -1, np.int64)
         self._left = np.full(n, -2, np.int64)
         self._right = np.full(n, -2, np.int64)
         self._istate = np.zeros(7, np.int64)
@@ -332,7 +332,9 @@ class Simulation:
                           air_speed=self.air_speed, has_base=b.has_base, has_left=b.has_left,
                           has_right=b.has_right, track=track, stop=stop, rebuild=rebuild,
                           adapt=self.adaptive_skin, window=self.settle_window, tap0=tap0,
-                          tap1=tap1, threads=self.threads, law=law)
+                          tap1=tap1, threads=self.threads, law=law,
+                          has_outlet=b.has_outlet, out_a=b.outlet_edges[0],
+                          out_b=b.outlet_edges[1])
 
     def _first_forces(self) -> None:
         # dt_hist = 0: evaluating forces of a new state must not integrate shear history
@@ -430,7 +432,8 @@ class Simulation:
             ``i, j`` (M,) disk pairs with ``i < j`` in contact, ``overlap`` (M,) [d],
             ``zeta`` (M,) shear displacement [d], ``since`` (M,) step at which each contact
             began; ``wall_disk`` (K,) and ``wall`` (K,) disks touching a wall (0 base, 1 left,
-            2 right) with ``wall_overlap`` [d].
+            2 right; with an outlet 0 is the base's left segment and 3 its right one) with
+            ``wall_overlap`` [d].
         """
         start, nbr, zeta, t0 = self._nb[:4]
         rows = np.repeat(np.arange(self.n), np.diff(start))
@@ -438,9 +441,7 @@ class Simulation:
         ov = self._radius[rows] + self._radius[nbr] - d
         m = ov > 0
         wd, wk = np.nonzero(self._wall_t0 >= 0)
-        wov = np.where(wk == 0, self._radius[wd] - (self._pos[wd, 1] - self.box.base_y),
-                       np.where(wk == 1, self._radius[wd] - self._pos[wd, 0],
-                                self._radius[wd] - (self.box.width - self._pos[wd, 0])))
+        wov = wall_overlaps(self._pos[wd], self._radius[wd], self.box)[np.arange(len(wd)), wk]
         return {"i": rows[m], "j": nbr[m], "overlap": ov[m], "zeta": zeta[m], "since": t0[m],
                 "wall_disk": wd, "wall": wk, "wall_overlap": wov}
 
