@@ -25,9 +25,11 @@ from .engine.simulation import (
 )
 from .io.positions_csv import PositionsFileError, read_positions_csv
 from .protocol.deposit import deposit, random_initial
+from .protocol.silo import Avalanche, Silo, open_outlet
 
 __all__ = [
     "CRITERIA",
+    "Avalanche",
     "PositionsFileError",
     "arch_labels",
     "arch_table",
@@ -54,5 +56,7 @@ __all__ = [
     "TapReport",
     "deposit",
     "random_initial",
+    "Silo",
+    "open_outlet",
 ]
 __version__ = "0.1.0"

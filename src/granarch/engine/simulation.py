@@ -730,6 +730,85 @@ class Simulation:
         sim.threads = self.threads
         return sim
 
+    def _disk_indices(self, disks) -> np.ndarray:
+        idx = np.asarray(disks)
+        if idx.ndim != 1 or (idx.size and not np.issubdtype(idx.dtype, np.integer)):
+            raise ValueError(f"disks must be a 1-D array of disk indices, got {disks!r}")
+        idx = idx.astype(np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n):
+            raise ValueError(f"disks must be indices in [0, {self.n}), got {idx.tolist()[:10]}")
+        if np.unique(idx).size != idx.size:
+            raise ValueError("disks must not repeat a disk")
+        return idx
+
+    def place(self, disks, positions) -> None:
+        """Put disks at new positions as new disks: at rest (zero velocity and spin), with no
+        supports and no contact history; the Verlet list is rebuilt and the rest clock
+        restarts (supports changed). Used to re-insert disks that left a silo.
+
+        Parameters
+        ----------
+        disks : (K,) array_like of int
+            The disks to move (no repeats).
+        positions : (K, 2) array_like
+            Their new centres [d]. The caller chooses free positions: nothing is checked but
+            shape and finiteness.
+        """
+        idx = self._disk_indices(disks)
+        pos = _as_array("positions", np.asarray(positions, float).reshape(-1, 2),
+                        (idx.size, 2))
+        if idx.size == 0:
+            return
+        self._pos[idx] = pos
+        for a in (self._vel, self._omega, self._force, self._torque, self._wall_zeta):
+            a[idx] = 0.0
+        self._wall_t0[idx] = -1
+        self._left[idx] = -2
+        self._right[idx] = -2
+        # their pair history goes (a new disk), then the list is rebuilt around them
+        start, nbr, zeta, t0 = self._nb[:4]
+        rows = np.repeat(np.arange(self.n), np.diff(start))
+        moved = np.zeros(self.n, bool)
+        moved[idx] = True
+        gone = moved[rows] | moved[nbr]
+        zeta[gone] = 0.0
+        t0[gone] = -1
+        self._istate[1] = 0
+        self._rebuild()
+
+    def without(self, disks) -> Simulation:
+        """A new Simulation without ``disks``: the others keep their order, state, supports
+        and contact history; a support on a removed disk becomes undefined (-2) and the rest
+        clock restarts.
+
+        Parameters
+        ----------
+        disks : (K,) array_like of int
+            The disks to remove (no repeats; at least one disk must remain).
+        """
+        idx = self._disk_indices(disks)
+        keep = np.ones(self.n, bool)
+        keep[idx] = False
+        if not keep.any():
+            raise ValueError("disks: cannot remove every disk")
+        new = np.cumsum(keep) - 1
+        st = self.state_dict()
+        for key in ("positions", "velocities", "omega", "radii", "masses", "force", "torque",
+                    "wall_zeta", "wall_since", "left", "right"):
+            st[key] = st[key][keep]
+        for key in ("left", "right"):
+            v = st[key]
+            gone = (v >= 0) & ~keep[np.maximum(v, 0)]
+            st[key] = np.where(gone, -2, np.where(v >= 0, new[np.maximum(v, 0)], v))
+        pk = keep[st["pair_i"]] & keep[st["pair_j"]]
+        for key in ("pair_zeta", "pair_since"):
+            st[key] = st[key][pk]
+        st["pair_i"], st["pair_j"] = new[st["pair_i"][pk]], new[st["pair_j"][pk]]
+        st["istate"][1] = 0  # a changed bed: the rest clock starts again
+        sim = Simulation.from_state(st)
+        sim.threads = self.threads
+        return sim
+
     def __repr__(self) -> str:
         return (f"Simulation(n={self.n}, t={self.time:.4g}, width={self.box.width:g}, "
                 f"unsupported={len(self.unsupported())})")

@@ -1,0 +1,268 @@
+"""The two-dimensional silo: fill it with the outlet closed, open the outlet, and discharge
+until the flow clogs.
+
+The API is a class, :class:`Silo`, not a function: a discharge is a sequence of avalanches
+and clogs that shares state from one to the next (the simulation, the re-insertion
+generator, the disks that have left so far), and the later steps of a silo experiment
+(breaking the clogging arch, resuming) are methods on that state.
+
+Reduced units: lengths [d], time [sqrt(d/g)].
+
+Rules (stated in ``docs/silo.md``):
+
+- **Fill**: :func:`~granarch.protocol.deposit.deposit` with the base closed (the lid is
+  the closed base), then :func:`open_outlet` removes the part of the base over the outlet.
+- **Leaving**: a disk whose centre is more than ``exit_depth`` below the base has left the
+  silo (only a disk that fell through the outlet can get there). The time loop runs in
+  chunks of ``chunk`` steps; after each chunk the disks that left are re-inserted at the
+  top (default) or removed. A re-inserted disk is put at rest at a random free position in
+  a band above the highest disk, drawn from the silo's own generator (seeded) in the order
+  of the disks' indices, so a run is reproducible bit for bit for a given seed and chunk.
+- **Clog**: no disk has left for ``clog_time`` *and* the supports have been unchanged for
+  the simulation's ``settle_window`` steps (the paper's rest window). Both are checked at
+  the end of each chunk. The avalanche is the flow between two clogs: its size is the
+  number of disks that left, its duration the time from the start of the flow to the last
+  chunk in which a disk left.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..engine.params import Box
+from ..engine.simulation import Simulation, _count, _real
+from .deposit import deposit
+
+__all__ = ["Avalanche", "Silo", "open_outlet"]
+
+
+def open_outlet(sim: Simulation, outlet_width: float, outlet_x: float | None = None
+                ) -> Simulation:
+    """The bed of ``sim`` in the same box with an outlet opened in its base.
+
+    Parameters
+    ----------
+    sim : Simulation
+        A bed in a box with a closed base.
+    outlet_width : float
+        Width D of the outlet [d], > 0.
+    outlet_x : float, optional
+        Centre of the outlet [d]; the middle of the base by default.
+
+    Returns
+    -------
+    Simulation
+        A new simulation: the same disks and contacts; the base contact of a disk over the
+        left (right) segment is kept in that segment's history column, the lid's contact of
+        a disk over the outlet is gone (the lid was another body). Forces are computed
+        again without the lid and the rest clock starts again.
+    """
+    if not isinstance(sim, Simulation):
+        raise TypeError(f"sim must be a granarch.Simulation, got {type(sim).__name__}")
+    if sim.box.has_outlet:
+        raise ValueError("sim: the box already has an outlet")
+    outlet_width = _real("outlet_width", outlet_width, positive=True)
+    box = Box(**{**sim.box.to_dict(), "outlet_width": outlet_width, "outlet_x": outlet_x})
+    a, b = box.outlet_edges
+    st = sim.state_dict()
+    x = st["positions"][:, 0]
+    z, t0 = st["wall_zeta"], st["wall_since"]
+    zeta = np.zeros((sim.n, 4))
+    since = np.full((sim.n, 4), -1, np.int64)
+    zeta[:, 1:3], since[:, 1:3] = z[:, 1:3], t0[:, 1:3]
+    for col, on in ((0, x <= a), (3, x >= b)):
+        zeta[on, col], since[on, col] = z[on, 0], t0[on, 0]
+    st.update(box=box.to_dict(), wall_zeta=zeta, wall_since=since)
+    st["istate"][1] = 0
+    opened = Simulation.from_state(st)
+    opened.threads = sim.threads
+    opened._first_forces()  # the lid's forces go
+    return opened
+
+
+@dataclass(frozen=True)
+class Avalanche:
+    """The flow between the start of a discharge (or a clog) and the next clog.
+
+    Attributes
+    ----------
+    size : int
+        Disks that left the silo.
+    start : float
+        Time the flow started [sqrt(d/g)].
+    last_exit : float
+        End of the last chunk in which a disk left [sqrt(d/g)] (``start`` if none left).
+    end : float
+        Time the run stopped [sqrt(d/g)]: the clog was detected, or the time ran out.
+    clogged : bool
+        The flow stopped by the clog rule (False: ``max_time`` ran out first).
+    """
+
+    size: int
+    start: float
+    last_exit: float
+    end: float
+    clogged: bool
+
+    @property
+    def duration(self) -> float:
+        """``last_exit - start`` [sqrt(d/g)]: how long disks kept leaving."""
+        return self.last_exit - self.start
+
+
+class Silo:
+    """A flat-bottomed silo being discharged: a :class:`~granarch.Simulation` whose box has
+    an outlet, the rules for disks that leave, and the clog rule.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The bed, in a box with an outlet (:func:`open_outlet`) and with support tracking.
+    reinsert : bool
+        Put the disks that left back at the top (constant load), or remove them.
+    exit_depth : float
+        A disk whose centre is this far below the base [d] has left (> 0).
+    clog_time : float
+        T_c [sqrt(d/g)]: the flow has stopped when no disk left for this long (> 0) and
+        the supports were unchanged for ``sim.settle_window`` steps.
+    chunk : int
+        Steps per call of the time loop (>= 1); exits, re-insertion and the clog rule are
+        checked between chunks.
+    seed : int
+        Seed of the generator of re-insertion positions.
+    insert_band : float
+        Height [d] of the band above the highest disk in which disks are re-inserted.
+
+    Attributes
+    ----------
+    sim : Simulation
+        The bed now (a new object after a removal).
+    exits : int
+        Disks that have left since the silo was made.
+    """
+
+    def __init__(self, sim: Simulation, *, reinsert: bool = True, exit_depth: float = 3.0,
+                 clog_time: float = 5.0, chunk: int = 1000, seed: int = 0,
+                 insert_band: float = 2.0) -> None:
+        if not isinstance(sim, Simulation):
+            raise TypeError(f"sim must be a granarch.Simulation, got {type(sim).__name__}")
+        if not sim.box.has_outlet:
+            raise ValueError("sim: the box has no outlet (use open_outlet or Silo.fill)")
+        if not sim.track_supports:
+            raise ValueError("sim: the clog rule needs support tracking (track_supports)")
+        if not isinstance(reinsert, bool):
+            raise TypeError(f"reinsert must be True or False, got {reinsert!r}")
+        self.sim = sim
+        self.reinsert = reinsert
+        self.exit_depth = _real("exit_depth", exit_depth, positive=True)
+        self.clog_time = _real("clog_time", clog_time, positive=True)
+        self.chunk = _count("chunk", chunk, lo=1)
+        self.insert_band = _real("insert_band", insert_band, positive=True)
+        self.seed = _count("seed", seed)
+        self._rng = np.random.default_rng(self.seed)
+        self.exits = 0
+
+    @classmethod
+    def fill(cls, n: int, width: float, outlet_width: float, *, outlet_x: float | None = None,
+             seed: int = 1, height: float | None = None, max_time: float = 500.0,
+             sim_kwargs: dict | None = None, **silo_kwargs) -> Silo:
+        """Deposit ``n`` disks with the outlet closed, then open it.
+
+        Parameters
+        ----------
+        n : int
+            Number of disks.
+        width : float
+            Distance of the side walls [d].
+        outlet_width : float
+            Width D of the outlet [d].
+        outlet_x : float, optional
+            Centre of the outlet [d]; the middle by default.
+        seed : int
+            Seed of the deposition; the re-insertion generator uses it too unless
+            ``silo_kwargs`` gives its own ``seed``.
+        height : float, optional
+            Top of the random initial region [d]; ``2.5 n / width + 5`` by default (the
+            paper's 100 d for 512 disks in 13.91 d, about).
+        max_time : float
+            Longest deposition [sqrt(d/g)].
+        sim_kwargs : dict, optional
+            Passed to :func:`~granarch.deposit` (``dt``, ``settle_window``, radii, ...).
+        **silo_kwargs
+            Passed to :class:`Silo`.
+        """
+        n = _count("n", n, lo=1)
+        width = _real("width", width, positive=True)
+        h = 2.5 * n / width + 5.0 if height is None else _real("height", height, positive=True)
+        sim = deposit(n, width, seed, height=h, max_time=max_time, **(sim_kwargs or {}))
+        silo_kwargs.setdefault("seed", seed)
+        return cls(open_outlet(sim, outlet_width, outlet_x), **silo_kwargs)
+
+    def _left_silo(self) -> np.ndarray:
+        return np.flatnonzero(self.sim.positions[:, 1] < self.sim.box.base_y - self.exit_depth)
+
+    def _free_positions(self, out: np.ndarray) -> np.ndarray:
+        """Random positions without overlap, in the band above the highest disk still in
+        the silo, for the disks ``out`` in order (rejection sampling)."""
+        sim = self.sim
+        pos, rad = sim.positions, sim.radii
+        stay = np.ones(sim.n, bool)
+        stay[out] = False
+        others, orad = pos[stay], rad[stay]
+        top = float(np.max(others[:, 1] + orad)) if others.size else sim.box.base_y
+        new = np.empty((out.size, 2))
+        for k, i in enumerate(out):
+            r = rad[i]
+            for _ in range(10_000):
+                x = self._rng.uniform(r, sim.box.width - r)
+                y = self._rng.uniform(top + r, top + r + self.insert_band)
+                d2 = (others[:, 0] - x) ** 2 + (others[:, 1] - y) ** 2
+                if np.all(d2 >= (orad + r) ** 2):
+                    break
+            else:
+                raise RuntimeError(f"no free position for disk {int(i)} in the band "
+                                   f"{self.insert_band:g} d above the bed: use a wider band")
+            new[k] = x, y
+            others = np.vstack([others, new[k]])
+            orad = np.append(orad, r)
+        return new
+
+    def _handle_exits(self) -> int:
+        out = self._left_silo()
+        if out.size == 0:
+            return 0
+        if self.reinsert:
+            self.sim.place(out, self._free_positions(out))
+        else:
+            self.sim = self.sim.without(out)
+        self.exits += int(out.size)
+        return int(out.size)
+
+    def clogged(self, last_exit: float) -> bool:
+        """The clog rule now, with the last exit at ``last_exit`` [sqrt(d/g)]."""
+        return (self.sim.time - last_exit >= self.clog_time
+                and self.sim.stable_steps >= self.sim.settle_window)
+
+    def run(self, max_time: float = 1000.0) -> Avalanche:
+        """Discharge until the flow clogs or ``max_time`` [sqrt(d/g)] has passed.
+
+        Returns
+        -------
+        Avalanche
+            The disks that left, when the flow started and last let a disk out, and whether
+            it clogged.
+        """
+        max_time = _real("max_time", max_time, positive=True)
+        start = last = self.sim.time
+        size = 0
+        while self.sim.time - start < max_time:
+            self.sim.run(self.chunk, chunk=self.chunk)
+            k = self._handle_exits()
+            if k:
+                size += k
+                last = self.sim.time
+            elif self.clogged(last):
+                return Avalanche(size, start, last, self.sim.time, True)
+        return Avalanche(size, start, last, self.sim.time, False)
