@@ -212,3 +212,35 @@ def _flat(cfg: RunConfig) -> dict:
 
 
 TINY = _flat(tiny_config())  # its settings by dotted key ("bed.n", "seed", ...)
+
+
+# ---------------------------------------------------------------- silo
+
+
+class OutletArch:
+    """A three-disk arch over an outlet of 2.5 d (see :func:`outlet_arch`)."""
+
+    def __init__(self):
+        self.width, self.outlet_width = 10.0, 2.5
+        a, b = 3.75, 6.25
+        self.outlet = (a, b)
+        y = math.sqrt(0.499**2 - 0.3**2)  # L touches the corner a: 0.499 from it
+        ym = y + math.sqrt(0.999**2 - 0.95**2)  # M touches L and R: 0.999 from each
+        self.B, self.L, self.M, self.R = 0, 1, 2, 3
+        # B: a disk on the base left of the outlet, away from the arch
+        self.pos = np.array([[1.0, 0.499], [a + 0.3, y], [5.0, ym], [b - 0.3, y]])
+        self.radii = np.full(4, 0.5)
+        self.left = np.array([-1, -1, 1, 2])
+        self.right = np.array([-1, 2, 3, -1])
+
+
+def outlet_arch() -> OutletArch:
+    """Three unit disks L, M, R over the outlet ``[3.75, 6.25]`` (2.5 d) of a box 10 d wide
+    and a disk B on the base at x = 1.
+
+    L at ``(a + 0.3, y)`` with ``y = sqrt(0.499^2 - 0.3^2) = 0.398749`` touches the corner
+    ``a`` (overlap 0.001); R mirrored at ``(b - 0.3, y)``; M at ``(5, y + 0.309032)``,
+    0.999 from L and R. Supports by hand: L = (corner a, M), M = (L, R), R = (M, corner b),
+    B = base; one arch {L, M, R}.
+    """
+    return OutletArch()

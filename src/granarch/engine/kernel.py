@@ -240,7 +240,12 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                                     torque, radius, nb.start, nb.j, nb.zeta, nb.t0, wall_zeta,
                                     wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v)
             kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
-            if p.track and not use_skip:
+            if p.track and not use_skip and p.has_outlet:  # the corners: see update_supports
+                changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
+                                                    nb.full_j, nb.full_p, nb.t0, wall_t0,
+                                                    left, right, p.width, airv2,
+                                                    (wall_y, p.out_a, p.out_b))
+            elif p.track and not use_skip:
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.t0, wall_t0,
                                                     left, right, p.width, airv2)
@@ -252,9 +257,15 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                             wall_zeta, wall_t0, wall_list, wl0, swb[b + 1], step, dt, g, p,
                             wall_y, wall_v)
                 if p.track and not use_skip:
-                    c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
-                                           nb.full_p, nb.t0, wall_t0, left, right, p.width,
-                                           sb[b], sb[b + 1], airv2)
+                    if p.has_outlet:  # the corners are side supports: see update_supports
+                        c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
+                                               nb.full_p, nb.t0, wall_t0, left, right,
+                                               p.width, sb[b], sb[b + 1], airv2,
+                                               (wall_y, p.out_a, p.out_b))
+                    else:
+                        c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
+                                               nb.full_p, nb.t0, wall_t0, left, right,
+                                               p.width, sb[b], sb[b + 1], airv2)
                     changed += c
                     flying = flying or f
         if use_skip:

@@ -44,13 +44,13 @@ def skip_state(n):
 
 @jit(parallel=True)
 def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
-                       left, right, width, airv2):
+                       left, right, width, airv2, outlet=None):
     """Support update of each block of disks on its own thread (a disk's rules write only its
     own supports). Returns (changed disks, some unsupported disk still flies)."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
         c, fl = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
-                                left, right, width, db[t], db[t + 1], airv2)
+                                left, right, width, db[t], db[t + 1], airv2, outlet)
         out[t, 0] = c
         out[t, 1] = 1.0 if fl else 0.0
     changed = 0

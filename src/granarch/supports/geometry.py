@@ -15,6 +15,8 @@ Contact points:
   ``(W, y_i)``. So "wall + disk j" is stable exactly when ``j``'s contact point is below the
   centre of ``i``.
 - base: a disk touching the base is stable by itself (no chord needed).
+- an outlet's corner (``granarch.Box(outlet_width=...)``): the corner point itself; a corner
+  below the centre is a side support like a wall (:func:`stable_on_point_and_disk`).
 """
 
 from __future__ import annotations
@@ -69,3 +71,14 @@ def stable_on_wall_and_disk(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left):
     if wall_is_left:
         return above_chord(xi, yi, wall_x, yi, px, py)
     return above_chord(xi, yi, px, py, wall_x, yi)
+
+
+@jit(inline="always")
+def stable_on_point_and_disk(xi, yi, ri, xj, yj, rj, qx, qy, q_is_left):
+    """Chord test for disk ``i`` on a wall support whose contact point is ``(qx, qy)`` (a
+    side wall's ``(wall_x, y_i)``, or an outlet's corner) and disk ``j`` on the other side;
+    the same arithmetic as :func:`stable_on_wall_and_disk` for ``qy = y_i``."""
+    px, py = contact_point(xi, yi, ri, xj, yj, rj)
+    if q_is_left:
+        return above_chord(xi, yi, qx, qy, px, py)
+    return above_chord(xi, yi, px, py, qx, qy)

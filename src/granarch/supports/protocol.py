@@ -37,7 +37,11 @@ import math
 import numpy as np
 
 from ..jit import U, jit
-from .geometry import contact_point, stable_on_disks, stable_on_wall_and_disk
+from .geometry import (
+    contact_point,
+    stable_on_disks,
+    stable_on_point_and_disk,
+)
 
 ONE = U(1)  # unsigned indices in the hot loop (see granarch.jit.U)
 
@@ -50,23 +54,57 @@ DONE, SEARCH_LEFT, SEARCH_RIGHT, SEARCH_BELOW = 0, 1, 2, 3
 
 
 @jit(inline="always")
-def _chord_ok(xi, yi, ri, lft, rgt, xl, yl, rl, xr, yr, rr, width):
-    """Chord test on (lft, rgt); either may be a side wall (-1)."""
+def _chord_ok(xi, yi, ri, lft, rgt, xl, yl, rl, xr, yr, rr, wpts):
+    """Chord test on (lft, rgt); either may be a wall support (-1), whose contact point is
+    ``wpts[:2]`` on the left, ``wpts[2:]`` on the right (see :func:`_outlet_walls`)."""
     if lft >= 0 and rgt >= 0:
         return stable_on_disks(xi, yi, ri, xl, yl, rl, xr, yr, rr)
     if lft == WALL:
-        return stable_on_wall_and_disk(xi, yi, ri, xr, yr, rr, 0.0, True)
-    return stable_on_wall_and_disk(xi, yi, ri, xl, yl, rl, width, False)
+        return stable_on_point_and_disk(xi, yi, ri, xr, yr, rr, wpts[0], wpts[1], True)
+    return stable_on_point_and_disk(xi, yi, ri, xl, yl, rl, wpts[2], wpts[3], False)
+
+
+@jit(inline="always")
+def _outlet_walls(i, xi, yi, wall_t0, t_lw, t_rw, age_lw, age_rw, wpts, outlet):
+    """The base and the side supports of disk ``i`` with an outlet, ``outlet = (base_y, a,
+    b)`` (history column 0: the segment ``[0, a]``, column 3: ``[b, width]``).
+
+    The base is the flat part of a segment touched from above (a disk over the outlet is
+    not on the base). A corner touched below the centre is a wall support at the corner
+    point, on the side it is on: the corner at ``a`` is on the left of a disk with
+    ``x > a``, the one at ``b`` on the right of a disk with ``x < b``; it stands in for a
+    side wall touched on the same side (age and point).
+
+    Returns ``(on_base, t_lw, t_rw, age_lw, age_rw, wpts)``.
+    """
+    base_y, a, b = outlet
+    above = yi > base_y
+    seg_l = wall_t0[i, 0] >= 0
+    seg_r = wall_t0[i, 3] >= 0
+    on_base = above and ((seg_l and not xi > a) or (seg_r and not xi < b))
+    wlx, wly, wrx, wry = wpts
+    if above and seg_l and xi > a:
+        t_lw = True
+        age_lw = wall_t0[i, 0]
+        wlx = a
+        wly = base_y
+    if above and seg_r and xi < b:
+        t_rw = True
+        age_rw = wall_t0[i, 3]
+        wrx = b
+        wry = base_y
+    return on_base, t_lw, t_rw, age_lw, age_rw, (wlx, wly, wrx, wry)
 
 
 @jit(inline="always")
 def _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
-          tl, xl, yl, rl, tr, xr, yr, rr, width):
+          tl, xl, yl, rl, tr, xr, yr, rr, wpts):
     """One application of the rule of the current case, on plain numbers.
 
     ``tl``/``tr``: the current left/right support (a disk) is still touching; ``xl, yl, rl``
     and ``xr, yr, rr``: its centre and radius (meaningless when the support is not a disk);
-    ``t_lw``/``t_rw``: touching the left/right wall; ``on_base``: touching the base.
+    ``t_lw``/``t_rw``: touching the left/right wall (or an outlet's corner on that side),
+    whose contact points are ``wpts``; ``on_base``: touching the base.
 
     Returns ``(action, left, right)``: ``DONE`` with the new state, or a search the caller
     must run: ``SEARCH_LEFT``/``SEARCH_RIGHT`` (c1: the second support on that side),
@@ -92,7 +130,7 @@ def _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
         r_ok = xr > xi
         l_ok = not (xl > xi)
         if r_ok and l_ok:
-            if _chord_ok(xi, yi, ri, lft, rgt, xl, yl, rl, xr, yr, rr, width):  # (b1)
+            if _chord_ok(xi, yi, ri, lft, rgt, xl, yl, rl, xr, yr, rr, wpts):  # (b1)
                 return DONE, lft, rgt
             if yr >= yl:  # (b5) drop the higher
                 return DONE, lft, UNDEFINED
@@ -116,7 +154,7 @@ def _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
             return DONE, UNDEFINED, UNDEFINED
         if xl > xi:  # (d4)
             return DONE, UNDEFINED, lft
-        if _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, width):  # (d1)
+        if _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, wpts):  # (d1)
             return DONE, lft, rgt
         return DONE, UNDEFINED, UNDEFINED  # (d5)
     # (d) mirrored: left wall and a right disk
@@ -129,7 +167,7 @@ def _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
             return DONE, UNDEFINED, UNDEFINED
         if not (xr > xi):
             return DONE, rgt, UNDEFINED
-        if _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, width):
+        if _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, wpts):
             return DONE, lft, rgt
         return DONE, UNDEFINED, UNDEFINED
     # (c) one disk, on the right
@@ -172,7 +210,7 @@ def _touch(xi, yi, ri, xj, yj, rj):
 
 @jit
 def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
-                    width, lo, hi, airv2):
+                    width, lo, hi, airv2, outlet=None):
     """Apply the protocol to every disk until each disk's state is a fixed point.
 
     Parameters
@@ -195,6 +233,10 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         Update disks ``lo:hi`` (a thread's block; ``0, N`` for all).
     airv2 : float
         Square of the air speed [g d]: see ``flying``.
+    outlet : tuple of float, optional
+        ``(base_y, a, b)`` for a base with an outlet between ``x = a`` and ``x = b``
+        [d] (``wall_t0`` then has a fourth column, the right segment): its corners are
+        side supports (:func:`_outlet_walls`).
 
     Returns
     -------
@@ -212,7 +254,7 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
                         right, width, lo, hi, airv2, None, None, None, None, None, 0.0, False,
-                        False, False)
+                        False, False, outlet)
 
 
 @jit
@@ -349,7 +391,7 @@ def _gap(xi, yi, ri, xj, yj, rj):
 @jit
 def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
                  width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any, base_y,
-                 has_base, has_left, has_right):
+                 has_base, has_left, has_right, outlet=None):
     """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
     ``idx[lo:hi]``, then with the margins of :func:`recheck_supports` (``idx`` given; the
     version without is compiled without that code)."""
@@ -389,6 +431,12 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, l
         on_base = wall_t0[i, 0] >= 0
         t_lw = wall_t0[i, 1] >= 0
         t_rw = wall_t0[i, 2] >= 0
+        age_lw = wall_t0[i, 1]
+        age_rw = wall_t0[i, 2]
+        wpts = (0.0, yi, width, yi)  # a side wall's contact point: at the centre's height
+        if outlet is not None:
+            on_base, t_lw, t_rw, age_lw, age_rw, wpts = _outlet_walls(
+                i, xi, yi, wall_t0, t_lw, t_rw, age_lw, age_rw, wpts, outlet)
         if lft == WALL and rgt == WALL and on_base:  # fast path (a1)
             if idx is None:
                 continue
@@ -409,22 +457,21 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, l
                     rr = radius[U(rgt)]
                     tr = _touch(xi, yi, ri, xr, yr, rr)
                 action, nl, nr = _rule(lft, rgt, xi, yi, ri, vy, on_base, t_lw, t_rw,
-                                       tl, xl, yl, rl, tr, xr, yr, rr, width)
+                                       tl, xl, yl, rl, tr, xr, yr, rr, wpts)
                 if action == SEARCH_LEFT or action == SEARCH_RIGHT:
                     # (c1): oldest contact on the other side that passes the chord test, then
                     # the lowest index; the side wall has index -1 and wins ties of age
                     k_right = action == SEARCH_LEFT
                     best = UNDEFINED
                     best_age = -1
-                    wall_k = 1 if k_right else 2
-                    if wall_t0[i, wall_k] >= 0:
+                    if t_lw if k_right else t_rw:
                         if k_right:
-                            ok = _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, width)
+                            ok = _chord_ok(xi, yi, ri, WALL, rgt, xl, yl, rl, xr, yr, rr, wpts)
                         else:
-                            ok = _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, width)
+                            ok = _chord_ok(xi, yi, ri, lft, WALL, xl, yl, rl, xr, yr, rr, wpts)
                         if ok:
                             best = WALL
-                            best_age = wall_t0[i, wall_k]
+                            best_age = age_lw if k_right else age_rw
                     for q in range(full_start[i], full_start[i + one]):
                         j = full_j[q]
                         xj = pos[U(j), 0]
