@@ -1,0 +1,204 @@
+"""The clogging arch of a silo: the arch that blocks the outlet, and its shape.
+
+Pure functions over arrays. Conventions: the support arrays of
+:mod:`granarch.analysis.arches` (``-1`` a wall support: the base, a side wall or, with an
+outlet, a corner; ``-2`` none); the outlet is the gap ``a < x < b`` in a base at
+``y = base_y`` (``granarch.Box.outlet_edges``). Reduced units: lengths [d], angles [deg].
+
+The clogging arch is the arch (:func:`~granarch.analysis.arches.arch_labels`) whose left end
+rests, outside the arch, on the outlet's left corner or on a disk lying on the base left of
+the outlet (``x <= a``), and whose right end rests on the right corner or on a disk on the
+base right of it (``x >= b``): so it spans the outlet from one side to the other. (A disk on
+the flat base is supported by the base alone and is never in an arch itself.) Of several
+such arches the lowest (smallest mean height of its centres) is the one that blocks.
+
+Shape (Garcimartín et al., PRE 82, 031306 (2010)), from the chain of centres ``c_0 .. c_{s-1}``
+ordered from the left end to the right end:
+
+- span: ``x_{s-1} - x_0``, the horizontal distance of the end centres;
+- height: the largest rise of a centre above the line through the two end centres;
+- aspect ratio: height over half the span;
+- the angle at each inner disk ``k`` between its two arch neighbours, measured on the
+  underside of the arch (counter-clockwise from ``c_{k-1} - c_k`` to ``c_{k+1} - c_k``):
+  below 180° where the arch bends like a roof, 180° where it is straight, above 180° at a
+  *defect*, a disk that sags below its neighbours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arches import arch_labels, arch_table
+
+__all__ = ["ArchShape", "arch_shape", "clogging_arch", "vertex_angles"]
+
+
+def _end_rests_beside(end, base, side_left, pos, rad, left, right, a, b, base_y, tol):
+    """The end disk ``end`` rests on the corner on its side, or on a disk on the base on
+    that side of the outlet (its outside support is ``base``)."""
+    x, y = pos[end]
+    if base == -1:
+        cx = a if side_left else b
+        near = np.hypot(x - cx, y - base_y) < rad[end] + tol
+        beside = x > a if side_left else x < b
+        return bool(near and beside and y > base_y)
+    if base >= 0:
+        on_base = left[base] == -1 and right[base] == -1
+        return bool(on_base and (pos[base, 0] <= a if side_left else pos[base, 0] >= b))
+    return False
+
+
+def clogging_arch(positions, radii, left, right, outlet, base_y: float = 0.0,
+                  tol: float = 0.0) -> np.ndarray:
+    """The disks of the arch that blocks the outlet, in chain order from left to right.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Disk centres [d].
+    radii : array_like, shape (N,)
+        Disk radii [d].
+    left, right : array_like of int, shape (N,)
+        Support arrays (:mod:`granarch.analysis.arches`).
+    outlet : tuple of float
+        ``(a, b)`` [d], the x of the outlet's corners, ``a < b``.
+    base_y : float
+        Height of the base [d].
+    tol : float
+        [d] A ``-1`` support of an end disk is its corner when the centre is closer to the
+        corner than its radius plus ``tol`` (0: touching, the force law's test).
+
+    Returns
+    -------
+    ndarray of int64, shape (s,)
+        The arch's disks from its left end to its right end; empty when no arch spans the
+        outlet (the flow is not blocked by an arch).
+
+    Raises
+    ------
+    ValueError
+        ``outlet`` not two numbers with ``a < b``; shapes that do not match; malformed
+        support arrays.
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    rad = np.asarray(radii, dtype=np.float64)
+    try:
+        a, b = (float(v) for v in outlet)
+    except (TypeError, ValueError):
+        raise ValueError(f"outlet must be two numbers (a, b), got {outlet!r}") from None
+    if not a < b:
+        raise ValueError(f"outlet must have a < b, got {outlet!r}")
+    n = pos.shape[0] if pos.ndim == 2 else -1
+    if pos.shape != (n, 2) or rad.shape != (n,):
+        raise ValueError(f"positions must have shape (N, 2) and radii (N,), got {pos.shape} "
+                         f"and {rad.shape}")
+    labels = arch_labels(left, right)
+    table = arch_table(labels, pos, left, right)
+    lft, rgt = np.asarray(left, np.int64), np.asarray(right, np.int64)
+    best, best_y = np.zeros(0, np.int64), np.inf
+    for row in table.itertuples(index=False):
+        if (_end_rests_beside(row.left_end, row.left_base, True, pos, rad, lft, rgt, a, b,
+                              base_y, tol)
+                and _end_rests_beside(row.right_end, row.right_base, False, pos, rad, lft, rgt,
+                                      a, b, base_y, tol)):
+            ym = float(pos[row.disks, 1].mean())
+            if ym < best_y:
+                best, best_y = row.disks, ym
+    return np.asarray(best, np.int64)
+
+
+def vertex_angles(chain_positions) -> np.ndarray:
+    """The angle [deg] at each inner disk of an arch between its two arch neighbours.
+
+    Parameters
+    ----------
+    chain_positions : array_like, shape (s, 2)
+        Centres [d] of the arch's disks in chain order, left end first.
+
+    Returns
+    -------
+    ndarray of float64, shape (max(s - 2, 0),)
+        At inner disk ``k``, counter-clockwise from ``c_{k-1} - c_k`` to ``c_{k+1} - c_k``,
+        in ``[0, 360)``: the angle on the arch's underside (> 180°: a defect).
+    """
+    c = np.asarray(chain_positions, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] != 2:
+        raise ValueError(f"chain_positions must have shape (s, 2), got {c.shape}")
+    u = c[:-2] - c[1:-1]
+    v = c[2:] - c[1:-1]
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    dot = (u * v).sum(axis=1)
+    return np.mod(np.degrees(np.arctan2(cross, dot)), 360.0)
+
+
+@dataclass(frozen=True)
+class ArchShape:
+    """The shape of an arch (see the module docstring). Lengths [d], angles [deg].
+
+    Attributes
+    ----------
+    size : int
+        Number of disks s.
+    span : float
+        Horizontal distance of the end centres [d].
+    height : float
+        Largest rise of a centre above the line through the end centres [d].
+    aspect_ratio : float
+        ``height / (span / 2)`` [1]; nan for a zero span.
+    angles : numpy.ndarray
+        Angle at each inner disk, in chain order [deg] (s - 2 values).
+    max_angle : float
+        The largest of ``angles`` [deg]; nan when there is no inner disk.
+    defects : numpy.ndarray
+        Chain positions (1 .. s - 2) of the inner disks whose angle exceeds 180°.
+    """
+
+    size: int
+    span: float
+    height: float
+    aspect_ratio: float
+    angles: np.ndarray
+    max_angle: float
+    defects: np.ndarray
+
+    @property
+    def n_defects(self) -> int:
+        """Number of defects."""
+        return int(self.defects.size)
+
+
+def arch_shape(positions, chain) -> ArchShape:
+    """The shape of the arch whose disks are ``chain``.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Disk centres [d].
+    chain : array_like of int, shape (s,)
+        The arch's disks in chain order, left end first (as :func:`clogging_arch` and the
+        ``disks`` column of :func:`~granarch.analysis.arches.arch_table` give them), s >= 2.
+
+    Returns
+    -------
+    ArchShape
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    idx = np.asarray(chain)
+    if idx.ndim != 1 or idx.size < 2 or not np.issubdtype(idx.dtype, np.integer):
+        raise ValueError(f"chain must hold at least two disk indices, got {chain!r}")
+    if pos.ndim != 2 or pos.shape[1] != 2 or idx.min() < 0 or idx.max() >= pos.shape[0]:
+        raise ValueError(f"chain must index positions of shape (N, 2), got {pos.shape}")
+    c = pos[idx]
+    (x0, y0), (x1, y1) = c[0], c[-1]
+    span = float(x1 - x0)
+    # rise above the line through the end centres, perpendicular to x (vertical)
+    line = y0 + (y1 - y0) * (c[:, 0] - x0) / span if span != 0.0 else np.full(len(c), y0)
+    height = float(np.max(c[:, 1] - line))
+    ang = vertex_angles(c)
+    return ArchShape(
+        size=int(idx.size), span=span, height=height,
+        aspect_ratio=height / (0.5 * span) if span != 0.0 else float("nan"),
+        angles=ang, max_angle=float(ang.max()) if ang.size else float("nan"),
+        defects=np.flatnonzero(ang > 180.0) + 1)
