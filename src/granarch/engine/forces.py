@@ -48,6 +48,76 @@ def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_l
     return keep[:m].copy()
 
 
+@jit(inline="always")
+def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, dt_hist, p,
+                        wall_y, wall_v):
+    """Force [mg] and torque [mg d] of the walls on disk ``i`` when the base has an outlet:
+    the segments ``[0, out_a]`` (history column 0) and ``[out_b, width]`` (column 3),
+    touched at their closest point, and the side walls (columns 1, 2). Same law and sign
+    conventions as the closed box in :func:`force_rows`: n points into the disk, (tx, ty)
+    is the tangent along which vt is measured."""
+    fxi = 0.0
+    fyi = 0.0
+    ti = 0.0
+    for w in range(4):  # left segment, left wall, right wall, right segment
+        if w == 0 or w == 3:
+            # offset from the segment's closest point in x: 0 on its flat part
+            dx = 0.0
+            if w == 0 and xi > p.out_a:
+                dx = xi - p.out_a
+            elif w == 3 and xi < p.out_b:
+                dx = xi - p.out_b
+            dy = yi - wall_y
+            if dx == 0.0 and dy >= 0.0:  # the flat part from above: the closed base
+                ov = ri - (yi - wall_y)
+                vn = vyi - wall_v
+                vt = -vxi - ri * wi
+                nx, ny, tx, ty = 0.0, 1.0, -1.0, 0.0
+            else:
+                # a corner, or the segment's underside: normal from the closest point
+                d2 = dx * dx + dy * dy
+                ov = -1.0
+                nx = ny = tx = ty = vn = vt = 0.0
+                if d2 < ri * ri:
+                    dd = math.sqrt(d2)
+                    ov = ri - dd
+                    nx = dx / dd
+                    ny = dy / dd
+                    tx = -ny
+                    ty = nx
+                    vn = vxi * nx + (vyi - wall_v) * ny
+                    vt = -vxi * ny + (vyi - wall_v) * nx - ri * wi
+        elif w == 1:
+            if not p.has_left:
+                continue
+            ov = ri - xi
+            vn = vxi
+            vt = (vyi - wall_v) - ri * wi
+            nx, ny, tx, ty = 1.0, 0.0, 0.0, 1.0
+        else:
+            if not p.has_right:
+                continue
+            ov = ri - (p.width - xi)
+            vn = -vxi
+            vt = -(vyi - wall_v) - ri * wi
+            nx, ny, tx, ty = -1.0, 0.0, 0.0, -1.0
+        uw = U(w)
+        if ov > 0.0:
+            if wall_t0[i, uw] < 0:
+                wall_t0[i, uw] = step
+                wall_zeta[i, uw] = 0.0
+            fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, p.kn, p.gn, p.ks,
+                                      p.gs, p.mu)
+            wall_zeta[i, uw] = z
+            fxi += fn * nx + ft * tx
+            fyi += fn * ny + ft * ty
+            ti -= ri * ft
+        elif wall_t0[i, uw] >= 0:
+            wall_t0[i, uw] = -1
+            wall_zeta[i, uw] = 0.0
+    return fxi, fyi, ti
+
+
 @jit
 def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
                 inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
@@ -86,10 +156,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     has_left = p.has_left
     has_right = p.has_right
     has_outlet = p.has_outlet
-    out_a = p.out_a
-    out_b = p.out_b
-    nw = wall_t0.shape[1]
-    last = U(nw - 1)
+    last = U(wall_t0.shape[1] - 1)  # column 3 with an outlet, else column 2 again
     one = U(1)
     ulo = U(lo)
     uhi = U(hi)
@@ -123,69 +190,48 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
             fxi = 0.0
             fyi = 0.0
             ti = 0.0
-            # infinite mass and diameter, same contact law; normal n points into the disk,
-            # (tx, ty) is the tangent along which vt is measured
-            for w in range(nw):  # base (its left segment), left, right wall, right segment
-                if w == 0 or w == 3:
-                    if not has_base:
-                        continue
-                    # with an outlet: offset from the segment's closest point in x (0 on
-                    # the flat part, else from the corner)
-                    dx = 0.0
-                    if has_outlet:
-                        if w == 0 and xi > out_a:
-                            dx = xi - out_a
-                        elif w == 3 and xi < out_b:
-                            dx = xi - out_b
-                    dy = yi - wall_y
-                    if not has_outlet or (dx == 0.0 and dy >= 0.0):
+            if has_outlet:
+                fxi, fyi, ti = _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta,
+                                                   wall_t0, step, dt_hist, p, wall_y, wall_v)
+            else:  # the closed box: this loop as it always was (same machine code)
+                # infinite mass and diameter, same contact law; normal n points into the disk,
+                # (tx, ty) is the tangent along which vt is measured
+                for w in range(3):  # base, left wall, right wall
+                    if w == 0:
+                        if not has_base:
+                            continue
                         ov = ri - (yi - wall_y)
                         vn = vyi - wall_v
                         vt = -vxi - ri * wi
                         nx, ny, tx, ty = 0.0, 1.0, -1.0, 0.0
+                    elif w == 1:
+                        if not has_left:
+                            continue
+                        ov = ri - xi
+                        vn = vxi
+                        vt = (vyi - wall_v) - ri * wi
+                        nx, ny, tx, ty = 1.0, 0.0, 0.0, 1.0
                     else:
-                        # a corner, or the segment's underside: normal from the closest
-                        # point to the centre
-                        d2 = dx * dx + dy * dy
-                        ov = -1.0
-                        nx = ny = tx = ty = vn = vt = 0.0
-                        if d2 < ri * ri:
-                            dd = math.sqrt(d2)
-                            ov = ri - dd
-                            nx = dx / dd
-                            ny = dy / dd
-                            tx = -ny
-                            ty = nx
-                            vn = vxi * nx + (vyi - wall_v) * ny
-                            vt = -vxi * ny + (vyi - wall_v) * nx - ri * wi
-                elif w == 1:
-                    if not has_left:
-                        continue
-                    ov = ri - xi
-                    vn = vxi
-                    vt = (vyi - wall_v) - ri * wi
-                    nx, ny, tx, ty = 1.0, 0.0, 0.0, 1.0
-                else:
-                    if not has_right:
-                        continue
-                    ov = ri - (width - xi)
-                    vn = -vxi
-                    vt = -(vyi - wall_v) - ri * wi
-                    nx, ny, tx, ty = -1.0, 0.0, 0.0, -1.0
-                uw = U(w)
-                if ov > 0.0:
-                    if wall_t0[i, uw] < 0:
-                        wall_t0[i, uw] = step
+                        if not has_right:
+                            continue
+                        ov = ri - (width - xi)
+                        vn = -vxi
+                        vt = -(vyi - wall_v) - ri * wi
+                        nx, ny, tx, ty = -1.0, 0.0, 0.0, -1.0
+                    uw = U(w)
+                    if ov > 0.0:
+                        if wall_t0[i, uw] < 0:
+                            wall_t0[i, uw] = step
+                            wall_zeta[i, uw] = 0.0
+                        fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, kn, gn, ks,
+                                                  gs, mu)
+                        wall_zeta[i, uw] = z
+                        fxi += fn * nx + ft * tx
+                        fyi += fn * ny + ft * ty
+                        ti -= ri * ft
+                    elif wall_t0[i, uw] >= 0:
+                        wall_t0[i, uw] = -1
                         wall_zeta[i, uw] = 0.0
-                    fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, kn, gn, ks,
-                                              gs, mu)
-                    wall_zeta[i, uw] = z
-                    fxi += fn * nx + ft * tx
-                    fyi += fn * ny + ft * ty
-                    ti -= ri * ft
-                elif wall_t0[i, uw] >= 0:
-                    wall_t0[i, uw] = -1
-                    wall_zeta[i, uw] = 0.0
             force[i, 0] += fxi
             force[i, 1] += fyi
             torque[i] += ti
