@@ -120,7 +120,7 @@ def _bad(d: dict, key: str, value) -> dict:
 @pytest.mark.parametrize("key, value, match", [
     ("positions", lambda v: v[:-1], r"State\.positions must have shape \(N, 2\) = \(100, 2\), "
                                     r"got \(99, 2\)"),
-    ("wall_zeta", lambda v: v[:, :2], r"State\.wall_zeta must have shape \(N, 3\)"),
+    ("wall_zeta", lambda v: v[:, :2], r"State\.wall_zeta must have shape \(N, W\) = \(\d+, 3\)"),
     ("istate", lambda v: v[:6], r"State\.istate must have shape \(7,\), got \(6,\)"),
     ("pair_zeta", lambda v: v[:-1], r"State\.pair_zeta must have shape \(M,\) = "),
     ("pair_since", lambda v: v.astype(float), r"State\.pair_since must be an array of int64"),
@@ -183,3 +183,15 @@ def test_renumbered_keeps_the_physics(small_bed):
     assert np.abs(r.positions - a.positions[order]).max() < 1e-6
     assert np.array_equal(r.left, np.where(a.left[order] >= 0,
                                            inv[np.maximum(a.left[order], 0)], a.left[order]))
+
+
+def test_a_box_with_an_outlet_has_four_wall_history_columns():
+    """The base's right segment keeps its own history: W = 4 with an outlet, and a state
+    of such a box with three columns is refused, naming the field."""
+    box = ga.Box(width=6.0, outlet_width=2.0)
+    sim = ga.Simulation.from_arrays([[1.0, 0.5], [5.0, 0.5]], box=box)
+    st = sim.state()
+    assert st.wall_zeta.shape == (2, 4) and st.wall_since.shape == (2, 4)
+    assert ga.Simulation.from_state(st).state().to_dict().keys() == st.to_dict().keys()
+    with pytest.raises(ValueError, match=r"State\.wall_zeta must have shape \(N, W\) = \(2, 4\)"):
+        dataclasses.replace(st, wall_zeta=st.wall_zeta[:, :3])

@@ -21,7 +21,20 @@ from .geometry import overlapping_pairs, wall_contacts, wall_overlaps
 from .interrupt import deferred_sigint
 from .neighbours import VerletList
 from .params import Box, ContactParams
-from .runparams import TAP_LAWS, TAP_OMEGA, RunParams, run_params
+from .runparams import (
+    ISTATE_SIZE,
+    S_CHANGED,
+    S_ERROR,
+    S_ERROR_DISK,
+    S_ERROR_STEP,
+    S_REBUILDS,
+    S_STEP,
+    S_STILL,
+    TAP_LAWS,
+    TAP_OMEGA,
+    RunParams,
+    run_params,
+)
 from .state import SETTINGS, State, as_state
 from .state import real_number as _real
 
@@ -332,7 +345,7 @@ class Simulation:
         self._wall_t0 = np.full((n, self.box.wall_slots), -1, np.int64)
         self._left = np.full(n, -2, np.int64)
         self._right = np.full(n, -2, np.int64)
-        self._istate = np.zeros(7, np.int64)
+        self._istate = np.zeros(ISTATE_SIZE, np.int64)
         i0, i32 = np.zeros(0, np.int64), np.zeros(0, np.int32)
         self._nb = VerletList(np.zeros(n + 1, np.int64), i0, np.zeros(0), i0,
                               np.zeros(n + 1, np.int32), i32, i32)  # no pairs yet
@@ -367,7 +380,7 @@ class Simulation:
     def _first_forces_kernel(self) -> None:
         K.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
                          self._radius, *self._nb[:4], self._wall_zeta, self._wall_t0,
-                         self._istate[0], 0.0, self._run_params(self.track_supports, False),
+                         self._istate[S_STEP], 0.0, self._run_params(self.track_supports, False),
                          self.box.base_y, 0.0)
 
     # ------------------------------------------------------------------ state
@@ -415,17 +428,17 @@ class Simulation:
 
     @property
     def step_count(self) -> int:
-        return int(self._istate[0])
+        return int(self._istate[S_STEP])
 
     @property
     def time(self) -> float:
         """Simulated time [sqrt(d/g)]."""
-        return self._istate[0] * self.dt
+        return self._istate[S_STEP] * self.dt
 
     @property
     def stable_steps(self) -> int:
         """Consecutive steps (so far) with unchanged supports."""
-        return int(self._istate[1])
+        return int(self._istate[S_STILL])
 
     @property
     def list_skin(self) -> float:
@@ -434,7 +447,7 @@ class Simulation:
 
     @property
     def rebuilds(self) -> int:
-        return int(self._istate[2])
+        return int(self._istate[S_REBUILDS])
 
     def unsupported(self) -> np.ndarray:
         """Disks that do not have two supports."""
@@ -491,10 +504,10 @@ class Simulation:
         return int(done)
 
     def _raise_on_error(self, p: RunParams) -> None:
-        code, disk, step = (int(v) for v in self._istate[3:6])
+        code, disk, step = (int(self._istate[k]) for k in (S_ERROR, S_ERROR_DISK, S_ERROR_STEP))
         if code == K.ERR_NONE:
             return
-        self._istate[3] = K.ERR_NONE
+        self._istate[S_ERROR] = K.ERR_NONE
         x, y = self._pos[disk]
         r = self._radius[disk]
         where = (f"at step {step} (t = {step * self.dt:.6g}), disk {disk} at "
@@ -581,16 +594,16 @@ class Simulation:
         t_wall = _time.perf_counter()
         max_steps = int(round(max_time / self.dt))
         done = 0
-        while self._istate[1] < self.settle_window and done < max_steps:
+        while self._istate[S_STILL] < self.settle_window and done < max_steps:
             k = self._kernel(min(chunk, max_steps - done), track=True, stop=True)
             done += k
             if progress is not None:
                 progress(k)
-        if self._istate[1] < self.settle_window:
+        if self._istate[S_STILL] < self.settle_window:
             raise NotSettledError(
-                f"not settled after t = {max_time:g}: {int(self._istate[6])} disks changed "
+                f"not settled after t = {max_time:g}: {int(self._istate[S_CHANGED])} disks changed "
                 f"supports in the last step, supports unchanged for only "
-                f"{int(self._istate[1])} of {self.settle_window} steps, "
+                f"{int(self._istate[S_STILL])} of {self.settle_window} steps, "
                 f"{len(self.unsupported())} disks without two supports")
         return SettleReport(done, done * self.dt, _time.perf_counter() - t_wall,
                             self.unsupported())
@@ -622,7 +635,7 @@ class Simulation:
         amp = gamma / TAP_OMEGA**2
         period = math.pi if law == "sine" else 2.0 * math.pi
         nsteps = int(round(period / TAP_OMEGA / self.dt))
-        tap0 = int(self._istate[0])
+        tap0 = int(self._istate[S_STEP])
         # a rebuild at every tap makes a resumed run repeat the uninterrupted one bit for bit
         k = self._kernel(nsteps, track=self.track_supports, stop=False, amp=amp, tap0=tap0,
                          tap1=tap0 + nsteps, rebuild=True, law=law)
@@ -652,7 +665,7 @@ class Simulation:
         t_wall = _time.perf_counter()
         lift_steps = self.lift(gamma, law=law, progress=progress)
         if settle and self.track_supports:
-            self._istate[1] = 0  # the rest clock starts when the base is back at rest
+            self._istate[S_STILL] = 0  # the rest clock starts when the base is back at rest
             rep = self.settle(max_time, progress=progress)
         else:
             rep = SettleReport(0, 0.0, _time.perf_counter() - t_wall, self.unsupported())
@@ -794,7 +807,7 @@ class Simulation:
         gone = moved[rows] | moved[nbr]
         zeta[gone] = 0.0
         t0[gone] = -1
-        self._istate[1] = 0
+        self._istate[S_STILL] = 0
         self._rebuild()
 
     def without(self, disks) -> Simulation:

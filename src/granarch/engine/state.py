@@ -33,8 +33,8 @@ ARRAYS = {
     "positions": (("N", 2), "f"), "velocities": (("N", 2), "f"), "omega": (("N",), "f"),
     "radii": (("N",), "f"), "masses": (("N",), "f"), "force": (("N", 2), "f"),
     "torque": (("N",), "f"), "pair_i": (("M",), "i"), "pair_j": (("M",), "i"),
-    "pair_zeta": (("M",), "f"), "pair_since": (("M",), "i"), "wall_zeta": (("N", 3), "f"),
-    "wall_since": (("N", 3), "i"), "left": (("N",), "i"), "right": (("N",), "i"),
+    "pair_zeta": (("M",), "f"), "pair_since": (("M",), "i"), "wall_zeta": (("N", "W"), "f"),
+    "wall_since": (("N", "W"), "i"), "left": (("N",), "i"), "right": (("N",), "i"),
     "istate": ((7,), "i"),
 }
 #: array fields with one row per disk (permuted by :meth:`State.renumbered`)
@@ -72,10 +72,10 @@ class State:
         Shear displacement of each contact [d].
     pair_since : (M,) int64
         Step at which each contact began [steps].
-    wall_zeta : (N, 3) float64
+    wall_zeta : (N, W) float64
         Shear displacement of each disk on the base, left and right wall [d] (0 without
-        contact).
-    wall_since : (N, 3) int64
+        contact); W = 3, or 4 with an outlet (the base's right segment, ``Box.wall_slots``).
+    wall_since : (N, W) int64
         Step at which each wall contact began [steps]; -1 without contact.
     left, right : (N,) int64
         Supporting contacts (the paper's nL, nR): disk index, -1 wall or base, -2 undefined.
@@ -139,10 +139,13 @@ class State:
             raise ValueError(f"State.radii must have shape (N,) with N >= 1, got "
                              f"{arr['radii'].shape}")
         m = len(arr["pair_i"]) if arr["pair_i"].ndim == 1 else -1
+        # W wall-history columns: base, left, right (and the base's right segment with an
+        # outlet, Box.wall_slots)
+        w = self.box.wall_slots if isinstance(self.box, Box) else 3
         for k, (shape, _) in ARRAYS.items():
-            want = tuple(n if d == "N" else m if d == "M" else d for d in shape)
+            want = _dims(shape, n, m, w)
             if arr[k].shape != want:
-                raise ValueError(f"State.{k} must have shape {_shape(shape, n, m)}, got "
+                raise ValueError(f"State.{k} must have shape {_shape(shape, n, m, w)}, got "
                                  f"{arr[k].shape}")
         # indices the compiled loop follows without bounds checks
         i, j = arr["pair_i"], arr["pair_j"]
@@ -262,10 +265,16 @@ def _array(name: str, v, kind: str) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=want)
 
 
-def _shape(shape: tuple, n: int, m: int) -> str:
+def _dims(shape: tuple, n: int, m: int, w: int) -> tuple:
+    """A symbolic shape made concrete: N disks, M contacts, W wall-history columns."""
+    return tuple({"N": n, "M": m, "W": w}.get(d, d) if isinstance(d, str) else d
+                 for d in shape)
+
+
+def _shape(shape: tuple, n: int, m: int, w: int = 3) -> str:
     """A shape with its symbols, e.g. ``(N, 2) = (48, 2)`` (``M`` unknown: ``m < 0``)."""
     sym = "(" + ", ".join(map(str, shape)) + ("," if len(shape) == 1 else "") + ")"
-    val = tuple(n if d == "N" else m if d == "M" else d for d in shape)
+    val = _dims(shape, n, m, w)
     return sym if sym == str(val) or min(val) < 0 else f"{sym} = {val}"
 
 
