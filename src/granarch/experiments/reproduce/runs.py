@@ -70,11 +70,21 @@ PRESETS: dict[str, ReproducePlan] = {
 }
 
 
+#: steps of one tap and its settling of the paper's bed, ``STEPS_0 + STEPS_G * Γ``: a
+#: least-squares line through every tap of the committed standard run (1914 ramp taps and
+#: 400 fixed-Γ taps; 71 800 steps at Γ = 0.71 and 232 400 at 4.99 on average)
+STEPS_0, STEPS_G = 70_900.0, 32_300.0
+#: steps per second of a settling tap of the paper's bed on one core: a tap and its settling
+#: at Γ = 4.99 (about 2.3e5 steps) in a median 4.19 s by ``benchmarks/bench_protocol.py`` on
+#: the project's Intel Xeon on a good day (the same machine model has run 1.9x slower)
+STEPS_PER_SECOND = 55_000.0
+
+
 def tap_seconds(gamma: float, n: int = 512) -> float:
     """Wall seconds of one tap plus settle of an ``n``-disk bed at ``gamma`` [g] on one
-    core: ``(2.8 + 0.8 Γ) n / 512``, fitted to ``benchmarks/bench_protocol.py`` on the
-    paper's bed (Intel Xeon, 2 cores, this project's CI machine)."""
-    return (2.8 + 0.8 * max(float(gamma), 0.0)) * n / 512
+    core: ``(STEPS_0 + STEPS_G Γ) / STEPS_PER_SECOND * n / 512``, about
+    ``(1.3 + 0.6 Γ) n / 512`` s."""
+    return (STEPS_0 + STEPS_G * max(float(gamma), 0.0)) / STEPS_PER_SECOND * n / 512
 
 
 def estimate_core_hours(plan: ReproducePlan) -> float:
