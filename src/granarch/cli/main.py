@@ -149,15 +149,20 @@ def _load_cfg(path: str):
     return load_config(_input_file(path, "config file"))
 
 
+def _add_bed(p):
+    """``--n`` and ``--width``: the bed of a new deposition (defaults: the paper's)."""
+    p.add_argument("--n", type=int, default=512, metavar="N",
+                   help="number of disks (default: 512, the paper's bed)")
+    p.add_argument("--width", type=float, default=13.91, metavar="W",
+                   help="box width [d] (default: 13.91, the paper's box)")
+
+
 # ----------------------------------------------------------------------------- demo
 def add_demo(p):
     p.add_argument("-o", "--output", default="demo-output", metavar="DIR",
                    help="folder for the archives, the snapshot PNG and the OVITO/ParaView "
                    "files, created if missing (default: ./demo-output)")
-    p.add_argument("--n", type=int, default=512, metavar="N",
-                   help="number of disks (default: 512, the paper's bed)")
-    p.add_argument("--width", type=float, default=13.91, metavar="W",
-                   help="box width [d] (default: 13.91, the paper's box)")
+    _add_bed(p)
     p.add_argument("--seed", type=int, default=1,
                    help="seed of the random initial state; the same seed gives the same "
                    "bed and taps (default: 1)")
@@ -193,10 +198,7 @@ def add_deposit(p):
                    help="required: out.h5 (a run archive with the deposit as its start "
                    "state, usable as `tap START` or `fixed --start`), out.npz (all state "
                    "arrays) or out.csv (x, y, radius [d])")
-    p.add_argument("--n", type=int, default=512, metavar="N",
-                   help="number of disks (default: 512, the paper's bed)")
-    p.add_argument("--width", type=float, default=13.91, metavar="W",
-                   help="box width [d] (default: 13.91, the paper's box)")
+    _add_bed(p)
     p.add_argument("--seed", type=int, default=1,
                    help="seed of the random initial positions and velocities (default: 1)")
     p.add_argument("--overwrite", action="store_true",

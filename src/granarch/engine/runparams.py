@@ -75,9 +75,8 @@ def run_params(*, dt, g, kn, gn, ks, gs, mu, width, base_y, ceiling, skin, amp=0
                rebuild=False, adapt, window, tap0=-1, tap1=-2, threads=1,
                law="sine", has_outlet=False, out_a=0.0, out_b=0.0) -> RunParams:
     """A :class:`RunParams` with every field cast to its declared type (one compiled
-    specialisation); ``law`` is a name of :data:`TAP_LAWS`."""
-    if law not in TAP_LAWS:
-        raise ValueError(f"law: unknown tap law {law!r}; allowed: {', '.join(TAP_LAWS)}")
+    specialisation); ``law`` is a name of :data:`TAP_LAWS` (checked by the caller,
+    :meth:`granarch.Simulation.lift`)."""
     f = float
     return RunParams(f(dt), f(g), f(kn), f(gn), f(ks), f(gs), f(mu), f(width), f(base_y),
                      f(ceiling), f(skin), f(amp), f(omega), f(air_speed), bool(has_base),
