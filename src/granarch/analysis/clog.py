@@ -29,10 +29,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from .arches import arch_labels, arch_table
 
-__all__ = ["ArchShape", "arch_shape", "clogging_arch", "vertex_angles"]
+__all__ = ["ArchShape", "arch_shape", "clog_summary", "clogging_arch", "vertex_angles"]
 
 
 def _end_rests_beside(end, base, side_left, pos, rad, left, right, a, b, base_y, tol):
@@ -202,3 +203,56 @@ def arch_shape(positions, chain) -> ArchShape:
         aspect_ratio=height / (0.5 * span) if span != 0.0 else float("nan"),
         angles=ang, max_angle=float(ang.max()) if ang.size else float("nan"),
         defects=np.flatnonzero(ang > 180.0) + 1)
+
+
+def clog_summary(clogs: pd.DataFrame, *, skip_first: bool = True) -> pd.DataFrame:
+    """Avalanche and clogging-arch statistics by outlet width.
+
+    Parameters
+    ----------
+    clogs : pandas.DataFrame
+        Records as :func:`granarch.io.silo_archive.read_clogs` gives them (columns
+        ``clog``, ``size``, ``clogged``, ``arch_size``, ``aspect_ratio``, ``max_angle``,
+        ``n_defects``, ``broken``, ``break_time``, ``outlet_width``), of one or more
+        archives.
+    skip_first : bool
+        Leave out record 0 of each archive: the first avalanche starts from the filled
+        silo, not from a broken clog.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per ``outlet_width`` [d]: ``records``, ``clogs``, ``mean_avalanche`` and
+        its standard error ``avalanche_err`` [disks] (over the clogged records; every
+        avalanche is its own sample), ``arch_found`` (fraction of clogs with an arch over
+        the outlet), ``mean_arch_size`` [disks], ``mean_aspect_ratio`` [1],
+        ``mean_max_angle`` [deg], ``with_defect`` (fraction of arches with an angle above
+        180°), ``broken`` (fraction of vibrated clogs that broke) and
+        ``mean_break_time`` [sqrt(d/g)].
+    """
+    need = {"clog", "size", "clogged", "arch_size", "aspect_ratio", "max_angle", "n_defects",
+            "broken", "break_time", "outlet_width", "restart"}
+    missing = sorted(need - set(clogs.columns))
+    if missing:
+        raise ValueError(f"clogs lacks the columns {missing}")
+    t = clogs[clogs["clog"] > 0] if skip_first else clogs
+    rows = []
+    for width, g in t.groupby("outlet_width", sort=True):
+        c = g[g["clogged"].astype(bool)]
+        arch = c[c["arch_size"] > 0]
+        vib = c[c["restart"].isin(["vibrate", "ramp"])]
+        size = c["size"].to_numpy(float)
+        rows.append({
+            "outlet_width": float(width), "records": len(g), "clogs": len(c),
+            "mean_avalanche": float(size.mean()) if size.size else np.nan,
+            "avalanche_err": (float(size.std(ddof=1) / np.sqrt(size.size)) if size.size > 1
+                              else np.nan),
+            "arch_found": len(arch) / len(c) if len(c) else np.nan,
+            "mean_arch_size": float(arch["arch_size"].mean()) if len(arch) else np.nan,
+            "mean_aspect_ratio": float(arch["aspect_ratio"].mean()) if len(arch) else np.nan,
+            "mean_max_angle": float(arch["max_angle"].mean()) if len(arch) else np.nan,
+            "with_defect": float((arch["n_defects"] > 0).mean()) if len(arch) else np.nan,
+            "broken": float(vib["broken"].astype(bool).mean()) if len(vib) else np.nan,
+            "mean_break_time": (float(vib.loc[vib["broken"].astype(bool), "break_time"].mean())
+                                if len(vib) else np.nan)})
+    return pd.DataFrame(rows)

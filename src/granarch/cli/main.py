@@ -371,14 +371,23 @@ def cmd_fixed(args) -> int:
 
 def add_resume(p):
     p.add_argument("archive", metavar="ARCHIVE",
-                   help="run archive (.h5) to continue from its last checkpoint; the result "
-                   "is bit-identical to an uninterrupted run")
+                   help="run archive or silo archive (.h5) to continue from its last "
+                   "checkpoint; the result is bit-identical to an uninterrupted run")
 
 
 def cmd_resume(args) -> int:
     from ..experiments.runner import n_done, resume
+    from ..io import silo_archive as S
 
     path = _input_file(args.archive)
+    if S.is_silo_archive(path):
+        from ..experiments.silo import resume_silo
+
+        before = S.n_clogs(path)
+        resume_silo(path, progress=_progress(args))
+        _say(args, f"{path}: {before} -> {S.n_clogs(path)} of "
+             f"{S.read_silo_config(path).silo.clogs} records")
+        return 0
     before = n_done(path)
     resume(path, progress=_progress(args))
     after = n_done(path)
@@ -387,6 +396,56 @@ def cmd_resume(args) -> int:
              f"with `granarch tap {path} --gamma G`)")
     else:
         _say(args, f"{path}: {before[0]} -> {after[0]} of {after[1]} taps")
+    return 0
+
+
+# ----------------------------------------------------------------------------- silo
+def add_silo(p):
+    _add_set_option(p)
+    p.add_argument("config", metavar="CONFIG",
+                   help="config (TOML) with a [silo] section (see examples/silo.toml and "
+                   "docs/silo.md); the bed section gives the disks and the silo's width; "
+                   "its protocol.kind is set to silo")
+    p.add_argument("--clogs", type=int,
+                   help="records to run, replaces silo.clogs (default: the config's)")
+    p.add_argument("--outlet-width", type=float, metavar="D",
+                   help="outlet width [d], replaces silo.outlet_width (default: the "
+                   "config's)")
+    p.add_argument("--restart", choices=("remove", "vibrate", "ramp"),
+                   help="how a clog is broken, replaces silo.restart: remove the clogging "
+                   "arch's lowest disk, vibrate at silo.gamma, or ramp Γ up (default: the "
+                   "config's)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="required: silo archive to write (.h5; its data in FILE.clogs/)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUTPUT if it exists (default: refuse and exit with 2; an "
+                   "interrupted run continues with `granarch resume`)")
+
+
+def cmd_silo(args) -> int:
+    from ..experiments.silo import run_silo
+    from ..io.silo_archive import read_clogs
+
+    over = {"protocol.kind": "silo"}
+    if args.clogs is not None:
+        over["silo.clogs"] = _int_option("--clogs", args.clogs, 1)
+    if args.outlet_width is not None:
+        over["silo.outlet_width"] = _float_option("--outlet-width", args.outlet_width,
+                                                  positive=True)
+    if args.restart is not None:
+        over["silo.restart"] = args.restart
+    cfg = _apply_sets(_load_cfg(args.config), args).replace(**over)
+    out = Path(args.output)
+    if out.suffix != ".h5":
+        raise UsageError(f"-o {out}: the silo archive must end in .h5")
+    _check_output(out, args.overwrite)
+    run_silo(cfg, out, progress=_progress(args), overwrite=args.overwrite)
+    t = read_clogs(out)
+    c = t[t["clogged"]]
+    _say(args, f"{len(t)} records, {len(c)} clogs, {int(t['size'].sum())} disks out; mean "
+         f"avalanche {c['size'].mean():.1f} disks; clogging arches of "
+         f"{c.loc[c['arch_size'] > 0, 'arch_size'].mean():.2f} disks on average")
+    _say(args, f"wrote {out} (tables: `granarch analyze {out} -o DIR`)")
     return 0
 
 
@@ -408,7 +467,8 @@ def add_ensemble(p):
                    help="no Dask: the runs one after the other in this process (default: "
                    "off)")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
-                   help="required: folder for run-XXX.h5, aggregate.csv, summaries.json")
+                   help="required: folder for run-XXX.h5, aggregate.csv (clogs.csv for a "
+                   "silo config), summaries.json")
 
 
 def cmd_ensemble(args) -> int:
@@ -423,6 +483,20 @@ def cmd_ensemble(args) -> int:
         raise NotADirectoryError(f"-o {out}: exists and is not a folder")
     res = run_ensemble(cfg, out, args.runs, scheduler=args.scheduler, n_workers=args.workers,
                        serial=args.serial, progress=_progress(args))
+    if cfg.protocol.kind == "silo":
+        import pandas as pd
+
+        from ..io.silo_archive import read_clogs
+
+        clogs = pd.concat([read_clogs(r["path"]).assign(run=r["run"]) for r in res],
+                          ignore_index=True)
+        write_csv(out / "clogs.csv", clogs)
+        write_json(out / "summaries.json", res)
+        for r in res:
+            _say(args, f"run {r['run']:3d} seed {r['seed']}: {r['n_clogs']} clogs, mean "
+                 f"avalanche {r['mean_avalanche']:.1f} -> {r['path']}")
+        _say(args, f"wrote {out / 'clogs.csv'} and {out / 'summaries.json'}")
+        return 0
     agg = aggregate([r["path"] for r in res])
     write_csv(out / "aggregate.csv", agg)
     write_json(out / "summaries.json", res)
@@ -435,10 +509,12 @@ def cmd_ensemble(args) -> int:
 # -------------------------------------------------------------------------- analyze
 def add_analyze(p):
     p.add_argument("archives", nargs="+", metavar="ARCHIVE",
-                   help="run archive(s) (.h5); taps at the same (branch, Γ) are pooled")
+                   help="run archive(s) (.h5); taps at the same (branch, Γ) are pooled; or "
+                   "silo archive(s): avalanches and clogging arches, by outlet width")
     p.add_argument("-o", "--output", metavar="DIR",
-                   help="folder for taps.csv, aggregate.csv, aggregate.json (default: print "
-                   "the table only, write nothing)")
+                   help="folder for taps.csv, aggregate.csv, aggregate.json (silo archives: "
+                   "clogs.csv, angles.csv, exit_times.csv, summary.csv, summary.json) "
+                   "(default: print the table only, write nothing)")
 
 
 def cmd_analyze(args) -> int:
@@ -450,6 +526,13 @@ def cmd_analyze(args) -> int:
     from ..io.tables import write_csv, write_json
 
     paths = [_input_file(a) for a in args.archives]
+    from ..io.silo_archive import is_silo_archive
+
+    silo = [is_silo_archive(p) for p in paths]
+    if any(silo):
+        if not all(silo):
+            raise UsageError("analyze: give either run archives or silo archives, not both")
+        return _analyze_silos(args, paths)
     tables = [read_taps(p) for p in paths]
     if not any(len(t) for t in tables):
         raise UsageError("no finished taps in " + ", ".join(map(str, paths)))
@@ -476,6 +559,35 @@ def cmd_analyze(args) -> int:
         write_json(out / "aggregate.json", agg)
         _say(args, f"wrote {out / 'taps.csv'}, {out / 'aggregate.csv'}, "
              f"{out / 'aggregate.json'}")
+    return 0
+
+
+def _analyze_silos(args, paths) -> int:
+    """``granarch analyze`` of silo archives: the avalanche and clogging-arch tables."""
+    import pandas as pd
+
+    from ..analysis.clog import clog_summary
+    from ..io import silo_archive as S
+    from ..io.tables import write_csv, write_json
+
+    def joined(read):
+        return pd.concat([read(p).assign(archive=str(p)) for p in paths], ignore_index=True)
+
+    clogs = joined(S.read_clogs)
+    summary = clog_summary(clogs)
+    if not args.quiet:
+        print(summary.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    if args.output:
+        out = Path(args.output)
+        if out.exists() and not out.is_dir():
+            raise NotADirectoryError(f"-o {out}: exists and is not a folder")
+        write_csv(out / "clogs.csv", clogs)
+        write_csv(out / "angles.csv", joined(S.read_angles))
+        write_csv(out / "exit_times.csv", joined(S.read_exit_times))
+        write_csv(out / "summary.csv", summary)
+        write_json(out / "summary.json", summary)
+        _say(args, f"wrote {out / 'clogs.csv'}, {out / 'angles.csv'}, "
+             f"{out / 'exit_times.csv'}, {out / 'summary.csv'}, {out / 'summary.json'}")
     return 0
 
 
@@ -534,19 +646,32 @@ def cmd_static(args) -> int:
 # --------------------------------------------------------------------------- export
 def add_export(p):
     p.add_argument("archive", metavar="ARCHIVE",
-                   help="run archive (.h5) holding the tap to export")
+                   help="run archive (.h5) holding the tap to export, or a silo archive "
+                   "holding the clog to export (with the clogging arch marked)")
     p.add_argument("--tap", type=int, default=-1,
                    help="tap index, 0 the first, negative counted from the end (default: -1, "
                    "the last tap)")
+    p.add_argument("--clog", type=int, default=-1,
+                   help="silo archives: record index, negative counted from the end; the "
+                   "files get a column clogging_arch, 1 for the arch's disks (default: -1)")
     p.add_argument("-o", "--output", default="export", metavar="DIR",
                    help="folder for tap-XXXXX.dump and .bonds (OVITO) and .vtu (ParaView) "
                    "(default: ./export)")
 
 
 def cmd_export(args) -> int:
-    from ..io.export import export_tap
+    from ..io.export import export_clog, export_tap
+    from ..io.silo_archive import is_silo_archive, n_clogs
 
     path = _input_file(args.archive)
+    if is_silo_archive(path):
+        n = n_clogs(path)
+        if not -n <= args.clog < n:
+            raise UsageError(f"--clog {args.clog}: {path} has {n} records "
+                             f"(valid: 0..{n - 1} or -{n}..-1)")
+        for p in export_clog(path, args.clog, args.output):
+            _say(args, f"wrote {p}")
+        return 0
     from ..io.archive import n_taps
 
     n = n_taps(path)
@@ -648,12 +773,13 @@ COMMANDS = {
     "tap": (add_tap, cmd_tap, "tap a saved state at one Γ"),
     "anneal": (add_anneal, cmd_anneal, "annealing ramps of Γ (config TOML)"),
     "fixed": (add_fixed, cmd_fixed, "taps at a fixed Γ (config TOML)"),
-    "resume": (add_resume, cmd_resume, "continue an interrupted run"),
+    "resume": (add_resume, cmd_resume, "continue an interrupted run or silo"),
+    "silo": (add_silo, cmd_silo, "discharge a 2D silo clog after clog (config TOML)"),
     "ensemble": (add_ensemble, cmd_ensemble, "independent runs on Dask"),
     "analyze": (add_analyze, cmd_analyze, "tap table and statistics per Γ of archives"),
     "static": (add_static, cmd_static, "arches of a positions file by a static criterion"),
     "export": (add_export, cmd_export,
-               "LAMMPS dump + bonds (OVITO) and VTU (ParaView) of one tap"),
+               "LAMMPS dump + bonds (OVITO) and VTU (ParaView) of one tap or clog"),
     "figures": (add_figures, cmd_figures, "the paper's Figs. 2-7 from archives"),
     "reproduce": (add_reproduce, cmd_reproduce, "run everything and write a claims report"),
 }
@@ -739,6 +865,15 @@ def _interrupted_note(args, exc: BaseException) -> str:
     from ..io.archive import ArchiveError
 
     def kept(path: Path) -> str:
+        from ..io import silo_archive as S
+
+        if S.is_silo_archive(path):
+            try:
+                have, planned = S.n_clogs(path), S.read_silo_config(path).silo.clogs
+            except (ArchiveError, OSError):
+                return ""
+            return (f"; {path} keeps its {have} finished records of {planned}: continue "
+                    f"with `granarch resume {path}`")
         try:
             have, planned = n_done(path)
         except (ArchiveError, OSError):
@@ -749,7 +884,7 @@ def _interrupted_note(args, exc: BaseException) -> str:
     cmd = args.command
     if isinstance(exc, RunInterrupted) and cmd not in ("ensemble", "reproduce", "demo"):
         return kept(exc.path)
-    if cmd in ("anneal", "fixed", "tap") and Path(args.output).is_file():
+    if cmd in ("anneal", "fixed", "tap", "silo") and Path(args.output).is_file():
         return kept(Path(args.output))
     if cmd == "resume":
         return kept(Path(args.archive))

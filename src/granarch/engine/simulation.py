@@ -360,11 +360,12 @@ class Simulation:
                                       self.skin, self.adaptive_skin)
 
     def _run_params(self, track: bool, stop: bool, amp: float = 0.0, tap0: int = -1,
-                    tap1: int = -2, rebuild: bool = False, law: str = "sine") -> RunParams:
+                    tap1: int = -2, rebuild: bool = False, law: str = "sine",
+                    omega: float = TAP_OMEGA) -> RunParams:
         p, b = self.params, self.box
         return run_params(dt=self.dt, g=self.gravity, kn=p.kn, gn=p.gamma_n, ks=p.ks,
                           gs=p.gamma_s, mu=p.mu, width=b.width, base_y=b.base_y,
-                          ceiling=b.ceiling, skin=self.skin, amp=amp, omega=TAP_OMEGA,
+                          ceiling=b.ceiling, skin=self.skin, amp=amp, omega=omega,
                           air_speed=self.air_speed, has_base=b.has_base, has_left=b.has_left,
                           has_right=b.has_right, track=track, stop=stop, rebuild=rebuild,
                           adapt=self.adaptive_skin, window=self.settle_window, tap0=tap0,
@@ -484,13 +485,13 @@ class Simulation:
     # ------------------------------------------------------------------ running
     def _kernel(self, nsteps: int, *, track: bool, stop: bool, amp: float = 0.0,
                 tap0: int = -1, tap1: int = -2, rebuild: bool = False,
-                law: str = "sine") -> int:
+                law: str = "sine", omega: float = TAP_OMEGA) -> int:
         t = self.threads
         if not isinstance(t, numbers.Integral) or isinstance(t, bool) or t < 1:
             raise ValueError(f"threads must be an integer >= 1, got {t!r}")
         if t > 1:
             numba.set_num_threads(min(int(t), numba.config.NUMBA_NUM_THREADS))
-        p = self._run_params(track, stop, amp, tap0, tap1, rebuild, law)
+        p = self._run_params(track, stop, amp, tap0, tap1, rebuild, law, omega)
         # Ctrl-C waits for the chunk to end: raised inside the compiled call it would come
         # out as a SystemError with the arrays half updated
         with deferred_sigint():
@@ -670,6 +671,60 @@ class Simulation:
         else:
             rep = SettleReport(0, 0.0, _time.perf_counter() - t_wall, self.unsupported())
         return TapReport(float(gamma), gamma / TAP_OMEGA**2, lift_steps, rep)
+
+    @_all_or_nothing
+    def vibrate(self, gamma: float, steps: int, *, frequency: float, since: int | None = None,
+                chunk: int = 50_000) -> int:
+        """Shake base and walls vertically for ``steps`` steps: ``y = A (1 - cos(w (t - t0)))``
+        with ``w = 2 pi frequency`` and peak acceleration ``Γ = A w²``. The law starts and
+        ends each period at rest (no velocity jump), so a vibration can be continued by
+        later calls with the same ``since``, or its amplitude changed at a whole period.
+
+        Parameters
+        ----------
+        gamma : float
+            Γ [g] (>= 0).
+        steps : int
+            Steps to run (>= 0).
+        frequency : float
+            f [sqrt(g/d)] (> 0): cycles per unit of time.
+        since : int, optional
+            The step ``t0 / dt`` at which the vibration started (<= the current step); now
+            by default.
+        chunk : int
+            Steps per call of the compiled loop (>= 1).
+
+        Returns
+        -------
+        int
+            Steps run.
+        """
+        gamma = _real("gamma", gamma)
+        steps = _count("steps", steps)
+        frequency = _real("frequency", frequency, positive=True)
+        chunk = _count("chunk", chunk, lo=1)
+        now = int(self._istate[S_STEP])
+        tap0 = now if since is None else _count("since", since)
+        if tap0 > now:
+            raise ValueError(f"since must be <= the current step {now}, got {since!r}")
+        w = 2.0 * math.pi * frequency
+        # the window [tap0 + 1, end]: the walls move on every step of this call
+        end = now + steps
+        done = 0
+        while done < steps:
+            done += self._kernel(min(chunk, steps - done), track=self.track_supports,
+                                 stop=False, amp=gamma / w**2, tap0=tap0, tap1=end,
+                                 law="cosine", omega=w)
+        return done
+
+    def rebuild_neighbours(self) -> None:
+        """Build the Verlet list again at the current positions (contact history kept).
+
+        :meth:`from_state` builds its list this way, so a run that calls this at a
+        checkpoint and a run continued from that checkpoint's :meth:`state` are the same
+        bit for bit.
+        """
+        self._rebuild()
 
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> State:

@@ -16,9 +16,11 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..io import archive as A
+from ..io import silo_archive as S
 from ..io.config import RunConfig
 from .aggregate import aggregate, aggregate_tables
 from .runner import resume, run
+from .silo import resume_silo, run_silo
 
 __all__ = ["aggregate", "aggregate_tables", "child_seeds", "run_ensemble", "run_one"]
 
@@ -44,11 +46,33 @@ def _summary(path: Path, index: int, seed: int) -> dict:
     return out
 
 
+def _silo_summary(path: Path, index: int, seed: int) -> dict:
+    t = S.read_clogs(path)
+    c = t[t["clogged"]]
+    mean = (lambda v: float(np.mean(v)) if len(v) else float("nan"))
+    return {"run": index, "seed": seed, "path": str(path), "n_records": len(t),
+            "n_clogs": len(c), "mean_avalanche": mean(c["size"].to_numpy(float)),
+            "mean_arch_size": mean(c.loc[c["arch_size"] > 0, "arch_size"].to_numpy(float)),
+            "final_step_count": int(t["step_count"].iloc[-1]) if len(t) else 0}
+
+
 def run_one(cfg: RunConfig, path: str | Path, index: int = 0) -> dict:
     """One ensemble member: run ``cfg`` into ``path`` (or finish it when an archive of the
     same config is already there), then return its summary: ``run``, ``seed``, ``path``,
-    ``n_taps``, ``mean_<stat>`` over its taps, ``final_step_count``."""
+    ``n_taps``, ``mean_<stat>`` over its taps, ``final_step_count``; for a silo
+    (``protocol.kind = "silo"``) ``n_records``, ``n_clogs``, ``mean_avalanche``,
+    ``mean_arch_size``, ``final_step_count``."""
     path = Path(path)
+    if cfg.protocol.kind == "silo":
+        if path.exists():
+            stored = S.read_silo_config(path)
+            if stored != cfg:
+                raise A.ArchiveError(f"{path}: holds a silo of another config "
+                                     f"({'; '.join(A.config_diff(stored, cfg))})")
+            resume_silo(path, progress=False)
+        else:
+            run_silo(cfg, path, progress=False)
+        return _silo_summary(path, index, cfg.seed)
     if path.exists():
         stored = A.read_config(path)
         if stored != cfg:

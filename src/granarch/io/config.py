@@ -26,6 +26,7 @@ import tomli_w
 
 from ..engine.params import Box, ContactParams, ParameterError, param, specs, validate
 from ..engine.runparams import TAP_LAWS
+from ..protocol.silo import RESTARTS
 
 __all__ = [
     "BedConfig",
@@ -33,6 +34,7 @@ __all__ = [
     "IntegrationConfig",
     "ProtocolConfig",
     "RunConfig",
+    "SiloConfig",
     "default_config_text",
     "load_config",
 ]
@@ -125,7 +127,7 @@ class IntegrationConfig:
         _validated(self, "integration")
 
 
-PROTOCOL_KINDS = ("anneal", "fixed")
+PROTOCOL_KINDS = ("anneal", "fixed", "silo")
 
 
 @dataclass(frozen=True)
@@ -134,8 +136,10 @@ class ProtocolConfig:
 
     Parameters
     ----------
-    kind : {"anneal", "fixed"}
-        ``"anneal"``: ramps of Γ up and down; ``"fixed"``: ``taps`` taps at ``gamma``.
+    kind : {"anneal", "fixed", "silo"}
+        ``"anneal"``: ramps of Γ up and down; ``"fixed"``: ``taps`` taps at ``gamma``;
+        ``"silo"``: a silo discharged clog after clog (the ``[silo]`` section; the other
+        keys of this section are not used).
     gamma_max : float
         Top of the annealing ramp [g]. Paper: 6.41.
     dgamma : float
@@ -172,12 +176,85 @@ class ProtocolConfig:
                               f"(got {self.start!r}); a given start state is for fixed runs")
 
 
+@dataclass(frozen=True)
+class SiloConfig:
+    """A flat-bottomed silo discharged clog after clog (``protocol.kind = "silo"``).
+
+    The bed section gives the disks and the silo's width; they are deposited with the
+    outlet closed, then the outlet is opened (``docs/silo.md``). Beyond the paper: no
+    default here is the paper's; each is our choice, stated.
+
+    Parameters
+    ----------
+    outlet_width : float
+        D [d], the outlet's width (> 0). 4.
+    outlet_offset : float
+        Centre of the outlet minus half the width [d]. 0: centred.
+    clogs : int
+        Clogs to record (>= 1). 100.
+    reinsert : bool
+        Put the disks that left back at the top (constant load) or remove them. true.
+    exit_depth : float
+        Below the base by this much, a disk has left [d]. 3.
+    clog_time : float
+        T_c [sqrt(d/g)]: no exit for this long and supports unchanged for the rest window
+        is a clog. 5.
+    chunk : int
+        Steps between checks of exits and of the clog rule [steps]. 1000.
+    insert_band : float
+        Height of the band above the bed where disks are re-inserted [d]. 2.
+    max_flow_time : float
+        An avalanche that has not clogged after this long ends the run with an error
+        [sqrt(d/g)]. 2000.
+    restart : {"remove", "vibrate", "ramp"}
+        How a clog is broken: take out the clogging arch's lowest disk, vibrate at
+        ``gamma``, or vibrate with Γ raised from ``gamma`` by ``dgamma`` every
+        ``ramp_periods`` periods. "remove".
+    frequency : float
+        Vibration frequency f [sqrt(g/d)]. 0.5.
+    gamma : float
+        Vibration Γ (the ramp's first level) [g]. 1.
+    dgamma : float
+        Ramp step [g] (``restart = "ramp"``, > 0). 0.1.
+    ramp_periods : int
+        Periods per ramp level [1]. 5.
+    gamma_max : float
+        Top of the ramp [g]. 10.
+    max_break_time : float
+        Longest vibration [sqrt(d/g)]; an arch that has not broken by then is taken apart
+        by removing its lowest disk (recorded as not broken). 200.
+    """
+
+    outlet_width: float = param(4.0, "d", lo=0, lo_open=True)
+    outlet_offset: float = param(0.0, "d")
+    clogs: int = param(100, "1", kind="integer", lo=1)
+    reinsert: bool = param(True, "1", kind="bool")
+    exit_depth: float = param(3.0, "d", lo=0, lo_open=True)
+    clog_time: float = param(5.0, "sqrt(d/g)", lo=0, lo_open=True)
+    chunk: int = param(1000, "steps", kind="integer", lo=1)
+    insert_band: float = param(2.0, "d", lo=0, lo_open=True)
+    max_flow_time: float = param(2000.0, "sqrt(d/g)", lo=0, lo_open=True)
+    restart: str = param("remove", "1", kind="choice", choices=RESTARTS)
+    frequency: float = param(0.5, "sqrt(g/d)", lo=0, lo_open=True)
+    gamma: float = param(1.0, "g", lo=0, lo_open=True)
+    dgamma: float = param(0.1, "g", lo=0, lo_open=True)
+    ramp_periods: int = param(5, "1", kind="integer", lo=1)
+    gamma_max: float = param(10.0, "g", lo=0, lo_open=True)
+    max_break_time: float = param(200.0, "sqrt(d/g)", lo=0, lo_open=True)
+
+    def __post_init__(self) -> None:
+        _validated(self, "silo")
+        if self.restart == "ramp" and self.gamma > self.gamma_max:
+            raise ConfigError(f"silo.gamma must be <= silo.gamma_max = {self.gamma_max:g} "
+                              f"for a ramp, got {self.gamma!r}")
+
+
 # keys newer than the archive layout, written only when not at their default (to_toml)
 _WRITTEN_IF_SET = {"protocol.tap_law": "sine"}
 
 # the sections in TOML order; "contact" is the engine's contact law itself
 _SECTIONS = {"bed": BedConfig, "contact": ContactParams, "integration": IntegrationConfig,
-             "protocol": ProtocolConfig}
+             "protocol": ProtocolConfig, "silo": SiloConfig}
 
 
 def _keys(section: type) -> list[str]:
@@ -210,6 +287,8 @@ class RunConfig:
         Time integration and the rest criterion.
     protocol : ProtocolConfig
         The tapping protocol.
+    silo : SiloConfig
+        The silo (``protocol.kind = "silo"``); written to TOML only for a silo run.
     seed : int
         Seed of the random initial state [1] (>= 0, < 2**63). The taps draw no random
         numbers.
@@ -219,6 +298,7 @@ class RunConfig:
     contact: ContactParams = field(default_factory=ContactParams)
     integration: IntegrationConfig = field(default_factory=IntegrationConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    silo: SiloConfig = field(default_factory=SiloConfig)
     seed: int = param(1, "1", kind="integer", lo=0, hi=2**63, hi_open=True)
 
     def __post_init__(self) -> None:
@@ -271,8 +351,10 @@ class RunConfig:
         """The config as TOML text (``seed`` first, then the sections). The keys added
         after the archive layout was fixed (:data:`_WRITTEN_IF_SET`) are written only when
         they differ from their default, so that a run which does not use them stores the
-        same bytes as before they existed."""
+        same bytes as before they existed; the ``[silo]`` section only for a silo run."""
         d = self.to_dict()
+        if self.protocol.kind != "silo":
+            del d["silo"]
         for dotted, default in _WRITTEN_IF_SET.items():
             sec, key = dotted.split(".")
             if d[sec][key] == default:
@@ -320,8 +402,14 @@ class RunConfig:
 
     # ------------------------------------------------------------------ engine objects
     def box(self) -> Box:
-        """The :class:`granarch.Box` of this run."""
+        """The :class:`granarch.Box` of this run (a silo's with the outlet closed: it is
+        filled that way)."""
         return Box(width=self.bed.width)
+
+    def outlet_x(self) -> float:
+        """The centre of a silo's outlet [d]; checked against the box by
+        :class:`granarch.Box`."""
+        return 0.5 * self.bed.width + self.silo.outlet_offset
 
     def contact_params(self) -> ContactParams:
         """The :class:`granarch.ContactParams` of this run (the ``contact`` section)."""

@@ -35,11 +35,13 @@ import numpy as np
 from ..analysis.arches import arch_labels, mutual_pairs
 from ..engine.params import Box
 from .archive import load_tap
+from .silo_archive import load_clog
 
-__all__ = ["export_tap", "write_bonds", "write_lammps_dump", "write_vtu"]
+__all__ = ["export_clog", "export_tap", "write_bonds", "write_lammps_dump", "write_vtu"]
 
 
-def write_vtu(path: str | Path, positions, radii, left, right, labels, sizes) -> Path:
+def write_vtu(path: str | Path, positions, radii, left, right, labels, sizes,
+              extra: dict | None = None) -> Path:
     """Disks as points and mutually stable pairs as lines in a VTK ``.vtu`` file (ParaView).
 
     Parameters
@@ -50,6 +52,8 @@ def write_vtu(path: str | Path, positions, radii, left, right, labels, sizes) ->
         Centres [d].
     radii, left, right, labels, sizes : (N,) arrays
         Radii [d], supports, arch labels and arch sizes (granarch conventions).
+    extra : dict of (N,) int arrays, optional
+        More point data, by name (e.g. ``clogging_arch``).
     """
     import meshio
 
@@ -59,6 +63,8 @@ def write_vtu(path: str | Path, positions, radii, left, right, labels, sizes) ->
     point_data = {"radius": np.asarray(radii, float), "left": np.asarray(left, np.int64),
                   "right": np.asarray(right, np.int64), "arch": np.asarray(labels, np.int64),
                   "size": np.asarray(sizes, np.int64)}
+    for name, col in _extra_columns(extra, len(pos)).items():
+        point_data[name] = col
     cells = [("line", pairs)] if len(pairs) else [("vertex", np.arange(len(pts))[:, None])]
     path = Path(path)
     meshio.Mesh(pts, cells, point_data=point_data).write(path)
@@ -76,6 +82,20 @@ def _bounds(positions: np.ndarray, radii: np.ndarray, box: Box | None) -> list[t
     return [(xlo, xhi), (ylo, max(top, ylo + 1.0)), (-0.5, 0.5)]
 
 
+def _extra_columns(extra: dict | None, n: int) -> dict[str, np.ndarray]:
+    """``extra`` checked: integer columns of length ``n`` with plain names."""
+    out = {}
+    for name, col in (extra or {}).items():
+        a = np.asarray(col)
+        if not str(name).isidentifier():
+            raise ValueError(f"extra: column name {name!r} must be a plain identifier")
+        if a.shape != (n,) or not (np.issubdtype(a.dtype, np.integer) or a.dtype == np.bool_):
+            raise ValueError(f"extra[{name!r}] must be {n} integers, got shape {a.shape} "
+                             f"of {a.dtype}")
+        out[str(name)] = a.astype(np.int64)
+    return out
+
+
 def _support_ids(s: np.ndarray) -> np.ndarray:
     """Atom id (1-based) of a supporting disk, 0 for a support that is not a disk."""
     s = np.asarray(s, np.int64)
@@ -83,7 +103,8 @@ def _support_ids(s: np.ndarray) -> np.ndarray:
 
 
 def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, sizes,
-                      timestep: int = 0, box: Box | None = None) -> Path:
+                      timestep: int = 0, box: Box | None = None,
+                      extra: dict | None = None) -> Path:
     """Write one configuration as a LAMMPS custom dump (see the module docstring).
 
     Parameters
@@ -105,9 +126,12 @@ def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, s
     box : granarch.Box, optional
         Box bounds x in [0, width], y from the base to the bed top; by default the bounds of
         the disks.
+    extra : dict of (N,) int arrays, optional
+        More columns after ``size``, by name (e.g. ``clogging_arch``).
     """
     pos = np.asarray(positions, float)
     n = pos.shape[0]
+    more = _extra_columns(extra, n)
     r = np.broadcast_to(np.asarray(radii, float), (n,))
     cols = [np.asarray(a) for a in (left, right, labels, sizes)]
     for name, a in zip(("left", "right", "labels", "sizes"), cols, strict=True):
@@ -118,7 +142,8 @@ def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, s
     lines = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ATOMS", str(n),
              "ITEM: BOX BOUNDS ff ff pp"]
     lines += [f"{lo:.10g} {hi:.10g}" for lo, hi in b]
-    lines.append("ITEM: ATOMS id x y z radius left right left_id right_id arch size")
+    lines.append("ITEM: ATOMS id x y z radius left right left_id right_id arch size"
+                 + "".join(f" {k}" for k in more))
     left_, right_ = (np.asarray(c, np.int64) for c in cols[:2])
     if ((left_ < -2) | (left_ >= n) | (right_ < -2) | (right_ >= n)).any():
         raise ValueError(f"left and right must hold disk indices 0..{n - 1}, -1 or -2")
@@ -126,7 +151,7 @@ def write_lammps_dump(path: str | Path, positions, radii, left, right, labels, s
     for i in range(n):
         lines.append(f"{i + 1} {pos[i, 0]:.10g} {pos[i, 1]:.10g} 0 {r[i]:.10g} "
                      f"{left_[i]} {right_[i]} {lid[i]} {rid[i]} {int(cols[2][i])} "
-                     f"{int(cols[3][i])}")
+                     f"{int(cols[3][i])}" + "".join(f" {c[i]}" for c in more.values()))
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
     return path
 
@@ -184,4 +209,37 @@ def export_tap(archive_path: str | Path, k: int, outdir: str | Path) -> list[Pat
                         timestep=tap["tap"], bounds=bounds)
     vtu = write_vtu(stem.with_suffix(".vtu"), tap["positions"], tap["radii"], tap["left"],
                     tap["right"], labels, sizes)
+    return [dump, bonds, vtu]
+
+
+def export_clog(silo_path: str | Path, k: int, outdir: str | Path) -> list[Path]:
+    """Export the configuration at clog ``k`` of a silo archive as
+    ``outdir/clog-XXXXX.dump``, ``.bonds`` (OVITO) and ``.vtu`` (ParaView), with the column
+    ``clogging_arch``: 1 for the disks of the arch that blocks the outlet, else 0 (colour by
+    it to see the arch). The box bounds are those of the disks (some may be below the
+    base, falling out).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The dump file, the bonds file and the VTU file.
+    """
+    c = load_clog(silo_path, k)
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    labels = arch_labels(c["left"], c["right"])
+    counts = np.bincount(labels)
+    sizes = np.where(labels > 0, counts[labels], 1)
+    marked = np.zeros(len(c["radii"]), np.int64)
+    marked[c["arch"]] = 1
+    extra = {"clogging_arch": marked}
+    stem = outdir / f"clog-{c['clog']:05d}"
+    dump = write_lammps_dump(stem.with_suffix(".dump"), c["positions"], c["radii"],
+                             c["left"], c["right"], labels, sizes, timestep=c["clog"],
+                             extra=extra)
+    bounds = _bounds(np.asarray(c["positions"]), np.asarray(c["radii"]), None)
+    bonds = write_bonds(stem.with_suffix(".bonds"), mutual_pairs(c["left"], c["right"]),
+                        timestep=c["clog"], bounds=bounds)
+    vtu = write_vtu(stem.with_suffix(".vtu"), c["positions"], c["radii"], c["left"],
+                    c["right"], labels, sizes, extra=extra)
     return [dump, bonds, vtu]

@@ -23,11 +23,23 @@ Rules (stated in ``docs/silo.md``):
   the end of each chunk. The avalanche is the flow between two clogs: its size is the
   number of disks that left, its duration the time from the start of the flow to the last
   chunk in which a disk left.
+- **Breaking a clog** (the arch itself is found above this layer, by
+  :func:`granarch.analysis.clog.clogging_arch`): :meth:`Silo.remove` takes one disk out
+  (the arch's lowest, the analogue of an air jet) and puts it back at the top or drops it;
+  :meth:`Silo.vibrate` shakes the silo, ``y = A (1 - cos(2 pi f t))``, at a fixed Γ or with
+  Γ raised by ``dgamma`` every ``ramp_periods`` periods, in whole periods, until a disk has
+  fallen ``fall_depth`` below the base (the arch broke and the flow restarted).
+- **Checkpoints**: :meth:`Silo.state` holds the simulation's state, the generator's state
+  and the exit count; every :meth:`Silo.run` starts with a new Verlet list, so a silo
+  rebuilt from a state between two avalanches (:meth:`Silo.from_state`) discharges bit for
+  bit as the one it was taken from.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -35,7 +47,10 @@ from ..engine.params import Box
 from ..engine.simulation import Simulation, _count, _real
 from .deposit import deposit
 
-__all__ = ["Avalanche", "Silo", "open_outlet"]
+__all__ = ["RESTARTS", "Avalanche", "Break", "Silo", "open_outlet"]
+
+#: the ways a clog is broken: take out one disk, or vibrate at a fixed Γ or a rising Γ
+RESTARTS = ("remove", "vibrate", "ramp")
 
 
 def open_outlet(sim: Simulation, outlet_width: float, outlet_x: float | None = None
@@ -98,6 +113,9 @@ class Avalanche:
         Time the run stopped [sqrt(d/g)]: the clog was detected, or the time ran out.
     clogged : bool
         The flow stopped by the clog rule (False: ``max_time`` ran out first).
+    exit_times : numpy.ndarray
+        One value per disk that left: the end of the chunk in which it left
+        [sqrt(d/g)], in order (the discharge curve).
     """
 
     size: int
@@ -105,11 +123,40 @@ class Avalanche:
     last_exit: float
     end: float
     clogged: bool
+    exit_times: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False)
 
     @property
     def duration(self) -> float:
         """``last_exit - start`` [sqrt(d/g)]: how long disks kept leaving."""
         return self.last_exit - self.start
+
+
+@dataclass(frozen=True)
+class Break:
+    """How a clog was broken (:meth:`Silo.remove`, :meth:`Silo.vibrate`).
+
+    Attributes
+    ----------
+    method : str
+        One of :data:`RESTARTS`.
+    broken : bool
+        The flow restarted (always True for ``"remove"``; False when the vibration reached
+        ``max_time`` or ``gamma_max`` first).
+    time : float
+        Vibration time until the end of the chunk in which a disk had fallen through
+        [sqrt(d/g)]; the whole vibration when not broken; 0 for ``"remove"``.
+    gamma : float
+        Γ [g] of the vibration when it broke (the ramp's level then); the last level when
+        not broken; nan for ``"remove"``.
+    disk : int
+        The disk taken out (``"remove"``, its index before the removal), else -1.
+    """
+
+    method: str
+    broken: bool
+    time: float
+    gamma: float
+    disk: int = -1
 
 
 class Silo:
@@ -248,6 +295,9 @@ class Silo:
     def run(self, max_time: float = 1000.0) -> Avalanche:
         """Discharge until the flow clogs or ``max_time`` [sqrt(d/g)] has passed.
 
+        The Verlet list is built again first (:meth:`Simulation.rebuild_neighbours`), so
+        that a discharge from a checkpoint (:meth:`from_state`) is the same bit for bit.
+
         Returns
         -------
         Avalanche
@@ -255,14 +305,132 @@ class Silo:
             it clogged.
         """
         max_time = _real("max_time", max_time, positive=True)
+        self.sim.rebuild_neighbours()
         start = last = self.sim.time
-        size = 0
+        times: list[float] = []
         while self.sim.time - start < max_time:
             self.sim.run(self.chunk, chunk=self.chunk)
             k = self._handle_exits()
             if k:
-                size += k
                 last = self.sim.time
+                times.extend([last] * k)
             elif self.clogged(last):
-                return Avalanche(size, start, last, self.sim.time, True)
-        return Avalanche(size, start, last, self.sim.time, False)
+                return Avalanche(len(times), start, last, self.sim.time, True,
+                                 np.asarray(times))
+        return Avalanche(len(times), start, last, self.sim.time, False, np.asarray(times))
+
+    # ------------------------------------------------------------------ breaking a clog
+    def remove(self, disk: int) -> Break:
+        """Take ``disk`` out of the bed (the numerical air jet): it is re-inserted at the
+        top like a disk that left (``reinsert``) or removed for good. It does not count as
+        an exit.
+
+        Parameters
+        ----------
+        disk : int
+            Index of the disk, in ``[0, sim.n)``.
+        """
+        disk = _count("disk", disk)
+        if disk >= self.sim.n:
+            raise ValueError(f"disk must be < the number of disks {self.sim.n}, got {disk}")
+        out = np.array([disk])
+        if self.reinsert:
+            self.sim.place(out, self._free_positions(out))
+        else:
+            self.sim = self.sim.without(out)
+        return Break("remove", True, 0.0, math.nan, disk)
+
+    def _fallen(self, depth: float) -> bool:
+        """A disk has fallen ``depth`` below the base (only through the outlet)."""
+        return bool(np.any(self.sim.positions[:, 1] < self.sim.box.base_y - depth))
+
+    def vibrate(self, gamma: float = 1.0, *, frequency: float = 0.5, dgamma: float = 0.0,
+                ramp_periods: int = 5, gamma_max: float = 10.0, max_time: float = 200.0,
+                fall_depth: float = 1.0) -> Break:
+        """Shake the silo (base and walls) until the flow restarts.
+
+        The law is :meth:`Simulation.vibrate`'s, ``y = A (1 - cos(2 pi f t))`` with
+        ``Γ = A (2 pi f)²``, run in whole periods (the period rounded to whole steps, the
+        frequency adjusted to it) so that it stops with base and walls at rest. At a fixed
+        Γ (``dgamma = 0``) or a ramp: Γ, Γ + dΓ, ... each held for ``ramp_periods``
+        periods. The flow has restarted when a disk's centre is ``fall_depth`` below the
+        base (checked after every chunk); the vibration then ends with its period.
+
+        Parameters
+        ----------
+        gamma : float
+            Γ [g] (> 0), the first level of a ramp.
+        frequency : float
+            f [sqrt(g/d)] (> 0). 0.5: 50 Hz for disks of 1 mm.
+        dgamma : float
+            Ramp step [g] (>= 0; 0: a fixed Γ).
+        ramp_periods : int
+            Periods per level of the ramp (>= 1).
+        gamma_max : float
+            The ramp stops, unbroken, above this Γ [g].
+        max_time : float
+            Longest vibration [sqrt(d/g)] (> 0).
+        fall_depth : float
+            [d] (> 0) Below the base by this much, a disk has fallen through.
+
+        Returns
+        -------
+        Break
+            ``"vibrate"`` or (``dgamma > 0``) ``"ramp"``, whether it broke, after how long
+            and at which Γ.
+        """
+        gamma = _real("gamma", gamma, positive=True)
+        frequency = _real("frequency", frequency, positive=True)
+        dgamma = _real("dgamma", dgamma)
+        ramp_periods = _count("ramp_periods", ramp_periods, lo=1)
+        gamma_max = _real("gamma_max", gamma_max, positive=True)
+        max_time = _real("max_time", max_time, positive=True)
+        fall_depth = _real("fall_depth", fall_depth, positive=True)
+        sim = self.sim
+        period = max(1, round(1.0 / (frequency * sim.dt)))
+        f = 1.0 / (period * sim.dt)
+        since, t0 = sim.step_count, sim.time
+        method = "ramp" if dgamma > 0 else "vibrate"
+        if gamma > gamma_max:
+            raise ValueError(f"gamma must be <= gamma_max = {gamma_max:g}, got {gamma!r}")
+        used, broke_at = gamma, None
+        periods = 0
+        while broke_at is None and sim.time - t0 < max_time:
+            level = gamma + dgamma * (periods // ramp_periods)
+            if level > gamma_max:
+                break
+            used = level
+            left = period
+            while left:
+                k = sim.vibrate(level, min(self.chunk, left), frequency=f, since=since,
+                                chunk=self.chunk)
+                left -= k
+                if broke_at is None and self._fallen(fall_depth):
+                    broke_at = sim.time - t0
+            periods += 1
+        if broke_at is None:
+            return Break(method, False, sim.time - t0, used)
+        return Break(method, True, broke_at, used)
+
+    # ------------------------------------------------------------------ checkpoints
+    def state(self) -> dict:
+        """What continues this silo bit for bit, between two avalanches: ``sim`` (the
+        simulation's :meth:`~granarch.Simulation.state_dict`), ``rng`` (the re-insertion
+        generator's state, JSON-able) and ``exits``."""
+        return {"sim": self.sim.state_dict(), "rng": self._rng.bit_generator.state,
+                "exits": int(self.exits)}
+
+    @classmethod
+    def from_state(cls, state: Mapping, **settings) -> Silo:
+        """A silo from :meth:`state` and the settings it was made with (``reinsert``,
+        ``exit_depth``, ``clog_time``, ``chunk``, ``seed``, ``insert_band``)."""
+        if not isinstance(state, Mapping) or not {"sim", "rng", "exits"} <= set(state):
+            raise ValueError("state must be a dict with 'sim', 'rng' and 'exits' "
+                             "(Silo.state())")
+        silo = cls(Simulation.from_state(state["sim"]), **settings)
+        try:
+            silo._rng.bit_generator.state = dict(state["rng"])
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f"state['rng'] is not a generator state: {exc}") from None
+        silo.exits = _count("state['exits']", state["exits"])
+        return silo

@@ -1,0 +1,216 @@
+"""Silo runs from a config (``protocol.kind = "silo"``, the ``[silo]`` section): fill,
+open the outlet, then avalanche after avalanche, each archived with its clogging arch and
+the way the clog was broken, with an exact resume.
+
+One record (``docs/silo.md``):
+
+1. :meth:`granarch.Silo.run` discharges until the clog rule holds or
+   ``silo.max_flow_time`` has passed (an unclogged record: a stretch of steady flow).
+2. At a clog, :func:`~granarch.analysis.clog.clogging_arch` finds the arch over the outlet
+   and :func:`~granarch.analysis.clog.arch_shape` measures it; the configuration is kept.
+3. The clog is broken (``silo.restart``): the arch's lowest disk is taken out
+   (``"remove"``), or the silo is vibrated (``"vibrate"``, ``"ramp"``); a vibration that
+   has not broken it after ``silo.max_break_time`` is followed by the removal (the record
+   says ``broken = False``). When no arch spans the outlet, the disk taken out is the one
+   nearest the outlet's centre.
+4. The record and the silo's state after it go to the archive in one atomic append
+   (:mod:`granarch.io.silo_archive`).
+
+Each avalanche starts with a new Verlet list, so a run resumed from its last record
+(:func:`resume_silo`) repeats the uninterrupted one bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from .. import __version__
+from ..analysis.clog import arch_shape, clogging_arch
+from ..engine.interrupt import is_interrupt
+from ..engine.simulation import SimulationError
+from ..io import silo_archive as S
+from ..io.archive import ArchiveError
+from ..io.config import RunConfig
+from ..jit import compile_notice
+from ..protocol.deposit import deposit
+from ..protocol.silo import Silo, open_outlet
+from .runner import RunInterrupted
+
+__all__ = ["fill", "resume_silo", "run_silo", "silo_settings"]
+
+
+def silo_settings(cfg: RunConfig) -> dict:
+    """The keyword arguments of :class:`granarch.Silo` for ``cfg``."""
+    s = cfg.silo
+    return {"reinsert": s.reinsert, "exit_depth": s.exit_depth, "clog_time": s.clog_time,
+            "chunk": s.chunk, "seed": cfg.seed, "insert_band": s.insert_band}
+
+
+def _check(cfg) -> None:
+    if not isinstance(cfg, RunConfig):
+        raise TypeError(f"cfg must be a RunConfig, got {type(cfg).__name__}")
+    if cfg.protocol.kind != "silo":
+        raise ValueError(f"cfg: protocol.kind must be 'silo' for a silo run, got "
+                         f"{cfg.protocol.kind!r}")
+
+
+def fill(cfg: RunConfig, *, progress: bool = False) -> Silo:
+    """The silo of ``cfg`` filled (deposited with the outlet closed) and opened."""
+    _check(cfg)
+    b = cfg.bed
+    note = compile_notice()
+    bar = tqdm(desc=f"filling: {note}" if note else "filling", unit="step",
+               unit_scale=True, disable=not progress)
+    try:
+        sim = deposit(b.n, b.width, cfg.seed, height=b.height,
+                      max_time=cfg.integration.max_settle_time, radii=b.radius,
+                      velocity_std=b.velocity_std, box=cfg.box(), progress=bar.update,
+                      **cfg.sim_kwargs())
+    finally:
+        bar.close()
+    return Silo(open_outlet(sim, cfg.silo.outlet_width, cfg.outlet_x()),
+                **silo_settings(cfg))
+
+
+def _nearest_outlet(silo: Silo) -> int:
+    box = silo.sim.box
+    a, b = box.outlet_edges
+    d = np.hypot(silo.sim.positions[:, 0] - 0.5 * (a + b),
+                 silo.sim.positions[:, 1] - box.base_y)
+    return int(np.argmin(d))
+
+
+def _break(silo: Silo, cfg: RunConfig, chain: np.ndarray):
+    """Break the clog as ``silo.restart`` says; returns the :class:`Break`."""
+    s = cfg.silo
+    lowest = (int(chain[np.argmin(silo.sim.positions[chain, 1])]) if chain.size
+              else _nearest_outlet(silo))
+    if s.restart == "remove":
+        return silo.remove(lowest)
+    br = silo.vibrate(s.gamma, frequency=s.frequency,
+                      dgamma=s.dgamma if s.restart == "ramp" else 0.0,
+                      ramp_periods=s.ramp_periods, gamma_max=s.gamma_max,
+                      max_time=s.max_break_time)
+    if not br.broken:  # take it apart so that the next avalanche can start
+        silo.remove(lowest)
+    return br
+
+
+def _record(silo: Silo, cfg: RunConfig, k: int) -> tuple[dict, dict]:
+    """Discharge one avalanche, measure the clog, break it: the record's row and arrays."""
+    av = silo.run(max_time=cfg.silo.max_flow_time)
+    sim = silo.sim
+    arrays = {"positions": sim.positions.copy(), "radii": sim.radii.copy(),
+              "left": sim.left.copy(), "right": sim.right.copy(),
+              "exit_times": np.asarray(av.exit_times, float)}
+    chain = np.zeros(0, np.int64)
+    if av.clogged:
+        chain = clogging_arch(sim.positions, sim.radii, sim.left, sim.right,
+                              sim.box.outlet_edges, sim.box.base_y)
+    arrays["arch"] = chain
+    nan = math.nan
+    row = {"clog": k, "size": av.size, "start": av.start, "last_exit": av.last_exit,
+           "end": av.end, "duration": av.duration, "clogged": av.clogged, "n_disks": sim.n,
+           "arch_size": int(chain.size), "arch_span": nan, "arch_height": nan,
+           "aspect_ratio": nan, "max_angle": nan, "n_defects": 0}
+    angles = np.zeros(0)
+    if chain.size >= 2:
+        shape = arch_shape(sim.positions, chain)
+        angles = shape.angles
+        row.update(arch_span=shape.span, arch_height=shape.height,
+                   aspect_ratio=shape.aspect_ratio, max_angle=shape.max_angle,
+                   n_defects=shape.n_defects)
+    arrays["angles"] = angles
+    if av.clogged:
+        br = _break(silo, cfg, chain)
+        row.update(restart=br.method, broken=br.broken, break_time=br.time,
+                   break_gamma=br.gamma, removed_disk=br.disk)
+    else:
+        row.update(restart="none", broken=False, break_time=nan, break_gamma=nan,
+                   removed_disk=-1)
+    row.update(exits_total=silo.exits, step_count=silo.sim.step_count,
+               sim_time=silo.sim.time)
+    return row, arrays
+
+
+def _loop(path: Path, cfg: RunConfig, silo: Silo, first: int, progress: bool) -> Path:
+    total = cfg.silo.clogs
+    bar = tqdm(total=total, initial=first, unit="clog", disable=not progress,
+               desc=path.name, dynamic_ncols=True)
+    try:
+        for k in range(first, total):
+            row, arrays = _record(silo, cfg, k)
+            S.append_clog(path, cfg, row, arrays, silo.state())
+            bar.set_postfix_str(f"last avalanche {row['size']}"
+                                + ("" if row["clogged"] else " (no clog)"))
+            bar.update(1)
+    except BaseException as exc:
+        if is_interrupt(exc) and not isinstance(exc, RunInterrupted):
+            raise RunInterrupted(path, S.n_clogs(path), total) from None
+        raise
+    finally:
+        bar.close()
+    return path
+
+
+def run_silo(cfg: RunConfig, path: str | Path, *, progress: bool = True,
+             overwrite: bool = False) -> Path:
+    """Fill the silo of ``cfg``, open it and archive ``silo.clogs`` records in ``path``.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+        ``protocol.kind = "silo"``; the bed section gives the disks and the width.
+    path : path-like
+        The silo archive (``path`` and its folder ``<path>.clogs``).
+    progress : bool
+        A tqdm bar over records (the last avalanche's size).
+    overwrite : bool
+        Replace an existing file at ``path`` (else an error: continue it with
+        :func:`resume_silo`).
+
+    Raises
+    ------
+    ArchiveError
+        ``path`` exists and ``overwrite`` is false, or its folder does not exist.
+    RunInterrupted
+        Ctrl-C: the archive keeps every finished record.
+    granarch.SimulationError
+        The filling did not settle, or the simulation blew up (the archive keeps every
+        finished record and resumes from there).
+    """
+    _check(cfg)
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise ArchiveError(f"{path}: already exists; continue it with resume_silo(path) "
+                           "(granarch resume) or pass overwrite=True")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ArchiveError(f"{path}: the folder {parent} does not exist")
+    silo = fill(cfg, progress=progress)
+    sim = silo.sim
+    S.create_silo_archive(path, cfg, sim.radii,
+                          {"positions": sim.positions.copy(), "left": sim.left.copy(),
+                           "right": sim.right.copy()}, silo.state(), version=__version__)
+    return _loop(path, cfg, silo, 0, progress)
+
+
+def resume_silo(path: str | Path, *, progress: bool = True) -> Path:
+    """Continue a silo run from its last record; a no-op when it is complete. The continued
+    run is bit-identical to an uninterrupted one."""
+    path = Path(path)
+    cfg = S.read_silo_config(path)
+    state, nxt = S.load_silo_checkpoint(path)
+    if nxt >= cfg.silo.clogs:
+        return path
+    try:
+        silo = Silo.from_state(state, **silo_settings(cfg))
+    except (ValueError, SimulationError) as exc:
+        raise ArchiveError(f"{path}: the checkpoint is not a usable silo state: {exc}") from exc
+    if progress and (note := compile_notice()):
+        tqdm.write(f"granarch: {note}")
+    return _loop(path, cfg, silo, nxt, progress)
