@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from granarch.analysis.clog import arch_shape, clogging_arch, vertex_angles
+from granarch.analysis.clog import arch_shape, blocking_arch, clogging_arch, vertex_angles
 from scenes import outlet_arch
 
 
@@ -80,3 +80,58 @@ def test_bad_chain_is_named():
         arch_shape(np.zeros((3, 2)), [0])
     with pytest.raises(ValueError, match="chain"):
         arch_shape(np.zeros((3, 2)), [0, 5])
+
+
+# ---------------------------------------------------------------- the blocking chain
+def test_the_blocking_chain_of_the_three_disk_arch():
+    """The walk from the disk touching the left part of the base closest to the corner a
+    (L on the corner; B at x = 1 is farther) turns counter-clockwise to M, then to R, which
+    touches the corner b: the chain is L, M, R, the support rules' arch."""
+    sc = outlet_arch()
+    chain = blocking_arch(sc.pos, sc.radii, sc.outlet, 0.0, sc.width)
+    assert chain.tolist() == [sc.L, sc.M, sc.R]
+
+
+def _sagging_chain():
+    """Five unit disks over an outlet: E1 on the corner a = 2 at (2.3, 0.398749), 0.499
+    from it; P1 0.999 from E1 at 45 deg; C 0.999 from P1 at -20 deg (it hangs below P1);
+    P3 and E2 the mirror images of P1 and E1 about x = x_C, the corner b = x_E2 + 0.3."""
+    u = 0.999 / math.sqrt(2.0)
+    e1 = np.array([2.3, math.sqrt(0.499**2 - 0.3**2)])
+    p1 = e1 + [u, u]
+    c = p1 + 0.999 * np.array([math.cos(math.radians(-20)), math.sin(math.radians(-20))])
+    p3 = np.array([2 * c[0] - p1[0], p1[1]])
+    e2 = np.array([2 * c[0] - e1[0], e1[1]])
+    return np.array([e1, p1, c, p3, e2]), np.full(5, 0.5), (2.0, e2[0] + 0.3)
+
+
+def test_a_defect_hangs_in_the_blocking_chain_but_fails_the_chord_test():
+    """C hangs below its two neighbours: its vertex angle is 360 - 2 x 70 = 220° (a defect),
+    its centre below the chord of its contacts, so no support rule can hold it; the chain
+    still closes the outlet, and the shape counts the defect."""
+    pos, rad, outlet = _sagging_chain()
+    chain = blocking_arch(pos, rad, outlet, 0.0, 8.0)
+    assert chain.tolist() == [0, 1, 2, 3, 4]
+    sh = arch_shape(pos, chain)
+    assert sh.n_defects == 1 and sh.defects.tolist() == [2]
+    assert math.isclose(sh.max_angle, 220.0, abs_tol=1e-9)
+    # the centre of C is below the chord through its contact points (midpoints)
+    c1, c3 = (pos[1] + pos[2]) / 2, (pos[3] + pos[2]) / 2
+    assert pos[2, 1] < 0.5 * (c1[1] + c3[1])
+
+
+def test_an_open_outlet_and_a_bridging_disk():
+    """Two disks on the base on either side of an outlet [2, 4]: nothing closes it. One
+    disk of 1 d over an outlet of 0.8 d touches both corners: a chain of one disk. A disk
+    hanging from the three-disk arch (touching only M) is walked around and left out."""
+    pos = np.array([[1.0, 0.499], [5.0, 0.499]])
+    assert blocking_arch(pos, np.full(2, 0.5), (2.0, 4.0), 0.0, 6.0).size == 0
+    one = np.array([[5.0, math.sqrt(0.499**2 - 0.4**2)]])
+    assert blocking_arch(one, [0.5], (4.6, 5.4), 0.0, 10.0).tolist() == [0]
+    sc = outlet_arch()
+    hang = np.vstack([sc.pos, sc.pos[sc.M] + [0.0, -0.999]])
+    hang[sc.B] = [0.2, 0.499]  # keep B out of the way
+    chain = blocking_arch(hang, np.full(5, 0.5), sc.outlet, 0.0, sc.width)
+    assert chain.tolist() == [sc.L, sc.M, sc.R]
+    with pytest.raises(ValueError, match="outlet"):
+        blocking_arch(pos, np.full(2, 0.5), (4.0, 2.0))

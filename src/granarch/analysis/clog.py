@@ -26,6 +26,7 @@ ordered from the left end to the right end:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +34,8 @@ import pandas as pd
 
 from .arches import arch_labels, arch_table
 
-__all__ = ["ArchShape", "arch_shape", "clog_summary", "clogging_arch", "vertex_angles"]
+__all__ = ["ArchShape", "arch_shape", "blocking_arch", "clog_summary", "clogging_arch",
+           "vertex_angles"]
 
 
 def _end_rests_beside(end, base, side_left, pos, rad, left, right, a, b, base_y, tol):
@@ -108,6 +110,138 @@ def clogging_arch(positions, radii, left, right, outlet, base_y: float = 0.0,
             if ym < best_y:
                 best, best_y = row.disks, ym
     return np.asarray(best, np.int64)
+
+
+def _segment_contact(x, y, r, lo, hi, base_y):
+    """The closest point of the base segment ``[lo, hi]`` (at ``base_y``) to a disk, or
+    None when the disk does not touch it from above."""
+    cx = min(max(x, lo), hi)
+    if y > base_y and (x - cx) ** 2 + (y - base_y) ** 2 < r * r:
+        return cx, base_y
+    return None
+
+
+def blocking_arch(positions, radii, outlet, base_y: float = 0.0, width: float | None = None
+                  ) -> np.ndarray:
+    """The chain of touching disks that closes the outlet from above: the boundary, seen
+    from below, of the region open under the outlet.
+
+    Geometry only (contacts from positions, overlap > 0). A walk starts at the disk that
+    touches the left part of the base (``[0, a]``, its corner included) closest to the
+    corner ``a``, and goes from disk to touching disk, always taking the first contact
+    counter-clockwise from the one it came from (the region below stays on its right),
+    until it reaches a disk that touches the right part of the base (``[b, width]``). The
+    disks met are the arch, left end first; its end disks rest on the base or a corner on
+    either side of the outlet. A walk that comes back to the left part of the base, or
+    finds no disk at the start, means that no chain closes the outlet: empty.
+
+    Unlike :func:`clogging_arch` this does not need the support rules. A disk that hangs
+    below its two neighbours, held by friction (a *defect*: its vertex angle exceeds
+    180°), has its centre below its contact chord, so by the paper's chord test it is never
+    stable and an arch of the support rules cannot contain it; the blocking chain can.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Disk centres [d].
+    radii : array_like, shape (N,)
+        Disk radii [d].
+    outlet : tuple of float
+        ``(a, b)`` [d], the x of the outlet's corners, ``a < b``.
+    base_y : float
+        Height of the base [d].
+    width : float, optional
+        Distance of the side walls [d] (the right end of the base); unbounded by default.
+
+    Returns
+    -------
+    ndarray of int64, shape (s,)
+        The disks of the chain from its left end to its right end (s = 1: one disk bridges
+        the outlet); empty when the outlet is open.
+    """
+    from scipy.spatial import cKDTree
+
+    pos = np.asarray(positions, dtype=np.float64)
+    rad = np.asarray(radii, dtype=np.float64)
+    try:
+        a, b = (float(v) for v in outlet)
+    except (TypeError, ValueError):
+        raise ValueError(f"outlet must be two numbers (a, b), got {outlet!r}") from None
+    if not a < b:
+        raise ValueError(f"outlet must have a < b, got {outlet!r}")
+    n = pos.shape[0] if pos.ndim == 2 else -1
+    if pos.shape != (n, 2) or rad.shape != (n,):
+        raise ValueError(f"positions must have shape (N, 2) and radii (N,), got {pos.shape} "
+                         f"and {rad.shape}")
+    empty = np.zeros(0, np.int64)
+    if n == 0:
+        return empty
+    right_end = np.inf if width is None else float(width)
+    tree = cKDTree(pos)
+    nbrs: list[list[int]] = [[] for _ in range(n)]
+    for i, j in tree.query_pairs(2.0 * float(rad.max())):
+        if np.sum((pos[i] - pos[j]) ** 2) < (rad[i] + rad[j]) ** 2:
+            nbrs[i].append(j)
+            nbrs[j].append(i)
+    left = [_segment_contact(*pos[i], rad[i], 0.0, a, base_y) for i in range(n)]
+    right = [_segment_contact(*pos[i], rad[i], b, right_end, base_y) for i in range(n)]
+    starts = [i for i in range(n) if left[i] is not None]
+    if not starts:
+        return empty
+    # from the disk touching the left part closest to the corner; a walk that comes back
+    # to the base (or a lone disk) hands over to the next one along the base
+    for v in sorted(starts, key=lambda i: (-left[i][0], pos[i, 1])):
+        chain = _walk(v, pos, nbrs, left, right, n)
+        if chain is not None:
+            return chain
+    return empty
+
+
+def _walk(v, pos, nbrs, left, right, n):
+    """The walk of :func:`blocking_arch` from ``v``: its simple path, or None."""
+    came = np.asarray(left[v])  # where the walk came from: the contact point on the base
+    walk = [v]
+    seen = set()
+    for _ in range(4 * n + 4):
+        ref = math.atan2(*(came - pos[v])[::-1])
+        best, best_turn = None, np.inf
+        cands = [(w, pos[w]) for w in nbrs[v]]
+        if right[v] is not None:
+            cands.append(("R", np.asarray(right[v])))
+        if left[v] is not None and len(walk) > 1:
+            cands.append(("L", np.asarray(left[v])))
+        for w, at in cands:
+            d = at - pos[v]
+            # going back the way it came is the last choice (a disk touching only one
+            # other is walked around)
+            turn = (math.atan2(d[1], d[0]) - ref) % (2.0 * math.pi) or 2.0 * math.pi
+            if turn < best_turn:
+                best, best_turn = w, turn
+        if best is None or best == "L":
+            return None
+        if best == "R":
+            return _simple_path(walk)
+        if (v, best) in seen:  # walking around a closed loop of disks
+            return None
+        seen.add((v, best))
+        came, v = pos[v], int(best)
+        walk.append(v)
+    return None
+
+
+def _simple_path(walk: list[int]) -> np.ndarray:
+    """The walk without its detours: from each disk met again, back to its first visit."""
+    path: list[int] = []
+    at: dict[int, int] = {}
+    for v in walk:
+        if v in at:
+            for w in path[at[v] + 1:]:
+                del at[w]
+            del path[at[v] + 1:]
+        else:
+            at[v] = len(path)
+            path.append(v)
+    return np.asarray(path, np.int64)
 
 
 def vertex_angles(chain_positions) -> np.ndarray:

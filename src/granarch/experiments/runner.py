@@ -91,7 +91,7 @@ def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
 
         try:
             return deposit(b.n, b.width, cfg.seed, height=b.height,
-                           max_time=cfg.integration.max_settle_time, radii=b.radius,
+                           max_time=cfg.integration.max_settle_time, radii=b.radii(cfg.seed),
                            velocity_std=b.velocity_std, box=cfg.box(), progress=tick,
                            **cfg.sim_kwargs())
         finally:

@@ -6,10 +6,15 @@ One record (``docs/silo.md``):
 
 1. :meth:`granarch.Silo.run` discharges until the clog rule holds or
    ``silo.max_flow_time`` has passed (an unclogged record: a stretch of steady flow).
-2. At a clog, :func:`~granarch.analysis.clog.clogging_arch` finds the arch over the outlet
-   and :func:`~granarch.analysis.clog.arch_shape` measures it; the configuration is kept.
-3. The clog is broken (``silo.restart``): the arch's lowest disk is taken out
-   (``"remove"``), or the silo is vibrated (``"vibrate"``, ``"ramp"``); a vibration that
+2. At a clog, :func:`~granarch.analysis.clog.blocking_arch` finds the chain of touching
+   disks that closes the outlet (the clogging arch) and
+   :func:`~granarch.analysis.clog.arch_shape` measures it;
+   :func:`~granarch.analysis.clog.clogging_arch` says whether the support rules see an
+   arch over the outlet too, and the record counts the clogging arch's disks that lack two
+   supports (defects held by friction fail the paper's chord test). The configuration is
+   kept.
+3. The clog is broken (``silo.restart``): the arch's lowest disk over the outlet is taken
+   out (``"remove"``), or the silo is vibrated (``"vibrate"``, ``"ramp"``); a vibration that
    has not broken it after ``silo.max_break_time`` is followed by the removal (the record
    says ``broken = False``). When no arch spans the outlet, the disk taken out is the one
    nearest the outlet's centre.
@@ -29,7 +34,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .. import __version__
-from ..analysis.clog import arch_shape, clogging_arch
+from ..analysis.clog import arch_shape, blocking_arch, clogging_arch
 from ..engine.interrupt import is_interrupt
 from ..engine.simulation import SimulationError
 from ..io import silo_archive as S
@@ -67,7 +72,7 @@ def fill(cfg: RunConfig, *, progress: bool = False) -> Silo:
                unit_scale=True, disable=not progress)
     try:
         sim = deposit(b.n, b.width, cfg.seed, height=b.height,
-                      max_time=cfg.integration.max_settle_time, radii=b.radius,
+                      max_time=cfg.integration.max_settle_time, radii=b.radii(cfg.seed),
                       velocity_std=b.velocity_std, box=cfg.box(), progress=bar.update,
                       **cfg.sim_kwargs())
     finally:
@@ -84,11 +89,22 @@ def _nearest_outlet(silo: Silo) -> int:
     return int(np.argmin(d))
 
 
+def _lowest_over_outlet(silo: Silo, chain: np.ndarray) -> int:
+    """The arch's lowest disk over the outlet (its ends rest beside it); the disk nearest
+    the outlet's centre when there is no arch."""
+    if chain.size == 0:
+        return _nearest_outlet(silo)
+    a, b = silo.sim.box.outlet_edges
+    x, y = silo.sim.positions[chain, 0], silo.sim.positions[chain, 1]
+    over = (x > a) & (x < b)
+    pool = np.flatnonzero(over) if over.any() else np.arange(chain.size)
+    return int(chain[pool[np.argmin(y[pool])]])
+
+
 def _break(silo: Silo, cfg: RunConfig, chain: np.ndarray):
     """Break the clog as ``silo.restart`` says; returns the :class:`Break`."""
     s = cfg.silo
-    lowest = (int(chain[np.argmin(silo.sim.positions[chain, 1])]) if chain.size
-              else _nearest_outlet(silo))
+    lowest = _lowest_over_outlet(silo, chain)
     if s.restart == "remove":
         return silo.remove(lowest)
     br = silo.vibrate(s.gamma, frequency=s.frequency,
@@ -107,16 +123,21 @@ def _record(silo: Silo, cfg: RunConfig, k: int) -> tuple[dict, dict]:
     arrays = {"positions": sim.positions.copy(), "radii": sim.radii.copy(),
               "left": sim.left.copy(), "right": sim.right.copy(),
               "exit_times": np.asarray(av.exit_times, float)}
-    chain = np.zeros(0, np.int64)
+    chain = rules = np.zeros(0, np.int64)
     if av.clogged:
-        chain = clogging_arch(sim.positions, sim.radii, sim.left, sim.right,
-                              sim.box.outlet_edges, sim.box.base_y)
+        box = sim.box
+        chain = blocking_arch(sim.positions, sim.radii, box.outlet_edges, box.base_y,
+                              box.width)
+        rules = clogging_arch(sim.positions, sim.radii, sim.left, sim.right,
+                              box.outlet_edges, box.base_y)
     arrays["arch"] = chain
     nan = math.nan
+    unsupported = int(np.sum((sim.left[chain] == -2) | (sim.right[chain] == -2)))
     row = {"clog": k, "size": av.size, "start": av.start, "last_exit": av.last_exit,
            "end": av.end, "duration": av.duration, "clogged": av.clogged, "n_disks": sim.n,
            "arch_size": int(chain.size), "arch_span": nan, "arch_height": nan,
-           "aspect_ratio": nan, "max_angle": nan, "n_defects": 0}
+           "aspect_ratio": nan, "max_angle": nan, "n_defects": 0,
+           "rules_arch_size": int(rules.size), "arch_unsupported": unsupported}
     angles = np.zeros(0)
     if chain.size >= 2:
         shape = arch_shape(sim.positions, chain)

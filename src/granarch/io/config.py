@@ -26,6 +26,7 @@ import tomli_w
 
 from ..engine.params import Box, ContactParams, ParameterError, param, specs, validate
 from ..engine.runparams import TAP_LAWS
+from ..protocol.deposit import random_radii
 from ..protocol.silo import RESTARTS
 
 __all__ = [
@@ -73,7 +74,11 @@ class BedConfig:
     height : float
         Top of the region where disks are placed at random before deposition [d]. Paper: 100.
     radius : float
-        Disk radius [d] (monodisperse). Paper: 0.5 (diameter 1).
+        Disk radius [d], the mean radius with ``polydispersity``. Paper: 0.5 (diameter 1).
+    polydispersity : float
+        Radii uniform in ``radius * [1 - p, 1 + p]`` (``0 <= p < 1``; drawn from the seed,
+        :func:`granarch.protocol.deposit.random_radii`). Paper: 0, monodisperse; a silo
+        of equal disks crystallises on its flat base, 0.1 is usual there.
     velocity_std : float
         Standard deviation of each initial velocity component [sqrt(g d)]; the paper gives no
         value, 1 is our choice.
@@ -83,13 +88,22 @@ class BedConfig:
     width: float = param(13.91, "d", lo=0, lo_open=True)
     height: float = param(100.0, "d", lo=0, lo_open=True)
     radius: float = param(0.5, "d", lo=0, lo_open=True)
+    polydispersity: float = param(0.0, "1", lo=0, hi=1, hi_open=True)
     velocity_std: float = param(1.0, "sqrt(g d)", lo=0)
 
     def __post_init__(self) -> None:
         _validated(self, "bed")
-        if 2 * self.radius > self.width:
-            raise ConfigError(f"bed.width must be >= the disk diameter {2 * self.radius:g}, "
+        if 2 * self.radius * (1 + self.polydispersity) > self.width:
+            raise ConfigError(f"bed.width must be >= the largest disk diameter "
+                              f"{2 * self.radius * (1 + self.polydispersity):g}, "
                               f"got {self.width!r}")
+
+    def radii(self, seed: int):
+        """The disks' radii [d] for a run of ``seed``: ``radius`` itself (a number) for a
+        monodisperse bed, else :func:`~granarch.protocol.deposit.random_radii`."""
+        if self.polydispersity == 0.0:
+            return self.radius
+        return random_radii(self.n, self.radius, self.polydispersity, seed)
 
 
 @dataclass(frozen=True)
@@ -250,7 +264,7 @@ class SiloConfig:
 
 
 # keys newer than the archive layout, written only when not at their default (to_toml)
-_WRITTEN_IF_SET = {"protocol.tap_law": "sine"}
+_WRITTEN_IF_SET = {"protocol.tap_law": "sine", "bed.polydispersity": 0.0}
 
 # the sections in TOML order; "contact" is the engine's contact law itself
 _SECTIONS = {"bed": BedConfig, "contact": ContactParams, "integration": IntegrationConfig,

@@ -80,7 +80,8 @@ CLOG_COLUMNS: dict[str, Any] = {
     "clog": "<i8", "size": "<i8", "start": "<f8", "last_exit": "<f8", "end": "<f8",
     "duration": "<f8", "clogged": "?", "n_disks": "<i8", "exits_total": "<i8",
     "arch_size": "<i8", "arch_span": "<f8", "arch_height": "<f8", "aspect_ratio": "<f8",
-    "max_angle": "<f8", "n_defects": "<i8", "restart": "S8", "broken": "?",
+    "max_angle": "<f8", "n_defects": "<i8", "rules_arch_size": "<i8",
+    "arch_unsupported": "<i8", "restart": "S8", "broken": "?",
     "break_time": "<f8", "break_gamma": "<f8", "removed_disk": "<i8", "step_count": "<i8",
     "sim_time": "<f8",
 }
@@ -372,7 +373,10 @@ def read_clogs(path: str | Path) -> pd.DataFrame:
         went on for ``silo.max_flow_time`` and the record is a stretch of flow);
         ``n_disks``; ``exits_total`` (since the outlet opened); the clogging arch:
         ``arch_size`` (0: no arch spans the outlet), ``arch_span``, ``arch_height`` [d],
-        ``aspect_ratio`` [1], ``max_angle`` [deg], ``n_defects``; the restart:
+        ``aspect_ratio`` [1], ``max_angle`` [deg], ``n_defects`` (vertex angles above
+        180°), ``rules_arch_size`` (the arch over the outlet by the support rules,
+        :func:`granarch.analysis.clog.clogging_arch`; 0: none), ``arch_unsupported``
+        (disks of the clogging arch without two supports by the rules); the restart:
         ``restart`` (remove, vibrate, ramp, or ``none`` after an unclogged record),
         ``broken``, ``break_time`` [sqrt(d/g)], ``break_gamma`` [g], ``removed_disk``;
         ``step_count`` [steps], ``sim_time`` [sqrt(d/g)] after the record; and
@@ -415,9 +419,10 @@ def load_clog(path: str | Path, k: int) -> dict:
     -------
     dict
         ``clog`` (index), ``positions (N, 2)`` [d], ``radii (N,)`` [d], ``left``,
-        ``right`` (N,), ``arch`` (the clogging arch's disks, left end first; empty when
-        none), ``angles`` [deg], ``time`` [sqrt(d/g)] of the clog, ``clogged``, and
-        ``box`` (:class:`granarch.Box` with the outlet).
+        ``right`` (N,), ``arch`` (the clogging arch's disks,
+        :func:`granarch.analysis.clog.blocking_arch`, left end first; empty when none),
+        ``angles`` [deg], ``time`` [sqrt(d/g)] of the clog, ``clogged``, and ``box``
+        (:class:`granarch.Box` with the outlet).
     """
     with _Silo(path) as a:
         kk = a.index(k)

@@ -46,6 +46,32 @@ def random_positions(n: int, width: float, height: float, rng: np.random.Generat
     return pos
 
 
+def random_radii(n: int, radius: float, spread: float, seed: int) -> np.ndarray:
+    """Radii uniform in ``radius * [1 - spread, 1 + spread]`` [d], drawn from their own
+    stream, ``numpy.random.default_rng([seed, 1])``, so that the initial positions of a
+    seed do not depend on the spread.
+
+    Parameters
+    ----------
+    n : int
+        Number of disks.
+    radius : float
+        Mean radius [d] (> 0).
+    spread : float
+        Relative half-width of the distribution, ``0 <= spread < 1``.
+    seed : int
+        The run's seed (>= 0).
+    """
+    n = _count("n", n, lo=1)
+    radius = _real("radius", radius, positive=True)
+    spread = _real("spread", spread)
+    if not spread < 1.0:
+        raise ValueError(f"spread must be < 1, got {spread!r}")
+    seed = _count("seed", seed)
+    rng = np.random.default_rng([seed, 1])
+    return radius * (1.0 + spread * rng.uniform(-1.0, 1.0, n))
+
+
 def random_initial(n: int = 512, width: float = 13.91, height: float = 100.0, seed: int = 1, *,
                    radii=None, velocity_std: float = 1.0, box: Box | None = None,
                    params: ContactParams | None = None, **sim_kwargs) -> Simulation:
