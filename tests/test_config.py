@@ -74,7 +74,7 @@ def test_replace_by_dotted_key():
     ({"protocol": {"cycles": 0}}, r"protocol\.cycles must be >= 1"),
     ({"protocol": {"start": "x.h5"}}, r"protocol\.start must be 'deposit' for an anneal"),
     ({"bed": {"n": 0}}, r"bed\.n must be >= 1"),
-    ({"bed": {"width": 0.5, "radius": 0.5}}, r"bed\.width must be >= the disk diameter"),
+    ({"bed": {"width": 0.5, "radius": 0.5}}, r"bed\.width must be >= the largest disk diameter"),
     ({"bed": {"width": "wide"}}, r"bed\.width must be a number, got 'wide'"),
     ({"contact": {"mu": -0.1}}, r"contact\.mu must be >= 0"),
     ({"contact": {"kn": float("inf")}}, r"contact\.kn must be finite"),
@@ -245,6 +245,9 @@ def _valid(spec):
     lo = 0.0 if spec.lo is None else spec.lo
     if spec.kind == "integer":
         return st.integers(int(lo) + (1 if spec.lo_open else 0), int(lo) + 10_000)
+    if spec.hi is not None:
+        return st.floats(lo, spec.hi, exclude_min=spec.lo_open, exclude_max=spec.hi_open,
+                         allow_nan=False)
     return st.floats(lo, lo + 1e6, exclude_min=spec.lo_open, allow_nan=False)
 
 
@@ -260,8 +263,12 @@ def valid_configs(draw):
         else:
             d.setdefault(sec, {})[name] = draw(_valid(spec))
     bed = d.get("bed", {})
-    if 2 * bed.get("radius", 0.5) > bed.get("width", 13.91):  # cross-key rule of the bed
-        d["bed"]["width"] = 2 * bed.get("radius", 0.5)
+    largest = 2 * bed.get("radius", 0.5) * (1 + bed.get("polydispersity", 0.0))
+    if largest > bed.get("width", 13.91):  # cross-key rule of the bed
+        d["bed"]["width"] = largest
+    silo = d.get("silo", {})
+    if silo.get("restart") == "ramp" and silo.get("gamma", 1.0) > silo.get("gamma_max", 10.0):
+        d["silo"]["gamma_max"] = silo.get("gamma", 1.0)  # cross-key rule of the ramp
     return d
 
 

@@ -96,11 +96,42 @@ def test_every_command_turns_ctrl_c_into_130_and_one_line(name, monkeypatch, cap
                 "anneal": ["c.toml", "-o", "x.h5"], "fixed": ["c.toml", "-o", "x.h5"],
                 "resume": ["x.h5"], "ensemble": ["c.toml", "-o", "ens"],
                 "analyze": ["x.h5"], "static": ["p.csv", "--width", "3"],
-                "export": ["x.h5"], "figures": ["x.h5"], "reproduce": ["--toy"]}[name]
+                "export": ["x.h5"], "figures": ["x.h5"], "reproduce": ["--toy"],
+                "silo": ["c.toml", "-o", "x.h5"]}[name]
         monkeypatch.chdir(tmp_path)
         assert main([name, *argv]) == 130
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("granarch: interrupted"), err
+
+
+def test_silo_interrupted_keeps_its_records_and_resumes_bit_identically(tmp_path):
+    """Ctrl-C during `granarch silo`: 130, one line naming the records kept and the resume
+    command; the resumed archive equals one never interrupted, record for record."""
+    from granarch.experiments.silo import run_silo
+    from granarch.io import silo_archive as S
+    from granarch.io.config import RunConfig
+
+    cfg = RunConfig().replace(**{
+        "protocol.kind": "silo", "bed.n": 60, "bed.width": 6.0, "bed.height": 20.0,
+        "bed.polydispersity": 0.1, "integration.settle_window": 2000,
+        "silo.outlet_width": 2.0, "silo.clog_time": 1.0, "silo.chunk": 500,
+        "silo.clogs": 6, "seed": 3})
+    toml = tmp_path / "silo.toml"
+    toml.write_text(cfg.to_toml())
+    ref = run_silo(cfg, tmp_path / "ref.h5", progress=False)
+    out = tmp_path / "cut.h5"
+    proc = _start(["silo", str(toml), "-o", str(out)], tmp_path)
+    _wait_for(lambda: S.is_silo_archive(out) and S.n_clogs(out) >= 1, proc)
+    rc, lines = _interrupt(proc)
+    kept = S.n_clogs(out)
+    assert rc == 130 and len(lines) == 1, lines
+    assert f"its {kept} finished records of 6" in lines[0] and "granarch resume" in lines[0]
+    assert main(["resume", "-q", str(out)]) == 0
+    a, b = S.read_clogs(ref), S.read_clogs(out)
+    assert a.equals(b)
+    for k in range(6):
+        assert (S.load_clog(ref, k)["positions"].tobytes()
+                == S.load_clog(out, k)["positions"].tobytes())
 
 
 def _wrapped_interrupt() -> SystemError:

@@ -76,9 +76,9 @@ class BedConfig:
     radius : float
         Disk radius [d], the mean radius with ``polydispersity``. Paper: 0.5 (diameter 1).
     polydispersity : float
-        Radii uniform in ``radius * [1 - p, 1 + p]`` (``0 <= p < 1``; drawn from the seed,
-        :func:`granarch.protocol.deposit.random_radii`). Paper: 0, monodisperse; a silo
-        of equal disks crystallises on its flat base, 0.1 is usual there.
+        Radii uniform in ``radius * [1 - p, 1 + p]`` [1] (``0 <= p < 1``, drawn from the
+        seed by :func:`granarch.protocol.deposit.random_radii`). Paper: 0, monodisperse;
+        a silo of equal disks crystallises on its flat base, 0.1 is usual there.
     velocity_std : float
         Standard deviation of each initial velocity component [sqrt(g d)]; the paper gives no
         value, 1 is our choice.
@@ -205,9 +205,9 @@ class SiloConfig:
     outlet_offset : float
         Centre of the outlet minus half the width [d]. 0: centred.
     clogs : int
-        Clogs to record (>= 1). 100.
+        Avalanches to record [1] (>= 1), each ended by a clog or by ``max_flow_time``. 100.
     reinsert : bool
-        Put the disks that left back at the top (constant load) or remove them. true.
+        Put the disks that left back at the top (constant load) or remove them [1]. true.
     exit_depth : float
         Below the base by this much, a disk has left [d]. 3.
     clog_time : float
@@ -218,12 +218,13 @@ class SiloConfig:
     insert_band : float
         Height of the band above the bed where disks are re-inserted [d]. 2.
     max_flow_time : float
-        An avalanche that has not clogged after this long ends the run with an error
-        [sqrt(d/g)]. 2000.
+        An avalanche that has not clogged after this long [sqrt(d/g)] is recorded as a
+        stretch of flow (``clogged = false``, no arch) and the flow goes on in the next
+        record: a wide outlet's discharge is a sequence of such records. 2000.
     restart : {"remove", "vibrate", "ramp"}
         How a clog is broken: take out the clogging arch's lowest disk, vibrate at
         ``gamma``, or vibrate with Γ raised from ``gamma`` by ``dgamma`` every
-        ``ramp_periods`` periods. "remove".
+        ``ramp_periods`` periods [1]. "remove".
     frequency : float
         Vibration frequency f [sqrt(g/d)]. 0.5.
     gamma : float
@@ -302,7 +303,8 @@ class RunConfig:
     protocol : ProtocolConfig
         The tapping protocol.
     silo : SiloConfig
-        The silo (``protocol.kind = "silo"``); written to TOML only for a silo run.
+        The silo (``protocol.kind = "silo"``); written to TOML for a silo run or when it is
+        not the default.
     seed : int
         Seed of the random initial state [1] (>= 0, < 2**63). The taps draw no random
         numbers.
@@ -365,9 +367,10 @@ class RunConfig:
         """The config as TOML text (``seed`` first, then the sections). The keys added
         after the archive layout was fixed (:data:`_WRITTEN_IF_SET`) are written only when
         they differ from their default, so that a run which does not use them stores the
-        same bytes as before they existed; the ``[silo]`` section only for a silo run."""
+        same bytes as before they existed; the ``[silo]`` section only for a silo run or
+        when it is not the default."""
         d = self.to_dict()
-        if self.protocol.kind != "silo":
+        if self.protocol.kind != "silo" and self.silo == SiloConfig():
             del d["silo"]
         for dotted, default in _WRITTEN_IF_SET.items():
             sec, key = dotted.split(".")
