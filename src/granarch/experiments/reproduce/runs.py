@@ -74,10 +74,12 @@ PRESETS: dict[str, ReproducePlan] = {
 #: least-squares line through every tap of the committed standard run (1914 ramp taps and
 #: 400 fixed-Γ taps; 71 800 steps at Γ = 0.71 and 232 400 at 4.99 on average)
 STEPS_0, STEPS_G = 70_900.0, 32_300.0
-#: steps per second of a settling tap of the paper's bed on one core: a tap and its settling
-#: at Γ = 4.99 (about 2.3e5 steps) in a median 4.19 s by ``benchmarks/bench_protocol.py`` on
-#: the project's Intel Xeon on a good day (the same machine model has run 1.9x slower)
-STEPS_PER_SECOND = 55_000.0
+#: steps per second of one tapping run of the paper's bed while the other core runs another:
+#: measured on the project's 2-core Intel Xeon during ``reproduce --standard`` on
+#: 2026-12-15, two ramps in parallel at 26 100 steps/s each (one process alone on a good day:
+#: 55 000, ``benchmarks/bench_protocol.py``; ensembles keep every core busy, so the
+#: parallel rate is the one that sizes them)
+STEPS_PER_SECOND = 26_100.0
 
 
 def tap_seconds(gamma: float, n: int = 512) -> float:
