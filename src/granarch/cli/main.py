@@ -687,21 +687,36 @@ def cmd_export(args) -> int:
 def add_figures(p):
     p.add_argument("archives", nargs="+", metavar="ARCHIVE",
                    help="run archives (.h5): annealing ramps give Figs. 3-4, configurations "
-                   "at Γ = 0.71 and 4.99 (fixed-Γ runs, else the ramps) Figs. 2, 5-7")
+                   "at Γ = 0.71 and 4.99 (fixed-Γ runs, else the ramps) Figs. 2, 5-7; or "
+                   "silo archives (all of them, of one or more outlet widths): the clog "
+                   "with its arch, avalanche sizes, mean avalanche against D, arch shapes, "
+                   "breaking by vibration, the discharge curve (docs/silo.md)")
     p.add_argument("-o", "--output", default="figures", metavar="DIR",
                    help="folder for the PNG (200 dpi) and PDF files (default: ./figures)")
 
 
 def cmd_figures(args) -> int:
-    from ..experiments.figdata import make_figures
+    from ..io.silo_archive import is_silo_archive
 
     paths = [_input_file(a) for a in args.archives]
-    written, skipped = make_figures(paths, args.output)
+    silo = [is_silo_archive(p) for p in paths]
+    if any(silo):
+        if not all(silo):
+            raise UsageError("figures: give either run archives or silo archives, not both")
+        from ..experiments.silo_figdata import make_silo_figures
+
+        written, skipped = make_silo_figures(paths, args.output)
+        nothing = "no figure could be made: the silo archives hold no record"
+    else:
+        from ..experiments.figdata import make_figures
+
+        written, skipped = make_figures(paths, args.output)
+        nothing = ("no figure could be made: the archives hold no ramp and no "
+                   "configuration at Γ = 0.71 or 4.99")
     for name, why in skipped.items():
         _say(args, f"skipped {name}: {why}")
     if not written:
-        raise UsageError("no figure could be made: the archives hold no ramp and no "
-                         "configuration at Γ = 0.71 or 4.99")
+        raise UsageError(nothing)
     for p in written:
         _say(args, f"wrote {p}")
     return 0
@@ -780,7 +795,8 @@ COMMANDS = {
     "static": (add_static, cmd_static, "arches of a positions file by a static criterion"),
     "export": (add_export, cmd_export,
                "LAMMPS dump + bonds (OVITO) and VTU (ParaView) of one tap or clog"),
-    "figures": (add_figures, cmd_figures, "the paper's Figs. 2-7 from archives"),
+    "figures": (add_figures, cmd_figures,
+                "the paper's Figs. 2-7 from run archives, or the silo's figures"),
     "reproduce": (add_reproduce, cmd_reproduce, "run everything and write a claims report"),
 }
 
