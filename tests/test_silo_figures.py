@@ -42,7 +42,8 @@ def _row(k, size, *, width=2.5, clogged=True, arch_size=3, restart="vibrate", br
             "arch_span": span if has else NAN, "arch_height": 0.3 if has else NAN,
             "aspect_ratio": aspect if has else NAN,
             "max_angle": max_angle if arch_size >= 3 else NAN,
-            "n_defects": int(max_angle > 180.0), "restart": restart, "broken": broken,
+            "n_defects": int(max_angle > 180.0), "rules_arch_size": arch_size,
+            "arch_unsupported": 0, "restart": restart, "broken": broken,
             "break_time": break_time, "break_gamma": break_gamma, "removed_disk": -1,
             "step_count": 1000 * (k + 1), "sim_time": 10.0 * k + 9, "outlet_width": width}
 
