@@ -131,9 +131,11 @@ def blocking_arch(positions, radii, outlet, base_y: float = 0.0, width: float | 
     corner ``a``, and goes from disk to touching disk, always taking the first contact
     counter-clockwise from the one it came from (the region below stays on its right),
     until it reaches a disk that touches the right part of the base (``[b, width]``). The
-    disks met are the arch, left end first; its end disks rest on the base or a corner on
-    either side of the outlet. A walk that comes back to the left part of the base, or
-    finds no disk at the start, means that no chain closes the outlet: empty.
+    disks met are the arch, left end first, without the detours around disks that touch
+    only one other; a walk that comes back to a disk on the left part of the base starts
+    the arch again there. So its end disks rest on the base or a corner on either side of
+    the outlet, and no other disk of it does. A walk that finds no way (a lone disk, a
+    closed loop) hands over to the next disk along the left part; none left: empty.
 
     Unlike :func:`clogging_arch` this does not need the support rules. A disk that hangs
     below its two neighbours, held by friction (a *defect*: its vertex angle exceeds
@@ -203,25 +205,20 @@ def _walk(v, pos, nbrs, left, right, n):
     walk = [v]
     seen = set()
     for _ in range(4 * n + 4):
+        if right[v] is not None:  # it rests on the base right of the outlet: the end
+            return _simple_path(walk)
+        if left[v] is not None and len(walk) > 1:  # back on the base left of it: the
+            walk = [v]  # arch starts here
         ref = math.atan2(*(came - pos[v])[::-1])
         best, best_turn = None, np.inf
-        cands = [(w, pos[w]) for w in nbrs[v]]
-        if right[v] is not None:
-            cands.append(("R", np.asarray(right[v])))
-        if left[v] is not None and len(walk) > 1:
-            cands.append(("L", np.asarray(left[v])))
-        for w, at in cands:
-            d = at - pos[v]
+        for w in nbrs[v]:
+            d = pos[w] - pos[v]
             # going back the way it came is the last choice (a disk touching only one
             # other is walked around)
             turn = (math.atan2(d[1], d[0]) - ref) % (2.0 * math.pi) or 2.0 * math.pi
             if turn < best_turn:
                 best, best_turn = w, turn
-        if best is None or best == "L":
-            return None
-        if best == "R":
-            return _simple_path(walk)
-        if (v, best) in seen:  # walking around a closed loop of disks
+        if best is None or (v, best) in seen:  # a lone disk, or around a closed loop
             return None
         seen.add((v, best))
         came, v = pos[v], int(best)
