@@ -1,0 +1,90 @@
+"""Silo benchmark: clogs per minute on one core, a 1000-disk silo at D = 4 d (issue 15).
+
+The silo is filled once (deposited with the outlet closed, then opened; not timed), then
+``--clogs`` avalanches are discharged until they clog, each clog found
+(:func:`granarch.analysis.clog.clogging_arch`) and broken by taking out the arch's lowest
+disk (restart "remove", re-insertion at the top): the loop of ``granarch silo`` without the
+archive. Prints each clog, then clogs per minute, wall seconds, simulated time and
+particle-steps per second (disks times steps over wall seconds). The kernels are compiled
+first on a small silo, outside the timings.
+
+Usage::
+
+    python benchmarks/bench_silo.py [--n 1000] [--outlet 4] [--clogs 10] [--width 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numba
+import numpy as np
+
+import granarch as ga
+from granarch.analysis.clog import clogging_arch
+
+
+def break_clog(silo: ga.Silo) -> int:
+    """Take out the clogging arch's lowest disk (the disk nearest the outlet's centre when
+    no arch spans it), as ``granarch silo`` does with restart "remove"; returns the arch's
+    size."""
+    sim = silo.sim
+    chain = clogging_arch(sim.positions, sim.radii, sim.left, sim.right,
+                          sim.box.outlet_edges, sim.box.base_y)
+    if chain.size:
+        disk = int(chain[np.argmin(sim.positions[chain, 1])])
+    else:
+        a, b = sim.box.outlet_edges
+        disk = int(np.argmin(np.hypot(sim.positions[:, 0] - 0.5 * (a + b),
+                                      sim.positions[:, 1] - sim.box.base_y)))
+    silo.remove(disk)
+    return int(chain.size)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=1000, help="disks")
+    ap.add_argument("--outlet", type=float, default=4.0, help="outlet width D [d]")
+    ap.add_argument("--clogs", type=int, default=10, help="clogs timed")
+    ap.add_argument("--width", type=float, default=30.0, help="distance of the walls [d]")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--max-time", type=float, default=2000.0,
+                    help="longest avalanche [sqrt(d/g)]")
+    args = ap.parse_args(argv)
+    if args.clogs < 1:
+        ap.error(f"--clogs must be at least 1, got {args.clogs}")
+    numba.set_num_threads(1)
+    t = time.perf_counter()
+    warm = ga.Silo.fill(40, 8.0, 2.5, seed=0, height=20.0)  # compile outside the timings
+    warm.run(max_time=20.0)
+    break_clog(warm)
+    print(f"compilation and warm-up: {time.perf_counter() - t:.1f} s")
+    t = time.perf_counter()
+    silo = ga.Silo.fill(args.n, args.width, args.outlet, seed=args.seed)
+    print(f"filling {args.n} disks in {args.width:g} d: {time.perf_counter() - t:.1f} s wall, "
+          f"t = {silo.sim.time:.1f}")
+    print(f"{'clog':>5} {'size':>6} {'sim time':>9} {'wall s':>7} {'arch':>5} {'clogged':>7}")
+    steps0, time0 = silo.sim.step_count, silo.sim.time
+    sizes = []
+    t_all = time.perf_counter()
+    for k in range(args.clogs):
+        t = time.perf_counter()
+        s0 = silo.sim.time
+        av = silo.run(max_time=args.max_time)
+        arch = break_clog(silo) if av.clogged else 0
+        sizes.append(av.size)
+        print(f"{k + 1:5d} {av.size:6d} {silo.sim.time - s0:9.1f} "
+              f"{time.perf_counter() - t:7.1f} {arch:5d} {av.clogged!s:>7}", flush=True)
+    wall = time.perf_counter() - t_all
+    steps = silo.sim.step_count - steps0
+    print(f"{args.clogs} clogs at D = {args.outlet:g} d, {args.n} disks: "
+          f"{60.0 * args.clogs / wall:.2f} clogs/min, {wall:.1f} s wall, "
+          f"{silo.sim.time - time0:.1f} sqrt(d/g) simulated, {steps} steps, "
+          f"{args.n * steps / wall:.3g} particle-steps/s, mean avalanche "
+          f"{np.mean(sizes):.1f} disks")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
