@@ -2,15 +2,17 @@
 
 The silo is filled once (deposited with the outlet closed, then opened; not timed), then
 ``--clogs`` avalanches are discharged until they clog, each clog found
-(:func:`granarch.analysis.clog.clogging_arch`) and broken by taking out the arch's lowest
-disk (restart "remove", re-insertion at the top): the loop of ``granarch silo`` without the
-archive. Prints each clog, then clogs per minute, wall seconds, simulated time and
-particle-steps per second (disks times steps over wall seconds). The kernels are compiled
-first on a small silo, outside the timings.
+(:func:`granarch.analysis.clog.blocking_arch`) and broken by taking out the arch's lowest
+disk over the outlet (restart "remove", re-insertion at the top): the loop of
+``granarch silo`` without the archive. Radii spread ±10 % by default
+(``--polydispersity``), as in ``examples/silo.toml``. Prints each clog, then clogs per
+minute, wall seconds, simulated time and particle-steps per second (disks times steps
+over wall seconds). The kernels are compiled first on a small silo, outside the timings.
 
 Usage::
 
     python benchmarks/bench_silo.py [--n 1000] [--outlet 4] [--clogs 10] [--width 30]
+                                    [--polydispersity 0.1]
 """
 
 from __future__ import annotations
@@ -22,23 +24,19 @@ import numba
 import numpy as np
 
 import granarch as ga
-from granarch.analysis.clog import clogging_arch
+from granarch.analysis.clog import blocking_arch
+from granarch.experiments.silo import lowest_over_outlet
+from granarch.protocol.deposit import random_radii
 
 
 def break_clog(silo: ga.Silo) -> int:
-    """Take out the clogging arch's lowest disk (the disk nearest the outlet's centre when
-    no arch spans it), as ``granarch silo`` does with restart "remove"; returns the arch's
-    size."""
+    """Take out the clogging arch's lowest disk over the outlet (the disk nearest the
+    outlet's centre when no chain closes it), as ``granarch silo`` does with restart
+    "remove"; returns the arch's size."""
     sim = silo.sim
-    chain = clogging_arch(sim.positions, sim.radii, sim.left, sim.right,
-                          sim.box.outlet_edges, sim.box.base_y)
-    if chain.size:
-        disk = int(chain[np.argmin(sim.positions[chain, 1])])
-    else:
-        a, b = sim.box.outlet_edges
-        disk = int(np.argmin(np.hypot(sim.positions[:, 0] - 0.5 * (a + b),
-                                      sim.positions[:, 1] - sim.box.base_y)))
-    silo.remove(disk)
+    box = sim.box
+    chain = blocking_arch(sim.positions, sim.radii, box.outlet_edges, box.base_y, box.width)
+    silo.remove(lowest_over_outlet(silo, chain))
     return int(chain.size)
 
 
@@ -49,6 +47,8 @@ def main(argv=None) -> int:
     ap.add_argument("--clogs", type=int, default=10, help="clogs timed")
     ap.add_argument("--width", type=float, default=30.0, help="distance of the walls [d]")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--polydispersity", type=float, default=0.1,
+                    help="radii uniform in 0.5 (1 -+ p) [d]")
     ap.add_argument("--max-time", type=float, default=2000.0,
                     help="longest avalanche [sqrt(d/g)]")
     args = ap.parse_args(argv)
@@ -61,7 +61,10 @@ def main(argv=None) -> int:
     break_clog(warm)
     print(f"compilation and warm-up: {time.perf_counter() - t:.1f} s")
     t = time.perf_counter()
-    silo = ga.Silo.fill(args.n, args.width, args.outlet, seed=args.seed)
+    radii = (random_radii(args.n, 0.5, args.polydispersity, args.seed)
+             if args.polydispersity else 0.5)
+    silo = ga.Silo.fill(args.n, args.width, args.outlet, seed=args.seed,
+                        sim_kwargs={"radii": radii})
     print(f"filling {args.n} disks in {args.width:g} d: {time.perf_counter() - t:.1f} s wall, "
           f"t = {silo.sim.time:.1f}")
     print(f"{'clog':>5} {'size':>6} {'sim time':>9} {'wall s':>7} {'arch':>5} {'clogged':>7}")

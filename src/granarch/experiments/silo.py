@@ -45,7 +45,7 @@ from ..protocol.deposit import deposit
 from ..protocol.silo import Silo, open_outlet
 from .runner import RunInterrupted
 
-__all__ = ["fill", "resume_silo", "run_silo", "silo_settings"]
+__all__ = ["fill", "lowest_over_outlet", "resume_silo", "run_silo", "silo_settings"]
 
 
 def silo_settings(cfg: RunConfig) -> dict:
@@ -89,7 +89,7 @@ def _nearest_outlet(silo: Silo) -> int:
     return int(np.argmin(d))
 
 
-def _lowest_over_outlet(silo: Silo, chain: np.ndarray) -> int:
+def lowest_over_outlet(silo: Silo, chain: np.ndarray) -> int:
     """The arch's lowest disk over the outlet (its ends rest beside it); the disk nearest
     the outlet's centre when there is no arch."""
     if chain.size == 0:
@@ -104,7 +104,7 @@ def _lowest_over_outlet(silo: Silo, chain: np.ndarray) -> int:
 def _break(silo: Silo, cfg: RunConfig, chain: np.ndarray):
     """Break the clog as ``silo.restart`` says; returns the :class:`Break`."""
     s = cfg.silo
-    lowest = _lowest_over_outlet(silo, chain)
+    lowest = lowest_over_outlet(silo, chain)
     if s.restart == "remove":
         return silo.remove(lowest)
     br = silo.vibrate(s.gamma, frequency=s.frequency,

@@ -74,12 +74,13 @@ def study_config(outlet_width: float, *, n: int, width: float, records: int,
     seed : int
         The study's seed; the archive's is :func:`width_seed`.
     options : dict, optional
-        More dotted keys (``"silo.max_flow_time"``, ``"silo.restart"``, ...).
+        More dotted keys (``"silo.max_flow_time"``, ``"silo.restart"``, ...). The radii
+        spread ±10 % (``bed.polydispersity = 0.1``) unless they say otherwise.
     """
     h = 2.5 * n / width + 5.0 if height is None else float(height)
     return RunConfig().replace(**{
         "protocol.kind": "silo", "bed.n": int(n), "bed.width": float(width),
-        "bed.height": h, "silo.outlet_width": float(outlet_width),
+        "bed.height": h, "bed.polydispersity": 0.1, "silo.outlet_width": float(outlet_width),
         "silo.clogs": int(records), "seed": width_seed(seed, outlet_width),
         **dict(options or {})})
 
