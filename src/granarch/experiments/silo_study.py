@@ -43,7 +43,8 @@ from ..io.config import RunConfig
 from ..io.tables import write_json
 from .ensemble import apply, run_one
 
-__all__ = ["avalanche_study", "beverloo_study", "study_config", "width_seed"]
+__all__ = ["avalanche_study", "avalanche_summary", "beverloo_study", "beverloo_summary",
+           "study_config", "width_seed"]
 
 
 def width_seed(seed: int, outlet_width: float) -> int:
@@ -157,12 +158,23 @@ def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 10), *, n: int
                  lambda w: study_config(w, n=n, width=width, records=records, seed=seed,
                                         options=opts),
                  serial, n_workers, progress)
+    out = beverloo_summary(paths, transient=transient, bin_width=bin_width, k=k)
+    write_json(Path(outdir) / "beverloo.json", out, ensure_ascii=False)
+    return out
+
+
+def beverloo_summary(paths, *, transient: float = 10.0, bin_width: float = 1.0,
+                     k: float | None = None) -> dict:
+    """:func:`beverloo_study`'s result from its archives (one per outlet width), without
+    running anything; the arguments are :func:`beverloo_study`'s."""
     rows = []
-    for w, path in zip([float(x) for x in widths], paths, strict=True):
+    for path in paths:
         clogs, exits = S.read_clogs(path), S.read_exit_times(path)
         rates = stretch_rates(clogs, exits, transient=transient, bin_width=bin_width)
         q, e = pooled_rate(rates)
-        rows.append({"outlet_width": w, "rate": q, "rate_err": e, "stretches": len(rates),
+        rows.append({"outlet_width": float(clogs["outlet_width"].iloc[0]) if len(clogs)
+                     else S.read_silo_config(path).silo.outlet_width,
+                     "rate": q, "rate_err": e, "stretches": len(rates),
                      "exits": sum(r.exits for r in rates),
                      "flow_time": sum(r.t1 - r.t0 for r in rates),
                      "clogs": int(clogs["clogged"].sum()),
@@ -173,9 +185,7 @@ def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 10), *, n: int
     if len(ok) >= (2 if k is not None else 3):
         f = beverloo_fit(ok["outlet_width"], ok["rate"], ok["rate_err"], k=k)
         fit = {**_fit_dict(f), "b_pull": f.b_pull}
-    out = {"rates": table, "fit": fit, "paths": [str(p) for p in paths]}
-    write_json(Path(outdir) / "beverloo.json", out, ensure_ascii=False)
-    return out
+    return {"rates": table, "fit": fit, "paths": [str(p) for p in paths]}
 
 
 def avalanche_study(outdir, widths: Sequence[float] = (3.0, 3.5, 4.0, 4.5), *,
@@ -236,9 +246,20 @@ def avalanche_study(outdir, widths: Sequence[float] = (3.0, 3.5, 4.0, 4.5), *,
                  lambda w: study_config(w, n=n, width=width, records=clogs + 1, seed=seed,
                                         options=opts),
                  serial, n_workers, progress)
+    out = avalanche_summary(paths, s_min=s_min, n_boot=n_boot, seed=seed)
+    write_json(Path(outdir) / "avalanche.json", out, ensure_ascii=False)
+    return out
+
+
+def avalanche_summary(paths, *, s_min: int = 0, n_boot: int = 999, seed: int = 1) -> dict:
+    """:func:`avalanche_study`'s result from its archives (one per outlet width, finished
+    or not), without running anything; the arguments are :func:`avalanche_study`'s. The
+    breaking columns appear for the archives whose clogs were vibrated."""
     rows = []
-    for w, path in zip([float(x) for x in widths], paths, strict=True):
+    for path in paths:
         rec = S.read_clogs(path)
+        cfg = S.read_silo_config(path)
+        w = cfg.silo.outlet_width
         av = avalanche_sizes(rec)
         done = av[av["clogged"] & (av["first"] > 0)]
         row: dict = {"outlet_width": w, "avalanches": len(done),
@@ -257,7 +278,7 @@ def avalanche_study(outdir, widths: Sequence[float] = (3.0, 3.5, 4.0, 4.5), *,
         row.update(arch_size_err=st["arch_size_err"], aspect_ratio_err=st["aspect_ratio_err"],
                    with_defect_err=st["with_defect_err"], below_180=st["below_180"],
                    below_180_err=st["below_180_err"])
-        if restart != "remove":
+        if cfg.silo.restart != "remove":
             vib = rec[(rec["clog"] > 0) & rec["clogged"].astype(bool)
                       & rec["restart"].isin(["vibrate", "ramp"])]
             bc = angle_breaking_correlation(vib["max_angle"], vib["break_time"],
@@ -278,6 +299,4 @@ def avalanche_study(outdir, widths: Sequence[float] = (3.0, 3.5, 4.0, 4.5), *,
                       "slope_err": g.d.slope_err, "slope_chi2": g.d.chi2,
                       "slope_p_value": g.d.p_value, "dof": g.d.dof,
                       "widths": ok["outlet_width"].tolist()}
-    out = {"widths": table, "growth": growth, "paths": [str(p) for p in paths]}
-    write_json(Path(outdir) / "avalanche.json", out, ensure_ascii=False)
-    return out
+    return {"widths": table, "growth": growth, "paths": [str(p) for p in paths]}
