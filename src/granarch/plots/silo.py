@@ -331,7 +331,12 @@ def plot_breaking(clogs: pd.DataFrame, ax: Axes | None = None, *,
     ax.axvline(180.0, color="0.3", lw=1.0, linestyle="--", label="_180")
     if restart == "vibrate" and (t[col] > 0).all():
         ax.set_yscale("log")
-    return _finish(ax, ANGLE_LABEL, ylabel)
+    # the points fill the axes: the legend goes under them, not over them
+    ax.set_xlabel(ANGLE_LABEL)
+    ax.set_ylabel(ylabel)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False,
+              fontsize="small")
+    return ax
 
 
 # ---------------------------------------------------------------------- discharge
@@ -400,7 +405,7 @@ def build_silo_figures(data: Mapping) -> dict:
             figs["silo_arch_shapes"] = fig
         kinds = data.get("breaking_kinds") or []
         if kinds:
-            fig, axes = new_figure(1, len(kinds), layout="constrained")
+            fig, axes = new_figure(1, len(kinds), width=4.2, height=3.4, layout="constrained")
             for ax, kind in zip(axes[0], kinds, strict=True):
                 plot_breaking(data["breaking"], ax=ax, restart=kind)
             figs["silo_breaking"] = fig
