@@ -102,8 +102,8 @@ def _fit_dict(fit) -> dict | None:
     return None if fit is None else {k: v for k, v in asdict(fit).items() if k != "cov"}
 
 
-def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 10), *, n: int = 400,
-                   width: float = 20.0, flow_time: float = 100.0, records: int = 4,
+def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 9), *, n: int = 1000,
+                   width: float = 24.0, flow_time: float = 40.0, records: int = 3,
                    transient: float = 10.0, bin_width: float = 1.0, k: float | None = None,
                    seed: int = 1, serial: bool = False, n_workers: int | None = None,
                    progress: bool = True) -> dict:
@@ -125,8 +125,10 @@ def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 10), *, n: int
     widths : sequence of float
         Outlet widths D [d]; wide enough not to clog often (in 2D, D >= 5).
     n, width : int, float
-        Disks and distance of the side walls [d] (the walls should stay well away from the
-        outlet: ``width >= 2 max(widths)``).
+        Disks and distance of the side walls [d] (the walls should stay away from the
+        outlet, ``width >= 2 max(widths)``, and the bed must be about twice as tall as it is
+        wide: with a bed as tall as wide the free surface reaches the outlet's flow and the
+        rate stops growing with D, ``docs/silo.md``).
     flow_time : float
         Length of a record [sqrt(d/g)].
     records : int
@@ -188,8 +190,8 @@ def beverloo_summary(paths, *, transient: float = 10.0, bin_width: float = 1.0,
     return {"rates": table, "fit": fit, "paths": [str(p) for p in paths]}
 
 
-def avalanche_study(outdir, widths: Sequence[float] = (3.0, 3.5, 4.0, 4.5), *,
-                    clogs: int = 100, n: int = 300, width: float = 15.0,
+def avalanche_study(outdir, widths: Sequence[float] = (2.0, 2.5, 3.0), *,
+                    clogs: int = 40, n: int = 200, width: float = 15.0,
                     restart: str = "remove", s_min: int = 0, n_boot: int = 999,
                     seed: int = 1, options: Mapping | None = None, serial: bool = False,
                     n_workers: int | None = None, progress: bool = True) -> dict:
@@ -206,7 +208,8 @@ def avalanche_study(outdir, widths: Sequence[float] = (3.0, 3.5, 4.0, 4.5), *,
     outdir : path-like
         Folder of the archives ``avalanche-D<D>.h5`` (created); existing ones are continued.
     widths : sequence of float
-        Outlet widths D [d] (in 2D, clogs are frequent below about 5 d).
+        Outlet widths D [d]. With the paper's contact law and radii spread 10 %, clogs are
+        frequent below about 3.5 d (at 3.5 d one avalanche ran past 4567 disks).
     clogs : int
         Avalanches per width after the first.
     n, width : int, float
