@@ -116,7 +116,7 @@ def test_h5py_sees_the_taps_as_external_datasets(archive):
 
 # ---------------------------------------------------------------------- refusals
 def test_missing_file(tmp_path):
-    with pytest.raises(A.ArchiveError, match=r"nope\.h5: no such archive"):
+    with pytest.raises(A.ArchiveError, match=r"nope\.h5: no such run archive"):
         A.read_taps(tmp_path / "nope.h5")
 
 

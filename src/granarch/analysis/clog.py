@@ -38,6 +38,23 @@ __all__ = ["ArchShape", "arch_shape", "blocking_arch", "clog_summary", "clogging
            "vertex_angles"]
 
 
+def _scene(positions, radii, outlet):
+    """Positions (N, 2), radii (N,) and the outlet ``(a, b)``, checked."""
+    pos = np.asarray(positions, dtype=np.float64)
+    rad = np.asarray(radii, dtype=np.float64)
+    try:
+        a, b = (float(v) for v in outlet)
+    except (TypeError, ValueError):
+        raise ValueError(f"outlet must be two numbers (a, b), got {outlet!r}") from None
+    if not a < b:
+        raise ValueError(f"outlet must have a < b, got {outlet!r}")
+    n = pos.shape[0] if pos.ndim == 2 else -1
+    if pos.shape != (n, 2) or rad.shape != (n,):
+        raise ValueError(f"positions must have shape (N, 2) and radii (N,), got {pos.shape} "
+                         f"and {rad.shape}")
+    return pos, rad, (a, b)
+
+
 def _end_rests_beside(end, base, side_left, pos, rad, left, right, a, b, base_y, tol):
     """The end disk ``end`` rests on the corner on its side, or on a disk on the base on
     that side of the outlet (its outside support is ``base``)."""
@@ -85,18 +102,7 @@ def clogging_arch(positions, radii, left, right, outlet, base_y: float = 0.0,
         ``outlet`` not two numbers with ``a < b``; shapes that do not match; malformed
         support arrays.
     """
-    pos = np.asarray(positions, dtype=np.float64)
-    rad = np.asarray(radii, dtype=np.float64)
-    try:
-        a, b = (float(v) for v in outlet)
-    except (TypeError, ValueError):
-        raise ValueError(f"outlet must be two numbers (a, b), got {outlet!r}") from None
-    if not a < b:
-        raise ValueError(f"outlet must have a < b, got {outlet!r}")
-    n = pos.shape[0] if pos.ndim == 2 else -1
-    if pos.shape != (n, 2) or rad.shape != (n,):
-        raise ValueError(f"positions must have shape (N, 2) and radii (N,), got {pos.shape} "
-                         f"and {rad.shape}")
+    pos, rad, (a, b) = _scene(positions, radii, outlet)
     labels = arch_labels(left, right)
     table = arch_table(labels, pos, left, right)
     lft, rgt = np.asarray(left, np.int64), np.asarray(right, np.int64)
@@ -163,18 +169,8 @@ def blocking_arch(positions, radii, outlet, base_y: float = 0.0, width: float | 
     """
     from scipy.spatial import cKDTree
 
-    pos = np.asarray(positions, dtype=np.float64)
-    rad = np.asarray(radii, dtype=np.float64)
-    try:
-        a, b = (float(v) for v in outlet)
-    except (TypeError, ValueError):
-        raise ValueError(f"outlet must be two numbers (a, b), got {outlet!r}") from None
-    if not a < b:
-        raise ValueError(f"outlet must have a < b, got {outlet!r}")
-    n = pos.shape[0] if pos.ndim == 2 else -1
-    if pos.shape != (n, 2) or rad.shape != (n,):
-        raise ValueError(f"positions must have shape (N, 2) and radii (N,), got {pos.shape} "
-                         f"and {rad.shape}")
+    pos, rad, (a, b) = _scene(positions, radii, outlet)
+    n = len(rad)
     empty = np.zeros(0, np.int64)
     if n == 0:
         return empty

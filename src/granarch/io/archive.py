@@ -267,18 +267,22 @@ def _extents_of(path: Path) -> dict[str, int]:
 
 
 # ---------------------------------------------------------------------- opening
-class _Arc:
-    """An open, checked archive of either version (a context manager)."""
+class _Head:
+    """An open HDF5 head whose datasets may live in raw files of a folder beside it (a
+    context manager): the opening and the checks that the run and silo archives share.
+    Subclasses set ``what`` and check their layout in ``_check``."""
+
+    what = "archive"
 
     def __init__(self, path: str | Path):
         path = Path(path)
         self.path = path
         if not path.exists():
-            raise ArchiveError(f"{path}: no such archive")
+            raise ArchiveError(f"{path}: no such {self.what}")
         if path.is_dir():
-            raise ArchiveError(f"{path}: is a folder, not a run archive")
+            raise ArchiveError(f"{path}: is a folder, not a {self.what}")
         if not h5py.is_hdf5(path):
-            raise ArchiveError(f"{path}: not an HDF5 file (not a granarch run archive)")
+            raise ArchiveError(f"{path}: not an HDF5 file (not a granarch {self.what})")
         try:
             self.f = h5py.File(path, "r")
         except OSError as exc:
@@ -289,11 +293,59 @@ class _Arc:
             self.f.close()
             raise
 
-    def __enter__(self) -> _Arc:
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
         self.f.close()
+
+    def _check(self) -> None:
+        raise NotImplementedError
+
+    def _external(self, group: h5py.Group, names, folder: Path, what: str) -> None:
+        """Open the raw files of ``group``'s external datasets ``names`` in ``folder``
+        (relative to the head), and check that each holds the bytes the head records;
+        ``what`` says what is missing in the error."""
+        self._group = group
+        self._dapl = h5py.h5p.create(h5py.h5p.DATASET_ACCESS)
+        self._dapl.set_efile_prefix(str(self.path.parent.resolve()).encode())
+        for k in names:
+            ds = group[k]
+            need = int(np.prod(ds.shape, dtype=np.int64)) * ds.dtype.itemsize
+            raw = folder / f"{k}.raw"
+            have = raw.stat().st_size if raw.exists() else 0
+            if have < need:
+                raise ArchiveError(
+                    f"{self.path}: the data {raw} is missing or shorter than the {what} "
+                    f"the archive records; an archive is the file and its folder "
+                    f"{folder.name}/ (copy both, e.g. with "
+                    "granarch.io.archive.copy_archive)")
+
+    def external(self, name: str) -> h5py.Dataset:
+        """The external dataset ``name`` of the group given to :meth:`_external`."""
+        return h5py.Dataset(h5py.h5d.open(self._group.id, name.encode(), self._dapl))
+
+    def read(self, name: str, sel=()):
+        ds = self.ds(name)
+        if ds.shape[0] == 0:
+            return np.zeros((0,) + ds.shape[1:], ds.dtype)
+        return ds[sel]
+
+    def ds(self, name: str) -> h5py.Dataset:
+        return self.external(name)
+
+    def config(self) -> RunConfig:
+        try:
+            return RunConfig.from_toml(_text(self.f.attrs["config"]))
+        except (KeyError, ConfigError) as exc:
+            raise ArchiveError(f"{self.path}: the stored config is missing or invalid "
+                               f"({exc})") from exc
+
+
+class _Arc(_Head):
+    """An open, checked run archive of either version (a context manager)."""
+
+    what = "run archive"
 
     def _check(self) -> None:
         f, path = self.f, self.path
@@ -332,19 +384,7 @@ class _Arc:
         if int(f.attrs.get("n_taps", -1)) != self.T:
             raise ArchiveError(f"{path}: the head records {f.attrs.get('n_taps')} taps but "
                                f"its tap table has {self.T}")
-        self._dapl = h5py.h5p.create(h5py.h5p.DATASET_ACCESS)
-        self._dapl.set_efile_prefix(str(path.parent.resolve()).encode())
-        for k in names:
-            ds = t[k]
-            need = int(np.prod(ds.shape, dtype=np.int64)) * ds.dtype.itemsize
-            raw = self.taps_dir / f"{k}.raw"
-            have = raw.stat().st_size if raw.exists() else 0
-            if have < need:
-                raise ArchiveError(
-                    f"{path}: the tap data {raw} is missing or shorter than the {self.T} "
-                    f"taps the archive records; an archive is the file and its folder "
-                    f"{self.taps_dir.name}/ (copy both, e.g. with "
-                    "granarch.io.archive.copy_archive)")
+        self._external(t, names, self.taps_dir, f"{self.T} taps")
 
     # -- version-independent access
     def ds(self, name: str) -> h5py.Dataset:
@@ -352,13 +392,7 @@ class _Arc:
         ``arch_size``, ``arch_span``)."""
         if self.version == 1:
             return self.f["taps"][name]
-        return h5py.Dataset(h5py.h5d.open(self.f["taps"].id, name.encode(), self._dapl))
-
-    def read(self, name: str, sel=()):
-        ds = self.ds(name)
-        if ds.shape[0] == 0:
-            return np.zeros((0,) + ds.shape[1:], ds.dtype)
-        return ds[sel]
+        return self.external(name)
 
     def scalars(self) -> dict[str, np.ndarray]:
         if self.version == 1:
@@ -402,12 +436,6 @@ class _Arc:
             return list(range(self.T))
         return [self.tap_index(k) for k in taps]
 
-    def config(self) -> RunConfig:
-        try:
-            return RunConfig.from_toml(_text(self.f.attrs["config"]))
-        except (KeyError, ConfigError) as exc:
-            raise ArchiveError(f"{self.path}: the stored config is missing or invalid "
-                               f"({exc})") from exc
 
 
 def _open(path: str | Path) -> _Arc:

@@ -185,6 +185,25 @@ def write_bonds(path: str | Path, pairs, timestep: int = 0,
     return path
 
 
+def _export(stem: Path, conf: dict, timestep: int, box: Box | None,
+            extra: dict | None = None) -> list[Path]:
+    """``stem.dump``, ``stem.bonds`` and ``stem.vtu`` of one configuration (``positions``,
+    ``radii``, ``left``, ``right``), its arches labelled."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    pos, rad, left, right = (conf[k] for k in ("positions", "radii", "left", "right"))
+    labels = arch_labels(left, right)
+    counts = np.bincount(labels)
+    sizes = np.where(labels > 0, counts[labels], 1)
+    dump = write_lammps_dump(stem.with_suffix(".dump"), pos, rad, left, right, labels, sizes,
+                             timestep=timestep, box=box, extra=extra)
+    bounds = _bounds(np.asarray(pos), np.asarray(rad), box)
+    bonds = write_bonds(stem.with_suffix(".bonds"), mutual_pairs(left, right),
+                        timestep=timestep, bounds=bounds)
+    vtu = write_vtu(stem.with_suffix(".vtu"), pos, rad, left, right, labels, sizes,
+                    extra=extra)
+    return [dump, bonds, vtu]
+
+
 def export_tap(archive_path: str | Path, k: int, outdir: str | Path) -> list[Path]:
     """Export tap ``k`` of an archive as ``outdir/tap-XXXXX.dump``, ``.bonds`` (OVITO) and
     ``.vtu`` (ParaView).
@@ -195,21 +214,7 @@ def export_tap(archive_path: str | Path, k: int, outdir: str | Path) -> list[Pat
         The dump file, the bonds file and the VTU file.
     """
     tap = load_tap(archive_path, k)
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    labels = arch_labels(tap["left"], tap["right"])
-    counts = np.bincount(labels)
-    sizes = np.where(labels > 0, counts[labels], 1)
-    stem = outdir / f"tap-{tap['tap']:05d}"
-    dump = write_lammps_dump(stem.with_suffix(".dump"), tap["positions"], tap["radii"],
-                             tap["left"], tap["right"], labels, sizes, timestep=tap["tap"],
-                             box=tap["box"])
-    bounds = _bounds(np.asarray(tap["positions"]), np.asarray(tap["radii"]), tap["box"])
-    bonds = write_bonds(stem.with_suffix(".bonds"), mutual_pairs(tap["left"], tap["right"]),
-                        timestep=tap["tap"], bounds=bounds)
-    vtu = write_vtu(stem.with_suffix(".vtu"), tap["positions"], tap["radii"], tap["left"],
-                    tap["right"], labels, sizes)
-    return [dump, bonds, vtu]
+    return _export(Path(outdir) / f"tap-{tap['tap']:05d}", tap, tap["tap"], tap["box"])
 
 
 def export_clog(silo_path: str | Path, k: int, outdir: str | Path) -> list[Path]:
@@ -225,21 +230,7 @@ def export_clog(silo_path: str | Path, k: int, outdir: str | Path) -> list[Path]
         The dump file, the bonds file and the VTU file.
     """
     c = load_clog(silo_path, k)
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    labels = arch_labels(c["left"], c["right"])
-    counts = np.bincount(labels)
-    sizes = np.where(labels > 0, counts[labels], 1)
     marked = np.zeros(len(c["radii"]), np.int64)
     marked[c["arch"]] = 1
-    extra = {"clogging_arch": marked}
-    stem = outdir / f"clog-{c['clog']:05d}"
-    dump = write_lammps_dump(stem.with_suffix(".dump"), c["positions"], c["radii"],
-                             c["left"], c["right"], labels, sizes, timestep=c["clog"],
-                             extra=extra)
-    bounds = _bounds(np.asarray(c["positions"]), np.asarray(c["radii"]), None)
-    bonds = write_bonds(stem.with_suffix(".bonds"), mutual_pairs(c["left"], c["right"]),
-                        timestep=c["clog"], bounds=bounds)
-    vtu = write_vtu(stem.with_suffix(".vtu"), c["positions"], c["radii"], c["left"],
-                    c["right"], labels, sizes, extra=extra)
-    return [dump, bonds, vtu]
+    return _export(Path(outdir) / f"clog-{c['clog']:05d}", c, c["clog"], None,
+                   {"clogging_arch": marked})

@@ -50,12 +50,13 @@ from .archive import (
     _checked,
     _fsync_dir,
     _fsync_file,
+    _Head,
     _read_checkpoint,
     _text,
     _write_checkpoint,
     config_diff,
 )
-from .config import ConfigError, RunConfig
+from .config import RunConfig
 
 __all__ = [
     "CLOG_COLUMNS",
@@ -139,31 +140,10 @@ def _write_head(path: Path, head: dict, ext: dict[str, int]) -> None:
     _fsync_dir(path.parent if str(path.parent) else Path("."))
 
 
-class _Silo:
+class _Silo(_Head):
     """An open, checked silo archive (a context manager)."""
 
-    def __init__(self, path: str | Path):
-        path = Path(path)
-        self.path = path
-        if not path.is_file():
-            raise ArchiveError(f"{path}: no such silo archive")
-        if not h5py.is_hdf5(path):
-            raise ArchiveError(f"{path}: not an HDF5 file (not a granarch silo archive)")
-        try:
-            self.f = h5py.File(path, "r")
-        except OSError as exc:
-            raise ArchiveError(f"{path}: corrupt or truncated HDF5 file ({exc})") from exc
-        try:
-            self._check()
-        except BaseException:
-            self.f.close()
-            raise
-
-    def __enter__(self) -> _Silo:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.f.close()
+    what = "silo archive"
 
     def _check(self) -> None:
         f, path = self.f, self.path
@@ -186,32 +166,10 @@ class _Silo:
             raise ArchiveError(f"{path}: the head records {f.attrs.get('n_clogs')} clogs but "
                                f"its table has {self.C}")
         self.dir = _clogs_dir(path, _text(f.attrs.get("clogs_dir", path.name + ".clogs")))
-        self._dapl = h5py.h5p.create(h5py.h5p.DATASET_ACCESS)
-        self._dapl.set_efile_prefix(str(path.parent.resolve()).encode())
-        for k in _NAMES:
-            ds = f["clogs"][k]
-            need = int(np.prod(ds.shape, dtype=np.int64)) * ds.dtype.itemsize
-            raw = self.dir / f"{k}.raw"
-            if (raw.stat().st_size if raw.exists() else 0) < need:
-                raise ArchiveError(f"{path}: the clog data {raw} is missing or shorter than "
-                                   f"the {self.C} records the head holds; a silo archive is "
-                                   f"the file and its folder {self.dir.name}/ (copy both)")
-
-    def read(self, name: str, sel=()):
-        ds = h5py.Dataset(h5py.h5d.open(self.f["clogs"].id, name.encode(), self._dapl))
-        if ds.shape[0] == 0:
-            return np.zeros((0,) + ds.shape[1:], ds.dtype)
-        return ds[sel]
+        self._external(f["clogs"], _NAMES, self.dir, f"{self.C} records")
 
     def offsets(self, flat: str) -> np.ndarray:
         return np.concatenate([[0], self.read(_FLAT[flat][2])]).astype(np.int64)
-
-    def config(self) -> RunConfig:
-        try:
-            return RunConfig.from_toml(_text(self.f.attrs["config"]))
-        except (KeyError, ConfigError) as exc:
-            raise ArchiveError(f"{self.path}: the stored config is missing or invalid "
-                               f"({exc})") from exc
 
     def index(self, k: int) -> int:
         kk = int(k) + (self.C if int(k) < 0 else 0)
