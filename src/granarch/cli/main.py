@@ -99,11 +99,11 @@ def _add_set_option(p) -> None:
                    "applied after it")
 
 
-def _add_archive_output(p) -> None:
-    """``-o FILE``, the run archive that ``tap``, ``anneal`` and ``fixed`` write, and
+def _add_archive_output(p, what: str = "run archive to write (.h5)") -> None:
+    """``-o FILE``, the archive that ``tap``, ``anneal``, ``fixed`` and ``silo`` write, and
     ``--overwrite``."""
     p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="required: run archive to write (.h5)")
+                   help=f"required: {what}")
     p.add_argument("--overwrite", action="store_true",
                    help="replace OUTPUT if it exists (default: refuse and exit with 2; an "
                    "interrupted run continues with `granarch resume`)")
@@ -415,11 +415,7 @@ def add_silo(p):
                    help="how a clog is broken, replaces silo.restart: remove the clogging "
                    "arch's lowest disk, vibrate at silo.gamma, or ramp Γ up (default: the "
                    "config's)")
-    p.add_argument("-o", "--output", required=True, metavar="FILE",
-                   help="required: silo archive to write (.h5; its data in FILE.clogs/)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace OUTPUT if it exists (default: refuse and exit with 2; an "
-                   "interrupted run continues with `granarch resume`)")
+    _add_archive_output(p, "silo archive to write (.h5; its data in FILE.clogs/)")
 
 
 def cmd_silo(args) -> int:

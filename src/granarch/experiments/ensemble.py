@@ -64,24 +64,19 @@ def run_one(cfg: RunConfig, path: str | Path, index: int = 0) -> dict:
     ``mean_arch_size``, ``final_step_count``."""
     path = Path(path)
     if cfg.protocol.kind == "silo":
-        if path.exists():
-            stored = S.read_silo_config(path)
-            if stored != cfg:
-                raise A.ArchiveError(f"{path}: holds a silo of another config "
-                                     f"({'; '.join(A.config_diff(stored, cfg))})")
-            resume_silo(path, progress=False)
-        else:
-            run_silo(cfg, path, progress=False)
-        return _silo_summary(path, index, cfg.seed)
+        read, cont, start, summary = (S.read_silo_config, resume_silo, run_silo,
+                                      _silo_summary)
+    else:
+        read, cont, start, summary = A.read_config, resume, run, _summary
     if path.exists():
-        stored = A.read_config(path)
+        stored = read(path)
         if stored != cfg:
             raise A.ArchiveError(f"{path}: holds a run of another config "
                                  f"({'; '.join(A.config_diff(stored, cfg))})")
-        resume(path, progress=False)
+        cont(path, progress=False)
     else:
-        run(cfg, path, progress=False)
-    return _summary(path, index, cfg.seed)
+        start(cfg, path, progress=False)
+    return summary(path, index, cfg.seed)
 
 
 def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: str | None = None,
