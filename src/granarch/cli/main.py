@@ -436,11 +436,16 @@ def cmd_silo(args) -> int:
         raise UsageError(f"-o {out}: the silo archive must end in .h5")
     _check_output(out, args.overwrite)
     run_silo(cfg, out, progress=_progress(args), overwrite=args.overwrite)
+    from ..analysis.clog import clog_summary
+
     t = read_clogs(out)
-    c = t[t["clogged"]]
-    _say(args, f"{len(t)} records, {len(c)} clogs, {int(t['size'].sum())} disks out; mean "
-         f"avalanche {c['size'].mean():.1f} disks; clogging arches of "
-         f"{c.loc[c['arch_size'] > 0, 'arch_size'].mean():.2f} disks on average")
+    summary = clog_summary(t)
+    _say(args, f"{len(t)} records, {int(t['clogged'].sum())} clogs, {int(t['size'].sum())} "
+         "disks out")
+    for r in summary.itertuples(index=False):  # the first avalanche, from the fill, left out
+        _say(args, f"after the first avalanche: {r.clogs} clogs, mean avalanche "
+             f"{r.mean_avalanche:.1f} ± {r.avalanche_err:.1f} disks, clogging arches of "
+             f"{r.mean_arch_size:.2f} disks on average")
     _say(args, f"wrote {out} (tables: `granarch analyze {out} -o DIR`)")
     return 0
 
