@@ -190,11 +190,18 @@ def test_the_archive_holds_every_record(archive):
     c = S.load_clog(archive, -1)
     assert c["positions"].shape == (60, 2) and c["box"].has_outlet
     s = int(t["arch_size"].iloc[-1])
+    assert s >= 2 and (t["arch_size"] >= 1).all()  # every clog has a chain over the outlet
     assert c["arch"].shape == (s,) and c["angles"].shape == (max(s - 2, 0),)
-    if s:  # the arch's disks are in the configuration and span the outlet
-        a, b = c["box"].outlet_edges
-        x = c["positions"][c["arch"], 0]
-        assert x[0] < a + 1.0 and x[-1] > b - 1.0
+    # its end disks touch the base left and right of the outlet, no inner disk does
+    a, b = c["box"].outlet_edges
+    pos, rad = c["positions"][c["arch"]], c["radii"][c["arch"]]
+    gap_l = np.hypot(pos[:, 0] - np.minimum(pos[:, 0], a), pos[:, 1]) - rad
+    gap_r = np.hypot(pos[:, 0] - np.maximum(pos[:, 0], b), pos[:, 1]) - rad
+    assert gap_l[0] < 0 and gap_r[-1] < 0
+    assert np.all(gap_l[1:-1] >= 0) and np.all(gap_r[1:-1] >= 0)
+    # consecutive disks of the chain touch
+    d = np.hypot(*np.diff(pos, axis=0).T)
+    assert np.all(d < rad[1:] + rad[:-1])
     assert S.read_silo_config(archive) == tiny()
 
 
@@ -287,7 +294,8 @@ def test_cli_silo_analyze_export_resume(tmp_path, capsys):
     assert main(["-q", "silo", str(cfg), "-o", str(out)]) == 0
     assert S.n_clogs(out) == 2
     assert main(["silo", str(cfg), "-o", str(out)]) == 2  # exists
-    assert "already exists" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "already exists (a silo archive with 2 of 2 records" in err and "resume" in err
     assert main(["-q", "resume", str(out)]) == 0
     assert main(["-q", "analyze", str(out), "-o", str(tmp_path / "tab")]) == 0
     t = pd.read_csv(tmp_path / "tab" / "clogs.csv")

@@ -53,11 +53,16 @@ def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
         what = ""
         if path.suffix == ".h5":
             from ..experiments.runner import n_done
+            from ..io import silo_archive as S
             from ..io.archive import ArchiveError
 
             try:
-                have, planned = n_done(path)
-                what = (f" (a run archive with {have} of {planned} taps; continue it with "
+                if S.is_silo_archive(path):
+                    have, planned = S.n_clogs(path), S.read_silo_config(path).silo.clogs
+                    kind, unit = "silo archive", "records"
+                else:
+                    (have, planned), kind, unit = n_done(path), "run archive", "taps"
+                what = (f" (a {kind} with {have} of {planned} {unit}; continue it with "
                         f"`granarch resume {path}`)")
             except ArchiveError:
                 pass
@@ -661,25 +666,19 @@ def add_export(p):
 
 
 def cmd_export(args) -> int:
+    from ..io.archive import n_taps
     from ..io.export import export_clog, export_tap
     from ..io.silo_archive import is_silo_archive, n_clogs
 
     path = _input_file(args.archive)
     if is_silo_archive(path):
-        n = n_clogs(path)
-        if not -n <= args.clog < n:
-            raise UsageError(f"--clog {args.clog}: {path} has {n} records "
-                             f"(valid: 0..{n - 1} or -{n}..-1)")
-        for p in export_clog(path, args.clog, args.output):
-            _say(args, f"wrote {p}")
-        return 0
-    from ..io.archive import n_taps
-
-    n = n_taps(path)
-    if not -n <= args.tap < n:
-        raise UsageError(f"--tap {args.tap}: {path} has {n} finished taps "
+        option, k, n, what, export = "--clog", args.clog, n_clogs(path), "records", export_clog
+    else:
+        option, k, n, what, export = "--tap", args.tap, n_taps(path), "finished taps", export_tap
+    if not -n <= k < n:
+        raise UsageError(f"{option} {k}: {path} has {n} {what} "
                          f"(valid: 0..{n - 1} or -{n}..-1)")
-    for p in export_tap(path, args.tap, args.output):
+    for p in export(path, k, args.output):
         _say(args, f"wrote {p}")
     return 0
 

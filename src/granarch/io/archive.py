@@ -484,10 +484,15 @@ def create_archive(path: str | Path, cfg: RunConfig, schedule: list[tuple[float,
     with deferred_sigint():
         # commit the empty head first: from then on the old tap bytes are past its extents
         _write_head(path, head, {k: 0 for k in ("table", *_PER_DISK, *_RAGGED, *_ENDS)})
-        tdir = _taps_dir(path)
-        if tdir.is_dir():
-            for raw in tdir.glob("*.raw"):
-                os.truncate(raw, 0)
+        _truncate_raw(_taps_dir(path))
+
+
+def _truncate_raw(folder: Path) -> None:
+    """Empty the raw files of an archive's data folder (after an empty head has been
+    committed: their old bytes are past its extents already)."""
+    if folder.is_dir():
+        for raw in folder.glob("*.raw"):
+            os.truncate(raw, 0)
 
 
 def _row_bytes(row: dict) -> bytes:

@@ -53,6 +53,7 @@ from .archive import (
     _Head,
     _read_checkpoint,
     _text,
+    _truncate_raw,
     _write_checkpoint,
     config_diff,
 )
@@ -223,11 +224,9 @@ def create_silo_archive(path: str | Path, cfg: RunConfig, radii, initial: Mappin
             "radii": np.asarray(radii, np.float64), "initial": dict(initial),
             "state": state, "clogs_dir": path.name + ".clogs"}
     with deferred_sigint():
+        # commit the empty head first: from then on the old bytes are past its extents
         _write_head(path, head, dict.fromkeys(_NAMES, 0))
-        cdir = _clogs_dir(path)
-        if cdir.is_dir():
-            for raw in cdir.glob("*.raw"):
-                os.truncate(raw, 0)
+        _truncate_raw(_clogs_dir(path))
 
 
 def _row_bytes(row: Mapping) -> bytes:
