@@ -23,8 +23,8 @@ import numpy as np
 from ..jit import U, jit
 from .contact import contact_force
 
-__all__ = ["compute_forces", "compute_forces_parallel", "force_rows", "partition",
-           "wall_candidates"]
+__all__ = ["compute_forces", "compute_forces_parallel", "count_contacts", "force_rows",
+           "partition", "wall_candidates"]
 
 
 @jit
@@ -121,7 +121,7 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
 @jit
 def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
                 inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
-                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v):
+                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v, ncon=None):
     """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
     in rows ``lo:hi`` of the half Verlet list (gravity excluded).
 
@@ -144,6 +144,10 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
     loop, 0 for the first evaluation of a new state). Updates the pair and wall history
     (shear displacement, contact start step) in place.
+
+    With ``ncon`` given (one thread only, zeroed by the caller) each touching pair adds one
+    to ``ncon`` of both its disks: the disk contacts the support rules read
+    (:func:`granarch.supports.protocol.update_supports`).
     """
     kn = p.kn
     gn = p.gn
@@ -271,6 +275,9 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                 fxi += fx
                 fyi += fy
                 ti -= ri * ft
+                if ncon is not None:
+                    ncon[i] += 1
+                    ncon[j] += 1
                 if cross is None:  # serial: pruned at compile time, no branch in the loop
                     force[j, 0] -= fx
                     force[j, 1] -= fy
@@ -370,3 +377,17 @@ def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, fo
         force[j, 1] -= cross[p, 1]
         torque[j] -= cross[p, 2]
 
+
+
+@jit(parallel=True)
+def count_contacts(db, full_start, full_p, nb_t0, ncon):
+    """``ncon[i]``: the touching disk partners of each disk (contact start step ``>= 0``),
+    from the symmetric list, each block of disks ``db[t]:db[t+1]`` on its own thread: the
+    count :func:`force_rows` keeps on one thread."""
+    for t in numba.prange(db.shape[0] - 1):
+        for i in range(U(db[t]), U(db[t + 1])):
+            c = 0
+            for q in range(full_start[i], full_start[i + U(1)]):
+                if nb_t0[U(full_p[q])] >= 0:
+                    c += 1
+            ncon[i] = c

@@ -21,7 +21,14 @@ import numpy as np
 
 from ..jit import jit
 from ..supports.protocol import update_supports
-from .forces import compute_forces, compute_forces_parallel, force_rows, partition, wall_candidates
+from .forces import (
+    compute_forces,
+    compute_forces_parallel,
+    count_contacts,
+    force_rows,
+    partition,
+    wall_candidates,
+)
 from .integrate import (
     SKIN_K,
     SKIN_MIN,
@@ -33,7 +40,7 @@ from .integrate import (
 )
 from .neighbours import VerletList, build_verlet
 from .runparams import S_CHANGED, S_ERROR, S_ERROR_DISK, S_ERROR_STEP, S_REBUILDS, S_STEP, S_STILL
-from .tracking import SKIP_COOL, SKIP_GAP, skip_state, supports_parallel, tracked_step
+from .tracking import SKIP_COOL, skip_state, supports_parallel, tracked_step
 
 __all__ = ["ERR_ESCAPED", "ERR_NONE", "ERR_NONFINITE", "SERIAL_BLOCK", "SKIN_K", "SKIN_MIN",
            "VerletList",
@@ -123,7 +130,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     Support tracking skips, exactly, the disks whose rules cannot have changed their outcome
     (:mod:`granarch.engine.tracking`): the supports after every step are those of the full
     rules. The skip is off while the walls move (a tap), and starts again from a full check
-    at each call, after each Verlet rebuild and when a tap ends.
+    at each call and when a tap ends; a Verlet rebuild rechecks the disks whose tests read
+    every listed partner.
     """
     n = pos.shape[0]
     dt = p.dt
@@ -152,14 +160,13 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     cross = np.zeros((nb.j.shape[0] if nthreads > 1 else 0, 3))  # reactions across blocks
     db = (n * np.arange(nblk + 1)) // nblk  # equal blocks of disks for the per-disk stages
     out = np.zeros((nblk, 4))
+    ncon = np.zeros(n, np.int32)  # disk contacts of each disk, counted by the force pass
     # the exact skip of the support rules (arrays of length 0 when off)
     skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
     sk = skip_state(n if skip else 0)
     dirty = True
     cool = 0  # steps of full rules left after a step with too many rechecks
     cool_len = SKIP_COOL
-    since = SKIP_GAP  # steps since the last rebuild (none yet in this call: as if long ago)
-    gap = SKIP_GAP  # steps between the last two rebuilds
     # box limits of the centres: infinite where a wall is absent
     xlo_w = 0.0 if p.has_left else -np.inf
     xhi_w = p.width if p.has_right else np.inf
@@ -174,8 +181,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         moving = step >= p.tap0 and step <= p.tap1
         if moving or cool > 0:
             dirty = True
-        use_skip = skip and not moving and cool == 0 and max(since, gap) >= SKIP_GAP
-        since += 1
+        use_skip = skip and not moving and cool == 0
+        relist = False  # the list was rebuilt this step
         if cool > 0:
             cool -= 1
         flag = use_skip and not dirty  # the drift flags the disks to recheck
@@ -217,10 +224,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             if nthreads > 1:
                 bounds, cross_p = partition(nb.start, nb.j, nthreads)
                 cross = np.zeros((nb.j.shape[0], 3))
-            dirty = True  # new reference positions and partners: the margins start again
-            gap = since
-            since = 0
-            use_skip = use_skip and gap >= SKIP_GAP
+            # new partners: the margins that read every listed partner are checked again
+            relist = True
             wall_list = wall_candidates(pos, radius, wall_t0, base0, p.width, 1.5 * cur,
                                         p.has_base, p.has_left, p.has_right)
             wbounds = np.searchsorted(wall_list, bounds)
@@ -240,38 +245,41 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                                     torque, radius, nb.start, nb.j, nb.zeta, nb.t0, wall_zeta,
                                     wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v)
             kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+            if p.track:
+                count_contacts(db, nb.full_start, nb.full_p, nb.t0, ncon)
             if p.track and not use_skip and p.has_outlet:  # the corners: see update_supports
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.t0, wall_t0,
-                                                    left, right, p.width, airv2,
+                                                    ncon, left, right, p.width, airv2,
                                                     (wall_y, p.out_a, p.out_b))
             elif p.track and not use_skip:
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.t0, wall_t0,
-                                                    left, right, p.width, airv2)
+                                                    ncon, left, right, p.width, airv2)
         else:  # forces, second half kick and supports in one pass, block by block
+            ncon[:] = 0
             for b in range(nsb):
                 wl0 = swb[b] if use_list else -1
                 force_rows(sb[b], sb[b + 1], False, None, pos, vel, omega, force, torque,
                             radius, inv_mass, inv_inertia, nb.start, nb.j, nb.zeta, nb.t0,
                             wall_zeta, wall_t0, wall_list, wl0, swb[b + 1], step, dt, g, p,
-                            wall_y, wall_v)
+                            wall_y, wall_v, ncon)
                 if p.track and not use_skip:
                     if p.has_outlet:  # the corners are side supports: see update_supports
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
-                                               nb.full_p, nb.t0, wall_t0, left, right,
+                                               nb.full_p, nb.t0, wall_t0, ncon, left, right,
                                                p.width, sb[b], sb[b + 1], airv2,
                                                (wall_y, p.out_a, p.out_b))
                     else:
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
-                                               nb.full_p, nb.t0, wall_t0, left, right,
+                                               nb.full_p, nb.t0, wall_t0, ncon, left, right,
                                                p.width, sb[b], sb[b + 1], airv2)
                     changed += c
                     flying = flying or f
         if use_skip:
             changed, flying, dirty, cool, cool_len = tracked_step(
-                pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, step, dirty, cool,
-                cool_len)
+                pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, nv, step, dirty,
+                relist, cool, cool_len)
         istate[S_STEP] = step
         done += 1
         if p.track:

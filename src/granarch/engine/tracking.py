@@ -27,7 +27,9 @@ class SkipState(NamedTuple):
 
     budget2: np.ndarray  #: (N,) squared displacement [d²] each disk may make from ``sref``
     sref: np.ndarray  #: (N, 2) reference positions [d]
-    mode: np.ndarray  #: (N,) int8: 0 skip, 1 recheck every step, 2 flight test only
+    #: (N,) int8: 0 skip, 1 recheck every step, 2 flight test only, 3 skip; 2 and 3: the
+    #: disk's tests read all its listed partners (rechecked when the list is rebuilt)
+    mode: np.ndarray
     touch_any: np.ndarray  #: (N,) bool: the disk touched something at its last recheck
     viol: np.ndarray  #: (N,) int64: disks flagged by the drift (first ``nv``)
     rset: np.ndarray  #: (N,) int64: disks to recheck this step
@@ -44,13 +46,13 @@ def skip_state(n):
 
 @jit(parallel=True)
 def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
-                       left, right, width, airv2, outlet=None):
+                       ncon, left, right, width, airv2, outlet=None):
     """Support update of each block of disks on its own thread (a disk's rules write only its
     own supports). Returns (changed disks, some unsupported disk still flies)."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
         c, fl = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
-                                left, right, width, db[t], db[t + 1], airv2, outlet)
+                                ncon, left, right, width, db[t], db[t + 1], airv2, outlet)
         out[t, 0] = c
         out[t, 1] = 1.0 if fl else 0.0
     changed = 0
@@ -63,22 +65,21 @@ def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_
 
 # the exact skip gives way to the full rules for SKIP_COOL steps (doubled at each such step
 # in a row, up to SKIP_COOL_MAX) when more than a 1 / SKIP_HEAVY of the disks would be
-# rechecked (a bed in motion: a recheck with margins costs a few plain ones)
-SKIP_HEAVY = 4
+# rechecked (a bed in motion: a recheck with margins, ~300 ns, costs about 15 plain ones,
+# measured at 512 and 131072 disks)
+SKIP_HEAVY = 16
 SKIP_COOL = 64
 SKIP_COOL_MAX = 1024
-# nor does it pay while the Verlet list is rebuilt often (a falling or flowing bed: each
-# rebuild starts it again from a full check with margins): it waits until the last rebuild
-# is SKIP_GAP steps old or came SKIP_GAP steps after the one before
-SKIP_GAP = 1000
 
 
 @jit
-def _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, stamp, dirty):
+def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, nv, stamp,
+                      dirty, relist):
     """The support rules with the exact skip: rechecks only the disks whose outcome may have
     changed (all when ``dirty``; else the disks ``sk.viol[:nv]`` flagged by the drift whose
-    budget is used up, with all their listed partners, and those in mode 1), and runs the
-    flight test of the disks in mode 2 (see
+    budget is used up, with all their listed partners, those in mode 1 and, after a rebuild
+    of the list (``relist``), those whose tests read every listed partner, modes 2 and 3),
+    and runs the flight test of the disks in mode 2 (see
     :func:`granarch.supports.protocol.recheck_supports`). ``sk.sref``: each disk's reference
     position, moved to the disk when its budget is used up (all its dependents are then
     rechecked) and for all disks when ``dirty``. ``stamp`` (the step) marks the disks already
@@ -110,8 +111,10 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, sta
             dx = pos[i, 0] - sref[i, 0]
             dy = pos[i, 1] - sref[i, 1]
             if dx * dx + dy * dy >= budget2[i]:
-                # every disk whose tests read i is i or a listed partner of i: all are
-                # rechecked, so i's budget and reference start again
+                # the disks whose tests read i, and so pushed into i's budget, are i, the
+                # disks i supports and those whose tests read every listed partner (modes
+                # 1-3), all listed partners of i: they are rechecked, so i's budget and
+                # reference start again
                 budget2[i] = np.inf
                 sref[i, 0] = pos[i, 0]
                 sref[i, 1] = pos[i, 1]
@@ -119,9 +122,10 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, sta
                     mark[i] = stamp
                     rset[m] = i
                     m += 1
+                si = np.int64(i)
                 for q in range(full_start[i], full_start[i + one]):
                     j = full_j[q]
-                    if mark[j] != stamp:
+                    if mark[j] != stamp and (left[j] == si or right[j] == si or mode[j] != 0):
                         mark[j] = stamp
                         rset[m] = j
                         m += 1
@@ -131,15 +135,24 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, sta
                 mark[i] = stamp
                 rset[m] = i
                 m += 1
+        if relist:
+            # a new list may hold partners the margins of modes 2 and 3 did not see (the
+            # others read only their supports, which touch them and so stay listed)
+            for i in range(n):
+                if mode[i] >= 2 and mark[i] != stamp:
+                    mark[i] = stamp
+                    rset[m] = i
+                    m += 1
         if m * SKIP_HEAVY > n:
             c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                   wall_t0, left, right, width, 0, n, airv2)
+                                   wall_t0, ncon, left, right, width, 0, n, airv2)
             return c, f, -1
     changed = 0
     flying = False
     if m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
-                                           nb_t0, wall_t0, left, right, width, rset, m, airv2,
+                                           nb_t0, wall_t0, ncon, left, right, width, rset, m,
+                                           airv2,
                                            sref, budget2, mode, touch_any, p.base_y,
                                            p.has_base, p.has_left, p.has_right)
     if not flying and not dirty:
@@ -154,8 +167,8 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, sta
 
 
 @jit
-def tracked_step(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, step, dirty, cool,
-                 cool_len):
+def tracked_step(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, nv, step, dirty,
+                 relist, cool, cool_len):
     """One step of support tracking with the exact skip, and the skip's feedback.
 
     Returns ``(changed, flying, dirty, cool, cool_len)``: after a step with too many
@@ -163,8 +176,8 @@ def tracked_step(pos, vel, radius, nb, wall_t0, left, right, p, sk, nv, step, di
     for ``cool`` steps, a period that doubles at each such step in a row (up to
     ``SKIP_COOL_MAX``) and starts again at ``SKIP_COOL`` after a step that skipped.
     """
-    changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, left, right, p,
-                                             sk, nv, step, dirty)
+    changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, left, right,
+                                             p, sk, nv, step, dirty, relist)
     if nre < 0:
         return changed, flying, True, cool_len, min(2 * cool_len, SKIP_COOL_MAX)
     if not dirty:

@@ -209,8 +209,8 @@ def _touch(xi, yi, ri, xj, yj, rj):
 
 
 @jit
-def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
-                    width, lo, hi, airv2, outlet=None):
+def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
+                    right, width, lo, hi, airv2, outlet=None):
     """Apply the protocol to every disk until each disk's state is a fixed point.
 
     Parameters
@@ -225,6 +225,10 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         Step at which each pair's contact began (-1 not in contact); the age of a contact.
     wall_t0 : (N, 3) int array
         Start step of the contact with the base, left wall, right wall (-1: not touching).
+    ncon : (N,) int32 array
+        Number of disks each disk touches (the force pass counts them at these positions,
+        with the same overlap test): a disk that touches none, or only its support, skips
+        the searches of (c1) and (e2) and the partner loop of the flight test.
     left, right : (N,) int64 arrays
         Support state, updated in place.
     width : float
@@ -252,13 +256,13 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     contact bookkeeping is needed in the force loop; only the rare searches (c1, e2) walk the
     neighbour list.
     """
-    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
-                        right, width, lo, hi, airv2, None, None, None, None, None, 0.0, False,
-                        False, False, outlet)
+    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
+                        left, right, width, lo, hi, airv2, None, None, None, None, None, 0.0,
+                        False, False, False, outlet)
 
 
 @jit
-def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
+def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                      right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
                      base_y, has_base, has_left, has_right):
     """:func:`update_supports` on the disks ``idx[:nidx]``, and for each the margin by which
@@ -286,17 +290,19 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     :func:`_point_factor`), and the chord test's cross product by less than ``eps K``
     (:func:`_chord_slack`).
 
-    ``mode[i]`` is set to 0 (skip until a budget is used up), 2 (skip; state (-2, -2): only
-    the flight test, from ``touch_any[i]``, runs every step) or 1 (recheck every step: no
+    ``mode[i]`` is set to 0 (skip until a budget is used up; the tests read only the disk's
+    supports), 3 (the same, for tests that read every listed partner: case (c)), 2 (skip;
+    state (-2, -2): only the flight test, from ``touch_any[i]``, runs every step; the tests
+    read every listed partner) or 1 (recheck every step: no
     fixed point in the rounds allowed, a margin below the rounding slack, or an outcome that
     depends on the sign of the velocity: a disk in the air moving up while it touches a disk
     below it or the base).
 
     Returns ``(changed, flying)`` as :func:`update_supports`, over these disks.
     """
-    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left,
-                        right, width, 0, nidx, airv2, idx, ref_pos, budget2, mode, touch_any,
-                        base_y, has_base, has_left, has_right)
+    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
+                        left, right, width, 0, nidx, airv2, idx, ref_pos, budget2, mode,
+                        touch_any, base_y, has_base, has_left, has_right)
 
 
 # skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
@@ -389,8 +395,8 @@ def _gap(xi, yi, ri, xj, yj, rj):
 
 
 @jit
-def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, left, right,
-                 width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any, base_y,
+def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
+                 right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any, base_y,
                  has_base, has_left, has_right, outlet=None):
     """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
     ``idx[lo:hi]``, then with the margins of :func:`recheck_supports` (``idx`` given; the
@@ -407,6 +413,14 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, l
         r0 = right[i]
         lft = l0
         rgt = r0
+        if (idx is None and outlet is None and lft == UNDEFINED and rgt == UNDEFINED
+                and ncon[i] == 0 and wall_t0[i, 0] < 0):
+            # fast path (e) in the air touching no disk nor the base (most disks of a bed in
+            # flight): nothing to find, only the flight test
+            if not flying:
+                flying = (vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2
+                          or not (wall_t0[i, 1] >= 0 or wall_t0[i, 2] >= 0))
+            continue
         xi = pos[i, 0]
         yi = pos[i, 1]
         ri = radius[i]
@@ -441,6 +455,24 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, l
             if idx is None:
                 continue
             fast = True
+        elif (min(lft, rgt) == UNDEFINED and max(lft, rgt) >= 0 and ncon[i] == 1
+              and not on_base and not (t_lw if rgt >= 0 else t_rw)):
+            # fast path (c) with no second contact (the one disk contact must be the
+            # support): the support still touches and is on its side, nothing to find
+            k = U(max(lft, rgt))
+            xk = pos[k, 0]
+            if ((xk > xi) == (rgt >= 0)
+                    and _touch(xi, yi, ri, xk, pos[k, 1], radius[k])):
+                if idx is None:
+                    continue
+                fast = True
+        elif lft == UNDEFINED and rgt == UNDEFINED and not on_base and ncon[i] == 0:
+            # (e) touching no disk, with an outlet: nothing to find, only the flight test
+            if not flying:
+                flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (t_lw or t_rw)
+            if idx is None:
+                continue
+            fast = True
         fixed = fast
         if not fast:
             for _ in range(MAX_ROUNDS):
@@ -472,15 +504,19 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, l
                         if ok:
                             best = WALL
                             best_age = age_lw if k_right else age_rw
-                    for q in range(full_start[i], full_start[i + one]):
+                    # the support touches i: a candidate needs a second disk contact
+                    q1 = full_start[i + one] if ncon[i] > 1 else full_start[i]
+                    for q in range(full_start[i], q1):
+                        # touching: the force pass's contact start at these positions, the
+                        # same overlap test as _touch
+                        if nb_t0[U(full_p[q])] < 0:
+                            continue
                         j = full_j[q]
                         xj = pos[U(j), 0]
                         if j == lft or j == rgt or (xj > xi) == k_right:
                             continue
                         yj = pos[U(j), 1]
                         rj = radius[U(j)]
-                        if not _touch(xi, yi, ri, xj, yj, rj):
-                            continue
                         if k_right:
                             ok = stable_on_disks(xi, yi, ri, xj, yj, rj, xr, yr, rr)
                         else:
@@ -501,12 +537,13 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, l
                     # (e2): the oldest contact with a disk below i, then the lowest index
                     best = UNDEFINED
                     best_age = -1
-                    for q in range(full_start[i], full_start[i + one]):
+                    q1 = full_start[i + one] if ncon[i] > 0 else full_start[i]
+                    for q in range(full_start[i], q1):
+                        if nb_t0[U(full_p[q])] < 0:  # not touching (as in the c1 search)
+                            continue
                         j = full_j[q]
                         uj = U(j)
                         if not (pos[uj, 1] < yi):
-                            continue
-                        if not _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
                             continue
                         age = nb_t0[U(full_p[q])]
                         if best == UNDEFINED or age < best_age or (age == best_age and j < best):
@@ -529,13 +566,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, l
             elif lft == UNDEFINED and rgt == UNDEFINED and not flying:
                 # in flight: fast, or touching nothing at all (at the top of its flight a disk
                 # is slow but still in the air; a disk at rest always touches something)
-                flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw)
-                if flying and not (vel[i, 0] ** 2 + vy * vy > airv2):
-                    for q in range(full_start[i], full_start[i + one]):
-                        uj = U(full_j[q])
-                        if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
-                            flying = False
-                            break
+                flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw
+                                                                  or ncon[i] > 0)
         if idx is not None:
             _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_start,
                      full_j, width, ref_pos, budget2, mode, touch_any, base_y, has_base,
@@ -618,7 +650,7 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
                 m = max(m, 0.5 * _gap(xi, yi, ri, xj, yj, rj))
             eps = min(eps, max(m, ch))
         partners = True
-        newmode = 0
+        newmode = 3
     elif lft == UNDEFINED and rgt == UNDEFINED:  # (e): in the air
         # the walls' and every partner's overlap test must keep its outcome (flight test,
         # e2); a touching partner must stay not below; touching the base or a disk below
