@@ -121,7 +121,7 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
 @jit
 def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
                 inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
-                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v, ncon=None):
+                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v, ncon=None, ev=None):
     """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
     in rows ``lo:hi`` of the half Verlet list (gravity excluded).
 
@@ -147,7 +147,10 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
 
     With ``ncon`` given (one thread only, zeroed by the caller) each touching pair adds one
     to ``ncon`` of both its disks: the disk contacts the support rules read
-    (:func:`granarch.supports.protocol.update_supports`).
+    (:func:`granarch.supports.protocol.update_supports`). With ``ev`` given, ``ev[i] = step``
+    for each disk with a contact (disk or wall) that starts or ends at this step: the
+    disks whose support rules the exact skip must recheck (the other threads' disks may be
+    written too, always with the same value).
     """
     kn = p.kn
     gn = p.gn
@@ -227,6 +230,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                         if wall_t0[i, uw] < 0:
                             wall_t0[i, uw] = step
                             wall_zeta[i, uw] = 0.0
+                            if ev is not None:
+                                ev[i] = step
                         fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, kn, gn, ks,
                                                   gs, mu)
                         wall_zeta[i, uw] = z
@@ -236,6 +241,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                     elif wall_t0[i, uw] >= 0:
                         wall_t0[i, uw] = -1
                         wall_zeta[i, uw] = 0.0
+                        if ev is not None:
+                            ev[i] = step
             force[i, 0] += fxi
             force[i, 1] += fyi
             torque[i] += ti
@@ -268,6 +275,9 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                 if nb_t0[p] < 0:
                     nb_t0[p] = step
                     nb_zeta[p] = 0.0
+                    if ev is not None:
+                        ev[i] = step
+                        ev[j] = step
                 fn, ft, z = contact_force(rs - d, vn, vt, nb_zeta[p], dt_hist, kn, gn, ks, gs, mu)
                 nb_zeta[p] = z
                 fx = fn * nx - ft * ny
@@ -294,6 +304,9 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                 if nb_t0[p] >= 0:
                     nb_t0[p] = -1
                     nb_zeta[p] = 0.0
+                    if ev is not None:
+                        ev[i] = step
+                        ev[j] = step
                 if cross is not None:
                     if j >= uhi:
                         cross[p, 0] = 0.0
@@ -360,16 +373,18 @@ def partition(nb_start, nb_j, nthreads):
 @jit(parallel=True)
 def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force, torque,
                             radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
-                            wall_list, use_list, step, dt_hist, p, wall_y, wall_v):
+                            wall_list, use_list, step, dt_hist, p, wall_y, wall_v, ev):
     """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
     floating-point sums); block ``t`` owns rows ``bounds[t]:bounds[t+1]`` and, when
-    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``."""
+    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``; contact events
+    in ``ev`` as in :func:`force_rows`."""
     nt = bounds.shape[0] - 1
     for t in numba.prange(nt):
         wl0 = wbounds[t] if use_list else -1
         force_rows(bounds[t], bounds[t + 1], True, cross, pos, vel, omega, force, torque,
                     radius, None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
-                    wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, p, wall_y, wall_v)
+                    wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, p, wall_y, wall_v,
+                    None, ev)
     for k in range(cross_p.shape[0]):
         p = U(cross_p[k])
         j = U(nb_j[p])

@@ -61,7 +61,7 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
     rebuild, the sum of them (non-finite if any value is), the number of box-limit
     violations, and (with ``budget2`` given; None compiles a version without) the number of
     disks written to ``viol[lo:]``: those whose squared displacement from ``sref`` reached
-    their skip budget ``budget2`` or whose ``mode`` asks for a test every step (1, 2; see
+    their skip budget ``budget2`` or whose ``mode`` asks for a recheck every step (1; see
     :func:`granarch.supports.protocol.recheck_supports`)."""
     half = 0.5 * dt
     maxd = 0.0
@@ -94,7 +94,7 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
         if budget2 is not None:
             sx = x - sref[i, 0]
             sy = y - sref[i, 1]
-            if sx * sx + sy * sy >= budget2[i] or mode[i] == 1 or mode[i] == 2:
+            if sx * sx + sy * sy >= budget2[i] or mode[i] == 1:
                 viol[U(lo) + U(nv)] = i
                 nv += 1
     return maxd, acc, nout, nv

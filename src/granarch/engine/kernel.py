@@ -130,8 +130,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     Support tracking skips, exactly, the disks whose rules cannot have changed their outcome
     (:mod:`granarch.engine.tracking`): the supports after every step are those of the full
     rules. The skip is off while the walls move (a tap), and starts again from a full check
-    at each call and when a tap ends; a Verlet rebuild rechecks the disks whose tests read
-    every listed partner.
+    at each call and when a tap ends; a contact that starts or ends rechecks its disks.
     """
     n = pos.shape[0]
     dt = p.dt
@@ -161,6 +160,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     db = (n * np.arange(nblk + 1)) // nblk  # equal blocks of disks for the per-disk stages
     out = np.zeros((nblk, 4))
     ncon = np.zeros(n, np.int32)  # disk contacts of each disk, counted by the force pass
+    ev = np.full(n, -1, np.int64)  # last step at which a contact of each disk started or ended
     # the exact skip of the support rules (arrays of length 0 when off)
     skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
     sk = skip_state(n if skip else 0)
@@ -182,7 +182,6 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         if moving or cool > 0:
             dirty = True
         use_skip = skip and not moving and cool == 0
-        relist = False  # the list was rebuilt this step
         if cool > 0:
             cool -= 1
         flag = use_skip and not dirty  # the drift flags the disks to recheck
@@ -224,8 +223,6 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             if nthreads > 1:
                 bounds, cross_p = partition(nb.start, nb.j, nthreads)
                 cross = np.zeros((nb.j.shape[0], 3))
-            # new partners: the margins that read every listed partner are checked again
-            relist = True
             wall_list = wall_candidates(pos, radius, wall_t0, base0, p.width, 1.5 * cur,
                                         p.has_base, p.has_left, p.has_right)
             wbounds = np.searchsorted(wall_list, bounds)
@@ -243,7 +240,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         if nthreads > 1:
             compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force,
                                     torque, radius, nb.start, nb.j, nb.zeta, nb.t0, wall_zeta,
-                                    wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v)
+                                    wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v,
+                                    ev)
             kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
             if p.track:
                 count_contacts(db, nb.full_start, nb.full_p, nb.t0, ncon)
@@ -263,7 +261,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                 force_rows(sb[b], sb[b + 1], False, None, pos, vel, omega, force, torque,
                             radius, inv_mass, inv_inertia, nb.start, nb.j, nb.zeta, nb.t0,
                             wall_zeta, wall_t0, wall_list, wl0, swb[b + 1], step, dt, g, p,
-                            wall_y, wall_v, ncon)
+                            wall_y, wall_v, ncon, ev)
                 if p.track and not use_skip:
                     if p.has_outlet:  # the corners are side supports: see update_supports
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
@@ -278,8 +276,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                     flying = flying or f
         if use_skip:
             changed, flying, dirty, cool, cool_len = tracked_step(
-                pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, nv, step, dirty,
-                relist, cool, cool_len)
+                pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
+                cool, cool_len)
         istate[S_STEP] = step
         done += 1
         if p.track:

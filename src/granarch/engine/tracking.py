@@ -28,7 +28,7 @@ class SkipState(NamedTuple):
     budget2: np.ndarray  #: (N,) squared displacement [d²] each disk may make from ``sref``
     sref: np.ndarray  #: (N, 2) reference positions [d]
     #: (N,) int8: 0 skip, 1 recheck every step, 2 flight test only, 3 skip; 2 and 3: the
-    #: disk's tests read all its listed partners (rechecked when the list is rebuilt)
+    #: disk's tests read its touching partners (cases e and c)
     mode: np.ndarray
     touch_any: np.ndarray  #: (N,) bool: the disk touched something at its last recheck
     viol: np.ndarray  #: (N,) int64: disks flagged by the drift (first ``nv``)
@@ -73,13 +73,13 @@ SKIP_COOL_MAX = 1024
 
 
 @jit
-def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, nv, stamp,
-                      dirty, relist):
+def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, stamp,
+                      dirty):
     """The support rules with the exact skip: rechecks only the disks whose outcome may have
     changed (all when ``dirty``; else the disks ``sk.viol[:nv]`` flagged by the drift whose
-    budget is used up, with all their listed partners, those in mode 1 and, after a rebuild
-    of the list (``relist``), those whose tests read every listed partner, modes 2 and 3),
-    and runs the flight test of the disks in mode 2 (see
+    budget is used up, with the disks whose tests read them, those in mode 1 and those
+    with a contact that started or ended in this step's force pass, ``ev == stamp``), and
+    runs the flight test of the other disks in mode 2 until one flies (see
     :func:`granarch.supports.protocol.recheck_supports`). ``sk.sref``: each disk's reference
     position, moved to the disk when its budget is used up (all its dependents are then
     rechecked) and for all disks when ``dirty``. ``stamp`` (the step) marks the disks already
@@ -135,14 +135,12 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, n
                 mark[i] = stamp
                 rset[m] = i
                 m += 1
-        if relist:
-            # a new list may hold partners the margins of modes 2 and 3 did not see (the
-            # others read only their supports, which touch them and so stay listed)
-            for i in range(n):
-                if mode[i] >= 2 and mark[i] != stamp:
-                    mark[i] = stamp
-                    rset[m] = i
-                    m += 1
+        # the disks with a contact that started or ended in this step's force pass
+        for i in range(n):
+            if ev[i] == stamp and mark[i] != stamp:
+                mark[i] = stamp
+                rset[m] = i
+                m += 1
         if m * SKIP_HEAVY > n:
             c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                    wall_t0, ncon, left, right, width, 0, n, airv2)
@@ -156,9 +154,8 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, n
                                            sref, budget2, mode, touch_any, p.base_y,
                                            p.has_base, p.has_left, p.has_right)
     if not flying and not dirty:
-        # the flight test of the skipped disks in the air (mode 2)
-        for k in range(nv):
-            i = viol[k]
+        # the flight test of the skipped disks in the air (mode 2): one in flight is enough
+        for i in range(n):
             if mode[i] == 2 and mark[i] != stamp:
                 if vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2 or not touch_any[i]:
                     flying = True
@@ -167,8 +164,8 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, n
 
 
 @jit
-def tracked_step(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, nv, step, dirty,
-                 relist, cool, cool_len):
+def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
+                 cool, cool_len):
     """One step of support tracking with the exact skip, and the skip's feedback.
 
     Returns ``(changed, flying, dirty, cool, cool_len)``: after a step with too many
@@ -176,8 +173,8 @@ def tracked_step(pos, vel, radius, nb, wall_t0, ncon, left, right, p, sk, nv, st
     for ``cool`` steps, a period that doubles at each such step in a row (up to
     ``SKIP_COOL_MAX``) and starts again at ``SKIP_COOL`` after a step that skipped.
     """
-    changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, left, right,
-                                             p, sk, nv, step, dirty, relist)
+    changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left,
+                                             right, p, sk, nv, step, dirty)
     if nre < 0:
         return changed, flying, True, cool_len, min(2 * cool_len, SKIP_COOL_MAX)
     if not dirty:

@@ -386,14 +386,6 @@ def _wall_chord_slack(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left, cap, want):
     return _chord_slack(xi, yi, px, py, wall_x, yi, a, 1.0, cap, want)
 
 
-@jit(inline="always")
-def _gap(xi, yi, ri, xj, yj, rj):
-    """``|r_i + r_j - D|`` [d]: how much the distance must change to flip the overlap test."""
-    dx = xi - xj
-    dy = yi - yj
-    return abs(ri + rj - math.sqrt(dx * dx + dy * dy))
-
-
 @jit
 def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                  right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any, base_y,
@@ -578,15 +570,17 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
 @jit(inline="always")
 def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_start, full_j,
              width, ref_pos, budget2, mode, touch_any, base_y, has_base, has_left, has_right):
-    """Margin of disk ``i`` at its new state and the pushes of :func:`recheck_supports`."""
+    """Margin of disk ``i`` at its new state and the pushes of :func:`recheck_supports`.
+
+    Touching or not (disks, base, walls) is not a margin: the force pass flags both disks of
+    a contact that starts or ends (:func:`granarch.engine.forces.force_rows`) and the time
+    loop rechecks them. What is left are sides, heights and chords, of the supports and of
+    the touching partners (cases (c) and (e))."""
     one = ONE
     cap = EPS_CAP * ri
     eps = cap
     newmode = 1
-    partners = False  # the tests read every listed partner (cases c, e)
-    ov_b = ri - (yi - base_y) if has_base else -np.inf
-    ov_lw = ri - xi if has_left else -np.inf
-    ov_rw = ri - (width - xi) if has_right else -np.inf
+    partners = False  # the tests read the touching partners (cases c, e)
     xl = yl = rl = xr = yr = rr = 0.0
     if lft >= 0:
         xl = pos[U(lft), 0]
@@ -598,35 +592,33 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
         rr = radius[U(rgt)]
     if not fixed:
         pass
-    elif lft == WALL and rgt == WALL:  # (a): on the base
-        eps = min(eps, ov_b)
+    elif lft == WALL and rgt == WALL:  # (a): on the base, nothing but the contact
         newmode = 0
-    elif lft >= 0 and rgt >= 0:  # (b1): touching, sides, chord
-        eps = min(eps, 0.5 * _gap(xi, yi, ri, xl, yl, rl), 0.5 * _gap(xi, yi, ri, xr, yr, rr),
-                  0.5 * (xr - xi), 0.5 * (xi - xl),
+    elif lft >= 0 and rgt >= 0:  # (b1): sides, chord
+        eps = min(eps, 0.5 * (xr - xi), 0.5 * (xi - xl),
                   _disks_chord_slack(xi, yi, ri, xl, yl, rl, xr, yr, rr, cap, True))
         newmode = 0
     elif lft >= 0 and rgt == WALL:  # (d1): left disk and right wall
-        eps = min(eps, 0.5 * _gap(xi, yi, ri, xl, yl, rl), ov_rw, 0.5 * (xi - xl),
+        eps = min(eps, 0.5 * (xi - xl),
                   _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap, True))
         newmode = 0
     elif lft == WALL and rgt >= 0:  # (d1) mirrored
-        eps = min(eps, 0.5 * _gap(xi, yi, ri, xr, yr, rr), ov_lw, 0.5 * (xr - xi),
+        eps = min(eps, 0.5 * (xr - xi),
                   _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap, True))
         newmode = 0
     elif (lft == UNDEFINED) != (rgt == UNDEFINED):  # (c): one disk k, (c1) found nothing
         k_right = rgt >= 0
+        # k on its side; a side wall touched on the other side fails the chord
         if k_right:
-            eps = min(eps, 0.5 * _gap(xi, yi, ri, xr, yr, rr), 0.5 * (xr - xi), -ov_b)
-            # the left wall: not touching, or the chord fails
-            if has_left:
-                eps = min(eps, max(-ov_lw, _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True,
-                                                             cap, False)))
+            eps = min(eps, 0.5 * (xr - xi))
+            if has_left and ri - xi > 0.0:
+                eps = min(eps, _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap,
+                                                 False))
         else:
-            eps = min(eps, 0.5 * _gap(xi, yi, ri, xl, yl, rl), 0.5 * (xi - xl), -ov_b)
-            if has_right:
-                eps = min(eps, max(-ov_rw, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width,
-                                                             False, cap, False)))
+            eps = min(eps, 0.5 * (xi - xl))
+            if has_right and ri - (width - xi) > 0.0:
+                eps = min(eps, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap,
+                                                 False))
         for q in range(full_start[i], full_start[i + one]):
             j = full_j[q]
             if j == lft or j == rgt:
@@ -635,8 +627,10 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
             xj = pos[uj, 0]
             yj = pos[uj, 1]
             rj = radius[uj]
-            # a partner is no candidate while on the wrong side, not touching, or failing
-            # the chord: the largest of the margins of what holds now
+            if not _touch(xi, yi, ri, xj, yj, rj):
+                continue
+            # a touching partner is no candidate while on the wrong side or failing the
+            # chord: the larger of the margins of what holds now
             m = 0.0
             if k_right:
                 if xj > xi:
@@ -646,24 +640,19 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
                 if not (xj > xi):
                     m = 0.5 * (xi - xj)
                 ch = _disks_chord_slack(xi, yi, ri, xl, yl, rl, xj, yj, rj, cap, False)
-            if not _touch(xi, yi, ri, xj, yj, rj):
-                m = max(m, 0.5 * _gap(xi, yi, ri, xj, yj, rj))
             eps = min(eps, max(m, ch))
         partners = True
         newmode = 3
     elif lft == UNDEFINED and rgt == UNDEFINED:  # (e): in the air
-        # the walls' and every partner's overlap test must keep its outcome (flight test,
-        # e2); a touching partner must stay not below; touching the base or a disk below
-        # while moving up: the outcome waits on the sign of vy, recheck every step
-        anyt = ov_lw > 0.0 or ov_rw > 0.0
-        eps = min(eps, -ov_b, abs(ov_lw), abs(ov_rw))
+        # a touching partner must stay not below; touching the base or a disk below while
+        # moving up: the outcome waits on the sign of vy, recheck every step
+        anyt = (has_left and ri - xi > 0.0) or (has_right and ri - (width - xi) > 0.0)
         below = on_base
         for q in range(full_start[i], full_start[i + one]):
             uj = U(full_j[q])
             xj = pos[uj, 0]
             yj = pos[uj, 1]
             rj = radius[uj]
-            eps = min(eps, 0.5 * _gap(xi, yi, ri, xj, yj, rj))
             if _touch(xi, yi, ri, xj, yj, rj):
                 anyt = True
                 if yj < yi:
@@ -681,9 +670,10 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
         if partners:
             for q in range(full_start[i], full_start[i + one]):
                 uj = U(full_j[q])
-                dx = pos[uj, 0] - ref_pos[uj, 0]
-                dy = pos[uj, 1] - ref_pos[uj, 1]
-                e2 = max(e2, dx * dx + dy * dy)
+                if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
+                    dx = pos[uj, 0] - ref_pos[uj, 0]
+                    dy = pos[uj, 1] - ref_pos[uj, 1]
+                    e2 = max(e2, dx * dx + dy * dy)
         else:
             if lft >= 0:
                 dx = xl - ref_pos[U(lft), 0]
@@ -708,7 +698,8 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
     if partners:
         for q in range(full_start[i], full_start[i + one]):
             uj = U(full_j[q])
-            budget2[uj] = min(budget2[uj], t2)
+            if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
+                budget2[uj] = min(budget2[uj], t2)
     else:
         if lft >= 0:
             budget2[U(lft)] = min(budget2[U(lft)], t2)
