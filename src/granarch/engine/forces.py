@@ -23,8 +23,8 @@ import numpy as np
 from ..jit import U, jit
 from .contact import contact_force
 
-__all__ = ["compute_forces", "compute_forces_parallel", "count_contacts", "force_rows",
-           "partition", "wall_candidates"]
+__all__ = ["compute_forces", "compute_forces_parallel", "force_rows", "partition",
+           "wall_candidates"]
 
 
 @jit
@@ -145,12 +145,12 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     loop, 0 for the first evaluation of a new state). Updates the pair and wall history
     (shear displacement, contact start step) in place.
 
-    With ``ncon`` given (one thread only, zeroed by the caller) each touching pair adds one
-    to ``ncon`` of both its disks: the disk contacts the support rules read
-    (:func:`granarch.supports.protocol.update_supports`). With ``ev`` given, ``ev[i] = step``
-    for each disk with a contact (disk or wall) that starts or ends at this step: the
-    disks whose support rules the exact skip must recheck (the other threads' disks may be
-    written too, always with the same value).
+    With ``ncon`` given (zeroed by the caller, or here with ``zero``) each touching pair adds
+    one to ``ncon`` of both its disks, of ``i`` only for a partner of another thread: the
+    disk contacts the support rules read (:func:`granarch.supports.protocol.update_supports`).
+    With ``ev`` given, ``ev[i] = step`` for each disk with a contact (disk or wall) that
+    starts or ends at this step: the disks whose support rules the exact skip must recheck
+    (the other threads' disks may be written too, always with the same value).
     """
     kn = p.kn
     gn = p.gn
@@ -172,6 +172,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
             force[i, 0] = 0.0
             force[i, 1] = 0.0
             torque[i] = 0.0
+            if ncon is not None:
+                ncon[i] = 0
     # walls first and in their own loop: inside the pair loop their code slows the pairs
     # (measured), and the fused kick needs each disk's force complete at the end of its row
     if has_base or has_left or has_right:
@@ -287,7 +289,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                 ti -= ri * ft
                 if ncon is not None:
                     ncon[i] += 1
-                    ncon[j] += 1
+                    if cross is None or j < uhi:  # else added after the parallel loop
+                        ncon[j] += 1
                 if cross is None:  # serial: pruned at compile time, no branch in the loop
                     force[j, 0] -= fx
                     force[j, 1] -= fy
@@ -373,36 +376,23 @@ def partition(nb_start, nb_j, nthreads):
 @jit(parallel=True)
 def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force, torque,
                             radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
-                            wall_list, use_list, step, dt_hist, p, wall_y, wall_v, ev):
+                            wall_list, use_list, step, dt_hist, p, wall_y, wall_v, ncon, ev):
     """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
     floating-point sums); block ``t`` owns rows ``bounds[t]:bounds[t+1]`` and, when
-    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``; contact events
-    in ``ev`` as in :func:`force_rows`."""
+    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``; contact counts
+    ``ncon`` and events ``ev`` as in :func:`force_rows`."""
     nt = bounds.shape[0] - 1
     for t in numba.prange(nt):
         wl0 = wbounds[t] if use_list else -1
         force_rows(bounds[t], bounds[t + 1], True, cross, pos, vel, omega, force, torque,
                     radius, None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
                     wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, p, wall_y, wall_v,
-                    None, ev)
+                    ncon, ev)
     for k in range(cross_p.shape[0]):
         p = U(cross_p[k])
         j = U(nb_j[p])
         force[j, 0] -= cross[p, 0]
         force[j, 1] -= cross[p, 1]
         torque[j] -= cross[p, 2]
-
-
-
-@jit(parallel=True)
-def count_contacts(db, full_start, full_p, nb_t0, ncon):
-    """``ncon[i]``: the touching disk partners of each disk (contact start step ``>= 0``),
-    from the symmetric list, each block of disks ``db[t]:db[t+1]`` on its own thread: the
-    count :func:`force_rows` keeps on one thread."""
-    for t in numba.prange(db.shape[0] - 1):
-        for i in range(U(db[t]), U(db[t + 1])):
-            c = 0
-            for q in range(full_start[i], full_start[i + U(1)]):
-                if nb_t0[U(full_p[q])] >= 0:
-                    c += 1
-            ncon[i] = c
+        if nb_t0[p] >= 0:
+            ncon[j] += 1

@@ -24,7 +24,6 @@ from ..supports.protocol import update_supports
 from .forces import (
     compute_forces,
     compute_forces_parallel,
-    count_contacts,
     force_rows,
     partition,
     wall_candidates,
@@ -241,10 +240,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force,
                                     torque, radius, nb.start, nb.j, nb.zeta, nb.t0, wall_zeta,
                                     wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v,
-                                    ev)
+                                    ncon, ev)
             kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
-            if p.track:
-                count_contacts(db, nb.full_start, nb.full_p, nb.t0, ncon)
             if p.track and not use_skip and p.has_outlet:  # the corners: see update_supports
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.t0, wall_t0,

@@ -2,10 +2,12 @@
 (:mod:`granarch.supports.protocol`) on every disk, on threads, or with the exact skip of the
 disks whose outcome cannot have changed.
 
-The skip keeps, per disk, the margin by which the tests of its rules passed (as a squared
-displacement budget from a reference position, ``SkipState.budget2``/``sref``); the drift
-(:func:`granarch.engine.integrate.drift`) flags the disks whose budget is used up, and only
-those and their listed partners are rechecked. The supports after every step are those of
+The skip keeps, per disk, the margin by which the geometric tests of its rules passed (as a
+squared displacement budget from a reference position, ``SkipState.budget2``/``sref``); the
+drift (:func:`granarch.engine.integrate.drift`) flags the disks whose budget is used up, the
+force pass (:func:`granarch.engine.forces.force_rows`) the disks with a contact that started
+or ended, and only those, and the disks whose tests read a disk whose budget is used up,
+are rechecked. The supports after every step are those of
 the full rules (tested bit for bit against :func:`granarch.engine.kernel.exact_every_step`).
 """
 
@@ -112,9 +114,9 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
             dy = pos[i, 1] - sref[i, 1]
             if dx * dx + dy * dy >= budget2[i]:
                 # the disks whose tests read i, and so pushed into i's budget, are i, the
-                # disks i supports and those whose tests read every listed partner (modes
-                # 1-3), all listed partners of i: they are rechecked, so i's budget and
-                # reference start again
+                # disks i supports and those of cases (c) and (e) that touch i (modes 2, 3;
+                # mode 1 is rechecked anyway), all listed partners of i: they are
+                # rechecked, so i's budget and reference start again
                 budget2[i] = np.inf
                 sref[i, 0] = pos[i, 0]
                 sref[i, 1] = pos[i, 1]

@@ -270,33 +270,33 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
 
     The outcome of a disk's rules at its fixed point ``(l, r)`` is that of one application of
     the rule of its case, which reads a few tests on the disk itself, its supports and (cases
-    (c) and (e)) its listed partners: overlaps, sides, heights, chords. Each test keeps its
-    outcome while every disk it reads stays within a distance ``eps`` [d] of where it is now
-    (bounds below); so the state cannot change while those disks stay within ``eps`` of
-    their present positions. With ``e_k = |pos_k - ref_pos_k|`` (``ref_pos``: each disk's
-    reference position, which the time loop moves only while it rechecks every disk whose
-    tests read it) that holds while every disk ``k`` read keeps ``e_k < T = eps - max
-    e_k(now)`` (triangle inequality); ``T**2`` is pushed into ``budget2[k]`` (minimum of the
-    pushes) for each such ``k``, and the time loop rechecks a disk and all its listed partners
-    (which hold every disk whose tests read it) as soon as its ``e_k**2`` reaches
-    ``budget2[k]``. When the disks read have already moved more than ``eps`` from their
-    references, a zero budget is pushed instead (they start again from where they are at the
-    next step).
+    (c) and (e)) its touching partners: contacts (touching or not), sides, heights, chords.
+    Contacts are not margins: the force pass flags the two disks of every contact that
+    starts or ends (disk or wall), and the time loop rechecks them in that step. Each other
+    test keeps its outcome while every disk it reads stays within a distance ``eps`` [d] of
+    where it is now (bounds below); so, while no contact of the disk starts or ends, its
+    state cannot change while those disks stay within ``eps`` of their present positions.
+    With ``e_k = |pos_k - ref_pos_k|`` (``ref_pos``: each disk's reference position, which
+    the time loop moves only while it rechecks every disk whose tests read it) that holds
+    while every disk ``k`` read keeps ``e_k < T = eps - max e_k(now)`` (triangle
+    inequality); ``T**2`` is pushed into ``budget2[k]`` (minimum of the pushes) for each such
+    ``k``, and the time loop rechecks a disk and the disks whose tests read it (those it
+    supports and those in cases (c) and (e) that touch it: all listed partners of it) as
+    soon as its ``e_k**2`` reaches ``budget2[k]``. When the disks read have already moved
+    more than ``eps`` from their references, a zero budget is pushed instead (they start
+    again from where they are at the next step).
 
-    Bounds (each disk moves less than ``eps``): a distance changes by less than ``2 eps`` (an
-    overlap test keeps its outcome while ``|r_i + r_j - D| > 2 eps``), so does a difference of
-    ``x`` or ``y`` (side and height tests), a wall overlap by less than ``eps``; a contact
-    point moves by less than ``a eps`` (``a = 1`` for equal disks and walls, see
-    :func:`_point_factor`), and the chord test's cross product by less than ``eps K``
-    (:func:`_chord_slack`).
+    Bounds (each disk moves less than ``eps``): a difference of ``x`` or ``y`` (side and
+    height tests) changes by less than ``2 eps``; a contact point moves by less than ``a eps``
+    (``a = 1`` for equal disks and walls, see :func:`_point_factor`), and the chord test's
+    cross product by less than ``eps K`` (:func:`_chord_slack`).
 
     ``mode[i]`` is set to 0 (skip until a budget is used up; the tests read only the disk's
-    supports), 3 (the same, for tests that read every listed partner: case (c)), 2 (skip;
+    supports), 3 (the same, for tests that read the touching partners: case (c)), 2 (skip;
     state (-2, -2): only the flight test, from ``touch_any[i]``, runs every step; the tests
-    read every listed partner) or 1 (recheck every step: no
-    fixed point in the rounds allowed, a margin below the rounding slack, or an outcome that
-    depends on the sign of the velocity: a disk in the air moving up while it touches a disk
-    below it or the base).
+    read the touching partners) or 1 (recheck every step: no fixed point in the rounds
+    allowed, a margin below the rounding slack, or an outcome that depends on the sign of
+    the velocity: a disk in the air moving up while it touches a disk below it or the base).
 
     Returns ``(changed, flying)`` as :func:`update_supports`, over these disks.
     """
