@@ -76,9 +76,10 @@ PRESETS: dict[str, ReproducePlan] = {
 STEPS_0, STEPS_G = 70_900.0, 32_300.0
 #: steps per second of one tapping run of the paper's bed while the other core runs another:
 #: measured on the project's 2-core Intel Xeon during ``reproduce --standard`` on
-#: 2026-12-15, two ramps in parallel at 26 100 steps/s each (one process alone on a good day:
-#: 55 000, ``benchmarks/bench_protocol.py``; ensembles keep every core busy, so the
-#: parallel rate is the one that sizes them)
+#: 2026-12-15, two ramps in parallel at 26 100 steps/s each, and 26 200 again after the
+#: tracking's contact events (one process alone on a good day: 55 000,
+#: ``benchmarks/bench_protocol.py``; the two cores slow each other by ~40 % when both are
+#: busy; ensembles keep every core busy, so the parallel rate is the one that sizes them)
 STEPS_PER_SECOND = 26_100.0
 
 
