@@ -21,13 +21,7 @@ import numpy as np
 
 from ..jit import jit
 from ..supports.protocol import update_supports
-from .forces import (
-    compute_forces,
-    compute_forces_parallel,
-    force_rows,
-    partition,
-    wall_candidates,
-)
+from .forces import compute_forces, compute_forces_parallel, force_rows, partition, wall_candidates
 from .integrate import (
     SKIN_K,
     SKIN_MIN,
