@@ -152,9 +152,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     if m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, m,
-                                           airv2,
-                                           sref, budget2, mode, touch_any, p.base_y,
-                                           p.has_base, p.has_left, p.has_right)
+                                           airv2, sref, budget2, mode, touch_any)
     if not flying and not dirty:
         # the flight test of the skipped disks in the air (mode 2): one in flight is enough
         for i in range(n):

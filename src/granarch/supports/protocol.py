@@ -257,14 +257,13 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     neighbour list.
     """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
-                        left, right, width, lo, hi, airv2, None, None, None, None, None, 0.0,
-                        False, False, False, outlet)
+                        left, right, width, lo, hi, airv2, None, None, None, None, None,
+                        outlet)
 
 
 @jit
 def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
-                     right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
-                     base_y, has_base, has_left, has_right):
+                     right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any):
     """:func:`update_supports` on the disks ``idx[:nidx]``, and for each the margin by which
     its new state's tests passed, for the exact skip of the time loop.
 
@@ -302,7 +301,7 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
                         left, right, width, 0, nidx, airv2, idx, ref_pos, budget2, mode,
-                        touch_any, base_y, has_base, has_left, has_right)
+                        touch_any)
 
 
 # skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
@@ -388,8 +387,8 @@ def _wall_chord_slack(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left, cap, want):
 
 @jit
 def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
-                 right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any, base_y,
-                 has_base, has_left, has_right, outlet=None):
+                 right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any,
+                 outlet=None):
     """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
     ``idx[lo:hi]``, then with the margins of :func:`recheck_supports` (``idx`` given; the
     version without is compiled without that code)."""
@@ -561,16 +560,16 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw
                                                                   or ncon[i] > 0)
         if idx is not None:
-            _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_start,
-                     full_j, width, ref_pos, budget2, mode, touch_any, base_y, has_base,
-                     has_left, has_right)
+            _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius,
+                     full_start, full_j, width, ref_pos, budget2, mode, touch_any)
     return changed, flying
 
 
 @jit(inline="always")
-def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_start, full_j,
-             width, ref_pos, budget2, mode, touch_any, base_y, has_base, has_left, has_right):
-    """Margin of disk ``i`` at its new state and the pushes of :func:`recheck_supports`.
+def _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius, full_start,
+             full_j, width, ref_pos, budget2, mode, touch_any):
+    """Margin of disk ``i`` at its new state and the pushes of :func:`recheck_supports`;
+    ``on_base``, ``t_lw``, ``t_rw``: the contacts with the base and the walls the rules read.
 
     Touching or not (disks, base, walls) is not a margin: the force pass flags both disks of
     a contact that starts or ends (:func:`granarch.engine.forces.force_rows`) and the time
@@ -611,12 +610,12 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
         # k on its side; a side wall touched on the other side fails the chord
         if k_right:
             eps = min(eps, 0.5 * (xr - xi))
-            if has_left and ri - xi > 0.0:
+            if t_lw:
                 eps = min(eps, _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap,
                                                  False))
         else:
             eps = min(eps, 0.5 * (xi - xl))
-            if has_right and ri - (width - xi) > 0.0:
+            if t_rw:
                 eps = min(eps, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap,
                                                  False))
         for q in range(full_start[i], full_start[i + one]):
@@ -646,7 +645,7 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, vy, on_base, pos, radius, full_star
     elif lft == UNDEFINED and rgt == UNDEFINED:  # (e): in the air
         # a touching partner must stay not below; touching the base or a disk below while
         # moving up: the outcome waits on the sign of vy, recheck every step
-        anyt = (has_left and ri - xi > 0.0) or (has_right and ri - (width - xi) > 0.0)
+        anyt = t_lw or t_rw
         below = on_base
         for q in range(full_start[i], full_start[i + one]):
             uj = U(full_j[q])
