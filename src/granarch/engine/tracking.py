@@ -36,6 +36,9 @@ class SkipState(NamedTuple):
     viol: np.ndarray  #: (N,) int64: disks flagged by the drift (first ``nv``)
     rset: np.ndarray  #: (N,) int64: disks to recheck this step
     mark: np.ndarray  #: (N,) int64: stamp of the step a disk was put in ``rset``
+    #: (N + 1,) int64: the disks in mode 2 (the flight test's), their number in the last entry
+    air: np.ndarray
+    air_at: np.ndarray  #: (N,) int64: position of each disk in ``air`` (-1: not in mode 2)
 
 
 @jit
@@ -43,7 +46,31 @@ def skip_state(n):
     """Fresh skip arrays for ``n`` disks (``n = 0``: the skip is off)."""
     return SkipState(np.full(n, np.inf), np.empty((n, 2)), np.zeros(n, np.int8),
                      np.zeros(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
+                     np.full(n, -1, np.int64), np.zeros(n + 1, np.int64),
                      np.full(n, -1, np.int64))
+
+
+@jit
+def _update_air(sk, rset, m):
+    """Keep ``sk.air`` the list of the disks in mode 2 after the disks ``rset[:m]`` were
+    rechecked (only a recheck sets a disk's mode)."""
+    air, at, mode = sk.air, sk.air_at, sk.mode
+    n = at.shape[0]
+    na = air[n]
+    for k in range(m):
+        i = rset[k]
+        if mode[i] == 2:
+            if at[i] < 0:
+                at[i] = na
+                air[na] = i
+                na += 1
+        elif at[i] >= 0:  # out: the last disk of the list takes its place
+            last = air[na - 1]
+            air[at[i]] = last
+            at[last] = at[i]
+            at[i] = -1
+            na -= 1
+    air[n] = na
 
 
 @jit(parallel=True)
@@ -137,12 +164,17 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                 mark[i] = stamp
                 rset[m] = i
                 m += 1
-        # the disks with a contact that started or ended in this step's force pass
+        # the disks with a contact that started or ended in this step's force pass (most
+        # steps of a bed at rest have none: a loop that vectorises looks first)
+        hits = 0
         for i in range(n):
-            if ev[i] == stamp and mark[i] != stamp:
-                mark[i] = stamp
-                rset[m] = i
-                m += 1
+            hits += ev[i] == stamp
+        if hits > 0:
+            for i in range(n):
+                if ev[i] == stamp and mark[i] != stamp:
+                    mark[i] = stamp
+                    rset[m] = i
+                    m += 1
         if m * SKIP_HEAVY > n:
             c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                    wall_t0, ncon, left, right, width, 0, n, airv2)
@@ -153,10 +185,13 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, m,
                                            airv2, sref, budget2, mode, touch_any)
+        _update_air(sk, rset, m)
     if not flying and not dirty:
         # the flight test of the skipped disks in the air (mode 2): one in flight is enough
-        for i in range(n):
-            if mode[i] == 2 and mark[i] != stamp:
+        air = sk.air
+        for k in range(air[n]):
+            i = air[k]
+            if mark[i] != stamp:
                 if vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2 or not touch_any[i]:
                     flying = True
                     break

@@ -561,15 +561,18 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                                                                   or ncon[i] > 0)
         if idx is not None:
             _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius,
-                     full_start, full_j, width, ref_pos, budget2, mode, touch_any)
+                     full_start, full_j, full_p, nb_t0, width, ref_pos, budget2, mode,
+                     touch_any)
     return changed, flying
 
 
 @jit(inline="always")
 def _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius, full_start,
-             full_j, width, ref_pos, budget2, mode, touch_any):
+             full_j, full_p, nb_t0, width, ref_pos, budget2, mode, touch_any):
     """Margin of disk ``i`` at its new state and the pushes of :func:`recheck_supports`;
-    ``on_base``, ``t_lw``, ``t_rw``: the contacts with the base and the walls the rules read.
+    ``on_base``, ``t_lw``, ``t_rw``: the contacts with the base and the walls the rules read;
+    a partner touches ``i`` when its pair's contact start ``nb_t0`` is set (the force pass's
+    overlap test at these positions, as in the searches of :func:`_apply_rules`).
 
     Touching or not (disks, base, walls) is not a margin: the force pass flags both disks of
     a contact that starts or ends (:func:`granarch.engine.forces.force_rows`) and the time
@@ -620,14 +623,12 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius, f
                                                  False))
         for q in range(full_start[i], full_start[i + one]):
             j = full_j[q]
-            if j == lft or j == rgt:
+            if j == lft or j == rgt or nb_t0[U(full_p[q])] < 0:
                 continue
             uj = U(j)
             xj = pos[uj, 0]
             yj = pos[uj, 1]
             rj = radius[uj]
-            if not _touch(xi, yi, ri, xj, yj, rj):
-                continue
             # a touching partner is no candidate while on the wrong side or failing the
             # chord: the larger of the margins of what holds now
             m = 0.0
@@ -648,11 +649,8 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius, f
         anyt = t_lw or t_rw
         below = on_base
         for q in range(full_start[i], full_start[i + one]):
-            uj = U(full_j[q])
-            xj = pos[uj, 0]
-            yj = pos[uj, 1]
-            rj = radius[uj]
-            if _touch(xi, yi, ri, xj, yj, rj):
+            if nb_t0[U(full_p[q])] >= 0:
+                yj = pos[U(full_j[q]), 1]
                 anyt = True
                 if yj < yi:
                     below = True
@@ -669,7 +667,7 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius, f
         if partners:
             for q in range(full_start[i], full_start[i + one]):
                 uj = U(full_j[q])
-                if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
+                if nb_t0[U(full_p[q])] >= 0:
                     dx = pos[uj, 0] - ref_pos[uj, 0]
                     dy = pos[uj, 1] - ref_pos[uj, 1]
                     e2 = max(e2, dx * dx + dy * dy)
@@ -696,8 +694,8 @@ def _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius, f
     budget2[i] = min(budget2[i], t2)
     if partners:
         for q in range(full_start[i], full_start[i + one]):
-            uj = U(full_j[q])
-            if _touch(xi, yi, ri, pos[uj, 0], pos[uj, 1], radius[uj]):
+            if nb_t0[U(full_p[q])] >= 0:
+                uj = U(full_j[q])
                 budget2[uj] = min(budget2[uj], t2)
     else:
         if lft >= 0:
