@@ -50,7 +50,10 @@ def skip_state(n):
                      np.full(n, -1, np.int64))
 
 
-@jit
+# the per-step functions below are inlined into the time loop: a call that passes the skip's
+# and the list's arrays counts references to each of them (about 0.4 µs a step at 512 disks,
+# a third of the skip's cost on a bed at rest; measured with benchmarks/bench_ab.py)
+@jit(inline="always")
 def _update_air(sk, rset, m):
     """Keep ``sk.air`` the list of the disks in mode 2 after the disks ``rset[:m]`` were
     rechecked (only a recheck sets a disk's mode)."""
@@ -104,7 +107,7 @@ SKIP_COOL = 256
 SKIP_COOL_MAX = 1024
 
 
-@jit
+@jit(inline="always")
 def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, stamp,
                       dirty):
     """The support rules with the exact skip: rechecks only the disks whose outcome may have
@@ -201,7 +204,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     return changed, flying, m
 
 
-@jit
+@jit(inline="always")
 def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
                  cool, cool_len):
     """One step of support tracking with the exact skip, and the skip's feedback.
