@@ -62,6 +62,26 @@ def test_serial_and_local_cluster_give_identical_runs(tmp_path):
     assert agg["z_mean_err"][1] == pytest.approx(abs(z[0] - z[1]) / 2)  # sem of two values
 
 
+@pytest.mark.slow
+def test_dask_ensemble_counts_the_taps_of_its_archives(tmp_path, capsys):
+    """On Dask, a second bar counts the finished taps read from the archives, up to the
+    planned total; the archives of a missing or unfinished run count what they hold."""
+    from granarch.experiments.ensemble import _taps_done, apply, run_one, tap_watch
+
+    cfg = tiny_config(**ENS)
+    tasks = [(cfg.replace(seed=s), tmp_path / f"run-{i:03d}.h5", i)
+             for i, s in enumerate(child_seeds(cfg.seed, 2))]
+    watch = tap_watch(tasks)
+    assert watch == [(tmp_path / "run-000.h5", 3), (tmp_path / "run-001.h5", 3)]
+    assert _taps_done(watch) == 0  # nothing written yet
+    apply(run_one, tasks, n_workers=2, progress=True, desc="ensemble", watch=watch, poll=0.2)
+    err = capsys.readouterr().err
+    assert "taps" in err and "6/6" in err and "2/2" in err
+    assert _taps_done(watch) == 6
+    with pytest.raises(ValueError, match="poll"):
+        apply(run_one, tasks, serial=True, progress=False, watch=watch, poll=0)
+
+
 def test_aggregate_of_synthetic_tables():
     """Three runs with one tap each at Γ = 0.1 (as ramps): the error is the standard error
     over runs."""

@@ -30,11 +30,11 @@ def test_presets_and_their_cost():
     std = PRESETS["standard"]
     assert std.dgamma == 0.0134 and std.cycles == 1 and std.runs >= 2
     assert std.fixed_runs * std.fixed_taps >= 200 and set(std.fixed_gammas) == {0.71, 4.99}
-    # one cycle of 957 taps per bed dominates: about two hours on each of 2 cores (the
-    # committed run's 2 x 168.6 M ramp steps and 61.4 M fixed-Γ steps at 26 100 steps/s are
-    # 4.2 core-hours), far below the full preset
+    # one cycle of 957 taps per bed dominates: about an hour on each of 2 cores (the
+    # committed run's 2 x 168.6 M ramp steps and 61.4 M fixed-Γ steps at 51 000 steps/s are
+    # 2.2 core-hours; the measured run took 65 min), far below the full preset
     h_std, h_full = estimate_core_hours(std), estimate_core_hours(PRESETS["full"])
-    assert 3.8 < h_std < 4.6 and h_full > 5 * h_std
+    assert 1.9 < h_std < 2.4 and h_full > 5 * h_std
     assert tap_seconds(4.99) > tap_seconds(0.71) > 0
 
 

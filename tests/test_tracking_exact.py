@@ -45,6 +45,27 @@ def test_switch_runs_the_full_rules():
     assert (sim.left != -2).any()  # some disk landed: the rules had work to do
 
 
+def test_air_list_follows_the_modes():
+    """The flight test's list of the disks in mode 2, kept from the rechecked disks only,
+    holds exactly the disks in mode 2 after any sequence of rechecks (entering, leaving,
+    staying, rechecked twice)."""
+    from granarch.engine.tracking import _update_air, skip_state
+
+    rng = np.random.default_rng(3)
+    n = 50
+    sk = skip_state(n)
+    for _ in range(300):
+        m = int(rng.integers(0, 12))
+        rset = rng.integers(0, n, m).astype(np.int64)  # repeats allowed
+        sk.mode[rset] = rng.integers(0, 4, m).astype(np.int8)
+        _update_air(sk, rset, m)
+        na = int(sk.air[n])
+        listed = sk.air[:na]
+        assert sorted(listed.tolist()) == np.flatnonzero(sk.mode == 2).tolist()
+        assert np.array_equal(sk.air_at[listed], np.arange(na))  # positions kept
+        assert (sk.air_at[sk.mode != 2] == -1).all()
+
+
 @pytest.mark.slow
 def test_deposition_and_taps_are_bit_identical():
     """A 100-disk bed falls, lands and settles (compared every 100 steps), then is deposited

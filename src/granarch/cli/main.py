@@ -730,11 +730,12 @@ def add_reproduce(p):
                    "taps), about 10 min on 2 cores; a smoke test that decides few claims")
     g.add_argument("--standard", dest="preset", action="store_const", const="standard",
                    help="the paper's ΔΓ = 0.0134: one up-and-down cycle on each of 2 beds, "
-                   "then 100 taps at Γ = 0.71 and 4.99 from each (about 4 core-hours: "
-                   "about 2 h 10 min on 2 cores, measured: docs/reproduction.md)")
+                   "then 100 taps at Γ = 0.71 and 4.99 from each (about 2 core-hours: "
+                   "67 min on 2 cores, measured end to end; up to twice that on a slow "
+                   "machine: docs/reproduction.md)")
     g.add_argument("--full", dest="preset", action="store_const", const="full",
                    help="the paper's statistics: 2 cycles on 8 beds, 1000 taps at each "
-                   "fixed Γ (about 35 core-hours, printed before it starts: use a cluster)")
+                   "fixed Γ (about 18 core-hours, printed before it starts: use a cluster)")
     g.add_argument("--analyse-only", dest="preset", action="store_const", const="analyse",
                    help="run nothing: recompute the claims, figures and report from the "
                    "archives already in the output folder (of the --standard preset)")

@@ -19,7 +19,7 @@ from ..io import archive as A
 from ..io import silo_archive as S
 from ..io.config import RunConfig
 from .aggregate import aggregate, aggregate_tables
-from .runner import resume, run
+from .runner import gamma_schedule, resume, run
 from .silo import resume_silo, run_silo
 
 __all__ = ["aggregate", "aggregate_tables", "child_seeds", "run_ensemble", "run_one"]
@@ -114,7 +114,28 @@ def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: st
     seeds = child_seeds(cfg.seed, runs)
     tasks = [(cfg.replace(seed=s), outdir / f"run-{i:03d}.h5", i) for i, s in enumerate(seeds)]
     return apply(run_one, tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
-                 progress=progress, desc="ensemble")
+                 progress=progress, desc="ensemble", watch=tap_watch(tasks))
+
+
+def tap_watch(tasks: list[tuple]) -> list[tuple[Path, int]] | None:
+    """``(archive, planned taps)`` of each :func:`run_one` task ``(cfg, path, index)`` of a
+    tapping run (None for silo runs, whose archives count avalanches): what the ``watch``
+    of :func:`apply` reads."""
+    if any(cfg.protocol.kind == "silo" for cfg, *_ in tasks):
+        return None
+    return [(Path(path), len(gamma_schedule(cfg))) for cfg, path, *_ in tasks]
+
+
+def _taps_done(watch: list[tuple[Path, int]]) -> int:
+    """Finished taps in the watched archives (0 for one not written yet, or being
+    replaced at this instant: the next poll counts it)."""
+    done = 0
+    for path, planned in watch:
+        try:
+            done += min(A.n_taps(path), planned)
+        except Exception:  # not created yet, or a start archive of another kind
+            pass
+    return done
 
 
 def _quiet_distributed() -> None:
@@ -126,7 +147,8 @@ def _quiet_distributed() -> None:
 
 def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
           n_workers: int | None = None, serial: bool = False, progress: bool = True,
-          desc: str = "runs") -> list:
+          desc: str = "runs", watch: list[tuple[Path, int]] | None = None,
+          poll: float = 2.0) -> list:
     """``[func(*task) for task in tasks]``, serially or on Dask, in task order.
 
     The one way granarch runs independent computations (the MDAnalysis habit): a
@@ -134,9 +156,17 @@ def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
     ``min(len(tasks), os.cpu_count())``), ``Client(scheduler)`` for an existing cluster,
     or in this process with ``serial=True``. Path arguments are sent as strings. Tasks must be
     deterministic: serial and Dask runs then give identical results.
+
+    With ``progress``, a tqdm bar counts finished tasks; with ``watch`` (``(archive, planned
+    taps)`` of each task, see :func:`tap_watch`) a second bar counts the finished taps of
+    all tasks, read from their archives every ``poll`` seconds [s] (> 0), so that a run of an
+    hour shows its rate and the time left (on Dask; serially each run has its own bar).
     """
     import os
+    import time
 
+    if not (isinstance(poll, (int, float)) and poll > 0):
+        raise ValueError(f"poll must be a number of seconds > 0, got {poll!r}")
     bar = tqdm(total=len(tasks), unit="run", disable=not progress, desc=desc)
     try:
         if serial:
@@ -162,9 +192,24 @@ def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
             futs = {client.submit(func, *[str(a) if isinstance(a, Path) else a for a in task],
                                   pure=False): k for k, task in enumerate(tasks)}
             results: dict[int, object] = {}
-            for fut in as_completed(list(futs)):
-                results[futs[fut]] = fut.result()
-                bar.update(1)
+            if watch is None or not progress:
+                for fut in as_completed(list(futs)):
+                    results[futs[fut]] = fut.result()
+                    bar.update(1)
+                return [results[k] for k in range(len(tasks))]
+            taps = tqdm(total=sum(p for _, p in watch), unit="tap", desc="taps",
+                        initial=_taps_done(watch))
+            try:
+                while len(results) < len(futs):
+                    for fut, k in futs.items():
+                        if k not in results and fut.done():
+                            results[k] = fut.result()  # a task's error is raised here
+                            bar.update(1)
+                    taps.update(_taps_done(watch) - taps.n)
+                    if len(results) < len(futs):
+                        time.sleep(poll)
+            finally:
+                taps.close()
             return [results[k] for k in range(len(tasks))]
         except KeyboardInterrupt:
             # Ctrl-C: stop the workers without their shutdown chatter; every archive keeps

@@ -75,18 +75,18 @@ PRESETS: dict[str, ReproducePlan] = {
 #: 400 fixed-Γ taps; 71 800 steps at Γ = 0.71 and 232 400 at 4.99 on average)
 STEPS_0, STEPS_G = 70_900.0, 32_300.0
 #: steps per second of one tapping run of the paper's bed while the other core runs another:
-#: measured on the project's 2-core Intel Xeon during ``reproduce --standard`` on
-#: 2026-12-15, two ramps in parallel at 26 100 steps/s each, and 26 200 again after the
-#: tracking's contact events (one process alone on a good day: 55 000,
-#: ``benchmarks/bench_protocol.py``; the two cores slow each other by ~40 % when both are
-#: busy; ensembles keep every core busy, so the parallel rate is the one that sizes them)
-STEPS_PER_SECOND = 26_100.0
+#: measured end to end on the project's 2-core Intel Xeon, ``reproduce --standard`` from an
+#: empty folder on 2026-12-15 (10:27-11:34 UTC): 2 x 168.9 M ramp steps and 2 x 30.7 M
+#: fixed-Γ steps in 3915 s, 51 000 steps/s per core. The same machine ran at half that
+#: speed earlier the same day (26 100 steps/s per core in two ramps, projected from 18 min
+#: of a run): the estimate can be short by up to 2x when the machine is slow
+STEPS_PER_SECOND = 51_000.0
 
 
 def tap_seconds(gamma: float, n: int = 512) -> float:
     """Wall seconds of one tap plus settle of an ``n``-disk bed at ``gamma`` [g] on one
     core: ``(STEPS_0 + STEPS_G Γ) / STEPS_PER_SECOND * n / 512``, about
-    ``(1.3 + 0.6 Γ) n / 512`` s."""
+    ``(1.4 + 0.63 Γ) n / 512`` s."""
     return (STEPS_0 + STEPS_G * max(float(gamma), 0.0)) / STEPS_PER_SECOND * n / 512
 
 
@@ -128,7 +128,7 @@ def run_archives(outdir: Path, plan: ReproducePlan, *, scheduler=None, n_workers
     """Run (or resume, or keep) the ramps and the fixed-Γ runs of ``plan`` under
     ``outdir``; returns the ramp archives, the fixed-Γ archives and wall times."""
     from ...io.config import RunConfig
-    from ..ensemble import apply, run_ensemble, run_one
+    from ..ensemble import apply, run_ensemble, run_one, tap_watch
 
     t0 = time.perf_counter()
     base = RunConfig().replace(**{
@@ -154,7 +154,8 @@ def run_archives(outdir: Path, plan: ReproducePlan, *, scheduler=None, n_workers
     # one low-Γ run instead of one of them running both high-Γ runs
     tasks.sort(key=lambda t: -tap_seconds(t[0].protocol.gamma, plan.n))
     fixed_sum = apply(run_one, tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
-                      progress=progress, desc="fixed-Γ runs") if tasks else []
+                      progress=progress, desc="fixed-Γ runs",
+                      watch=tap_watch(tasks)) if tasks else []
     fixed = [Path(r["path"]) for r in fixed_sum]
     return ramps, fixed, {"wall_seconds_ramps": round(t_ramps, 1),
                           "wall_seconds_runs": round(time.perf_counter() - t0, 1)}
