@@ -127,13 +127,13 @@ def tap_watch(tasks: list[tuple]) -> list[tuple[Path, int]] | None:
 
 
 def _taps_done(watch: list[tuple[Path, int]]) -> int:
-    """Finished taps in the watched archives (0 for one not written yet, or being
-    replaced at this instant: the next poll counts it)."""
+    """Finished taps in the watched archives (0 for one not written yet; one whose head is
+    being replaced at this instant is counted at the next poll)."""
     done = 0
     for path, planned in watch:
         try:
             done += min(A.n_taps(path), planned)
-        except Exception:  # not created yet, or a start archive of another kind
+        except (A.ArchiveError, OSError):  # not created yet, or replaced at this instant
             pass
     return done
 
