@@ -252,9 +252,10 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
 
     Notes
     -----
-    "Touching" is tested from the positions with the force loop's own overlap test, so no
-    contact bookkeeping is needed in the force loop; only the rare searches (c1, e2) walk the
-    neighbour list.
+    "Touching" a support is tested from the positions with the force loop's own overlap
+    test (the pair's index is not at hand); the searches (c1, e2), which walk the neighbour
+    list, read the pair's contact start ``nb_t0`` that the force loop has just set with that
+    test at these positions, and ``ncon`` lets a disk with no further contact skip them.
     """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
                         left, right, width, lo, hi, airv2, None, None, None, None, None,
