@@ -561,145 +561,138 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw
                                                                   or ncon[i] > 0)
         if idx is not None:
-            _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius,
-                     full_start, full_j, full_p, nb_t0, width, ref_pos, budget2, mode,
-                     touch_any)
-    return changed, flying
-
-
-@jit(inline="always")
-def _margins(i, lft, rgt, fixed, xi, yi, ri, on_base, t_lw, t_rw, pos, radius, full_start,
-             full_j, full_p, nb_t0, width, ref_pos, budget2, mode, touch_any):
-    """Margin of disk ``i`` at its new state and the pushes of :func:`recheck_supports`;
-    ``on_base``, ``t_lw``, ``t_rw``: the contacts with the base and the walls the rules read;
-    a partner touches ``i`` when its pair's contact start ``nb_t0`` is set (the force pass's
-    overlap test at these positions, as in the searches of :func:`_apply_rules`).
-
-    Touching or not (disks, base, walls) is not a margin: the force pass flags both disks of
-    a contact that starts or ends (:func:`granarch.engine.forces.force_rows`) and the time
-    loop rechecks them. What is left are sides, heights and chords, of the supports and of
-    the touching partners (cases (c) and (e))."""
-    one = ONE
-    cap = EPS_CAP * ri
-    eps = cap
-    newmode = 1
-    partners = False  # the tests read the touching partners (cases c, e)
-    xl = yl = rl = xr = yr = rr = 0.0
-    if lft >= 0:
-        xl = pos[U(lft), 0]
-        yl = pos[U(lft), 1]
-        rl = radius[U(lft)]
-    if rgt >= 0:
-        xr = pos[U(rgt), 0]
-        yr = pos[U(rgt), 1]
-        rr = radius[U(rgt)]
-    if not fixed:
-        pass
-    elif lft == WALL and rgt == WALL:  # (a): on the base, nothing but the contact
-        newmode = 0
-    elif lft >= 0 and rgt >= 0:  # (b1): sides, chord
-        eps = min(eps, 0.5 * (xr - xi), 0.5 * (xi - xl),
-                  _disks_chord_slack(xi, yi, ri, xl, yl, rl, xr, yr, rr, cap, True))
-        newmode = 0
-    elif lft >= 0 and rgt == WALL:  # (d1): left disk and right wall
-        eps = min(eps, 0.5 * (xi - xl),
-                  _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap, True))
-        newmode = 0
-    elif lft == WALL and rgt >= 0:  # (d1) mirrored
-        eps = min(eps, 0.5 * (xr - xi),
-                  _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap, True))
-        newmode = 0
-    elif (lft == UNDEFINED) != (rgt == UNDEFINED):  # (c): one disk k, (c1) found nothing
-        k_right = rgt >= 0
-        # k on its side; a side wall touched on the other side fails the chord
-        if k_right:
-            eps = min(eps, 0.5 * (xr - xi))
-            if t_lw:
-                eps = min(eps, _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap,
-                                                 False))
-        else:
-            eps = min(eps, 0.5 * (xi - xl))
-            if t_rw:
-                eps = min(eps, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap,
-                                                 False))
-        for q in range(full_start[i], full_start[i + one]):
-            j = full_j[q]
-            if j == lft or j == rgt or nb_t0[U(full_p[q])] < 0:
-                continue
-            uj = U(j)
-            xj = pos[uj, 0]
-            yj = pos[uj, 1]
-            rj = radius[uj]
-            # a touching partner is no candidate while on the wrong side or failing the
-            # chord: the larger of the margins of what holds now
-            m = 0.0
-            if k_right:
-                if xj > xi:
-                    m = 0.5 * (xj - xi)
-                ch = _disks_chord_slack(xi, yi, ri, xj, yj, rj, xr, yr, rr, cap, False)
-            else:
-                if not (xj > xi):
-                    m = 0.5 * (xi - xj)
-                ch = _disks_chord_slack(xi, yi, ri, xl, yl, rl, xj, yj, rj, cap, False)
-            eps = min(eps, max(m, ch))
-        partners = True
-        newmode = 3
-    elif lft == UNDEFINED and rgt == UNDEFINED:  # (e): in the air
-        # a touching partner must stay not below; touching the base or a disk below while
-        # moving up: the outcome waits on the sign of vy, recheck every step
-        anyt = t_lw or t_rw
-        below = on_base
-        for q in range(full_start[i], full_start[i + one]):
-            if nb_t0[U(full_p[q])] >= 0:
-                yj = pos[U(full_j[q]), 1]
-                anyt = True
-                if yj < yi:
-                    below = True
-                eps = min(eps, 0.5 * (yj - yi))
-        if not below:
-            touch_any[i] = anyt
-            newmode = 2
-        partners = True
-    # what the disks read have moved since the reference, and the rounding slack
-    dx = pos[i, 0] - ref_pos[i, 0]
-    dy = pos[i, 1] - ref_pos[i, 1]
-    e2 = dx * dx + dy * dy
-    if newmode != 1:
-        if partners:
-            for q in range(full_start[i], full_start[i + one]):
-                uj = U(full_j[q])
-                if nb_t0[U(full_p[q])] >= 0:
-                    dx = pos[uj, 0] - ref_pos[uj, 0]
-                    dy = pos[uj, 1] - ref_pos[uj, 1]
-                    e2 = max(e2, dx * dx + dy * dy)
-        else:
+            # the margin of i at its new state, and its pushes (see recheck_supports).
+            # Touching or not (disks, base, walls) is not a margin: the force pass flags both
+            # disks of a contact that starts or ends and the time loop rechecks them; a
+            # partner touches i when its pair's nb_t0 is set (the force pass's overlap test at
+            # these positions, as in the searches above). What is left are sides, heights and
+            # chords, of the supports and (cases c, e) of the touching partners. Written out
+            # here, not in a helper: a function, inlined or not, that takes arrays counts a
+            # reference to each per call (measured: 160 ns a recheck with the ten arrays of a
+            # helper, 35 ns written out)
+            cap = EPS_CAP * ri
+            eps = cap
+            newmode = 1
+            partners = False  # the tests read the touching partners (cases c, e)
+            xl = yl = rl = xr = yr = rr = 0.0
             if lft >= 0:
-                dx = xl - ref_pos[U(lft), 0]
-                dy = yl - ref_pos[U(lft), 1]
-                e2 = max(e2, dx * dx + dy * dy)
+                xl = pos[U(lft), 0]
+                yl = pos[U(lft), 1]
+                rl = radius[U(lft)]
             if rgt >= 0:
-                dx = xr - ref_pos[U(rgt), 0]
-                dy = yr - ref_pos[U(rgt), 1]
-                e2 = max(e2, dx * dx + dy * dy)
-    t = SAFE * eps - math.sqrt(e2) - SLACK
-    if newmode == 1 or not (t > 0.0):
-        mode[i] = 1
-        if newmode == 1 or not (SAFE * eps > RESET * SLACK):
-            return
-        # a margin, used up by what the disks read had moved before: a zero budget makes
-        # them all start again from where they are next step (and i is rechecked then)
-        t = 0.0
-    else:
-        mode[i] = newmode
-    t2 = t * t
-    budget2[i] = min(budget2[i], t2)
-    if partners:
-        for q in range(full_start[i], full_start[i + one]):
-            if nb_t0[U(full_p[q])] >= 0:
-                uj = U(full_j[q])
-                budget2[uj] = min(budget2[uj], t2)
-    else:
-        if lft >= 0:
-            budget2[U(lft)] = min(budget2[U(lft)], t2)
-        if rgt >= 0:
-            budget2[U(rgt)] = min(budget2[U(rgt)], t2)
+                xr = pos[U(rgt), 0]
+                yr = pos[U(rgt), 1]
+                rr = radius[U(rgt)]
+            if not fixed:
+                pass
+            elif lft == WALL and rgt == WALL:  # (a): on the base, nothing but the contact
+                newmode = 0
+            elif lft >= 0 and rgt >= 0:  # (b1): sides, chord
+                eps = min(eps, 0.5 * (xr - xi), 0.5 * (xi - xl),
+                          _disks_chord_slack(xi, yi, ri, xl, yl, rl, xr, yr, rr, cap, True))
+                newmode = 0
+            elif lft >= 0 and rgt == WALL:  # (d1): left disk and right wall
+                eps = min(eps, 0.5 * (xi - xl),
+                          _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap, True))
+                newmode = 0
+            elif lft == WALL and rgt >= 0:  # (d1) mirrored
+                eps = min(eps, 0.5 * (xr - xi),
+                          _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap, True))
+                newmode = 0
+            elif (lft == UNDEFINED) != (rgt == UNDEFINED):  # (c): one disk k, (c1) found nothing
+                k_right = rgt >= 0
+                # k on its side; a side wall touched on the other side fails the chord
+                if k_right:
+                    eps = min(eps, 0.5 * (xr - xi))
+                    if t_lw:
+                        eps = min(eps, _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap,
+                                                         False))
+                else:
+                    eps = min(eps, 0.5 * (xi - xl))
+                    if t_rw:
+                        eps = min(eps, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap,
+                                                         False))
+                for q in range(full_start[i], full_start[i + one]):
+                    j = full_j[q]
+                    if j == lft or j == rgt or nb_t0[U(full_p[q])] < 0:
+                        continue
+                    uj = U(j)
+                    xj = pos[uj, 0]
+                    yj = pos[uj, 1]
+                    rj = radius[uj]
+                    # a touching partner is no candidate while on the wrong side or failing the
+                    # chord: the larger of the margins of what holds now
+                    m = 0.0
+                    if k_right:
+                        if xj > xi:
+                            m = 0.5 * (xj - xi)
+                        ch = _disks_chord_slack(xi, yi, ri, xj, yj, rj, xr, yr, rr, cap, False)
+                    else:
+                        if not (xj > xi):
+                            m = 0.5 * (xi - xj)
+                        ch = _disks_chord_slack(xi, yi, ri, xl, yl, rl, xj, yj, rj, cap, False)
+                    eps = min(eps, max(m, ch))
+                partners = True
+                newmode = 3
+            elif lft == UNDEFINED and rgt == UNDEFINED:  # (e): in the air
+                # a touching partner must stay not below; touching the base or a disk below while
+                # moving up: the outcome waits on the sign of vy, recheck every step
+                anyt = t_lw or t_rw
+                below = on_base
+                for q in range(full_start[i], full_start[i + one]):
+                    if nb_t0[U(full_p[q])] >= 0:
+                        yj = pos[U(full_j[q]), 1]
+                        anyt = True
+                        if yj < yi:
+                            below = True
+                        eps = min(eps, 0.5 * (yj - yi))
+                if not below:
+                    touch_any[i] = anyt
+                    newmode = 2
+                partners = True
+            # what the disks read have moved since the reference, and the rounding slack
+            dx = pos[i, 0] - ref_pos[i, 0]
+            dy = pos[i, 1] - ref_pos[i, 1]
+            e2 = dx * dx + dy * dy
+            if newmode != 1:
+                if partners:
+                    for q in range(full_start[i], full_start[i + one]):
+                        uj = U(full_j[q])
+                        if nb_t0[U(full_p[q])] >= 0:
+                            dx = pos[uj, 0] - ref_pos[uj, 0]
+                            dy = pos[uj, 1] - ref_pos[uj, 1]
+                            e2 = max(e2, dx * dx + dy * dy)
+                else:
+                    if lft >= 0:
+                        dx = xl - ref_pos[U(lft), 0]
+                        dy = yl - ref_pos[U(lft), 1]
+                        e2 = max(e2, dx * dx + dy * dy)
+                    if rgt >= 0:
+                        dx = xr - ref_pos[U(rgt), 0]
+                        dy = yr - ref_pos[U(rgt), 1]
+                        e2 = max(e2, dx * dx + dy * dy)
+            t = SAFE * eps - math.sqrt(e2) - SLACK
+            push = True
+            if newmode == 1 or not (t > 0.0):
+                mode[i] = 1
+                # a margin used up by what the disks read had moved before: a zero budget makes
+                # them all start again from where they are next step (and i is rechecked then);
+                # no margin at all: nothing to push
+                push = newmode != 1 and SAFE * eps > RESET * SLACK
+                t = 0.0
+            else:
+                mode[i] = newmode
+            if push:
+                t2 = t * t
+                budget2[i] = min(budget2[i], t2)
+                if partners:
+                    for q in range(full_start[i], full_start[i + one]):
+                        if nb_t0[U(full_p[q])] >= 0:
+                            uj = U(full_j[q])
+                            budget2[uj] = min(budget2[uj], t2)
+                else:
+                    if lft >= 0:
+                        budget2[U(lft)] = min(budget2[U(lft)], t2)
+                    if rgt >= 0:
+                        budget2[U(rgt)] = min(budget2[U(rgt)], t2)
+    return changed, flying
