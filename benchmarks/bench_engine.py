@@ -43,6 +43,12 @@ from granarch.engine import kernel
 from granarch.engine.simulation import Simulation
 
 CACHE = Path(__file__).parent / ".cache"
+DEPOSITION_STEPS = 272_015  # the paper's deposition of seed 1
+# steps per timed run of a settled bed: at least MIN_STEPS, and 5e6 particle-steps. One run
+# is one call of the time loop, which starts the exact skip from a full check of every disk
+# (a few steps' worth at 131072 disks); the protocol calls it in chunks of 20 000-50 000
+# steps
+MIN_STEPS = 1000
 
 
 def settled(n: int = 512, seed: int = 1) -> Simulation:
@@ -235,19 +241,19 @@ def main(argv=None) -> int:
     ga.deposit(32, 5.0, seed=0, height=20)
     with kernel.exact_every_step():
         ga.deposit(32, 5.0, seed=0, height=20)
-    walls = []
-    for every in (False, True):
-        best = np.inf
-        for _ in range(rep):
-            with kernel.exact_every_step() if every else contextlib.nullcontext():
-                t = time.perf_counter()
-                dep = ga.deposit(512, 13.91, seed=1)
-                best = min(best, time.perf_counter() - t)
-        walls.append(best)
-    wall, wall_e = walls
-    nsteps = dep.last_settle.steps
-    wall0 = np.inf
+    # tracked, every step and untracked in turn, so that the three bests come from the same
+    # minutes (the machine's speed drifts from one minute to the next)
+    wall = wall_e = wall0 = np.inf
+    nsteps = DEPOSITION_STEPS
     for _ in range(rep):
+        t = time.perf_counter()
+        dep = ga.deposit(512, 13.91, seed=1)
+        wall = min(wall, time.perf_counter() - t)
+        nsteps = dep.last_settle.steps
+        with kernel.exact_every_step():
+            t = time.perf_counter()
+            ga.deposit(512, 13.91, seed=1)
+            wall_e = min(wall_e, time.perf_counter() - t)
         free = ga.random_initial(512, 13.91, 100.0, seed=1)
         free.track_supports = False
         t = time.perf_counter()
@@ -262,7 +268,7 @@ def main(argv=None) -> int:
         sim = base if k == 1 else tiled(base, k)
         if (n0, k) == sizes[-1] and sim.n >= 8192:
             threads_check = sim
-        steps = max(200, int(4e7 / sim.n / 8))
+        steps = max(MIN_STEPS, int(4e7 / sim.n / 8))
         r0 = rate(sim, steps, track=False, repeat=rep)
         r1 = rate(sim, steps, track=True, repeat=rep)
         re = rate(sim, steps, track=True, every_step=True, repeat=rep)
@@ -272,7 +278,7 @@ def main(argv=None) -> int:
         print(f"{'settled ' + str(sim.n):>24} {r0:10.3g} {r1:10.3g} {r0 / r1 - 1:6.0%} "
               f"{re:10.3g} {r0 / re - 1:6.0%} {lstr}", flush=True)
     if threads_check is not None:
-        steps = max(200, int(4e7 / threads_check.n / 8))
+        steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
         r1 = rate(threads_check, steps, track=False, repeat=rep)
         r2 = rate(threads_check, steps, track=False, threads=2, repeat=rep)
         r2t = rate(threads_check, steps, track=True, threads=2, repeat=rep)
