@@ -117,21 +117,56 @@ def tiled(base: Simulation, k: int) -> Simulation:
     return sim
 
 
-def rate(sim: Simulation, steps: int, track: bool, threads: int = 1, every_step: bool = False,
-         repeat: int = 1) -> float:
-    """Particle-steps per second of ``steps`` steps (best of ``repeat`` runs, each from the
-    same state); ``every_step``: the full support rules on every disk every step."""
-    best = 0.0
+def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]:
+    """Particle-steps per second of ``steps`` steps (one call of the time loop) for each
+    variant ``(track, threads, every_step)``, the best of ``repeat`` runs from the same
+    state; each round runs every variant in turn, so that all the bests come from the same
+    minutes (the machine's speed drifts by tens of per cent from one minute to the next).
+    ``every_step``: the full support rules on every disk every step."""
+    best = [0.0] * len(variants)
     for _ in range(repeat):
-        s = sim.copy()
-        s.track_supports = track
-        s.threads = threads
-        with kernel.exact_every_step() if every_step else contextlib.nullcontext():
-            s.run(200)  # compile / warm up
-            t = time.perf_counter()
-            s.run(steps)
-            best = max(best, sim.n * steps / (time.perf_counter() - t))
+        for k, (track, threads, every_step) in enumerate(variants):
+            s = sim.copy()
+            s.track_supports = track
+            s.threads = threads
+            with kernel.exact_every_step() if every_step else contextlib.nullcontext():
+                s.run(200)  # compile / warm up
+                t = time.perf_counter()
+                s.run(steps)
+                best[k] = max(best[k], sim.n * steps / (time.perf_counter() - t))
     return best
+
+
+def chunk_times(run) -> np.ndarray:
+    """Wall seconds of each chunk of ``run(progress)``, which calls ``progress`` after each."""
+    marks = [time.perf_counter()]
+    run(lambda _done: marks.append(time.perf_counter()))
+    return np.diff(marks)
+
+
+def deposition_walls(repeat: int) -> tuple[int, float, float, float]:
+    """Steps of the paper's deposition (512 disks, seed 1) and its wall seconds with
+    tracking, with the full rules every step and untracked (the same initial state run for
+    the same steps). The run is deterministic, so each chunk of 20 000 steps is the same
+    work in every repeat: the wall time is the sum over the chunks of their fastest repeat,
+    the three variants in turn in each repeat."""
+    times: list[list[np.ndarray]] = [[], [], []]
+    nsteps = DEPOSITION_STEPS
+    for _ in range(repeat):
+        for k in range(3):
+            sim = ga.random_initial(512, 13.91, 100.0, seed=1)
+            if k == 2:
+                sim.track_supports = False
+                times[k].append(chunk_times(lambda cb, s=sim, m=nsteps: s.run(
+                    m, chunk=20_000, progress=cb)))
+                continue
+            report = []
+            with kernel.exact_every_step() if k == 1 else contextlib.nullcontext():
+                times[k].append(chunk_times(lambda cb, s=sim, out=report: out.append(
+                    s.settle(500.0, chunk=20_000, progress=cb))))
+            nsteps = report[0].steps
+    walls = [float(np.min(np.stack(t), axis=0).sum()) for t in times]
+    return nsteps, walls[0], walls[1], walls[2]
 
 
 def lammps_wall(sim: Simulation, warm: str, timed: str, threads: int = 1,
@@ -241,24 +276,10 @@ def main(argv=None) -> int:
     ga.deposit(32, 5.0, seed=0, height=20)
     with kernel.exact_every_step():
         ga.deposit(32, 5.0, seed=0, height=20)
-    # tracked, every step and untracked in turn, so that the three bests come from the same
-    # minutes (the machine's speed drifts from one minute to the next)
-    wall = wall_e = wall0 = np.inf
-    nsteps = DEPOSITION_STEPS
-    for _ in range(rep):
-        t = time.perf_counter()
-        dep = ga.deposit(512, 13.91, seed=1)
-        wall = min(wall, time.perf_counter() - t)
-        nsteps = dep.last_settle.steps
-        with kernel.exact_every_step():
-            t = time.perf_counter()
-            ga.deposit(512, 13.91, seed=1)
-            wall_e = min(wall_e, time.perf_counter() - t)
-        free = ga.random_initial(512, 13.91, 100.0, seed=1)
-        free.track_supports = False
-        t = time.perf_counter()
-        free.run(nsteps)
-        wall0 = min(wall0, time.perf_counter() - t)
+    warm = ga.random_initial(32, 5.0, 20.0, seed=0)
+    warm.track_supports = False
+    warm.run(1000)
+    nsteps, wall, wall_e, wall0 = deposition_walls(rep)
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
           f"{wall / wall0 - 1:6.0%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.0%}"
           f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s)", flush=True)
@@ -269,9 +290,8 @@ def main(argv=None) -> int:
         if (n0, k) == sizes[-1] and sim.n >= 8192:
             threads_check = sim
         steps = max(MIN_STEPS, int(4e7 / sim.n / 8))
-        r0 = rate(sim, steps, track=False, repeat=rep)
-        r1 = rate(sim, steps, track=True, repeat=rep)
-        re = rate(sim, steps, track=True, every_step=True, repeat=rep)
+        r0, r1, re = rates(sim, steps, [(False, 1, False), (True, 1, False), (True, 1, True)],
+                           rep)
         lr = None if args.no_lammps else lammps_rate(sim, steps)
         lstr = (f"{lr:9.3g} {r0 / lr:6.2f} {r1 / lr:7.2f}" if lr
                 else f"{'n/a':>9} {'':>6} {'':>7}")
@@ -279,10 +299,9 @@ def main(argv=None) -> int:
               f"{re:10.3g} {r0 / re - 1:6.0%} {lstr}", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
-        r1 = rate(threads_check, steps, track=False, repeat=rep)
-        r2 = rate(threads_check, steps, track=False, threads=2, repeat=rep)
-        r2t = rate(threads_check, steps, track=True, threads=2, repeat=rep)
-        r1t = rate(threads_check, steps, track=True, repeat=rep)
+        r1, r2, r1t, r2t = rates(threads_check, steps, [(False, 1, False), (False, 2, False),
+                                                        (True, 1, False), (True, 2, False)],
+                                 rep)
         print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {r2:10.3g} "
               f"{r2t:10.3g} {r2 / r2t - 1:6.0%}  speed-up {r2 / r1:.2f}x "
               f"(tracking {r2t / r1t:.2f}x)")

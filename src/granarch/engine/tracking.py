@@ -97,12 +97,14 @@ def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_
 
 # the exact skip gives way to the full rules for SKIP_COOL steps (doubled at each such step
 # in a row, up to SKIP_COOL_MAX) when more than a 1 / SKIP_HEAVY of the disks would be
-# rechecked (a bed in motion: a recheck with margins, ~220-300 ns, costs about 15 plain
-# ones, measured at 512 and 131072 disks; and a restart after the plain rules rechecks
-# every disk, so the plain rules run long enough to pay for it). 32 and 256 against 16 and
-# 64: 6 % less tracked time in the paper's deposition and in a tap at 4.99, the same at rest
-# (benchmarks/bench_ab.py, twice)
-SKIP_HEAVY = 32
+# rechecked (a bed in motion: a recheck with margins costs about 4 plain applications of
+# the rules, 33 against 8.6 ns a disk at 8192 disks; and a restart after the plain rules
+# rechecks every disk, so the plain rules run long enough to pay for it). 1/8 since the
+# rechecks cost 33 ns instead of 160: the paper's deposition costs 19.5 % and 18.4 % with
+# 1/8, 27.0 % and 19.4 % with 1/32, 19.9 % with 1/16 (benchmarks/bench_engine.py's
+# chunk-by-chunk best of 3, alternating; the noise is a few points). 256 steps against 64:
+# 6 % less tracked time in the deposition and in a tap at 4.99 (benchmarks/bench_ab.py)
+SKIP_HEAVY = 8
 SKIP_COOL = 256
 SKIP_COOL_MAX = 1024
 
