@@ -10,6 +10,12 @@ the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
 ``fix nve/sphere disc``, damping scaled by the effective mass as LAMMPS requires: 600/400
 disk-disk, 300/200 walls; walls by ``fix wall/gran``) and prints the ratio side by side.
 
+Every number is the best of ``--repeat`` rounds, and in each round all the variants of a
+bed run in turn (untracked, tracked, every step; one and two threads), so that the ratios
+come from the same minutes: the machine's speed drifts by tens of per cent from one minute
+to the next. The deposition (deterministic, the same work in every round) is timed chunk by
+chunk, the protocol's chunks of 20 000 steps, each at its fastest round.
+
 Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
 disks whose outcome cannot have changed) and with the debug switch
 :func:`granarch.engine.kernel.exact_every_step` (every rule on every disk every step), the
