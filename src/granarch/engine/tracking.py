@@ -100,9 +100,10 @@ def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_
 # rechecked (a bed in motion: a recheck with margins costs about 4 plain applications of
 # the rules, 33 against 8.6 ns a disk at 8192 disks; and a restart after the plain rules
 # rechecks every disk, so the plain rules run long enough to pay for it). 1/8 since the
-# rechecks cost 33 ns instead of 160: the paper's deposition costs 19.5 % and 18.4 % with
-# 1/8, 27.0 % and 19.4 % with 1/32, 19.9 % with 1/16 (benchmarks/bench_engine.py's
-# chunk-by-chunk best of 3, alternating; the noise is a few points). 256 steps against 64:
+# rechecks cost 33 ns instead of 160: the paper's deposition cost 19.5 % and 18.4 % with
+# 1/8, 27.0 % and 19.4 % with 1/32, 19.9 % with 1/16 (timed chunk by chunk as
+# benchmarks/bench_engine.py does, best of 3, tracked and untracked in turn), and 27 % and
+# 21 % in two bench_engine.py runs with 1/8: differences within the noise. 256 against 64:
 # 6 % less tracked time in the deposition and in a tap at 4.99 (benchmarks/bench_ab.py)
 SKIP_HEAVY = 8
 SKIP_COOL = 256

@@ -583,7 +583,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 xr = pos[U(rgt), 0]
                 yr = pos[U(rgt), 1]
                 rr = radius[U(rgt)]
-            if not fixed:
+            if not fixed:  # no fixed point in the rounds allowed: mode 1, recheck every step
                 pass
             elif lft == WALL and rgt == WALL:  # (a): on the base, nothing but the contact
                 newmode = 0
