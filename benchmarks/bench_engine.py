@@ -49,7 +49,6 @@ from granarch.engine import kernel
 from granarch.engine.simulation import Simulation
 
 CACHE = Path(__file__).parent / ".cache"
-DEPOSITION_STEPS = 272_015  # the paper's deposition of seed 1
 # steps per timed run of a settled bed: at least MIN_STEPS, and 5e6 particle-steps. One run
 # is one call of the time loop, which starts the exact skip from a full check of every disk
 # (a few steps' worth at 131072 disks); the protocol calls it in chunks of 20 000-50 000
@@ -157,7 +156,7 @@ def deposition_walls(repeat: int) -> tuple[int, float, float, float]:
     work in every repeat: the wall time is the sum over the chunks of their fastest repeat,
     the three variants in turn in each repeat."""
     times: list[list[np.ndarray]] = [[], [], []]
-    nsteps = DEPOSITION_STEPS
+    nsteps = 0  # set in each round by its tracked run, which comes first
     for _ in range(repeat):
         for k in range(3):
             sim = ga.random_initial(512, 13.91, 100.0, seed=1)

@@ -50,9 +50,10 @@ def skip_state(n):
                      np.full(n, -1, np.int64))
 
 
-# the per-step functions below are inlined into the time loop: a call that passes the skip's
-# and the list's arrays counts references to each of them (about 0.4 µs a step at 512 disks,
-# a third of the skip's cost on a bed at rest; measured with benchmarks/bench_ab.py)
+# the per-step functions below are inlined into the time loop: 12.89 against 13.33 µs a
+# step at 512 disks at rest (benchmarks/bench_ab.py). A function with branches that takes
+# arrays counts a reference to each per call, inlined or not (see the margins in
+# granarch.supports.protocol._apply_rules); no such call runs once per disk here
 @jit(inline="always")
 def _update_air(sk, rset, m):
     """Keep ``sk.air`` the list of the disks in mode 2 after the disks ``rset[:m]`` were
