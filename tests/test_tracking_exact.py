@@ -115,3 +115,43 @@ def test_polydisperse_bed_and_two_threads_are_bit_identical():
     assert ra.steps == rb.steps
     _same(a, b, "after settle")
     assert (a.left != -2).sum() > 60
+
+
+def test_margins_worked_out_by_hand():
+    """The margins of three hand-built cases (radius 0.5 d, box 10 d wide, every disk at its
+    reference position): a disk in flight that touches nothing and a disk on the base have no
+    geometric test, so no margin (an infinite budget: the drift never flags them, a contact
+    that starts or ends does); a disk in the air that touches a disk 0.99 d above it keeps
+    its state while that disk stays above it: the height difference may shrink by less than
+    2 eps, eps = 0.99 / 2, and both disks get the budget (0.999 eps - 1e-9)²."""
+    from granarch.supports.protocol import recheck_supports
+
+    pos = np.array([[2.0, 5.0], [5.0, 0.49], [8.0, 3.0], [8.0, 3.99]])
+    vel = np.array([[0.0, -1.0], [0.0, 0.0], [0.0, -1.0], [0.0, -1.0]])
+    radius = np.full(4, 0.5)
+    # symmetric list: 2 and 3 list each other (half-list pair 0, touching since step 0)
+    full_start = np.array([0, 0, 0, 1, 2])
+    full_j = np.array([3, 2])
+    full_p = np.array([0, 0])
+    nb_t0 = np.array([0])
+    wall_t0 = np.full((4, 3), -1)
+    wall_t0[1, 0] = 0  # disk 1 touches the base
+    ncon = np.array([0, 0, 1, 1], np.int32)
+    left = np.array([-2, -1, -2, -2])
+    right = np.array([-2, -1, -2, -2])
+    idx = np.array([0, 1, 2])
+    budget2 = np.full(4, np.inf)
+    mode = np.zeros(4, np.int8)
+    touch_any = np.zeros(4, np.bool_)
+    changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                       wall_t0, ncon, left, right, 10.0, idx, 3, 0.01,
+                                       pos.copy(), budget2, mode, touch_any)
+    assert changed == 0  # every state is already its rule's outcome
+    assert flying  # disk 0 touches nothing
+    assert list(left) == [-2, -1, -2, -2] and list(right) == [-2, -1, -2, -2]
+    assert list(mode[:3]) == [2, 0, 2]  # flight test only; skip; flight test only
+    assert budget2[0] == np.inf and budget2[1] == np.inf
+    assert not touch_any[0] and touch_any[2]
+    t = 0.999 * 0.5 * 0.99 - 1e-9
+    assert budget2[2] == pytest.approx(t * t, rel=1e-12)
+    assert budget2[3] == budget2[2]  # pushed into the partner the test reads

@@ -148,9 +148,10 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     With ``ncon`` given (zeroed by the caller, or here with ``zero``) each touching pair adds
     one to ``ncon`` of both its disks, of ``i`` only for a partner of another thread: the
     disk contacts the support rules read (:func:`granarch.supports.protocol.update_supports`).
-    With ``ev`` given, ``ev[i] = step`` for each disk with a contact (disk or wall) that
-    starts or ends at this step: the disks whose support rules the exact skip must recheck
-    (the other threads' disks may be written too, always with the same value).
+    With ``ev`` given ((N + 1,) int), ``ev[i] = step`` for each disk with a contact (disk or
+    wall) that starts or ends at this step, the disks whose support rules the exact skip
+    must recheck, and ``ev[N] = step`` if there is any (the skip looks for them only then;
+    the other threads' disks and ``ev[N]`` may be written too, always with the same value).
     """
     kn = p.kn
     gn = p.gn
@@ -167,6 +168,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     one = U(1)
     ulo = U(lo)
     uhi = U(hi)
+    nd = U(pos.shape[0])  # ev[nd]: some contact started or ended
     if zero:
         for i in range(ulo, uhi):
             force[i, 0] = 0.0
@@ -234,6 +236,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                             wall_zeta[i, uw] = 0.0
                             if ev is not None:
                                 ev[i] = step
+                                ev[nd] = step
                         fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, kn, gn, ks,
                                                   gs, mu)
                         wall_zeta[i, uw] = z
@@ -245,6 +248,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                         wall_zeta[i, uw] = 0.0
                         if ev is not None:
                             ev[i] = step
+                            ev[nd] = step
             force[i, 0] += fxi
             force[i, 1] += fyi
             torque[i] += ti
@@ -280,6 +284,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                     if ev is not None:
                         ev[i] = step
                         ev[j] = step
+                        ev[nd] = step
                 fn, ft, z = contact_force(rs - d, vn, vt, nb_zeta[p], dt_hist, kn, gn, ks, gs, mu)
                 nb_zeta[p] = z
                 fx = fn * nx - ft * ny
@@ -310,6 +315,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                     if ev is not None:
                         ev[i] = step
                         ev[j] = step
+                        ev[nd] = step
                 if cross is not None:
                     if j >= uhi:
                         cross[p, 0] = 0.0

@@ -153,7 +153,8 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     db = (n * np.arange(nblk + 1)) // nblk  # equal blocks of disks for the per-disk stages
     out = np.zeros((nblk, 4))
     ncon = np.zeros(n, np.int32)  # disk contacts of each disk, counted by the force pass
-    ev = np.full(n, -1, np.int64)  # last step at which a contact of each disk started or ended
+    # last step at which a contact of each disk started or ended, and (ev[n]) of any disk
+    ev = np.full(n + 1, -1, np.int64)
     # the exact skip of the support rules (arrays of length 0 when off)
     skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
     sk = skip_state(n if skip else 0)

@@ -117,8 +117,9 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     """The support rules with the exact skip: rechecks only the disks whose outcome may have
     changed (all when ``dirty``; else the disks ``sk.viol[:nv]`` flagged by the drift whose
     budget is used up, with the disks whose tests read them, those in mode 1 and those
-    with a contact that started or ended in this step's force pass, ``ev == stamp``), and
-    runs the flight test of the other disks in mode 2 until one flies (see
+    with a contact that started or ended in this step's force pass, ``ev[:n] == stamp``,
+    looked for when ``ev[n] == stamp``), and runs the flight test of the other disks in
+    mode 2 until one flies (see
     :func:`granarch.supports.protocol.recheck_supports`). ``sk.sref``: each disk's reference
     position, moved to the disk when its budget is used up (all its dependents are then
     rechecked) and for all disks when ``dirty``. ``stamp`` (the step) marks the disks already
@@ -174,12 +175,9 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                 mark[i] = stamp
                 rset[m] = i
                 m += 1
-        # the disks with a contact that started or ended in this step's force pass (most
-        # steps of a bed at rest have none: a loop that vectorises looks first)
-        hits = 0
-        for i in range(n):
-            hits += ev[i] == stamp
-        if hits > 0:
+        # the disks with a contact that started or ended in this step's force pass, if any
+        # (ev[n]; most steps of a bed at rest have none)
+        if ev[n] == stamp:
             for i in range(n):
                 if ev[i] == stamp and mark[i] != stamp:
                     mark[i] = stamp

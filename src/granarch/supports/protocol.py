@@ -585,7 +585,10 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 rr = radius[U(rgt)]
             if not fixed:  # no fixed point in the rounds allowed: mode 1, recheck every step
                 pass
-            elif lft == WALL and rgt == WALL:  # (a): on the base, nothing but the contact
+            elif lft == WALL and rgt == WALL:
+                # (a): on the base, no test but the contact: no margin at all (no cap: the
+                # cap bounds the contact points of chords)
+                eps = np.inf
                 newmode = 0
             elif lft >= 0 and rgt >= 0:  # (b1): sides, chord
                 eps = min(eps, 0.5 * (xr - xi), 0.5 * (xi - xl),
@@ -636,7 +639,10 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 newmode = 3
             elif lft == UNDEFINED and rgt == UNDEFINED:  # (e): in the air
                 # a touching partner must stay not below; touching the base or a disk below while
-                # moving up: the outcome waits on the sign of vy, recheck every step
+                # moving up: the outcome waits on the sign of vy, recheck every step. No chord:
+                # a disk that touches no disk has no margin at all (in flight it is never
+                # rechecked; a contact that starts flags it)
+                eps = np.inf
                 anyt = t_lw or t_rw
                 below = on_base
                 for q in range(full_start[i], full_start[i + one]):
