@@ -307,7 +307,8 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
 
 # skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
 # positions and of the tests is below 1e-12 d for coordinates up to 1e4 d); the margin of a
-# disk is at most EPS_CAP r_i, which keeps the contact points' bound linear
+# disk with a chord or a side test (cases b, c, d) is at most EPS_CAP r_i, which keeps the
+# contact points' bound linear
 SLACK = 1e-9
 EPS_CAP = 0.05
 SAFE = 0.999
