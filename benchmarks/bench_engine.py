@@ -286,7 +286,7 @@ def main(argv=None) -> int:
     warm.run(1000)
     nsteps, wall, wall_e, wall0 = deposition_walls(rep)
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
-          f"{wall / wall0 - 1:6.0%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.0%}"
+          f"{wall / wall0 - 1:6.1%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.1%}"
           f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s)", flush=True)
     threads_check = None
     for n0, k in sizes:
@@ -300,15 +300,15 @@ def main(argv=None) -> int:
         lr = None if args.no_lammps else lammps_rate(sim, steps)
         lstr = (f"{lr:9.3g} {r0 / lr:6.2f} {r1 / lr:7.2f}" if lr
                 else f"{'n/a':>9} {'':>6} {'':>7}")
-        print(f"{'settled ' + str(sim.n):>24} {r0:10.3g} {r1:10.3g} {r0 / r1 - 1:6.0%} "
-              f"{re:10.3g} {r0 / re - 1:6.0%} {lstr}", flush=True)
+        print(f"{'settled ' + str(sim.n):>24} {r0:10.3g} {r1:10.3g} {r0 / r1 - 1:6.1%} "
+              f"{re:10.3g} {r0 / re - 1:6.1%} {lstr}", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
         r1, r2, r1t, r2t = rates(threads_check, steps, [(False, 1, False), (False, 2, False),
                                                         (True, 1, False), (True, 2, False)],
                                  rep)
         print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {r2:10.3g} "
-              f"{r2t:10.3g} {r2 / r2t - 1:6.0%}  speed-up {r2 / r1:.2f}x "
+              f"{r2t:10.3g} {r2 / r2t - 1:6.1%}  speed-up {r2 / r1:.2f}x "
               f"(tracking {r2t / r1t:.2f}x)")
     print("particle-steps per second, one core unless said (best of", rep, "runs); cost = of "
           "support tracking over the untracked step; every step = tracking with the full "

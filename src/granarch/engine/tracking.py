@@ -101,11 +101,10 @@ def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_
 # rechecked (a bed in motion: a recheck with margins costs about 4 plain applications of
 # the rules, 33 against 8.6 ns a disk at 8192 disks; and a restart after the plain rules
 # rechecks every disk, so the plain rules run long enough to pay for it). 1/8 since the
-# rechecks cost 33 ns instead of 160: the paper's deposition cost 19.5 % and 18.4 % with
-# 1/8, 27.0 % and 19.4 % with 1/32, 19.9 % with 1/16 (timed chunk by chunk as
-# benchmarks/bench_engine.py does, best of 3, tracked and untracked in turn), and 27 % and
-# 21 % in two bench_engine.py runs with 1/8: differences within the noise. 256 against 64:
-# 6 % less tracked time in the deposition and in a tap at 4.99 (benchmarks/bench_ab.py)
+# rechecks cost 33 ns instead of 160; 1/32 and 1/16 measured against it in the paper's
+# deposition, before and after the infinite margins of disks in flight, differ by less
+# than the noise (docs/performance.md). 256 against 64: 6 % less tracked time in the
+# deposition and in a tap at 4.99 (benchmarks/bench_ab.py)
 SKIP_HEAVY = 8
 SKIP_COOL = 256
 SKIP_COOL_MAX = 1024
@@ -119,11 +118,10 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     budget is used up, with the disks whose tests read them, those in mode 1 and those
     with a contact that started or ended in this step's force pass, ``ev[:n] == stamp``,
     looked for when ``ev[n] == stamp``), and runs the flight test of the other disks in
-    mode 2 until one flies (see
-    :func:`granarch.supports.protocol.recheck_supports`). ``sk.sref``: each disk's reference
-    position, moved to the disk when its budget is used up (all its dependents are then
-    rechecked) and for all disks when ``dirty``. ``stamp`` (the step) marks the disks already
-    in this step's recheck set.
+    mode 2 until one flies (see :func:`granarch.supports.protocol.recheck_supports`).
+    ``sk.sref``: each disk's reference position, moved to the disk when its budget is used
+    up (all its dependents are then rechecked) and for all disks when ``dirty``. ``stamp``
+    (the step) marks the disks already in this step's recheck set.
 
     Returns ``(changed, flying, rechecked)``; ``rechecked < 0``: too many disks to recheck,
     the plain rules ran instead and the margins are stale (the caller must start again with

@@ -657,11 +657,12 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                     touch_any[i] = anyt
                     newmode = 2
                 partners = True
-            # what the disks read have moved since the reference, and the rounding slack
+            # what the disks read have moved since the reference, and the rounding slack (an
+            # infinite margin, no test: nothing to bound and nothing to push)
             dx = pos[i, 0] - ref_pos[i, 0]
             dy = pos[i, 1] - ref_pos[i, 1]
             e2 = dx * dx + dy * dy
-            if newmode != 1:
+            if newmode != 1 and eps < np.inf:
                 if partners:
                     for q in range(full_start[i], full_start[i + one]):
                         uj = U(full_j[q])
@@ -689,7 +690,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 t = 0.0
             else:
                 mode[i] = newmode
-            if push:
+            if push and t < np.inf:
                 t2 = t * t
                 budget2[i] = min(budget2[i], t2)
                 if partners:
