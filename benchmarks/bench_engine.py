@@ -5,7 +5,10 @@ Prints, for settled beds of 512, 8192 and 131072 disks at the paper's density (b
 by tiling the deposited 8192-disk bed 16 times, every other tile mirrored), the
 particle-steps per second with and without support tracking; the depositions themselves
 are timed the first time they run (then cached in ``benchmarks/.cache``); and the
-paper's 512-disk deposition, with and without tracking. If Debian's ``lmp`` (LAMMPS) is on
+paper's 512-disk deposition, with and without tracking. At the largest size it also runs
+two processes side by side, each with half the bed on one thread, against one alone: the
+speed-up two cores give this bed with nothing shared and nothing to wait for, the ceiling
+of the two-thread run on this machine. If Debian's ``lmp`` (LAMMPS) is on
 the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
 ``fix nve/sphere disc``, damping scaled by the effective mass as LAMMPS requires: 600/400
 disk-disk, 300/200 walls; walls by ``fix wall/gran``) and prints the ratio side by side.
@@ -142,6 +145,68 @@ def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]
     return best
 
 
+def _pair_worker(path: str, steps: int) -> None:
+    """Worker of :func:`pair_ceiling`: load the bed pickled at ``path``, warm up both
+    variants, then for each line ``track`` on stdin run ``steps`` steps from the same state
+    and print the wall seconds."""
+    import numba
+
+    numba.set_num_threads(1)
+    with open(path, "rb") as f:
+        base = Simulation.from_state(pickle.load(f))
+    for track in (0, 1):
+        warm = base.copy()
+        warm.track_supports = bool(track)
+        warm.run(200)
+    print("ready", flush=True)
+    for line in sys.stdin:
+        s = base.copy()
+        s.track_supports = bool(int(line))
+        s.run(200)
+        t = time.perf_counter()
+        s.run(steps)
+        print(time.perf_counter() - t, flush=True)
+
+
+def pair_ceiling(half: Simulation, steps: int, repeat: int) -> dict[bool, float]:
+    """What two cores give this bed at most: two processes, each with its own copy of
+    ``half`` (half the bed) and one thread, nothing shared and nothing to wait for, run
+    ``steps`` steps side by side, against one of them alone. Returns, untracked and tracked,
+    the two processes' particle-steps per second together over one alone (each the best of
+    ``repeat`` rounds; in each round the first runs alone, then both together)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "half.pkl")
+        with open(path, "wb") as f:
+            pickle.dump(half.state_dict(), f)
+        cmd = [sys.executable, __file__, "--pair-worker", path, str(steps)]
+        procs = [subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                 for _ in range(2)]
+        try:
+            for w in procs:
+                if w.stdout.readline().strip() != "ready":
+                    raise RuntimeError("a pair worker failed to start")
+
+            def timed(ws, track):
+                for w in ws:
+                    w.stdin.write(f"{int(track)}\n")
+                    w.stdin.flush()
+                return [float(w.stdout.readline()) for w in ws]
+
+            out = {}
+            for track in (False, True):
+                alone = together = 0.0
+                for _ in range(repeat):
+                    alone = max(alone, half.n * steps / timed(procs[:1], track)[0])
+                    together = max(together, sum(half.n * steps / t
+                                                 for t in timed(procs, track)))
+                out[track] = together / alone
+        finally:
+            for w in procs:
+                w.stdin.close()
+                w.wait()
+    return out
+
+
 def chunk_times(run) -> np.ndarray:
     """Wall seconds of each chunk of ``run(progress)``, which calls ``progress`` after each."""
     marks = [time.perf_counter()]
@@ -258,6 +323,10 @@ def lammps_rate(sim: Simulation, steps: int, threads: int = 1,
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--pair-worker"]:  # a process of pair_ceiling
+        _pair_worker(argv[1], int(argv[2]))
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the 131072-disk bed")
     ap.add_argument("--sizes", type=int, nargs="+", choices=(512, 8192, 131072),
@@ -288,12 +357,13 @@ def main(argv=None) -> int:
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
           f"{wall / wall0 - 1:6.1%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.1%}"
           f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s)", flush=True)
-    threads_check = None
+    threads_check = ceiling_half = None
     for n0, k in sizes:
         base = settled(n0)
         sim = base if k == 1 else tiled(base, k)
         if (n0, k) == sizes[-1] and sim.n >= 8192:
             threads_check = sim
+            ceiling_half = tiled(base, k // 2) if k > 1 else None
         steps = max(MIN_STEPS, int(4e7 / sim.n / 8))
         r0, r1, re = rates(sim, steps, [(False, 1, False), (True, 1, False), (True, 1, True)],
                            rep)
@@ -309,7 +379,11 @@ def main(argv=None) -> int:
                                  rep)
         print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {r2:10.3g} "
               f"{r2t:10.3g} {r2 / r2t - 1:6.1%}  speed-up {r2 / r1:.2f}x "
-              f"(tracking {r2t / r1t:.2f}x)")
+              f"(tracking {r2t / r1t:.2f}x)", flush=True)
+        if ceiling_half is not None:
+            c = pair_ceiling(ceiling_half, steps, rep)
+            print(f"{'2 processes, half each':>24}  together over one alone: {c[False]:.2f}x "
+                  f"(tracking {c[True]:.2f}x): the most two threads can give this bed here")
     print("particle-steps per second, one core unless said (best of", rep, "runs); cost = of "
           "support tracking over the untracked step; every step = tracking with the full "
           "rules on every disk every step (kernel.exact_every_step); ratio = granarch / "
