@@ -14,10 +14,11 @@ the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
 disk-disk, 300/200 walls; walls by ``fix wall/gran``) and prints the ratio side by side.
 
 Every number is the best of ``--repeat`` rounds, and in each round all the variants of a
-bed run in turn (untracked, tracked, every step; one and two threads), so that the ratios
-come from the same minutes: the machine's speed drifts by tens of per cent from one minute
-to the next. The deposition (deterministic, the same work in every round) is timed chunk by
-chunk, the protocol's chunks of 20 000 steps, each at its fastest round.
+bed run in turn (untracked, tracked, every step; one and two threads; the two processes),
+so that the ratios come from the same minutes: the machine's speed drifts by tens of per
+cent from one minute to the next. The deposition (deterministic, the same work in every
+round) is timed chunk by chunk, the protocol's chunks of 20 000 steps, each at its fastest
+round.
 
 Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
 disks whose outcome cannot have changed) and with the debug switch
@@ -168,12 +169,13 @@ def _pair_worker(path: str, steps: int) -> None:
         print(time.perf_counter() - t, flush=True)
 
 
-def pair_ceiling(half: Simulation, steps: int, repeat: int) -> dict[bool, float]:
-    """What two cores give this bed at most: two processes, each with its own copy of
-    ``half`` (half the bed) and one thread, nothing shared and nothing to wait for, run
-    ``steps`` steps side by side, against one of them alone. Returns, untracked and tracked,
-    the two processes' particle-steps per second together over one alone (each the best of
-    ``repeat`` rounds; in each round the first runs alone, then both together)."""
+@contextlib.contextmanager
+def pair_processes(half: Simulation, steps: int):
+    """Two worker processes, each with its own copy of ``half`` (half the bed) on one
+    thread. Yields ``rates(track)``: ``steps`` steps from the same state in the first
+    process alone, then in both side by side, nothing shared and nothing to wait for; returns
+    the particle-steps per second of the one alone and of the two together (the most two
+    cores give this bed on this machine, the ceiling of a two-thread run)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "half.pkl")
         with open(path, "wb") as f:
@@ -186,25 +188,48 @@ def pair_ceiling(half: Simulation, steps: int, repeat: int) -> dict[bool, float]
                 if w.stdout.readline().strip() != "ready":
                     raise RuntimeError("a pair worker failed to start")
 
-            def timed(ws, track):
+            def walls(ws, track):
                 for w in ws:
                     w.stdin.write(f"{int(track)}\n")
                     w.stdin.flush()
                 return [float(w.stdout.readline()) for w in ws]
 
-            out = {}
-            for track in (False, True):
-                alone = together = 0.0
-                for _ in range(repeat):
-                    alone = max(alone, half.n * steps / timed(procs[:1], track)[0])
-                    together = max(together, sum(half.n * steps / t
-                                                 for t in timed(procs, track)))
-                out[track] = together / alone
+            def pair_rates(track: bool) -> tuple[float, float]:
+                alone = half.n * steps / walls(procs[:1], track)[0]
+                together = sum(half.n * steps / t for t in walls(procs, track))
+                return alone, together
+
+            yield pair_rates
         finally:
             for w in procs:
                 w.stdin.close()
                 w.wait()
-    return out
+
+
+def thread_rates(sim: Simulation, half: Simulation | None, steps: int,
+                 repeat: int) -> dict[str, float]:
+    """Particle-steps per second of ``sim`` on one and two threads, untracked (``u1``,
+    ``u2``) and tracked (``t1``, ``t2``), and (with ``half``, half the bed) of
+    :func:`pair_processes`: one process alone and two together (``pu1``, ``pu2``, ``pt1``,
+    ``pt2``). Each the best of ``repeat`` rounds, every variant in turn in each round, so
+    that the two-thread speed-up and its ceiling come from the same minutes."""
+    best: dict[str, float] = {}
+
+    def keep(key, rate):
+        best[key] = max(best.get(key, 0.0), rate)
+
+    variants = [(False, 1, False), (False, 2, False), (True, 1, False), (True, 2, False)]
+    with pair_processes(half, steps) if half is not None else contextlib.nullcontext() as pair:
+        for _ in range(repeat):
+            for key, r in zip(("u1", "u2", "t1", "t2"), rates(sim, steps, variants, 1),
+                              strict=True):
+                keep(key, r)
+            if pair is not None:
+                for track, tag in ((False, "u"), (True, "t")):
+                    alone, together = pair(track)
+                    keep(f"p{tag}1", alone)
+                    keep(f"p{tag}2", together)
+    return best
 
 
 def chunk_times(run) -> np.ndarray:
@@ -374,16 +399,16 @@ def main(argv=None) -> int:
               f"{re:10.3g} {r0 / re - 1:6.1%} {lstr}", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
-        r1, r2, r1t, r2t = rates(threads_check, steps, [(False, 1, False), (False, 2, False),
-                                                        (True, 1, False), (True, 2, False)],
-                                 rep)
-        print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {r2:10.3g} "
-              f"{r2t:10.3g} {r2 / r2t - 1:6.1%}  speed-up {r2 / r1:.2f}x "
-              f"(tracking {r2t / r1t:.2f}x)", flush=True)
-        if ceiling_half is not None:
-            c = pair_ceiling(ceiling_half, steps, rep)
-            print(f"{'2 processes, half each':>24}  together over one alone: {c[False]:.2f}x "
-                  f"(tracking {c[True]:.2f}x): the most two threads can give this bed here")
+        r = thread_rates(threads_check, ceiling_half, steps, rep)
+        print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {r['u2']:10.3g} "
+              f"{r['t2']:10.3g} {r['u2'] / r['t2'] - 1:6.1%}  speed-up {r['u2'] / r['u1']:.2f}x "
+              f"(tracking {r['t2'] / r['t1']:.2f}x)", flush=True)
+        if "pu1" in r:
+            cu, ct = r["pu2"] / r["pu1"], r["pt2"] / r["pt1"]
+            print(f"{'2 processes, half each':>24} {r['pu2']:10.3g} {r['pt2']:10.3g}  "
+                  f"together over one alone {cu:.2f}x (tracking {ct:.2f}x): the ceiling of "
+                  f"two threads here; they reach {r['u2'] / r['u1'] / cu:.0%} of it "
+                  f"({r['t2'] / r['t1'] / ct:.0%} tracking)")
     print("particle-steps per second, one core unless said (best of", rep, "runs); cost = of "
           "support tracking over the untracked step; every step = tracking with the full "
           "rules on every disk every step (kernel.exact_every_step); ratio = granarch / "
