@@ -13,12 +13,14 @@ the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
 ``fix nve/sphere disc``, damping scaled by the effective mass as LAMMPS requires: 600/400
 disk-disk, 300/200 walls; walls by ``fix wall/gran``) and prints the ratio side by side.
 
-Every number is the best of ``--repeat`` rounds, and in each round all the variants of a
-bed run in turn (untracked, tracked, every step; one and two threads; the two processes),
-so that the ratios come from the same minutes: the machine's speed drifts by tens of per
-cent from one minute to the next. The deposition (deterministic, the same work in every
-round) is timed chunk by chunk, the protocol's chunks of 20 000 steps, each at its fastest
-round.
+Every rate is the best of ``--repeat`` rounds, and in each round all the variants of a bed
+run in turn (untracked, tracked, every step; one and two threads; the two processes): the
+machine's speed drifts by tens of per cent from one minute to the next. Each ratio is also
+given round by round (median and range), each from runs seconds apart: a slow spell during
+every run of one variant makes the bests disagree by more than the cost measured, the
+rounds do not. The deposition (deterministic, the same work in every round) is timed chunk
+by chunk, the protocol's chunks of 20 000 steps, the three variants side by side, each
+chunk at its fastest round.
 
 Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
 disks whose outcome cannot have changed) and with the debug switch
@@ -126,15 +128,17 @@ def tiled(base: Simulation, k: int) -> Simulation:
     return sim
 
 
-def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]:
+def round_rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> np.ndarray:
     """Particle-steps per second of ``steps`` steps (one call of the time loop) for each
-    variant ``(track, threads, every_step)``, the best of ``repeat`` runs from the same
-    state; each round runs every variant in turn, so that all the bests come from the same
-    minutes (the machine's speed drifts by tens of per cent from one minute to the next).
+    variant ``(track, threads, every_step)`` in each of ``repeat`` rounds from the same
+    state, shape ``(repeat, len(variants))``. Each round runs every variant in turn (in
+    reverse order every other round), so that a ratio within a round compares runs seconds
+    apart (the machine's speed drifts by tens of per cent from one minute to the next).
     ``every_step``: the full support rules on every disk every step."""
-    best = [0.0] * len(variants)
-    for _ in range(repeat):
-        for k, (track, threads, every_step) in enumerate(variants):
+    out = np.zeros((repeat, len(variants)))
+    for r in range(repeat):
+        order = list(enumerate(variants))
+        for k, (track, threads, every_step) in order if r % 2 == 0 else order[::-1]:
             s = sim.copy()
             s.track_supports = track
             s.threads = threads
@@ -142,8 +146,21 @@ def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]
                 s.run(200)  # compile / warm up
                 t = time.perf_counter()
                 s.run(steps)
-                best[k] = max(best[k], sim.n * steps / (time.perf_counter() - t))
-    return best
+                out[r, k] = sim.n * steps / (time.perf_counter() - t)
+    return out
+
+
+def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]:
+    """The best over the rounds of :func:`round_rates`, for each variant."""
+    return [float(x) for x in round_rates(sim, steps, variants, repeat).max(axis=0)]
+
+
+def paired_cost(num: np.ndarray, den: np.ndarray) -> tuple[float, float, float]:
+    """Median, smallest and largest over the rounds of ``num / den - 1``, each ratio from
+    one round: robust where the best of each variant is not (a slow spell during every run
+    of one variant makes the bests disagree by more than the cost measured)."""
+    c = np.asarray(num) / np.asarray(den) - 1.0
+    return float(np.median(c)), float(c.min()), float(c.max())
 
 
 def _pair_worker(path: str, steps: int) -> None:
@@ -207,61 +224,54 @@ def pair_processes(half: Simulation, steps: int):
 
 
 def thread_rates(sim: Simulation, half: Simulation | None, steps: int,
-                 repeat: int) -> dict[str, float]:
+                 repeat: int) -> dict[str, np.ndarray]:
     """Particle-steps per second of ``sim`` on one and two threads, untracked (``u1``,
     ``u2``) and tracked (``t1``, ``t2``), and (with ``half``, half the bed) of
     :func:`pair_processes`: one process alone and two together (``pu1``, ``pu2``, ``pt1``,
-    ``pt2``). Each the best of ``repeat`` rounds, every variant in turn in each round, so
-    that the two-thread speed-up and its ceiling come from the same minutes."""
-    best: dict[str, float] = {}
-
-    def keep(key, rate):
-        best[key] = max(best.get(key, 0.0), rate)
-
+    ``pt2``), one value per round. In each of ``repeat`` rounds every variant runs in
+    turn, so that the two-thread speed-up and its ceiling of one round come from the same
+    minute."""
+    out: dict[str, list[float]] = {}
     variants = [(False, 1, False), (False, 2, False), (True, 1, False), (True, 2, False)]
     with pair_processes(half, steps) if half is not None else contextlib.nullcontext() as pair:
         for _ in range(repeat):
-            for key, r in zip(("u1", "u2", "t1", "t2"), rates(sim, steps, variants, 1),
-                              strict=True):
-                keep(key, r)
+            row = round_rates(sim, steps, variants, 1)[0]
+            for key, r in zip(("u1", "u2", "t1", "t2"), row, strict=True):
+                out.setdefault(key, []).append(float(r))
             if pair is not None:
                 for track, tag in ((False, "u"), (True, "t")):
                     alone, together = pair(track)
-                    keep(f"p{tag}1", alone)
-                    keep(f"p{tag}2", together)
-    return best
+                    out.setdefault(f"p{tag}1", []).append(alone)
+                    out.setdefault(f"p{tag}2", []).append(together)
+    return {k: np.array(v) for k, v in out.items()}
 
 
-def chunk_times(run) -> np.ndarray:
-    """Wall seconds of each chunk of ``run(progress)``, which calls ``progress`` after each."""
-    marks = [time.perf_counter()]
-    run(lambda _done: marks.append(time.perf_counter()))
-    return np.diff(marks)
+def deposition_walls(repeat: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """The paper's deposition (512 disks, seed 1) with tracking, with the full rules every
+    step and untracked, timed chunk by chunk with the three variants side by side.
 
-
-def deposition_walls(repeat: int) -> tuple[int, float, float, float]:
-    """Steps of the paper's deposition (512 disks, seed 1) and its wall seconds with
-    tracking, with the full rules every step and untracked (the same initial state run for
-    the same steps). The run is deterministic, so each chunk of 20 000 steps is the same
-    work in every repeat: the wall time is the sum over the chunks of their fastest repeat,
-    the three variants in turn in each repeat."""
-    times: list[list[np.ndarray]] = [[], [], []]
-    nsteps = 0  # set in each round by its tracked run, which comes first
-    for _ in range(repeat):
-        for k in range(3):
-            sim = ga.random_initial(512, 13.91, 100.0, seed=1)
-            if k == 2:
-                sim.track_supports = False
-                times[k].append(chunk_times(lambda cb, s=sim, m=nsteps: s.run(
-                    m, chunk=20_000, progress=cb)))
-                continue
-            report = []
-            with kernel.exact_every_step() if k == 1 else contextlib.nullcontext():
-                times[k].append(chunk_times(lambda cb, s=sim, out=report: out.append(
-                    s.settle(500.0, chunk=20_000, progress=cb))))
-            nsteps = report[0].steps
-    walls = [float(np.min(np.stack(t), axis=0).sum()) for t in times]
-    return nsteps, walls[0], walls[1], walls[2]
+    The steps to rest come from one tracked ``settle`` first (not timed). Then, in each of
+    ``repeat`` rounds, three copies of the initial state run those steps in the protocol's
+    chunks of 20 000 (one call of the time loop each, as ``settle`` makes them), the three
+    variants in turn chunk by chunk (the order reversed every other chunk), so that each
+    chunk of the three is timed within a second. The run is deterministic: a chunk is the
+    same work in every round. Returns the steps, the wall seconds of each variant (tracked,
+    every step, untracked), the sum over the chunks of their fastest round, and the wall
+    seconds of each round, shape ``(repeat, 3)``.
+    """
+    nsteps = ga.random_initial(512, 13.91, 100.0, seed=1).settle(500.0, chunk=20_000).steps
+    chunks = [min(20_000, nsteps - c) for c in range(0, nsteps, 20_000)]
+    times = np.zeros((repeat, 3, len(chunks)))
+    for r in range(repeat):
+        sims = [ga.random_initial(512, 13.91, 100.0, seed=1) for _ in range(3)]
+        sims[2].track_supports = False
+        for c, m in enumerate(chunks):
+            for k in (0, 1, 2) if (r + c) % 2 == 0 else (2, 1, 0):
+                with kernel.exact_every_step() if k == 1 else contextlib.nullcontext():
+                    t = time.perf_counter()
+                    sims[k].run(m)
+                    times[r, k, c] = time.perf_counter() - t
+    return nsteps, times.min(axis=0).sum(axis=1), times.sum(axis=2)
 
 
 def lammps_wall(sim: Simulation, warm: str, timed: str, threads: int = 1,
@@ -378,10 +388,12 @@ def main(argv=None) -> int:
     warm = ga.random_initial(32, 5.0, 20.0, seed=0)
     warm.track_supports = False
     warm.run(1000)
-    nsteps, wall, wall_e, wall0 = deposition_walls(rep)
+    nsteps, (wall, wall_e, wall0), per_round = deposition_walls(rep)
+    med, lo, hi = paired_cost(per_round[:, 0], per_round[:, 2])
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
           f"{wall / wall0 - 1:6.1%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.1%}"
-          f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s)", flush=True)
+          f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s; cost by round: "
+          f"median {med:.1%}, {lo:.1%}-{hi:.1%})", flush=True)
     threads_check = ceiling_half = None
     for n0, k in sizes:
         base = settled(n0)
@@ -390,29 +402,40 @@ def main(argv=None) -> int:
             threads_check = sim
             ceiling_half = tiled(base, k // 2) if k > 1 else None
         steps = max(MIN_STEPS, int(4e7 / sim.n / 8))
-        r0, r1, re = rates(sim, steps, [(False, 1, False), (True, 1, False), (True, 1, True)],
-                           rep)
+        per_round = round_rates(sim, steps, [(False, 1, False), (True, 1, False),
+                                             (True, 1, True)], rep)
+        r0, r1, re = per_round.max(axis=0)
+        med, lo, hi = paired_cost(per_round[:, 0], per_round[:, 1])
         lr = None if args.no_lammps else lammps_rate(sim, steps)
         lstr = (f"{lr:9.3g} {r0 / lr:6.2f} {r1 / lr:7.2f}" if lr
                 else f"{'n/a':>9} {'':>6} {'':>7}")
         print(f"{'settled ' + str(sim.n):>24} {r0:10.3g} {r1:10.3g} {r0 / r1 - 1:6.1%} "
-              f"{re:10.3g} {r0 / re - 1:6.1%} {lstr}", flush=True)
+              f"{re:10.3g} {r0 / re - 1:6.1%} {lstr}  (cost by round: median {med:.1%}, "
+              f"{lo:.1%}-{hi:.1%})", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
         r = thread_rates(threads_check, ceiling_half, steps, rep)
-        print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {r['u2']:10.3g} "
-              f"{r['t2']:10.3g} {r['u2'] / r['t2'] - 1:6.1%}  speed-up {r['u2'] / r['u1']:.2f}x "
-              f"(tracking {r['t2'] / r['t1']:.2f}x)", flush=True)
+        best = {k: float(v.max()) for k, v in r.items()}
+        su, st = (float(np.median(r["u2"] / r["u1"])), float(np.median(r["t2"] / r["t1"])))
+        print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {best['u2']:10.3g} "
+              f"{best['t2']:10.3g} {best['u2'] / best['t2'] - 1:6.1%}  speed-up by round: "
+              f"median {su:.2f}x, tracking {st:.2f}x (of the bests {best['u2'] / best['u1']:.2f}x"
+              f", {best['t2'] / best['t1']:.2f}x)", flush=True)
         if "pu1" in r:
-            cu, ct = r["pu2"] / r["pu1"], r["pt2"] / r["pt1"]
-            print(f"{'2 processes, half each':>24} {r['pu2']:10.3g} {r['pt2']:10.3g}  "
-                  f"together over one alone {cu:.2f}x (tracking {ct:.2f}x): the ceiling of "
-                  f"two threads here; they reach {r['u2'] / r['u1'] / cu:.0%} of it "
-                  f"({r['t2'] / r['t1'] / ct:.0%} tracking)")
-    print("particle-steps per second, one core unless said (best of", rep, "runs); cost = of "
-          "support tracking over the untracked step; every step = tracking with the full "
-          "rules on every disk every step (kernel.exact_every_step); ratio = granarch / "
-          "LAMMPS untracked, tracked = with tracking")
+            cu = float(np.median(r["pu2"] / r["pu1"]))
+            ct = float(np.median(r["pt2"] / r["pt1"]))
+            share_u = float(np.median(r["u2"] / r["u1"] / (r["pu2"] / r["pu1"])))
+            share_t = float(np.median(r["t2"] / r["t1"] / (r["pt2"] / r["pt1"])))
+            print(f"{'2 processes, half each':>24} {best['pu2']:10.3g} {best['pt2']:10.3g}  "
+                  f"together over one alone by round: median {cu:.2f}x, tracking {ct:.2f}x: "
+                  f"the ceiling of two threads here; the threads reach {share_u:.0%} of it "
+                  f"({share_t:.0%} tracking)")
+    print("particle-steps per second, one core unless said (best of", rep, "rounds); cost = of "
+          "support tracking over the untracked step, from the bests; cost by round = the "
+          "same ratio in each round (the runs seconds apart), its median and range; every "
+          "step = tracking with the full rules on every disk every step "
+          "(kernel.exact_every_step); ratio = granarch / LAMMPS untracked, tracked = with "
+          "tracking")
     return 0
 
 
