@@ -13,14 +13,16 @@ the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
 ``fix nve/sphere disc``, damping scaled by the effective mass as LAMMPS requires: 600/400
 disk-disk, 300/200 walls; walls by ``fix wall/gran``) and prints the ratio side by side.
 
-Every rate is the best of ``--repeat`` rounds, and in each round all the variants of a bed
-run in turn (untracked, tracked, every step; one and two threads; the two processes): the
+Every rate is the best of its rounds, and in each round all the variants of a bed run in
+turn (untracked, tracked, every step; one and two threads; the two processes): the
 machine's speed drifts by tens of per cent from one minute to the next. Each ratio is also
-given round by round (median and range), each from runs seconds apart: a slow spell during
-every run of one variant makes the bests disagree by more than the cost measured, the
-rounds do not. The deposition (deterministic, the same work in every round) is timed chunk
-by chunk, the protocol's chunks of 20 000 steps, the three variants side by side, each
-chunk at its fastest round.
+given round by round (median and quartiles), each from runs a moment apart: a slow spell
+during every run of one variant makes the bests disagree by more than the cost measured,
+the rounds do not. ``--repeat`` rounds at least; the settled beds on one thread run rounds
+for 20 s at least (a run of the 512-disk bed takes a tenth of a second, where one hiccup of
+the machine is tens of per cent). The deposition (deterministic, the same work in every
+round) is timed chunk by chunk, the protocol's chunks of 20 000 steps, the three variants
+side by side, each chunk at its fastest round.
 
 Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
 disks whose outcome cannot have changed) and with the debug switch
@@ -128,15 +130,21 @@ def tiled(base: Simulation, k: int) -> Simulation:
     return sim
 
 
-def round_rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> np.ndarray:
+def round_rates(sim: Simulation, steps: int, variants, repeat: int = 1,
+                min_seconds: float = 0.0, first: int = 0) -> np.ndarray:
     """Particle-steps per second of ``steps`` steps (one call of the time loop) for each
-    variant ``(track, threads, every_step)`` in each of ``repeat`` rounds from the same
-    state, shape ``(repeat, len(variants))``. Each round runs every variant in turn (in
-    reverse order every other round), so that a ratio within a round compares runs seconds
-    apart (the machine's speed drifts by tens of per cent from one minute to the next).
-    ``every_step``: the full support rules on every disk every step."""
-    out = np.zeros((repeat, len(variants)))
-    for r in range(repeat):
+    variant ``(track, threads, every_step)`` in each round from the same state, shape
+    ``(rounds, len(variants))``: at least ``repeat`` rounds, and more until ``min_seconds``
+    have passed (a run of the 512-disk bed takes a tenth of a second, where one hiccup of
+    the machine is tens of per cent). Each round runs every variant in turn, in reverse
+    order every other round (counted from ``first``), so that a ratio within a round
+    compares runs a moment apart (the machine's speed drifts by tens of per cent from one
+    minute to the next). ``every_step``: the full support rules on every disk every step."""
+    rows = []
+    t_end = time.perf_counter() + min_seconds
+    r = first
+    while len(rows) < repeat or time.perf_counter() < t_end:
+        row = np.zeros(len(variants))
         order = list(enumerate(variants))
         for k, (track, threads, every_step) in order if r % 2 == 0 else order[::-1]:
             s = sim.copy()
@@ -146,8 +154,10 @@ def round_rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> np.nd
                 s.run(200)  # compile / warm up
                 t = time.perf_counter()
                 s.run(steps)
-                out[r, k] = sim.n * steps / (time.perf_counter() - t)
-    return out
+                row[k] = sim.n * steps / (time.perf_counter() - t)
+        rows.append(row)
+        r += 1
+    return np.array(rows)
 
 
 def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]:
@@ -156,15 +166,16 @@ def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]
 
 
 def paired_cost(num: np.ndarray, den: np.ndarray) -> tuple[float, float, float]:
-    """Median, smallest and largest over the rounds of ``num / den - 1``, each ratio from
-    one round: robust where the best of each variant is not (a slow spell during every run
-    of one variant makes the bests disagree by more than the cost measured)."""
+    """Median and quartiles over the rounds of ``num / den - 1``, each ratio from one
+    round: robust where the best of each variant is not (a slow spell during every run of
+    one variant makes the bests disagree by more than the cost measured)."""
     c = np.asarray(num) / np.asarray(den) - 1.0
-    return float(np.median(c)), float(c.min()), float(c.max())
+    q1, med, q3 = np.quantile(c, [0.25, 0.5, 0.75])
+    return float(med), float(q1), float(q3)
 
 
 def _pair_worker(path: str, steps: int) -> None:
-    """Worker of :func:`pair_ceiling`: load the bed pickled at ``path``, warm up both
+    """Worker of :func:`pair_processes`: load the bed pickled at ``path``, warm up both
     variants, then for each line ``track`` on stdin run ``steps`` steps from the same state
     and print the wall seconds."""
     import numba
@@ -189,7 +200,7 @@ def _pair_worker(path: str, steps: int) -> None:
 @contextlib.contextmanager
 def pair_processes(half: Simulation, steps: int):
     """Two worker processes, each with its own copy of ``half`` (half the bed) on one
-    thread. Yields ``rates(track)``: ``steps`` steps from the same state in the first
+    thread. Yields ``pair_rates(track)``: ``steps`` steps from the same state in the first
     process alone, then in both side by side, nothing shared and nothing to wait for; returns
     the particle-steps per second of the one alone and of the two together (the most two
     cores give this bed on this machine, the ceiling of a two-thread run)."""
@@ -234,8 +245,8 @@ def thread_rates(sim: Simulation, half: Simulation | None, steps: int,
     out: dict[str, list[float]] = {}
     variants = [(False, 1, False), (False, 2, False), (True, 1, False), (True, 2, False)]
     with pair_processes(half, steps) if half is not None else contextlib.nullcontext() as pair:
-        for _ in range(repeat):
-            row = round_rates(sim, steps, variants, 1)[0]
+        for r in range(repeat):
+            row = round_rates(sim, steps, variants, 1, first=r)[0]
             for key, r in zip(("u1", "u2", "t1", "t2"), row, strict=True):
                 out.setdefault(key, []).append(float(r))
             if pair is not None:
@@ -359,14 +370,14 @@ def lammps_rate(sim: Simulation, steps: int, threads: int = 1,
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["--pair-worker"]:  # a process of pair_ceiling
+    if argv[:1] == ["--pair-worker"]:  # a process of pair_processes
         _pair_worker(argv[1], int(argv[2]))
         return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the 131072-disk bed")
     ap.add_argument("--sizes", type=int, nargs="+", choices=(512, 8192, 131072),
                     help="settled beds to time (default: all; --quick: 512 8192)")
-    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs per number")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds at least (each rate: the best of the rounds)")
     ap.add_argument("--no-lammps", action="store_true", help="do not run LAMMPS")
     args = ap.parse_args(argv)
     if args.repeat < 1:
@@ -393,7 +404,7 @@ def main(argv=None) -> int:
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
           f"{wall / wall0 - 1:6.1%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.1%}"
           f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s; cost by round: "
-          f"median {med:.1%}, {lo:.1%}-{hi:.1%})", flush=True)
+          f"median {med:.1%}, quartiles {lo:.1%}-{hi:.1%})", flush=True)
     threads_check = ceiling_half = None
     for n0, k in sizes:
         base = settled(n0)
@@ -403,15 +414,15 @@ def main(argv=None) -> int:
             ceiling_half = tiled(base, k // 2) if k > 1 else None
         steps = max(MIN_STEPS, int(4e7 / sim.n / 8))
         per_round = round_rates(sim, steps, [(False, 1, False), (True, 1, False),
-                                             (True, 1, True)], rep)
+                                             (True, 1, True)], rep, min_seconds=20.0)
         r0, r1, re = per_round.max(axis=0)
         med, lo, hi = paired_cost(per_round[:, 0], per_round[:, 1])
         lr = None if args.no_lammps else lammps_rate(sim, steps)
         lstr = (f"{lr:9.3g} {r0 / lr:6.2f} {r1 / lr:7.2f}" if lr
                 else f"{'n/a':>9} {'':>6} {'':>7}")
         print(f"{'settled ' + str(sim.n):>24} {r0:10.3g} {r1:10.3g} {r0 / r1 - 1:6.1%} "
-              f"{re:10.3g} {r0 / re - 1:6.1%} {lstr}  (cost by round: median {med:.1%}, "
-              f"{lo:.1%}-{hi:.1%})", flush=True)
+              f"{re:10.3g} {r0 / re - 1:6.1%} {lstr}  ({len(per_round)} rounds, cost by "
+              f"round: median {med:.1%}, quartiles {lo:.1%}-{hi:.1%})", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
         r = thread_rates(threads_check, ceiling_half, steps, rep)
@@ -430,9 +441,10 @@ def main(argv=None) -> int:
                   f"together over one alone by round: median {cu:.2f}x, tracking {ct:.2f}x: "
                   f"the ceiling of two threads here; the threads reach {share_u:.0%} of it "
                   f"({share_t:.0%} tracking)")
-    print("particle-steps per second, one core unless said (best of", rep, "rounds); cost = of "
+    print(f"particle-steps per second, one core unless said (the best of the rounds, {rep} at "
+          "least); cost = of "
           "support tracking over the untracked step, from the bests; cost by round = the "
-          "same ratio in each round (the runs seconds apart), its median and range; every "
+          "same ratio in each round (the runs a moment apart), its median and quartiles; every "
           "step = tracking with the full rules on every disk every step "
           "(kernel.exact_every_step); ratio = granarch / LAMMPS untracked, tracked = with "
           "tracking")
