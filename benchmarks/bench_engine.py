@@ -377,7 +377,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="skip the 131072-disk bed")
     ap.add_argument("--sizes", type=int, nargs="+", choices=(512, 8192, 131072),
                     help="settled beds to time (default: all; --quick: 512 8192)")
-    ap.add_argument("--repeat", type=int, default=3, help="rounds at least (each rate: the best of the rounds)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="rounds at least (each rate: the best of the rounds)")
     ap.add_argument("--no-lammps", action="store_true", help="do not run LAMMPS")
     args = ap.parse_args(argv)
     if args.repeat < 1:
