@@ -5,8 +5,8 @@ Prints, for settled beds of 512, 8192 and 131072 disks at the paper's density (b
 by tiling the deposited 8192-disk bed 16 times, every other tile mirrored), the
 particle-steps per second with and without support tracking; the depositions themselves
 are timed the first time they run (then cached in ``benchmarks/.cache``); and the
-paper's 512-disk deposition, with and without tracking. At the largest size it also runs
-two processes side by side, each with half the bed on one thread, against one alone: the
+paper's 512-disk deposition, with and without tracking. At 131072 disks it also runs two
+processes side by side, each with half the bed on one thread, against one alone: the
 speed-up two cores give this bed with nothing shared and nothing to wait for, the ceiling
 of the two-thread run on this machine. If Debian's ``lmp`` (LAMMPS) is on
 the PATH, runs LAMMPS on the identical settled beds (``gran/hooke/history``,
@@ -158,11 +158,6 @@ def round_rates(sim: Simulation, steps: int, variants, repeat: int = 1,
         rows.append(row)
         r += 1
     return np.array(rows)
-
-
-def rates(sim: Simulation, steps: int, variants, repeat: int = 1) -> list[float]:
-    """The best over the rounds of :func:`round_rates`, for each variant."""
-    return [float(x) for x in round_rates(sim, steps, variants, repeat).max(axis=0)]
 
 
 def paired_cost(num: np.ndarray, den: np.ndarray) -> tuple[float, float, float]:
