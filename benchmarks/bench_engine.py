@@ -215,7 +215,10 @@ def pair_processes(half: Simulation, steps: int):
                 for w in ws:
                     w.stdin.write(f"{int(track)}\n")
                     w.stdin.flush()
-                return [float(w.stdout.readline()) for w in ws]
+                out = [w.stdout.readline().strip() for w in ws]
+                if not all(out):
+                    raise RuntimeError("a pair worker died (its error is printed above)")
+                return [float(x) for x in out]
 
             def pair_rates(track: bool) -> tuple[float, float]:
                 alone = half.n * steps / walls(procs[:1], track)[0]
@@ -396,11 +399,11 @@ def main(argv=None) -> int:
     warm.track_supports = False
     warm.run(1000)
     nsteps, (wall, wall_e, wall0), per_round = deposition_walls(rep)
-    med, lo, hi = paired_cost(per_round[:, 0], per_round[:, 2])
+    med, q1, q3 = paired_cost(per_round[:, 0], per_round[:, 2])
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
           f"{wall / wall0 - 1:6.1%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.1%}"
           f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s; cost by round: "
-          f"median {med:.1%}, quartiles {lo:.1%}-{hi:.1%})", flush=True)
+          f"median {med:.1%}, quartiles {q1:.1%}-{q3:.1%})", flush=True)
     threads_check = ceiling_half = None
     for n0, k in sizes:
         base = settled(n0)
@@ -412,13 +415,13 @@ def main(argv=None) -> int:
         per_round = round_rates(sim, steps, [(False, 1, False), (True, 1, False),
                                              (True, 1, True)], rep, min_seconds=20.0)
         r0, r1, re = per_round.max(axis=0)
-        med, lo, hi = paired_cost(per_round[:, 0], per_round[:, 1])
+        med, q1, q3 = paired_cost(per_round[:, 0], per_round[:, 1])
         lr = None if args.no_lammps else lammps_rate(sim, steps)
         lstr = (f"{lr:9.3g} {r0 / lr:6.2f} {r1 / lr:7.2f}" if lr
                 else f"{'n/a':>9} {'':>6} {'':>7}")
         print(f"{'settled ' + str(sim.n):>24} {r0:10.3g} {r1:10.3g} {r0 / r1 - 1:6.1%} "
               f"{re:10.3g} {r0 / re - 1:6.1%} {lstr}  ({len(per_round)} rounds, cost by "
-              f"round: median {med:.1%}, quartiles {lo:.1%}-{hi:.1%})", flush=True)
+              f"round: median {med:.1%}, quartiles {q1:.1%}-{q3:.1%})", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
         r = thread_rates(threads_check, ceiling_half, steps, rep)
