@@ -155,3 +155,35 @@ def test_margins_worked_out_by_hand():
     t = 0.999 * 0.5 * 0.99 - 1e-9
     assert budget2[2] == pytest.approx(t * t, rel=1e-12)
     assert budget2[3] == budget2[2]  # pushed into the partner the test reads
+
+
+@pytest.mark.slow
+def test_switch_survives_a_warm_cache(tmp_path):
+    """The debug switch in a process whose kernels come from the disk cache: the time loop
+    compiled and cached by a first process, the switch used by a second and then by a third,
+    each a fresh interpreter. A cached copy of the switch's variant, compiled by a process
+    that had the loop's callees from the cache, once crashed the third process."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, granarch as ga\n"
+            "from granarch.engine import kernel as K\n"
+            "sim = ga.random_initial(10, 4.0, 6.0, seed=2)\n"
+            "if sys.argv[1] == 'exact':\n"
+            "    with K.exact_every_step():\n"
+            "        sim.run(2000)\n"
+            "else:\n"
+            "    sim.run(2000)\n"
+            "print(int((sim.left != -2).sum()))\n")
+    src = str(Path(ga.__file__).resolve().parents[1])
+    env = dict(os.environ, GRANARCH_CACHE_DIR=str(tmp_path),
+               PYTHONPATH=os.pathsep.join([src, os.environ.get("PYTHONPATH", "")]))
+    out = []
+    for mode in ("plain", "exact", "exact"):
+        r = subprocess.run([sys.executable, "-c", code, mode], env=env, capture_output=True,
+                           text=True, timeout=900)
+        assert r.returncode == 0, f"{mode} run failed ({r.returncode}): {r.stderr[-2000:]}"
+        out.append(r.stdout.strip())
+    assert out[0] == out[1] == out[2]  # the same supports with the skip and without

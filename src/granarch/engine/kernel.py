@@ -287,6 +287,9 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     return nb, done
 
 
+_exact_loop = None  # the time loop of exact_every_step, compiled at its first use
+
+
 @contextlib.contextmanager
 def exact_every_step():
     """Debug switch: inside the ``with`` block every run of the time loop applies the full
@@ -298,11 +301,17 @@ def exact_every_step():
     >>> with kernel.exact_every_step():  # doctest: +SKIP
     ...     sim.run(1000)
     """
-    global run_steps
+    global run_steps, _exact_loop
     compiled = run_steps
+    if _exact_loop is None:
+        # compiled in this process, never taken from the disk cache: a cached copy of this
+        # variant, compiled by a process that had the normal loop's callees from the cache,
+        # crashed the process that loaded it (segmentation fault, numba 0.68.1, 2026-12-15)
+        _exact_loop = jit(compiled.py_func, cache=False)
+    full = _exact_loop
 
     def exact(*args):
-        return compiled(*args, True)
+        return full(*args, True)
 
     run_steps = exact
     try:
