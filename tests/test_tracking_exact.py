@@ -14,6 +14,7 @@ import pytest
 
 import granarch as ga
 from granarch.engine import kernel as K
+from granarch.supports.protocol import GATE_UNKNOWN
 
 
 def _same(a: ga.Simulation, b: ga.Simulation, what: str) -> None:
@@ -143,9 +144,10 @@ def test_margins_worked_out_by_hand():
     budget2 = np.full(4, np.inf)
     mode = np.zeros(4, np.int8)
     touch_any = np.zeros(4, np.bool_)
+    gate2 = np.full(4, 7.0)
     changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                        wall_t0, ncon, left, right, 10.0, idx, 3, 0.01,
-                                       pos.copy(), budget2, mode, touch_any)
+                                       pos.copy(), budget2, mode, touch_any, gate2)
     assert changed == 0  # every state is already its rule's outcome
     assert flying  # disk 0 touches nothing
     assert list(left) == [-2, -1, -2, -2] and list(right) == [-2, -1, -2, -2]
@@ -155,6 +157,44 @@ def test_margins_worked_out_by_hand():
     t = 0.999 * 0.5 * 0.99 - 1e-9
     assert budget2[2] == pytest.approx(t * t, rel=1e-12)
     assert budget2[3] == budget2[2]  # pushed into the partner the test reads
+    # the drift's gates of the disks rechecked and pushed into must be computed again
+    assert list(gate2) == [GATE_UNKNOWN] * 4
+
+
+def test_gate_never_hides_a_used_up_budget():
+    """A disk under its gate (:func:`granarch.supports.protocol.gate2_of`) has not used up its
+    budget: at points where the drift's budget test fires, the squared distance from the
+    list reference is at least the gate, down to the case where the bound is tight
+    (``x - r = r - s``, ``|r - s| = b / 2``: gate ``B / 4`` and distance ``B / 4``), with
+    budgets from 1e-14 to 1 d² and coordinates up to 1e4 d."""
+    from granarch.supports.protocol import GATE_ALWAYS, gate2_of
+
+    rng = np.random.default_rng(5)
+    fired = 0
+    for k in range(20_000):
+        b2 = 10.0 ** rng.uniform(-14, 0)
+        b = np.sqrt(b2)
+        s = rng.uniform(0, 1e4 if k % 2 else 30.0, 2)
+        phi = rng.uniform(0, 2 * np.pi)
+        u = np.array([np.cos(phi), np.sin(phi)])
+        if k % 4 == 0:  # the tight case, just past the budget
+            r = s + 0.5 * b * u
+            x = s + b * (1 + rng.uniform(0, 4e-16)) * u
+        else:
+            r = s + rng.uniform(0, 1.2) * b * np.array([np.cos(phi + 2), np.sin(phi + 2)])
+            x = s + b * rng.uniform(0.999, 1.001) * u
+        sx, sy = x - s
+        if not sx * sx + sy * sy >= b2:
+            continue
+        fired += 1
+        gate = gate2_of(b2, r[0], r[1], s[0], s[1])
+        dx, dy = x - r
+        assert dx * dx + dy * dy >= gate, (b2, r, s, x, gate)
+        if k % 4 == 0:
+            assert gate > 0.24 * b2  # tight: the gate is not just always-on
+    assert fired > 10_000
+    assert gate2_of(np.inf, 1.0, 2.0, 1.5, 2.5) == np.inf
+    assert gate2_of(1e-6, 1.0, 2.0, 1.0, 2.0 + 1e-3) == GATE_ALWAYS  # no room: |r - s| = b
 
 
 @pytest.mark.slow

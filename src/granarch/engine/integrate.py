@@ -15,6 +15,7 @@ import math
 import numba
 
 from ..jit import U, jit
+from ..supports.protocol import GATE_UNKNOWN, gate2_of
 
 __all__ = ["SKIN_K", "SKIN_MIN", "choose_skin", "drift", "drift_parallel", "kick",
            "kick_parallel", "wall_motion"]
@@ -55,14 +56,16 @@ def wall_motion(step, p):
 
 @jit
 def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos, radius,
-           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero, budget2, mode, viol, sref):
+           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero, budget2, mode, viol, sref, gate2):
     """Half kick and drift of disks ``lo:hi`` (then, with ``zero``, their forces are set to
     zero for the next force pass). Returns the largest squared displacement since the last
     rebuild, the sum of them (non-finite if any value is), the number of box-limit
     violations, and (with ``budget2`` given; None compiles a version without) the number of
     disks written to ``viol[lo:]``: those whose squared displacement from ``sref`` reached
     their skip budget ``budget2`` or whose ``mode`` asks for a recheck every step (1; see
-    :func:`granarch.supports.protocol.recheck_supports`)."""
+    :func:`granarch.supports.protocol.recheck_supports`). ``gate2``: the squared
+    displacements from ``ref_pos`` below which the test is skipped
+    (:func:`granarch.supports.protocol.gate2_of`)."""
     half = 0.5 * dt
     maxd = 0.0
     acc = 0.0
@@ -91,12 +94,18 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
         ri = radius[i]
         # counted, not branched on: a disk whose centre is beyond a wall by its radius
         nout += (x < xlo_w - ri) + (x > xhi_w + ri) + (y < ylo_w - ri) + (y > ceiling)
+        # under its gate a disk cannot have used up its budget (the test is skipped); a
+        # gate unknown since the budget or a reference moved is set here
         if budget2 is not None:
-            sx = x - sref[i, 0]
-            sy = y - sref[i, 1]
-            if sx * sx + sy * sy >= budget2[i] or mode[i] == 1:
-                viol[U(lo) + U(nv)] = i
-                nv += 1
+            if dd >= gate2[i]:
+                sx = x - sref[i, 0]
+                sy = y - sref[i, 1]
+                if sx * sx + sy * sy >= budget2[i] or mode[i] == 1:
+                    viol[U(lo) + U(nv)] = i
+                    nv += 1
+                elif gate2[i] == GATE_UNKNOWN:
+                    gate2[i] = gate2_of(budget2[i], ref_pos[i, 0], ref_pos[i, 1], sref[i, 0],
+                                        sref[i, 1])
     return maxd, acc, nout, nv
 
 
@@ -112,13 +121,14 @@ def kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
 
 @jit(parallel=True)
 def drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos,
-                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling, budget2, mode, viol, sref):
+                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling, budget2, mode, viol, sref,
+                    gate2):
     """:func:`drift` on blocks of disks; the disks to recheck end up in ``viol[:nv]``."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
         a, b, c, d = drift(db[t], db[t + 1], pos, vel, omega, force, torque, inv_mass,
                             inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling,
-                            False, budget2, mode, viol, sref)
+                            False, budget2, mode, viol, sref, gate2)
         out[t, 0] = a
         out[t, 1] = b
         out[t, 2] = c

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ..jit import jit
-from ..supports.protocol import update_supports
+from ..supports.protocol import GATE_UNKNOWN, update_supports
 from .forces import compute_forces, compute_forces_parallel, force_rows, partition, wall_candidates
 from .integrate import (
     SKIN_K,
@@ -185,21 +185,22 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                 maxd, acc, nout, nv = drift_parallel(db, out, pos, vel, omega, force, torque,
                                                      inv_mass, inv_inertia, ref_pos, radius,
                                                      dt, g, xlo_w, xhi_w, ylo_w, p.ceiling,
-                                                     sk.budget2, sk.mode, sk.viol, sk.sref)
+                                                     sk.budget2, sk.mode, sk.viol, sk.sref,
+                                                     sk.gate2)
             else:
                 maxd, acc, nout, nv = drift_parallel(db, out, pos, vel, omega, force, torque,
                                                      inv_mass, inv_inertia, ref_pos, radius,
                                                      dt, g, xlo_w, xhi_w, ylo_w, p.ceiling,
-                                                     None, None, None, None)
+                                                     None, None, None, None, None)
         elif flag:
             maxd, acc, nout, nv = drift(0, n, pos, vel, omega, force, torque, inv_mass,
                                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w,
                                         ylo_w, p.ceiling, True, sk.budget2, sk.mode, sk.viol,
-                                        sk.sref)
+                                        sk.sref, sk.gate2)
         else:
             maxd, acc, nout, nv = drift(0, n, pos, vel, omega, force, torque, inv_mass,
                                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w,
-                                        ylo_w, p.ceiling, True, None, None, None, None)
+                                        ylo_w, p.ceiling, True, None, None, None, None, None)
         code, bad = ERR_NONE, -1
         if not (acc < np.inf) or nout > 0:
             code, bad = _error(pos, omega, radius, xlo_w, xhi_w, ylo_w, p.ceiling, acc)
@@ -212,6 +213,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             break
         if maxd > trigger:
             nb = rebuild_list(pos, vel, radius, ref_pos, nb, istate, fstate, p.skin, p.adapt)
+            sk.gate2[:] = GATE_UNKNOWN  # the gates are from the list reference
             cur = fstate[0]
             trigger = (0.5 * cur) ** 2
             if nthreads > 1:

@@ -4,7 +4,9 @@ disks whose outcome cannot have changed.
 
 The skip keeps, per disk, the margin by which the geometric tests of its rules passed (as a
 squared displacement budget from a reference position, ``SkipState.budget2``/``sref``); the
-drift (:func:`granarch.engine.integrate.drift`) flags the disks whose budget is used up, the
+drift (:func:`granarch.engine.integrate.drift`) flags the disks whose budget is used up (it
+tests only the disks above their gate, ``SkipState.gate2``, a bound in the displacement from
+the list reference that it computes anyway), the
 force pass (:func:`granarch.engine.forces.force_rows`) the disks with a contact that started
 or ended, and only those, and the disks whose tests read a disk whose budget is used up,
 are rechecked. The supports after every step are those of
@@ -19,7 +21,7 @@ import numba
 import numpy as np
 
 from ..jit import U, jit
-from ..supports.protocol import recheck_supports, update_supports
+from ..supports.protocol import GATE_UNKNOWN, recheck_supports, update_supports
 
 __all__ = ["SkipState", "skip_state", "supports_parallel", "tracked_step"]
 
@@ -39,6 +41,10 @@ class SkipState(NamedTuple):
     #: (N + 1,) int64: the disks in mode 2 (the flight test's), their number in the last entry
     air: np.ndarray
     air_at: np.ndarray  #: (N,) int64: position of each disk in ``air`` (-1: not in mode 2)
+    #: (N,) float: the drift's gate [d²], see
+    #: :func:`granarch.supports.protocol.gate2_of`; ``GATE_UNKNOWN`` or
+    #: ``GATE_ALWAYS``: the budget is tested every step
+    gate2: np.ndarray
 
 
 @jit
@@ -47,7 +53,7 @@ def skip_state(n):
     return SkipState(np.full(n, np.inf), np.empty((n, 2)), np.zeros(n, np.int8),
                      np.zeros(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
                      np.full(n, -1, np.int64), np.zeros(n + 1, np.int64),
-                     np.full(n, -1, np.int64))
+                     np.full(n, -1, np.int64), np.full(n, GATE_UNKNOWN))
 
 
 # the per-step functions below are inlined into the time loop: 12.89 against 13.33 µs a
@@ -134,9 +140,11 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     viol, rset, mark = sk.viol, sk.rset, sk.mark
     n = pos.shape[0]
     m = 0
+    gate = sk.gate2
     if dirty:
         for i in range(n):
             budget2[i] = np.inf
+            gate[i] = GATE_UNKNOWN
             sref[i, 0] = pos[i, 0]
             sref[i, 1] = pos[i, 1]
             rset[i] = i
@@ -156,6 +164,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                 budget2[i] = np.inf
                 sref[i, 0] = pos[i, 0]
                 sref[i, 1] = pos[i, 1]
+                gate[i] = GATE_UNKNOWN
                 if mark[i] != stamp:
                     mark[i] = stamp
                     rset[m] = i
@@ -190,7 +199,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     if m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, m,
-                                           airv2, sref, budget2, mode, touch_any)
+                                           airv2, sref, budget2, mode, touch_any, gate)
         _update_air(sk, rset, m)
     if not flying and not dirty:
         # the flight test of the skipped disks in the air (mode 2): one in flight is enough

@@ -264,7 +264,8 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
 
 @jit
 def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
-                     right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any):
+                     right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
+                     gate2=None):
     """:func:`update_supports` on the disks ``idx[:nidx]``, and for each the margin by which
     its new state's tests passed, for the exact skip of the time loop.
 
@@ -302,7 +303,7 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
                         left, right, width, 0, nidx, airv2, idx, ref_pos, budget2, mode,
-                        touch_any)
+                        touch_any, None, gate2)
 
 
 # skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
@@ -313,6 +314,34 @@ SLACK = 1e-9
 EPS_CAP = 0.05
 SAFE = 0.999
 RESET = 100.0
+
+# the gate (gate2_of) of a disk whose budget, mode or reference moved since the drift last
+# set it, and of one whose budget test must run every step (no room for a gate)
+GATE_UNKNOWN = -1.0
+GATE_ALWAYS = -2.0
+
+
+@jit(inline="always")
+def gate2_of(budget2, rx, ry, sx, sy):
+    """The squared displacement [d²] from the list reference ``(rx, ry)`` [d] below which a
+    disk cannot have used up its budget ``budget2`` [d²] from its skip reference ``(sx, sy)``
+    [d] (see :func:`recheck_supports`; the time loop's drift keeps the gates).
+
+    From ``|x - s| <= |x - r| + |r - s|`` and ``(a + e)**2 <= 2 a**2 + 2 e**2``: while
+    ``|x - r|**2 < budget2 / 2 - |r - s|**2``, ``|x - s|**2 < budget2``. The drift computes
+    ``|x - r|**2`` anyway (the rebuild trigger), so a disk under its gate skips the budget
+    test (three loads and its arithmetic) exactly, without a square root here. Every
+    rounding in both tests is relative (below 1e-15 of the numbers): the gate is lowered by
+    ``SLACK`` times them, so the test in floating point never fires for a disk under its
+    gate. ``GATE_ALWAYS`` when there is no room.
+    """
+    if budget2 == np.inf:  # nothing to use up
+        return np.inf
+    ex = rx - sx
+    ey = ry - sy
+    e2 = ex * ex + ey * ey
+    gate = 0.5 * budget2 - e2 - SLACK * (budget2 + e2)
+    return gate if gate > 0.0 else GATE_ALWAYS
 
 
 @jit(inline="always")
@@ -390,7 +419,7 @@ def _wall_chord_slack(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left, cap, want):
 @jit
 def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                  right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any,
-                 outlet=None):
+                 outlet=None, gate2=None):
     """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
     ``idx[lo:hi]``, then with the margins of :func:`recheck_supports` (``idx`` given; the
     version without is compiled without that code)."""
@@ -681,6 +710,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                         e2 = max(e2, dx * dx + dy * dy)
             t = SAFE * eps - math.sqrt(e2) - SLACK
             push = True
+            if gate2 is not None:  # its mode or budget may change: the drift sets it again
+                gate2[i] = GATE_UNKNOWN
             if newmode == 1 or not (t > 0.0):
                 mode[i] = 1
                 # a margin used up by what the disks read had moved before: a zero budget makes
@@ -691,6 +722,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
             else:
                 mode[i] = newmode
             if push and t < np.inf:
+                # a budget pushed into unknowns the disk's gate
                 t2 = t * t
                 budget2[i] = min(budget2[i], t2)
                 if partners:
@@ -698,9 +730,15 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                         if nb_t0[U(full_p[q])] >= 0:
                             uj = U(full_j[q])
                             budget2[uj] = min(budget2[uj], t2)
+                            if gate2 is not None:
+                                gate2[uj] = GATE_UNKNOWN
                 else:
                     if lft >= 0:
                         budget2[U(lft)] = min(budget2[U(lft)], t2)
+                        if gate2 is not None:
+                            gate2[U(lft)] = GATE_UNKNOWN
                     if rgt >= 0:
                         budget2[U(rgt)] = min(budget2[U(rgt)], t2)
+                        if gate2 is not None:
+                            gate2[U(rgt)] = GATE_UNKNOWN
     return changed, flying
