@@ -121,8 +121,7 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
 @jit
 def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
                 inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
-                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v, ncon=None, ev=None,
-                late=None):
+                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v, ncon=None, ev=None):
     """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
     in rows ``lo:hi`` of the half Verlet list (gravity excluded).
 
@@ -133,13 +132,11 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     instead of ``force[j]``, so threads never write the same disk; ``cross=None`` (one
     thread) compiles a version without that test.
 
-    With ``inv_mass`` given the second half kick of velocity-Verlet is done here too, row by
-    row: partners are later rows (``j > i``), so when row ``i`` ends no other contact of these
-    rows can add to ``force[i]`` and nothing later reads disk ``i``; the result is the same
+    With ``inv_mass`` given (one thread only) the second half kick of velocity-Verlet is done
+    here too, row by row: partners are later rows (``j > i``), so when row ``i`` ends no other
+    contact can add to ``force[i]`` and nothing later reads disk ``i``; the result is the same
     as a separate kick, bit for bit, without a second pass over the disks (which at large N
-    comes from main memory). On threads, the disks with ``late[i]`` (those an earlier block's
-    rows push into through ``cross``, :func:`partition`) are left for the caller to kick
-    once their reactions are added. ``inv_mass=None`` compiles a version without the kick.
+    comes from main memory). ``inv_mass=None`` compiles a version without it.
 
     With ``zero`` the forces of disks ``lo:hi`` are set to zero first; without, the caller
     has zeroed every disk (blocks of rows run one after the other add to later blocks).
@@ -331,13 +328,9 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
         force[i, 1] = fyi
         torque[i] = ti
         if inv_mass is not None:  # the fused second half kick (pruned at compile time)
-            now = True
-            if late is not None:
-                now = not late[i]
-            if now:
-                vel[i, 0] = vxi + half * fxi * inv_mass[i]
-                vel[i, 1] = vyi + half * (fyi * inv_mass[i] - g)
-                omega[i] = wi + half * ti * inv_inertia[i]
+            vel[i, 0] = vxi + half * fxi * inv_mass[i]
+            vel[i, 1] = vyi + half * (fyi * inv_mass[i] - g)
+            omega[i] = wi + half * ti * inv_inertia[i]
 
 
 @jit
@@ -356,11 +349,9 @@ def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_ze
 
 @jit
 def partition(nb_start, nb_j, nthreads):
-    """Split the rows of the half list into ``nthreads`` blocks of about equal pair counts.
-
-    Returns the block bounds, the pairs whose partner lies in a later block (their reactions
-    are added after the parallel loop), and those partners: a mask over the disks and their
-    list, in increasing order (their second half kick waits for these reactions)."""
+    """Split the rows of the half list into ``nthreads`` blocks of about equal pair counts,
+    and list the pairs whose partner lies in a later block (their reactions are added after
+    the parallel loop)."""
     n = nb_start.shape[0] - 1
     m = nb_start[n]
     bounds = np.empty(nthreads + 1, np.int64)
@@ -385,30 +376,24 @@ def partition(nb_start, nb_j, nthreads):
             if nb_j[p] >= bounds[b + 1]:
                 cross_p[k] = p
                 k += 1
-    late = np.zeros(n, np.bool_)
-    for k in range(ncross):
-        late[nb_j[cross_p[k]]] = True
-    return bounds, cross_p, late, np.flatnonzero(late)
+    return bounds, cross_p
 
 
 @jit(parallel=True)
 def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force, torque,
-                            radius, inv_mass, inv_inertia, nb_start, nb_j, nb_zeta, nb_t0,
-                            wall_zeta, wall_t0, wall_list, use_list, step, dt_hist, g, p,
-                            wall_y, wall_v, ncon, ev, late):
+                            radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                            wall_list, use_list, step, dt_hist, p, wall_y, wall_v, ncon, ev):
     """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
-    floating-point sums), with the second half kick of every disk but the ``late`` ones (see
-    :func:`force_rows`; the caller kicks them); block ``t`` owns rows
-    ``bounds[t]:bounds[t+1]`` and, when ``use_list``, the wall candidates
-    ``wall_list[wbounds[t]:wbounds[t+1]]``; contact counts ``ncon`` and events ``ev`` as in
-    :func:`force_rows`."""
+    floating-point sums); block ``t`` owns rows ``bounds[t]:bounds[t+1]`` and, when
+    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``; contact counts
+    ``ncon`` and events ``ev`` as in :func:`force_rows`."""
     nt = bounds.shape[0] - 1
     for t in numba.prange(nt):
         wl0 = wbounds[t] if use_list else -1
         force_rows(bounds[t], bounds[t + 1], True, cross, pos, vel, omega, force, torque,
-                    radius, inv_mass, inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta,
-                    wall_t0, wall_list, wl0, wbounds[t + 1], step, dt_hist, g, p, wall_y,
-                    wall_v, ncon, ev, late)
+                    radius, None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                    wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, p, wall_y, wall_v,
+                    ncon, ev)
     for k in range(cross_p.shape[0]):
         p = U(cross_p[k])
         j = U(nb_j[p])

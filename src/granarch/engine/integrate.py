@@ -4,8 +4,8 @@ and the skin of the next Verlet list.
 A step of the time loop (:mod:`granarch.engine.kernel`) is: half kick and drift
 (:func:`drift`, which also measures the displacements that trigger a list rebuild and flags
 the disks whose support rules must be rechecked), forces at the new positions
-(:mod:`granarch.engine.forces`), and the second half kick (fused into the force pass; on
-threads :func:`kick` for the disks whose forces end after it).
+(:mod:`granarch.engine.forces`), and the second half kick (fused into the one-thread force
+pass, or :func:`kick`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from ..jit import U, jit
 from ..supports.protocol import GATE_UNKNOWN, gate2_of
 
 __all__ = ["SKIN_K", "SKIN_MIN", "choose_skin", "drift", "drift_parallel", "kick",
-           "wall_motion"]
+           "kick_parallel", "wall_motion"]
 
 
 # adaptive skin [d]: SKIN_K sqrt(v_max) between SKIN_MIN and the simulation's skin; the
@@ -110,16 +110,13 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
 
 
 @jit
-def kick(idx, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
-    """Second half kick of the disks ``idx`` (on threads, those whose forces end after the
-    parallel force pass, :func:`granarch.engine.forces.partition`), as the fused kick of
-    :func:`granarch.engine.forces.force_rows`."""
+def kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
+    """Second half kick of disks ``lo:hi``."""
     half = 0.5 * dt
-    for k in range(idx.shape[0]):
-        i = U(idx[k])
-        vel[i, 0] = vel[i, 0] + half * force[i, 0] * inv_mass[i]
-        vel[i, 1] = vel[i, 1] + half * (force[i, 1] * inv_mass[i] - g)
-        omega[i] = omega[i] + half * torque[i] * inv_inertia[i]
+    for i in range(U(lo), U(hi)):
+        vel[i, 0] += half * force[i, 0] * inv_mass[i]
+        vel[i, 1] += half * (force[i, 1] * inv_mass[i] - g)
+        omega[i] += half * torque[i] * inv_inertia[i]
 
 
 @jit(parallel=True)
@@ -150,3 +147,11 @@ def drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inerti
                 viol[nv] = viol[db[t] + k]
                 nv += 1
     return maxd, acc, nout, nv
+
+
+@jit(parallel=True)
+def kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
+    """:func:`kick` on blocks of disks ``db[t]:db[t+1]``, one thread each."""
+    for t in numba.prange(db.shape[0] - 1):
+        kick(db[t], db[t + 1], vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+

@@ -28,7 +28,7 @@ from .integrate import (
     choose_skin,
     drift,
     drift_parallel,
-    kick,
+    kick_parallel,
     wall_motion,
 )
 from .neighbours import VerletList, build_verlet
@@ -136,7 +136,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     cur = fstate[0]  # the skin of the list in hand
     trigger = (0.5 * cur) ** 2
     nblk = max(nthreads, 1)
-    bounds, cross_p, late, late_list = partition(nb.start, nb.j, nblk)
+    bounds, cross_p = partition(nb.start, nb.j, nblk)
     # wall candidates: valid while the base rests at base0 and until the disks have moved
     # 1.5 skin (rebuilt at every Verlet rebuild, i.e. before they move skin / 2 from the
     # reference, at each call and when a tap ends: at most skin / 2 + skin / 2 < 1.5 skin)
@@ -217,7 +217,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             cur = fstate[0]
             trigger = (0.5 * cur) ** 2
             if nthreads > 1:
-                bounds, cross_p, late, late_list = partition(nb.start, nb.j, nthreads)
+                bounds, cross_p = partition(nb.start, nb.j, nthreads)
                 cross = np.zeros((nb.j.shape[0], 3))
             wall_list = wall_candidates(pos, radius, wall_t0, base0, p.width, 1.5 * cur,
                                         p.has_base, p.has_left, p.has_right)
@@ -235,10 +235,10 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         flying = False
         if nthreads > 1:
             compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force,
-                                    torque, radius, inv_mass, inv_inertia, nb.start, nb.j,
-                                    nb.zeta, nb.t0, wall_zeta, wall_t0, wall_list, use_list,
-                                    step, dt, g, p, wall_y, wall_v, ncon, ev, late)
-            kick(late_list, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+                                    torque, radius, nb.start, nb.j, nb.zeta, nb.t0, wall_zeta,
+                                    wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v,
+                                    ncon, ev)
+            kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
             if p.track and not use_skip and p.has_outlet:  # the corners: see update_supports
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.t0, wall_t0,
