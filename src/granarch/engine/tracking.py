@@ -140,11 +140,9 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     viol, rset, mark = sk.viol, sk.rset, sk.mark
     n = pos.shape[0]
     m = 0
-    gate = sk.gate2
     if dirty:
         for i in range(n):
             budget2[i] = np.inf
-            gate[i] = GATE_UNKNOWN
             sref[i, 0] = pos[i, 0]
             sref[i, 1] = pos[i, 1]
             rset[i] = i
@@ -164,7 +162,6 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                 budget2[i] = np.inf
                 sref[i, 0] = pos[i, 0]
                 sref[i, 1] = pos[i, 1]
-                gate[i] = GATE_UNKNOWN
                 if mark[i] != stamp:
                     mark[i] = stamp
                     rset[m] = i
@@ -199,7 +196,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     if m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, m,
-                                           airv2, sref, budget2, mode, touch_any, gate)
+                                           airv2, sref, budget2, mode, touch_any, sk.gate2)
         _update_air(sk, rset, m)
     if not flying and not dirty:
         # the flight test of the skipped disks in the air (mode 2): one in flight is enough

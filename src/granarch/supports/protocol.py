@@ -299,6 +299,10 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     allowed, a margin below the rounding slack, or an outcome that depends on the sign of
     the velocity: a disk in the air moving up while it touches a disk below it or the base).
 
+    ``gate2`` (optional): the drift's gates (:func:`gate2_of`), set to ``GATE_UNKNOWN`` for
+    each disk rechecked and each disk a budget is pushed into: every disk whose budget or
+    mode may change (the time loop rechecks a disk whose budget it resets).
+
     Returns ``(changed, flying)`` as :func:`update_supports`, over these disks.
     """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
