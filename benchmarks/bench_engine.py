@@ -243,10 +243,10 @@ def thread_rates(sim: Simulation, half: Simulation | None, steps: int,
     out: dict[str, list[float]] = {}
     variants = [(False, 1, False), (False, 2, False), (True, 1, False), (True, 2, False)]
     with pair_processes(half, steps) if half is not None else contextlib.nullcontext() as pair:
-        for r in range(repeat):
-            row = round_rates(sim, steps, variants, 1, first=r)[0]
-            for key, r in zip(("u1", "u2", "t1", "t2"), row, strict=True):
-                out.setdefault(key, []).append(float(r))
+        for rnd in range(repeat):
+            row = round_rates(sim, steps, variants, 1, first=rnd)[0]
+            for key, rate in zip(("u1", "u2", "t1", "t2"), row, strict=True):
+                out.setdefault(key, []).append(float(rate))
             if pair is not None:
                 for track, tag in ((False, "u"), (True, "t")):
                     alone, together = pair(track)

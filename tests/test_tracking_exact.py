@@ -216,7 +216,7 @@ def test_switch_survives_a_warm_cache(tmp_path):
             "        sim.run(2000)\n"
             "else:\n"
             "    sim.run(2000)\n"
-            "print(int((sim.left != -2).sum()))\n")
+            "print(sim.left.tolist(), sim.right.tolist())\n")
     src = str(Path(ga.__file__).resolve().parents[1])
     env = dict(os.environ, GRANARCH_CACHE_DIR=str(tmp_path),
                PYTHONPATH=os.pathsep.join([src, os.environ.get("PYTHONPATH", "")]))
