@@ -68,6 +68,43 @@ def test_air_list_follows_the_modes():
 
 
 @pytest.mark.slow
+def test_skip_feedback_worked_out_by_hand():
+    """When the skip gives way to the full rules: at a spike, and when the rechecks per step,
+    averaged with weight 1/16, exceed n/24 (here 480/24 = 20); a restart counts in neither.
+    With 30 rechecks a step from zero, the average is 30 (1 - (15/16)**k): 19.99 after 17
+    steps, 20.61 after 18."""
+    from granarch.engine import tracking as T
+
+    assert (T.SKIP_BUSY, T.SKIP_LOAD_RATE, T.SKIP_COOL, T.SKIP_COOL_MAX) == (24, 1 / 16, 256,
+                                                                            1024)
+    fb = T.skip_feedback
+    n = 480
+    # a spike: the full rules for cool_len steps, the next period twice as long, up to the cap
+    assert fb(-1, n, False, 0, 256, 5.0) == (True, 256, 512, 5.0)
+    assert fb(-1, n, False, 0, 1024, 5.0) == (True, 1024, 1024, 5.0)
+    # a restart (every disk rechecked) leaves the average and the period alone
+    assert fb(n, n, True, 0, 512, 7.5) == (False, 0, 512, 7.5)
+    load, cool_len = 0.0, 512
+    for k in range(1, 18):
+        dirty, cool, cool_len, load = fb(30, n, False, 0, cool_len, load)
+        assert not dirty and cool == 0 and cool_len == 256, k  # skipped: period back to 256
+        assert load == pytest.approx(30 * (1 - (15 / 16) ** k), rel=1e-12)
+    assert load < 20 < 30 * (1 - (15 / 16) ** 18)
+    dirty, cool, cool_len, load = fb(30, n, False, 0, cool_len, load)
+    assert (dirty, cool, cool_len) == (True, 256, 512)
+    # after the restart, still busy: again, twice as long; then calm: back to 256
+    busy = fb(30, n, False, 0, cool_len, load)
+    assert busy[:3] == (True, 512, 1024)
+    calm = fb(5, n, False, 0, cool_len, load)
+    assert calm[:3] == (False, 0, 256) and calm[3] == pytest.approx(load + (5 - load) / 16)
+    # a steady 19 rechecks a step never gives way
+    load = 0.0
+    for _ in range(2000):
+        dirty, _c, _l, load = fb(19, n, False, 0, 256, load)
+        assert not dirty
+    assert load == pytest.approx(19.0)
+
+
 def test_deposition_and_taps_are_bit_identical():
     """A 100-disk bed falls, lands and settles (compared every 100 steps), then is deposited
     with ``settle`` and tapped at three accelerations including the paper's largest."""

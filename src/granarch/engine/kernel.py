@@ -159,8 +159,9 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
     sk = skip_state(n if skip else 0)
     dirty = True
-    cool = 0  # steps of full rules left after a step with too many rechecks
+    cool = 0  # steps of full rules left after the skip gave way (see skip_feedback)
     cool_len = SKIP_COOL
+    load = 0.0  # rechecks per step, averaged over the last steps that skipped
     # box limits of the centres: infinite where a wall is absent
     xlo_w = 0.0 if p.has_left else -np.inf
     xhi_w = p.width if p.has_right else np.inf
@@ -269,9 +270,9 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                     changed += c
                     flying = flying or f
         if use_skip:
-            changed, flying, dirty, cool, cool_len = tracked_step(
+            changed, flying, dirty, cool, cool_len, load = tracked_step(
                 pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
-                cool, cool_len)
+                cool, cool_len, load)
         istate[S_STEP] = step
         done += 1
         if p.track:

@@ -23,7 +23,7 @@ import numpy as np
 from ..jit import U, jit
 from ..supports.protocol import GATE_UNKNOWN, recheck_supports, update_supports
 
-__all__ = ["SkipState", "skip_state", "supports_parallel", "tracked_step"]
+__all__ = ["SkipState", "skip_feedback", "skip_state", "supports_parallel", "tracked_step"]
 
 
 class SkipState(NamedTuple):
@@ -103,15 +103,21 @@ def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_
 
 
 # the exact skip gives way to the full rules for SKIP_COOL steps (doubled at each such step
-# in a row, up to SKIP_COOL_MAX) when more than a 1 / SKIP_HEAVY of the disks would be
-# rechecked (a bed in motion: a recheck with margins costs about 4 plain applications of
-# the rules, 33 against 8.6 ns a disk at 8192 disks; and a restart after the plain rules
-# rechecks every disk, so the plain rules run long enough to pay for it). 1/8 since the
-# rechecks cost 33 ns instead of 160; 1/32 and 1/16 measured against it in the paper's
-# deposition, before and after the infinite margins of disks in flight, differ by less
-# than the noise (docs/performance.md). 256 against 64: 6 % less tracked time in the
-# deposition and in a tap at 4.99 (benchmarks/bench_ab.py)
+# in a row, up to SKIP_COOL_MAX) when the skip costs more than the rules it saves: when more
+# than a 1 / SKIP_HEAVY of the disks would be rechecked in one step (a spike), or when the
+# rechecks per step, averaged over the last steps that skipped (weight SKIP_LOAD_RATE, about
+# 16 steps), exceed a 1 / SKIP_BUSY of the disks (a bed in motion: in the paper's
+# deposition a recheck with its margins and walks costs 75-100 ns, ten times a plain
+# application of the rules, 8-10 ns a disk at 512; and a restart after the plain rules
+# rechecks every disk, so the plain rules run long enough to pay for it). The average
+# (2026-12-15): the compaction of the paper's deposition (steps 40 000-140 000) cost more
+# tracked than with the full rules every step, 4.8-6.1 against 2.8-5.1 µs a step, with the
+# spike test alone; with the average at 1/24, 2.8-5.0 (docs/performance.md). 1/16 and 1/32
+# measured against it differ by less than the noise. 256 against 64: 6 % less tracked time in
+# the deposition and in a tap at 4.99 (benchmarks/bench_ab.py)
 SKIP_HEAVY = 8
+SKIP_BUSY = 24
+SKIP_LOAD_RATE = 1.0 / 16.0
 SKIP_COOL = 256
 SKIP_COOL_MAX = 1024
 
@@ -211,19 +217,49 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
 
 
 @jit(inline="always")
-def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
-                 cool, cool_len):
-    """One step of support tracking with the exact skip, and the skip's feedback.
+def skip_feedback(nre, n, dirty, cool, cool_len, load):
+    """The skip's feedback after a step that tried it: whether the full rules take over.
 
-    Returns ``(changed, flying, dirty, cool, cool_len)``: after a step with too many
-    rechecks (the plain rules ran) the margins are stale (``dirty``) and the full rules run
-    for ``cool`` steps, a period that doubles at each such step in a row (up to
-    ``SKIP_COOL_MAX``) and starts again at ``SKIP_COOL`` after a step that skipped.
+    Parameters
+    ----------
+    nre : int
+        Disks rechecked in the step; negative: a spike (more than ``n / SKIP_HEAVY``), the
+        plain rules ran instead and the margins are stale.
+    n : int
+        Disks in the bed.
+    dirty : bool
+        The step was a restart (every disk rechecked): it counts in neither test.
+    cool, cool_len, load : int, int, float
+        Steps of full rules left, the length of the next such period, and the rechecks per
+        step averaged over the steps that skipped (weight ``SKIP_LOAD_RATE``).
+
+    Returns
+    -------
+    (dirty, cool, cool_len, load)
+        After a spike, or when ``load`` exceeds ``n / SKIP_BUSY``, the full rules run for
+        ``cool_len`` steps (``dirty``: the margins are stale, the skip restarts after them)
+        and the next period is twice as long (up to ``SKIP_COOL_MAX``); a step that skipped
+        and stays under both sets the period back to ``SKIP_COOL``.
+    """
+    if nre < 0:
+        return True, cool_len, min(2 * cool_len, SKIP_COOL_MAX), load
+    if dirty:
+        return False, cool, cool_len, load
+    load += (nre - load) * SKIP_LOAD_RATE
+    if load * SKIP_BUSY > n:
+        return True, cool_len, min(2 * cool_len, SKIP_COOL_MAX), load
+    return False, cool, SKIP_COOL, load
+
+
+@jit(inline="always")
+def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
+                 cool, cool_len, load):
+    """One step of support tracking with the exact skip, and the skip's feedback
+    (:func:`skip_feedback`).
+
+    Returns ``(changed, flying, dirty, cool, cool_len, load)``.
     """
     changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left,
                                              right, p, sk, nv, step, dirty)
-    if nre < 0:
-        return changed, flying, True, cool_len, min(2 * cool_len, SKIP_COOL_MAX)
-    if not dirty:
-        cool_len = SKIP_COOL
-    return changed, flying, False, cool, cool_len
+    dirty, cool, cool_len, load = skip_feedback(nre, pos.shape[0], dirty, cool, cool_len, load)
+    return changed, flying, dirty, cool, cool_len, load
