@@ -56,15 +56,16 @@ def wall_motion(step, p):
 
 @jit
 def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos, radius,
-           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero, budget2, mode, viol, sref, gate2):
+           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero, budget2, mode, viol, sref):
     """Half kick and drift of disks ``lo:hi`` (then, with ``zero``, their forces are set to
     zero for the next force pass). Returns the largest squared displacement since the last
-    rebuild, the sum of them (non-finite if any value is), the number of box-limit
-    violations, and (with ``budget2`` given; None compiles a version without) the number of
-    disks written to ``viol[lo:]``: those whose squared displacement from ``sref`` reached
-    their skip budget ``budget2`` or whose ``mode`` asks for a recheck every step (1; see
-    :func:`granarch.supports.protocol.recheck_supports`). ``gate2``: the squared
-    displacements from ``ref_pos`` below which the test is skipped
+    rebuild (from ``ref_pos``), the sum of them (non-finite if any value is), the number of
+    box-limit violations, and (with ``budget2`` given; None compiles a version without) the
+    number of disks written to ``viol[lo:]``: those whose squared displacement from
+    ``sref`` reached their skip budget ``budget2`` or whose ``mode`` asks for a recheck
+    every step (1; see :func:`granarch.supports.protocol.recheck_supports`). With
+    ``budget2`` given, ``ref_pos`` is the skip's ``lref``, (N, 3): column 2 holds the
+    gates, the squared displacements from the reference below which the test is skipped
     (:func:`granarch.supports.protocol.gate2_of`)."""
     half = 0.5 * dt
     maxd = 0.0
@@ -97,15 +98,15 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
         # under its gate a disk cannot have used up its budget (the test is skipped); a
         # gate unknown since the budget or a reference moved is set here
         if budget2 is not None:
-            if dd >= gate2[i]:
+            if dd >= ref_pos[i, 2]:
                 sx = x - sref[i, 0]
                 sy = y - sref[i, 1]
                 if sx * sx + sy * sy >= budget2[i] or mode[i] == 1:
                     viol[U(lo) + U(nv)] = i
                     nv += 1
-                elif gate2[i] == GATE_UNKNOWN:
-                    gate2[i] = gate2_of(budget2[i], ref_pos[i, 0], ref_pos[i, 1], sref[i, 0],
-                                        sref[i, 1])
+                elif ref_pos[i, 2] == GATE_UNKNOWN:
+                    ref_pos[i, 2] = gate2_of(budget2[i], ref_pos[i, 0], ref_pos[i, 1],
+                                             sref[i, 0], sref[i, 1])
     return maxd, acc, nout, nv
 
 
@@ -121,14 +122,13 @@ def kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
 
 @jit(parallel=True)
 def drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos,
-                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling, budget2, mode, viol, sref,
-                    gate2):
+                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling, budget2, mode, viol, sref):
     """:func:`drift` on blocks of disks; the disks to recheck end up in ``viol[:nv]``."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
         a, b, c, d = drift(db[t], db[t + 1], pos, vel, omega, force, torque, inv_mass,
                             inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling,
-                            False, budget2, mode, viol, sref, gate2)
+                            False, budget2, mode, viol, sref)
         out[t, 0] = a
         out[t, 1] = b
         out[t, 2] = c

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ..jit import jit
-from ..supports.protocol import GATE_UNKNOWN, update_supports
+from ..supports.protocol import update_supports
 from .forces import compute_forces, compute_forces_parallel, force_rows, partition, wall_candidates
 from .integrate import (
     SKIN_K,
@@ -33,7 +33,13 @@ from .integrate import (
 )
 from .neighbours import VerletList, build_verlet
 from .runparams import S_CHANGED, S_ERROR, S_ERROR_DISK, S_ERROR_STEP, S_REBUILDS, S_STEP, S_STILL
-from .tracking import SKIP_COOL, skip_state, supports_parallel, tracked_step
+from .tracking import (
+    SKIP_COOL,
+    set_list_reference,
+    skip_state,
+    supports_parallel,
+    tracked_step,
+)
 
 __all__ = ["ERR_ESCAPED", "ERR_NONE", "ERR_NONFINITE", "SERIAL_BLOCK", "SKIN_K", "SKIN_MIN",
            "VerletList",
@@ -158,6 +164,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     # the exact skip of the support rules (arrays of length 0 when off)
     skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
     sk = skip_state(n if skip else 0)
+    set_list_reference(sk, ref_pos)
     dirty = True
     cool = 0  # steps of full rules left after the skip gave way (see skip_feedback)
     cool_len = SKIP_COOL
@@ -184,24 +191,23 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         if nthreads > 1:
             if flag:
                 maxd, acc, nout, nv = drift_parallel(db, out, pos, vel, omega, force, torque,
-                                                     inv_mass, inv_inertia, ref_pos, radius,
+                                                     inv_mass, inv_inertia, sk.lref, radius,
                                                      dt, g, xlo_w, xhi_w, ylo_w, p.ceiling,
-                                                     sk.budget2, sk.mode, sk.viol, sk.sref,
-                                                     sk.gate2)
+                                                     sk.budget2, sk.mode, sk.viol, sk.sref)
             else:
                 maxd, acc, nout, nv = drift_parallel(db, out, pos, vel, omega, force, torque,
                                                      inv_mass, inv_inertia, ref_pos, radius,
                                                      dt, g, xlo_w, xhi_w, ylo_w, p.ceiling,
-                                                     None, None, None, None, None)
+                                                     None, None, None, None)
         elif flag:
             maxd, acc, nout, nv = drift(0, n, pos, vel, omega, force, torque, inv_mass,
-                                        inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w,
+                                        inv_inertia, sk.lref, radius, dt, g, xlo_w, xhi_w,
                                         ylo_w, p.ceiling, True, sk.budget2, sk.mode, sk.viol,
-                                        sk.sref, sk.gate2)
+                                        sk.sref)
         else:
             maxd, acc, nout, nv = drift(0, n, pos, vel, omega, force, torque, inv_mass,
                                         inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w,
-                                        ylo_w, p.ceiling, True, None, None, None, None, None)
+                                        ylo_w, p.ceiling, True, None, None, None, None)
         code, bad = ERR_NONE, -1
         if not (acc < np.inf) or nout > 0:
             code, bad = _error(pos, omega, radius, xlo_w, xhi_w, ylo_w, p.ceiling, acc)
@@ -214,7 +220,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             break
         if maxd > trigger:
             nb = rebuild_list(pos, vel, radius, ref_pos, nb, istate, fstate, p.skin, p.adapt)
-            sk.gate2[:] = GATE_UNKNOWN  # the gates are from the list reference
+            set_list_reference(sk, ref_pos)
             cur = fstate[0]
             trigger = (0.5 * cur) ** 2
             if nthreads > 1:

@@ -5,7 +5,7 @@ disks whose outcome cannot have changed.
 The skip keeps, per disk, the margin by which the geometric tests of its rules passed (as a
 squared displacement budget from a reference position, ``SkipState.budget2``/``sref``); the
 drift (:func:`granarch.engine.integrate.drift`) flags the disks whose budget is used up (it
-tests only the disks above their gate, ``SkipState.gate2``, a bound in the displacement from
+tests only the disks above their gate, ``SkipState.lref[:, 2]``, a bound in the displacement from
 the list reference that it computes anyway), the
 force pass (:func:`granarch.engine.forces.force_rows`) the disks with a contact that started
 or ended, and only those, and the disks whose tests read a disk whose budget is used up,
@@ -23,7 +23,8 @@ import numpy as np
 from ..jit import U, jit
 from ..supports.protocol import GATE_UNKNOWN, recheck_supports, update_supports
 
-__all__ = ["SkipState", "skip_feedback", "skip_state", "supports_parallel", "tracked_step"]
+__all__ = ["SkipState", "set_list_reference", "skip_feedback", "skip_state",
+           "supports_parallel", "tracked_step"]
 
 
 class SkipState(NamedTuple):
@@ -41,19 +42,36 @@ class SkipState(NamedTuple):
     #: (N + 1,) int64: the disks in mode 2 (the flight test's), their number in the last entry
     air: np.ndarray
     air_at: np.ndarray  #: (N,) int64: position of each disk in ``air`` (-1: not in mode 2)
-    #: (N,) float: the drift's gate [d²], see
-    #: :func:`granarch.supports.protocol.gate2_of`; ``GATE_UNKNOWN`` or
-    #: ``GATE_ALWAYS``: the budget is tested every step
-    gate2: np.ndarray
+    #: (N, 3) float: the list reference (columns 0, 1, a copy of the time loop's
+    #: ``ref_pos`` [d]) and the drift's gate (column 2, [d²], see
+    #: :func:`granarch.supports.protocol.gate2_of`; ``GATE_UNKNOWN`` or ``GATE_ALWAYS``: the
+    #: budget is tested every step). One array: the drift reads both for every disk, and
+    #: the gate next to the reference costs it 2-4 % instead of 12 % of a separate array
+    #: (131072 disks, the drift alone)
+    lref: np.ndarray
+    gate2: np.ndarray  #: (N,) float: the gates, a view of ``lref[:, 2]``
 
 
 @jit
 def skip_state(n):
-    """Fresh skip arrays for ``n`` disks (``n = 0``: the skip is off)."""
+    """Fresh skip arrays for ``n`` disks (``n = 0``: the skip is off); the list reference
+    is set by :func:`set_list_reference`."""
+    lref = np.empty((n, 3))
     return SkipState(np.full(n, np.inf), np.empty((n, 2)), np.zeros(n, np.int8),
                      np.zeros(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
                      np.full(n, -1, np.int64), np.zeros(n + 1, np.int64),
-                     np.full(n, -1, np.int64), np.full(n, GATE_UNKNOWN))
+                     np.full(n, -1, np.int64), lref, lref[:, 2])
+
+
+@jit
+def set_list_reference(sk, ref_pos):
+    """Copy the list reference ``ref_pos`` into ``sk.lref`` and mark every gate unknown (the
+    gates bound the displacement from it); nothing when the skip is off."""
+    lref = sk.lref
+    for i in range(lref.shape[0]):
+        lref[i, 0] = ref_pos[i, 0]
+        lref[i, 1] = ref_pos[i, 1]
+        lref[i, 2] = GATE_UNKNOWN
 
 
 # the per-step functions below are inlined into the time loop: 12.89 against 13.33 µs a
