@@ -23,8 +23,20 @@ import numpy as np
 from ..jit import U, jit
 from .contact import contact_force
 
-__all__ = ["compute_forces", "compute_forces_parallel", "force_rows", "partition",
-           "wall_candidates"]
+__all__ = ["EV_SHIFT", "compute_forces", "compute_forces_parallel", "ev_size", "force_rows",
+           "partition", "wall_candidates"]
+
+# the contact events are flagged per disk and per block of 2**EV_SHIFT disks, so that the
+# skip finds them without a scan of the bed (at 131072 disks the scan of one flag per disk
+# cost 42-58 µs a step on average)
+EV_SHIFT = 6
+
+
+@jit(inline="always")
+def ev_size(n):
+    """Length of the event flags of ``n`` disks: one per disk, one per block of
+    ``2**EV_SHIFT`` disks after them."""
+    return n + ((n + (1 << EV_SHIFT) - 1) >> EV_SHIFT)
 
 
 @jit
@@ -148,10 +160,11 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     With ``ncon`` given (zeroed by the caller, or here with ``zero``) each touching pair adds
     one to ``ncon`` of both its disks, of ``i`` only for a partner of another thread: the
     disk contacts the support rules read (:func:`granarch.supports.protocol.update_supports`).
-    With ``ev`` given ((N + 1,) int), ``ev[i] = step`` for each disk with a contact (disk or
-    wall) that starts or ends at this step, the disks whose support rules the exact skip
-    must recheck, and ``ev[N] = step`` if there is any (the skip looks for them only then;
-    the other threads' disks and ``ev[N]`` may be written too, always with the same value).
+    With ``ev`` given ((``ev_size(N)``,) int), ``ev[i] = step`` for each disk with a contact
+    (disk or wall) that starts or ends at this step, the disks whose support rules the
+    exact skip must recheck, and ``ev[N + (i >> EV_SHIFT)] = step`` for the block of each
+    (the skip looks for them only in the blocks flagged; the other threads' disks and
+    blocks may be written too, always with the same value).
     """
     kn = p.kn
     gn = p.gn
@@ -168,7 +181,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     one = U(1)
     ulo = U(lo)
     uhi = U(hi)
-    nd = U(pos.shape[0])  # ev[nd]: some contact started or ended
+    nd = U(pos.shape[0])  # ev[nd + (i >> EV_SHIFT)]: a contact of block i started or ended
     if zero:
         for i in range(ulo, uhi):
             force[i, 0] = 0.0
@@ -236,7 +249,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                             wall_zeta[i, uw] = 0.0
                             if ev is not None:
                                 ev[i] = step
-                                ev[nd] = step
+                                ev[nd + (i >> EV_SHIFT)] = step
                         fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, kn, gn, ks,
                                                   gs, mu)
                         wall_zeta[i, uw] = z
@@ -248,7 +261,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                         wall_zeta[i, uw] = 0.0
                         if ev is not None:
                             ev[i] = step
-                            ev[nd] = step
+                            ev[nd + (i >> EV_SHIFT)] = step
             force[i, 0] += fxi
             force[i, 1] += fyi
             torque[i] += ti
@@ -284,7 +297,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                     if ev is not None:
                         ev[i] = step
                         ev[j] = step
-                        ev[nd] = step
+                        ev[nd + (i >> EV_SHIFT)] = step
+                        ev[nd + (U(j) >> EV_SHIFT)] = step
                 fn, ft, z = contact_force(rs - d, vn, vt, nb_zeta[p], dt_hist, kn, gn, ks, gs, mu)
                 nb_zeta[p] = z
                 fx = fn * nx - ft * ny
@@ -315,7 +329,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                     if ev is not None:
                         ev[i] = step
                         ev[j] = step
-                        ev[nd] = step
+                        ev[nd + (i >> EV_SHIFT)] = step
+                        ev[nd + (U(j) >> EV_SHIFT)] = step
                 if cross is not None:
                     if j >= uhi:
                         cross[p, 0] = 0.0

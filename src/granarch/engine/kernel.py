@@ -21,7 +21,14 @@ import numpy as np
 
 from ..jit import jit
 from ..supports.protocol import update_supports
-from .forces import compute_forces, compute_forces_parallel, force_rows, partition, wall_candidates
+from .forces import (
+    compute_forces,
+    compute_forces_parallel,
+    ev_size,
+    force_rows,
+    partition,
+    wall_candidates,
+)
 from .integrate import (
     SKIN_K,
     SKIN_MIN,
@@ -159,8 +166,9 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     db = (n * np.arange(nblk + 1)) // nblk  # equal blocks of disks for the per-disk stages
     out = np.zeros((nblk, 4))
     ncon = np.zeros(n, np.int32)  # disk contacts of each disk, counted by the force pass
-    # last step at which a contact of each disk started or ended, and (ev[n]) of any disk
-    ev = np.full(n + 1, -1, np.int64)
+    # last step at which a contact of each disk started or ended, and of any disk of each
+    # block of 2**EV_SHIFT disks (after them; see force_rows)
+    ev = np.full(ev_size(n), -1, np.int64)
     # the exact skip of the support rules (arrays of length 0 when off)
     skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
     sk = skip_state(n if skip else 0)

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..jit import U, jit
 from ..supports.protocol import GATE_UNKNOWN, recheck_supports, update_supports
+from .forces import EV_SHIFT
 
 __all__ = ["SkipState", "set_list_reference", "skip_feedback", "skip_state",
            "supports_parallel", "tracked_step"]
@@ -147,8 +148,9 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     changed (all when ``dirty``; else the disks ``sk.viol[:nv]`` flagged by the drift whose
     budget is used up, with the disks whose tests read them, those in mode 1 and those
     with a contact that started or ended in this step's force pass, ``ev[:n] == stamp``,
-    looked for when ``ev[n] == stamp``), and runs the flight test of the other disks in
-    mode 2 until one flies (see :func:`granarch.supports.protocol.recheck_supports`).
+    looked for in the blocks whose flag ``ev[n + b]`` is ``stamp``), and runs the flight
+    test of the other disks in mode 2 until one flies (see
+    :func:`granarch.supports.protocol.recheck_supports`).
     ``sk.sref``: each disk's reference position, moved to the disk when its budget is used
     up (all its dependents are then rechecked) and for all disks when ``dirty``. ``stamp``
     (the step) marks the disks already in this step's recheck set.
@@ -203,14 +205,15 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                 mark[i] = stamp
                 rset[m] = i
                 m += 1
-        # the disks with a contact that started or ended in this step's force pass, if any
-        # (ev[n]; most steps of a bed at rest have none)
-        if ev[n] == stamp:
-            for i in range(n):
-                if ev[i] == stamp and mark[i] != stamp:
-                    mark[i] = stamp
-                    rset[m] = i
-                    m += 1
+        # the disks with a contact that started or ended in this step's force pass, in the
+        # blocks flagged (most steps of a bed at rest have none)
+        for b in range(ev.shape[0] - n):
+            if ev[n + b] == stamp:
+                for i in range(b << EV_SHIFT, min(n, (b + 1) << EV_SHIFT)):
+                    if ev[i] == stamp and mark[i] != stamp:
+                        mark[i] = stamp
+                        rset[m] = i
+                        m += 1
         if m * SKIP_HEAVY > n:
             c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                    wall_t0, ncon, left, right, width, 0, n, airv2)
