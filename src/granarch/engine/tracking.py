@@ -3,14 +3,14 @@
 disks whose outcome cannot have changed.
 
 The skip keeps, per disk, the margin by which the geometric tests of its rules passed (as a
-squared displacement budget from a reference position, ``SkipState.budget2``/``sref``); the
+squared displacement budget from a reference position, ``SkipState.budget2``/``sref``). The
 drift (:func:`granarch.engine.integrate.drift`) flags the disks whose budget is used up (it
-tests only the disks above their gate, ``SkipState.lref[:, 2]``, a bound in the displacement from
-the list reference that it computes anyway), the
-force pass (:func:`granarch.engine.forces.force_rows`) the disks with a contact that started
-or ended, and only those, and the disks whose tests read a disk whose budget is used up,
-are rechecked. The supports after every step are those of
-the full rules (tested bit for bit against :func:`granarch.engine.kernel.exact_every_step`).
+tests only the disks above their gate, ``SkipState.lref[:, 2]``, a bound in the
+displacement from the list reference that it computes anyway), the force pass
+(:func:`granarch.engine.forces.force_rows`) the disks with a contact that started or ended;
+only those, the disks whose tests read a disk whose budget is used up and the few disks
+tested every step are rechecked. The supports after every step are those of the full rules
+(tested bit for bit against :func:`granarch.engine.kernel.exact_every_step`).
 """
 
 from __future__ import annotations
