@@ -67,7 +67,6 @@ def test_air_list_follows_the_modes():
         assert (sk.air_at[sk.mode != 2] == -1).all()
 
 
-@pytest.mark.slow
 def test_skip_feedback_worked_out_by_hand():
     """When the skip gives way to the full rules: at a spike, and when the rechecks per step,
     averaged with weight 1/16, exceed n/24 (here 480/24 = 20); a restart counts in neither.
@@ -105,6 +104,7 @@ def test_skip_feedback_worked_out_by_hand():
     assert load == pytest.approx(19.0)
 
 
+@pytest.mark.slow
 def test_deposition_and_taps_are_bit_identical():
     """A 100-disk bed falls, lands and settles (compared every 100 steps), then is deposited
     with ``settle`` and tapped at three accelerations including the paper's largest."""

@@ -154,4 +154,3 @@ def kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
     """:func:`kick` on blocks of disks ``db[t]:db[t+1]``, one thread each."""
     for t in numba.prange(db.shape[0] - 1):
         kick(db[t], db[t + 1], vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
-
