@@ -198,6 +198,66 @@ def test_margins_worked_out_by_hand():
     assert list(gate2) == [GATE_UNKNOWN] * 4
 
 
+def test_rechecks_on_threads_match_one_thread():
+    """The rechecks of a step split over two threads, each listing its pushes into other
+    disks' budgets for after (:func:`granarch.engine.tracking.recheck_parallel`), leave the
+    supports, modes, flight flags, budgets and gates of one thread's recheck bit for bit: on
+    a bed that has just landed, every other disk rechecked, with lists that hold all the
+    pushes, with lists too short for either part (both rechecked on one thread after) and
+    with a list that holds one part's pushes only."""
+    from granarch.engine.tracking import recheck_parallel
+    from granarch.supports.protocol import recheck_supports
+
+    sim = ga.random_initial(300, 10.0, 80.0, seed=11)
+    sim.run(100_000)  # half landed, half still falling
+    nb = sim._nb
+    n = sim.n
+    rng = np.random.default_rng(4)
+    pos = sim.positions + rng.normal(0.0, 2e-3, (n, 2))  # moved: some supports change
+    vel = rng.normal(0.0, 0.05, (n, 2))
+    ref = pos + rng.normal(0.0, 1e-4, (n, 2))
+    touching = nb.t0[nb.full_p] >= 0
+    rows = np.repeat(np.arange(n), np.diff(nb.full_start))
+    ncon = np.bincount(rows, weights=touching, minlength=n).astype(np.int32)
+    rset = np.sort(rng.choice(n, n // 2, replace=False)).astype(np.int64)
+    m = rset.size
+    start = {"left": sim.left.copy(), "right": sim.right.copy(),
+             "budget2": np.where(rng.random(n) < 0.5, np.inf, rng.uniform(0, 1e-2, n)),
+             "mode": np.zeros(n, np.int8), "touch_any": np.zeros(n, np.bool_),
+             "gate2": rng.uniform(0, 1e-2, n)}
+
+    def state():
+        return {k: v.copy() for k, v in start.items()}
+
+    def args(s):
+        return (pos, vel, sim._radius, nb.full_start, nb.full_j, nb.full_p, nb.t0,
+                sim._wall_t0, ncon, s["left"], s["right"], sim.box.width)
+
+    def own(s):
+        return (ref, s["budget2"], s["mode"], s["touch_any"], s["gate2"])
+
+    one = state()
+    c1, f1 = recheck_supports(*args(one), rset, m, 0.01, *own(one))
+    assert c1 > 0  # the rules had work to do
+    outside = np.setdiff1d(np.arange(n), rset)
+    assert (one["budget2"][outside] != start["budget2"][outside]).any()  # pushes left the set
+    deg = np.maximum(2, np.diff(nb.full_start)[rset])
+    rooms = [int(deg[: m // 2].sum()), int(deg[m // 2:].sum())]
+    small = min(rooms)
+    assert small < max(rooms)
+    for cap, fits in [(max(rooms), [True, True]), (1, [False, False]),
+                      (small, [r <= small for r in rooms])]:
+        two = state()
+        pout = np.zeros((2, 3), np.int64)
+        c2, f2 = recheck_parallel(*args(two), rset, m, 0.01, *own(two),
+                                  np.empty((2, cap), np.int64), np.empty((2, cap)), pout)
+        assert [p >= 0 for p in pout[:, 2]] == fits, cap
+        assert (c2, f2) == (c1, f1), cap
+        for k in start:
+            assert np.array_equal(two[k], one[k]), (k, cap)
+    assert sum(fits) == 1  # the last case ran one part on threads, one after
+
+
 def test_gate_never_hides_a_used_up_budget():
     """A disk under its gate (:func:`granarch.supports.protocol.gate2_of`) has not used up its
     budget: at points where the drift's budget test fires, the squared distance from the

@@ -171,7 +171,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     ev = np.full(ev_size(n), -1, np.int64)
     # the exact skip of the support rules (arrays of length 0 when off)
     skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
-    sk = skip_state(n if skip else 0)
+    sk = skip_state(n if skip else 0, nthreads)
     set_list_reference(sk, ref_pos)
     dirty = True
     cool = 0  # steps of full rules left after the skip gave way (see skip_feedback)

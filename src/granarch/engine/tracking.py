@@ -9,7 +9,8 @@ tests only the disks above their gate, ``SkipState.lref[:, 2]``, a bound in the
 displacement from the list reference that it computes anyway), the force pass
 (:func:`granarch.engine.forces.force_rows`) the disks with a contact that started or ended;
 only those, the disks whose tests read a disk whose budget is used up and the few disks
-tested every step are rechecked. The supports after every step are those of the full rules
+tested every step are rechecked, on the threads when there are many
+(:func:`recheck_parallel`). The supports after every step are those of the full rules
 (tested bit for bit against :func:`granarch.engine.kernel.exact_every_step`).
 """
 
@@ -21,11 +22,16 @@ import numba
 import numpy as np
 
 from ..jit import U, jit
-from ..supports.protocol import GATE_UNKNOWN, recheck_supports, update_supports
+from ..supports.protocol import (
+    GATE_UNKNOWN,
+    recheck_deferred,
+    recheck_supports,
+    update_supports,
+)
 from .forces import EV_SHIFT
 
-__all__ = ["SkipState", "set_list_reference", "skip_feedback", "skip_state",
-           "supports_parallel", "tracked_step"]
+__all__ = ["SkipState", "recheck_parallel", "set_list_reference", "skip_feedback",
+           "skip_state", "supports_parallel", "tracked_step"]
 
 
 class SkipState(NamedTuple):
@@ -51,17 +57,26 @@ class SkipState(NamedTuple):
     #: (131072 disks, the drift alone)
     lref: np.ndarray
     gate2: np.ndarray  #: (N,) float: the gates, a view of ``lref[:, 2]``
+    #: (T, 2N) int64 and float: each thread's list of budget pushes into other disks (the
+    #: disk, the squared budget [d²]) of :func:`recheck_parallel`; T = 0: one thread
+    push_j: np.ndarray
+    push_t: np.ndarray
+    pout: np.ndarray  #: (T, 3) int64: each thread's changed, flying, pushes listed
 
 
 @jit
-def skip_state(n):
-    """Fresh skip arrays for ``n`` disks (``n = 0``: the skip is off); the list reference
-    is set by :func:`set_list_reference`."""
+def skip_state(n, threads=1):
+    """Fresh skip arrays for ``n`` disks (``n = 0``: the skip is off) and ``threads``
+    threads; the list reference is set by :func:`set_list_reference`."""
     lref = np.empty((n, 3))
+    nt = threads if threads > 1 and n > 0 else 0
+    cap = 2 * n  # pushes a thread may list: with n / 16 disks a part, 32 partners a disk
     return SkipState(np.full(n, np.inf), np.empty((n, 2)), np.zeros(n, np.int8),
                      np.zeros(n, np.bool_), np.empty(n, np.int64), np.empty(n, np.int64),
                      np.full(n, -1, np.int64), np.zeros(n + 1, np.int64),
-                     np.full(n, -1, np.int64), lref, lref[:, 2])
+                     np.full(n, -1, np.int64), lref, lref[:, 2],
+                     np.empty((nt, cap), np.int64), np.empty((nt, cap)),
+                     np.zeros((nt, 3), np.int64))
 
 
 @jit
@@ -103,6 +118,58 @@ def _update_air(sk, rset, m):
 
 
 @jit(parallel=True)
+def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
+                     right, width, rset, m, airv2, sref, budget2, mode, touch_any, gate2,
+                     push_j, push_t, pout):
+    """:func:`~granarch.supports.protocol.recheck_supports` on the disks ``rset[:m]``, split
+    in equal parts over the threads of ``push_j`` (one row each): each thread rechecks its
+    part and lists its pushes into other disks' budgets
+    (:func:`~granarch.supports.protocol.recheck_deferred`), applied here after; the outcome
+    is that of one thread, bit for bit. A part whose pushes might not fit in its row is
+    rechecked here after, on one thread. Returns ``(changed, flying)``."""
+    nt, cap = push_j.shape
+    for t in numba.prange(nt):
+        lo = (m * t) // nt
+        hi = (m * (t + 1)) // nt
+        room = 0  # at most max(2, listed partners) pushes a disk
+        for k in range(lo, hi):
+            i = rset[k]
+            room += max(2, full_start[i + 1] - full_start[i])
+        if room <= cap:
+            c, f, npush = recheck_deferred(pos, vel, radius, full_start, full_j, full_p,
+                                           nb_t0, wall_t0, ncon, left, right, width, rset, lo,
+                                           hi, airv2, sref, budget2, mode, touch_any, gate2,
+                                           push_j[t], push_t[t])
+            pout[t, 0] = c
+            pout[t, 1] = 1 if f else 0
+            pout[t, 2] = npush
+        else:
+            pout[t, 2] = -1
+    changed = 0
+    flying = False
+    for t in range(nt):
+        npush = pout[t, 2]
+        if npush < 0:
+            lo = (m * t) // nt
+            hi = (m * (t + 1)) // nt
+            c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                    wall_t0, ncon, left, right, width, rset[lo:hi], hi - lo,
+                                    airv2, sref, budget2, mode, touch_any, gate2)
+            changed += c
+            flying = flying or f
+            continue
+        changed += pout[t, 0]
+        flying = flying or pout[t, 1] > 0
+        pj = push_j[t]
+        pt = push_t[t]
+        for k in range(npush):
+            j = pj[k]
+            budget2[j] = min(budget2[j], pt[k])
+            gate2[j] = GATE_UNKNOWN
+    return changed, flying
+
+
+@jit(parallel=True)
 def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
                        ncon, left, right, width, airv2, outlet=None):
     """Support update of each block of disks on its own thread (a disk's rules write only its
@@ -139,6 +206,10 @@ SKIP_BUSY = 24
 SKIP_LOAD_RATE = 1.0 / 16.0
 SKIP_COOL = 256
 SKIP_COOL_MAX = 1024
+# with two threads or more the rechecks of a step are split over the threads from this many
+# (recheck_parallel): a part of 128 rechecks takes 10-25 µs, several times what starting a
+# parallel region costs; not tuned (a bed at rest rechecks far fewer, one that falls more)
+PAR_RECHECK_MIN = 256
 
 
 @jit(inline="always")
@@ -220,7 +291,13 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
             return c, f, -1
     changed = 0
     flying = False
-    if m > 0:
+    if m >= PAR_RECHECK_MIN and sk.pout.shape[0] > 1 and not dirty:
+        changed, flying = recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                           wall_t0, ncon, left, right, width, rset, m, airv2,
+                                           sref, budget2, mode, touch_any, sk.gate2, sk.push_j,
+                                           sk.push_t, sk.pout)
+        _update_air(sk, rset, m)
+    elif m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, m,
                                            airv2, sref, budget2, mode, touch_any, sk.gate2)

@@ -257,9 +257,10 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     list, read the pair's contact start ``nb_t0`` that the force loop has just set with that
     test at these positions, and ``ncon`` lets a disk with no further contact skip them.
     """
-    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
-                        left, right, width, lo, hi, airv2, None, None, None, None, None,
-                        outlet)
+    changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                      wall_t0, ncon, left, right, width, lo, hi, airv2, None,
+                                      None, None, None, None, outlet)
+    return changed, flying
 
 
 @jit
@@ -305,9 +306,32 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
 
     Returns ``(changed, flying)`` as :func:`update_supports`, over these disks.
     """
+    changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0,
+                                      wall_t0, ncon, left, right, width, 0, nidx, airv2, idx,
+                                      ref_pos, budget2, mode, touch_any, None, gate2)
+    return changed, flying
+
+
+@jit
+def recheck_deferred(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
+                     right, width, idx, lo, hi, airv2, ref_pos, budget2, mode, touch_any,
+                     gate2, push_j, push_t):
+    """:func:`recheck_supports` on the disks ``idx[lo:hi]``, writing only their own state:
+    the pushes into the budgets of other disks are listed, ``push_j[k]`` (the disk) and
+    ``push_t[k]`` (the squared budget [d²]) for ``k < npush``, for the caller to apply
+    (``budget2[j] = min(budget2[j], t)`` and ``gate2[j] = GATE_UNKNOWN``).
+
+    The rules of a disk read no other disk's supports, mode or budget, and the budgets are
+    minima of the pushes, in any order: so threads may recheck disjoint sets at once and
+    apply their lists after, with the outcome of :func:`recheck_supports` on all of them,
+    bit for bit. A disk pushes into at most ``max(2, its listed partners)`` others:
+    ``push_j`` and ``push_t`` must hold that many for the disks ``idx[lo:hi]`` together.
+
+    Returns ``(changed, flying, npush)``.
+    """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
-                        left, right, width, 0, nidx, airv2, idx, ref_pos, budget2, mode,
-                        touch_any, None, gate2)
+                        left, right, width, lo, hi, airv2, idx, ref_pos, budget2, mode,
+                        touch_any, None, gate2, push_j, push_t)
 
 
 # skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
@@ -423,12 +447,14 @@ def _wall_chord_slack(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left, cap, want):
 @jit
 def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                  right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any,
-                 outlet=None, gate2=None):
+                 outlet=None, gate2=None, push_j=None, push_t=None):
     """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
     ``idx[lo:hi]``, then with the margins of :func:`recheck_supports` (``idx`` given; the
-    version without is compiled without that code)."""
+    version without is compiled without that code). Returns ``(changed, flying, pushes
+    listed in push_j)``."""
     changed = 0
     flying = False
+    npush = 0
     one = ONE
     for ii in range(U(lo), U(hi)):
         if idx is None:
@@ -726,23 +752,32 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
             else:
                 mode[i] = newmode
             if push and t < np.inf:
-                # a budget pushed into unknowns the disk's gate
+                # a budget pushed into unknowns the disk's gate; with push_j the pushes into
+                # other disks are listed for the caller instead (see recheck_deferred)
                 t2 = t * t
                 budget2[i] = min(budget2[i], t2)
                 if partners:
                     for q in range(full_start[i], full_start[i + one]):
                         if nb_t0[U(full_p[q])] >= 0:
                             uj = U(full_j[q])
-                            budget2[uj] = min(budget2[uj], t2)
-                            if gate2 is not None:
-                                gate2[uj] = GATE_UNKNOWN
+                            if push_j is not None:
+                                push_j[npush] = uj
+                                push_t[npush] = t2
+                                npush += 1
+                            else:
+                                budget2[uj] = min(budget2[uj], t2)
+                                if gate2 is not None:
+                                    gate2[uj] = GATE_UNKNOWN
                 else:
-                    if lft >= 0:
-                        budget2[U(lft)] = min(budget2[U(lft)], t2)
-                        if gate2 is not None:
-                            gate2[U(lft)] = GATE_UNKNOWN
-                    if rgt >= 0:
-                        budget2[U(rgt)] = min(budget2[U(rgt)], t2)
-                        if gate2 is not None:
-                            gate2[U(rgt)] = GATE_UNKNOWN
-    return changed, flying
+                    for sup in (lft, rgt):
+                        if sup >= 0:
+                            usup = U(sup)
+                            if push_j is not None:
+                                push_j[npush] = usup
+                                push_t[npush] = t2
+                                npush += 1
+                            else:
+                                budget2[usup] = min(budget2[usup], t2)
+                                if gate2 is not None:
+                                    gate2[usup] = GATE_UNKNOWN
+    return changed, flying, npush
