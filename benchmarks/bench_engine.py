@@ -2,9 +2,10 @@
 
 Prints, for settled beds of 512, 8192 and 131072 disks at the paper's density (box width
 13.91 d per 512 disks; 512 and 8192 deposited with :func:`granarch.deposit`, 131072 built
-by tiling the deposited 8192-disk bed 16 times, every other tile mirrored), the
-particle-steps per second with and without support tracking; the depositions themselves
-are timed the first time they run (then cached in ``benchmarks/.cache``); and the
+by tiling the deposited 8192-disk bed 16 times, every other tile mirrored, and run 250 000
+steps for the seams to settle: :func:`settled_tiled`), the particle-steps per second with
+and without support tracking; the depositions themselves are timed the first time they run
+(then cached in ``benchmarks/.cache``, as the tiled beds are); and the
 paper's 512-disk deposition, with and without tracking. At 131072 disks it also runs two
 processes side by side, each with half the bed on one thread, against one alone: the
 speed-up two cores give this bed with nothing shared and nothing to wait for, the ceiling
@@ -125,8 +126,38 @@ def tiled(base: Simulation, k: int) -> Simulation:
     state = replace(st, **{key: np.concatenate(v) for key, v in out.items()},
                     radii=np.tile(st.radii, k), masses=np.tile(st.masses, k),
                     box=replace(st.box, width=k * w))
-    sim = Simulation.from_state(state)
-    sim.run(5000)  # let the seams relax (their wall contacts are gone)
+    return Simulation.from_state(state)
+
+
+# steps a tiled bed runs after tiling before it is timed (on two threads, cached on disk)
+RELAX_STEPS = 250_000
+
+
+def settled_tiled(base: Simulation, k: int, seed: int = 1) -> Simulation:
+    """:func:`tiled` ``k`` copies of the settled bed ``base`` (deposited with ``seed``), run
+    ``RELAX_STEPS`` steps (25 time units) so that the seams settle again, and cached on disk
+    between benchmark runs.
+
+    At the seams the columns that leaned on a side wall have lost it and slump, and the
+    shocks reach the whole bed. Measured at 131072 disks (16 copies of the 8192-disk bed,
+    2026-12-22): 5000 steps after tiling the exact skip rechecks 600-970 disks a step, 8000
+    steps later 380-400; after 256 000 steps 15-32 (the settled 8192-disk bed: none), while
+    14-40 disks a 4000 steps, most near a seam, still change supports: the paper's
+    criterion (no change anywhere for 10 000 steps) is not met by then, so the bed is run
+    for a fixed time instead of :meth:`~granarch.Simulation.settle`.
+    """
+    CACHE.mkdir(exist_ok=True)
+    f = CACHE / f"bed{base.n}x{k}-seed{seed}-relax{RELAX_STEPS}-{ga.__version__}.pkl"
+    if f.exists():
+        return Simulation.from_state(pickle.loads(f.read_bytes()))
+    t = time.perf_counter()
+    sim = tiled(base, k)
+    sim.threads = 2
+    sim.run(RELAX_STEPS)
+    sim.threads = 1
+    print(f"{k} copies of the {base.n}-disk bed relaxed {RELAX_STEPS} steps: "
+          f"{time.perf_counter() - t:.0f} s wall (two threads)", flush=True)
+    f.write_bytes(pickle.dumps(sim.state_dict()))
     return sim
 
 
@@ -384,8 +415,8 @@ def main(argv=None) -> int:
     import numba
 
     numba.set_num_threads(1)
-    # 512 and 8192: deposited beds; 131072: 16 copies of the deposited 8192 bed (depositing
-    # it would take hours; few seams, so few disks re-settle)
+    # 512 and 8192: deposited beds; 131072: 16 copies of the deposited 8192 bed, relaxed
+    # (depositing it would take hours; only the seams re-settle)
     chosen = args.sizes or ([512, 8192] if args.quick else [512, 8192, 131072])
     sizes = [{512: (512, 1), 8192: (8192, 1), 131072: (8192, 16)}[n] for n in sorted(chosen)]
     rep = args.repeat
@@ -407,10 +438,10 @@ def main(argv=None) -> int:
     threads_check = ceiling_half = None
     for n0, k in sizes:
         base = settled(n0)
-        sim = base if k == 1 else tiled(base, k)
+        sim = base if k == 1 else settled_tiled(base, k)
         if (n0, k) == sizes[-1] and sim.n >= 8192:
             threads_check = sim
-            ceiling_half = tiled(base, k // 2) if k > 1 else None
+            ceiling_half = settled_tiled(base, k // 2) if k > 1 else None
         steps = max(MIN_STEPS, int(4e7 / sim.n / 8))
         per_round = round_rates(sim, steps, [(False, 1, False), (True, 1, False),
                                              (True, 1, True)], rep, min_seconds=20.0)
