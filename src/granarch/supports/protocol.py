@@ -756,28 +756,24 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 # other disks are listed for the caller instead (see recheck_deferred)
                 t2 = t * t
                 budget2[i] = min(budget2[i], t2)
-                if partners:
-                    for q in range(full_start[i], full_start[i + one]):
-                        if nb_t0[U(full_p[q])] >= 0:
-                            uj = U(full_j[q])
-                            if push_j is not None:
-                                push_j[npush] = uj
-                                push_t[npush] = t2
-                                npush += 1
-                            else:
-                                budget2[uj] = min(budget2[uj], t2)
-                                if gate2 is not None:
-                                    gate2[uj] = GATE_UNKNOWN
-                else:
-                    for sup in (lft, rgt):
-                        if sup >= 0:
-                            usup = U(sup)
-                            if push_j is not None:
-                                push_j[npush] = usup
-                                push_t[npush] = t2
-                                npush += 1
-                            else:
-                                budget2[usup] = min(budget2[usup], t2)
-                                if gate2 is not None:
-                                    gate2[usup] = GATE_UNKNOWN
+                q0 = full_start[i]
+                for r in range(full_start[i + one] - q0 if partners else 2):
+                    if partners:  # the touching partners
+                        q = q0 + r
+                        if nb_t0[U(full_p[q])] < 0:
+                            continue
+                        kp = full_j[q]
+                    else:  # the supports
+                        kp = lft if r == 0 else rgt
+                        if kp < 0:
+                            continue
+                    uk = U(kp)
+                    if push_j is not None:
+                        push_j[npush] = uk
+                        push_t[npush] = t2
+                        npush += 1
+                    else:
+                        budget2[uk] = min(budget2[uk], t2)
+                        if gate2 is not None:
+                            gate2[uk] = GATE_UNKNOWN
     return changed, flying, npush
