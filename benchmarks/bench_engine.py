@@ -51,6 +51,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numba
 import numpy as np
 
 import granarch as ga
@@ -155,6 +156,7 @@ def settled_tiled(base: Simulation, k: int, seed: int = 1) -> Simulation:
     sim.threads = 2
     sim.run(RELAX_STEPS)
     sim.threads = 1
+    numba.set_num_threads(1)  # the run set two; everything else here is timed on one
     print(f"{k} copies of the {base.n}-disk bed relaxed {RELAX_STEPS} steps: "
           f"{time.perf_counter() - t:.0f} s wall (two threads)", flush=True)
     f.write_bytes(pickle.dumps(sim.state_dict()))
@@ -204,8 +206,6 @@ def _pair_worker(path: str, steps: int) -> None:
     """Worker of :func:`pair_processes`: load the bed pickled at ``path``, warm up both
     variants, then for each line ``track`` on stdin run ``steps`` steps from the same state
     and print the wall seconds."""
-    import numba
-
     numba.set_num_threads(1)
     with open(path, "rb") as f:
         base = Simulation.from_state(pickle.load(f))
@@ -412,8 +412,6 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be at least 1, got {args.repeat}")
-    import numba
-
     numba.set_num_threads(1)
     # 512 and 8192: deposited beds; 131072: 16 copies of the deposited 8192 bed, relaxed
     # (depositing it would take hours; only the seams re-settle)

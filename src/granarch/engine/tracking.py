@@ -296,12 +296,11 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                                            wall_t0, ncon, left, right, width, rset, m, airv2,
                                            sref, budget2, mode, touch_any, sk.gate2, sk.push_j,
                                            sk.push_t, sk.pout)
-        _update_air(sk, rset, m)
     elif m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, m,
                                            airv2, sref, budget2, mode, touch_any, sk.gate2)
-        _update_air(sk, rset, m)
+    _update_air(sk, rset, m)  # nothing to do when m = 0
     if not flying and not dirty:
         # the flight test of the skipped disks in the air (mode 2): one in flight is enough
         air = sk.air
