@@ -21,9 +21,10 @@ given round by round (median and quartiles), each from runs a moment apart: a sl
 during every run of one variant makes the bests disagree by more than the cost measured,
 the rounds do not. ``--repeat`` rounds at least; the settled beds on one thread run rounds
 for 20 s at least (a run of the 512-disk bed takes a tenth of a second, where one hiccup of
-the machine is tens of per cent). The deposition (deterministic, the same work in every
-round) is timed chunk by chunk, the protocol's chunks of 20 000 steps, the three variants
-side by side, each chunk at its fastest round.
+the machine is tens of per cent), the one- and two-thread runs of the largest bed for
+``THREAD_SECONDS`` (the speed-up of one round varies most). The deposition
+(deterministic, the same work in every round) is timed chunk by chunk, the protocol's
+chunks of 20 000 steps, the three variants side by side, each chunk at its fastest round.
 
 Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
 disks whose outcome cannot have changed) and with the debug switch
@@ -64,6 +65,8 @@ CACHE = Path(__file__).parent / ".cache"
 # (a few steps' worth at 131072 disks); the protocol calls it in chunks of 20 000-50 000
 # steps
 MIN_STEPS = 1000
+# the one- and two-thread runs of the largest bed run rounds for this many seconds at least
+THREAD_SECONDS = 240.0
 
 
 def settled(n: int = 512, seed: int = 1) -> Simulation:
@@ -263,19 +266,25 @@ def pair_processes(half: Simulation, steps: int):
                 w.wait()
 
 
-def thread_rates(sim: Simulation, half: Simulation | None, steps: int,
-                 repeat: int) -> dict[str, np.ndarray]:
+def thread_rates(sim: Simulation, half: Simulation | None, steps: int, repeat: int,
+                 min_seconds: float = 0.0) -> dict[str, np.ndarray]:
     """Particle-steps per second of ``sim`` on one and two threads, untracked (``u1``,
     ``u2``) and tracked (``t1``, ``t2``), and (with ``half``, half the bed) of
     :func:`pair_processes`: one process alone and two together (``pu1``, ``pu2``, ``pt1``,
-    ``pt2``), one value per round. In each of ``repeat`` rounds every variant runs in
-    turn, so that the two-thread speed-up and its ceiling of one round come from the same
-    minute."""
+    ``pt2``), one value per round. In each round every variant runs in turn, so that the
+    two-thread speed-up and its ceiling of one round come from the same minute; at least
+    ``repeat`` rounds, and more until ``min_seconds`` have passed (two threads share the
+    machine's memory and its other guests: the speed-up of one round ranges over
+    1.4-2.4x on the AMD EPYC of docs/performance.md, so three rounds do not pin its
+    median)."""
     out: dict[str, list[float]] = {}
     variants = [(False, 1, False), (False, 2, False), (True, 1, False), (True, 2, False)]
+    t_end = time.perf_counter() + min_seconds
     with pair_processes(half, steps) if half is not None else contextlib.nullcontext() as pair:
-        for rnd in range(repeat):
+        rnd = 0
+        while rnd < repeat or time.perf_counter() < t_end:
             row = round_rates(sim, steps, variants, 1, first=rnd)[0]
+            rnd += 1
             for key, rate in zip(("u1", "u2", "t1", "t2"), row, strict=True):
                 out.setdefault(key, []).append(float(rate))
             if pair is not None:
@@ -453,13 +462,17 @@ def main(argv=None) -> int:
               f"round: median {med:.1%}, quartiles {q1:.1%}-{q3:.1%})", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
-        r = thread_rates(threads_check, ceiling_half, steps, rep)
+        r = thread_rates(threads_check, ceiling_half, steps, rep, THREAD_SECONDS)
         best = {k: float(v.max()) for k, v in r.items()}
         su, st = (float(np.median(r["u2"] / r["u1"])), float(np.median(r["t2"] / r["t1"])))
+        sq1, sq3 = np.quantile(r["t2"] / r["t1"], [0.25, 0.75])
+        med, q1, q3 = paired_cost(r["u2"], r["t2"])
         print(f"{'settled ' + str(threads_check.n) + ', 2 threads':>24} {best['u2']:10.3g} "
-              f"{best['t2']:10.3g} {best['u2'] / best['t2'] - 1:6.1%}  speed-up by round: "
-              f"median {su:.2f}x, tracking {st:.2f}x (of the bests {best['u2'] / best['u1']:.2f}x"
-              f", {best['t2'] / best['t1']:.2f}x)", flush=True)
+              f"{best['t2']:10.3g} {best['u2'] / best['t2'] - 1:6.1%}  ({len(r['u1'])} rounds; "
+              f"speed-up by round: median {su:.2f}x, tracking {st:.2f}x, quartiles "
+              f"{sq1:.2f}-{sq3:.2f}x; of the bests {best['u2'] / best['u1']:.2f}x, "
+              f"{best['t2'] / best['t1']:.2f}x; cost by round: median {med:.1%}, quartiles "
+              f"{q1:.1%}-{q3:.1%})", flush=True)
         if "pu1" in r:
             cu = float(np.median(r["pu2"] / r["pu1"]))
             ct = float(np.median(r["pt2"] / r["pt1"]))
