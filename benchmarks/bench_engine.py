@@ -21,8 +21,9 @@ given round by round (median and quartiles), each from runs a moment apart: a sl
 during every run of one variant makes the bests disagree by more than the cost measured,
 the rounds do not. ``--repeat`` rounds at least; the settled beds on one thread run rounds
 for 20 s at least (a run of the 512-disk bed takes a tenth of a second, where one hiccup of
-the machine is tens of per cent), the one- and two-thread runs of the largest bed for
-``THREAD_SECONDS`` (the speed-up of one round varies most). The deposition
+the machine is tens of per cent), the tiled bed and the one- and two-thread runs of the
+largest bed for ``THREAD_SECONDS`` each (a round of the tiled bed takes 20 s, and the
+speed-up of one round varies most). The deposition
 (deterministic, the same work in every round) is timed chunk by chunk, the protocol's
 chunks of 20 000 steps, the three variants side by side, each chunk at its fastest round.
 
@@ -65,7 +66,8 @@ CACHE = Path(__file__).parent / ".cache"
 # (a few steps' worth at 131072 disks); the protocol calls it in chunks of 20 000-50 000
 # steps
 MIN_STEPS = 1000
-# the one- and two-thread runs of the largest bed run rounds for this many seconds at least
+# the tiled bed on one thread, and the one- and two-thread runs of the largest bed, run
+# rounds for this many seconds at least (each)
 THREAD_SECONDS = 240.0
 
 
@@ -450,8 +452,10 @@ def main(argv=None) -> int:
             threads_check = sim
             ceiling_half = settled_tiled(base, k // 2) if k > 1 else None
         steps = max(MIN_STEPS, int(4e7 / sim.n / 8))
+        # the tiled bed: a round takes 20 s, and its cost by round spans 20 points in five
         per_round = round_rates(sim, steps, [(False, 1, False), (True, 1, False),
-                                             (True, 1, True)], rep, min_seconds=20.0)
+                                             (True, 1, True)], rep,
+                                min_seconds=20.0 if k == 1 else THREAD_SECONDS)
         r0, r1, re = per_round.max(axis=0)
         med, q1, q3 = paired_cost(per_round[:, 0], per_round[:, 1])
         lr = None if args.no_lammps else lammps_rate(sim, steps)
