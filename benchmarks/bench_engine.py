@@ -22,10 +22,10 @@ during every run of one variant makes the bests disagree by more than the cost m
 the rounds do not. ``--repeat`` rounds at least; the settled beds on one thread run rounds
 for 20 s at least (a run of the 512-disk bed takes a tenth of a second, where one hiccup of
 the machine is tens of per cent), the tiled bed and the one- and two-thread runs of the
-largest bed for ``THREAD_SECONDS`` each (a round of the tiled bed takes 20 s, and the
-speed-up of one round varies most). The deposition
-(deterministic, the same work in every round) is timed chunk by chunk, the protocol's
-chunks of 20 000 steps, the three variants side by side, each chunk at its fastest round.
+largest bed for ``LARGE_BED_SECONDS`` each (a round of the tiled bed takes 20 s, and the
+speed-up of one round varies most). The deposition (deterministic, the same work in every
+round) is timed chunk by chunk, the protocol's chunks of 20 000 steps, the three variants
+side by side, each chunk at its fastest round.
 
 Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
 disks whose outcome cannot have changed) and with the debug switch
@@ -68,7 +68,7 @@ CACHE = Path(__file__).parent / ".cache"
 MIN_STEPS = 1000
 # the tiled bed on one thread, and the one- and two-thread runs of the largest bed, run
 # rounds for this many seconds at least (each)
-THREAD_SECONDS = 240.0
+LARGE_BED_SECONDS = 240.0
 
 
 def settled(n: int = 512, seed: int = 1) -> Simulation:
@@ -455,7 +455,7 @@ def main(argv=None) -> int:
         # the tiled bed: a round takes 20 s, and its cost by round spans 20 points in five
         per_round = round_rates(sim, steps, [(False, 1, False), (True, 1, False),
                                              (True, 1, True)], rep,
-                                min_seconds=20.0 if k == 1 else THREAD_SECONDS)
+                                min_seconds=20.0 if k == 1 else LARGE_BED_SECONDS)
         r0, r1, re = per_round.max(axis=0)
         med, q1, q3 = paired_cost(per_round[:, 0], per_round[:, 1])
         lr = None if args.no_lammps else lammps_rate(sim, steps)
@@ -466,7 +466,7 @@ def main(argv=None) -> int:
               f"round: median {med:.1%}, quartiles {q1:.1%}-{q3:.1%})", flush=True)
     if threads_check is not None:
         steps = max(MIN_STEPS, int(4e7 / threads_check.n / 8))
-        r = thread_rates(threads_check, ceiling_half, steps, rep, THREAD_SECONDS)
+        r = thread_rates(threads_check, ceiling_half, steps, rep, LARGE_BED_SECONDS)
         best = {k: float(v.max()) for k, v in r.items()}
         su, st = (float(np.median(r["u2"] / r["u1"])), float(np.median(r["t2"] / r["t1"])))
         sq1, sq3 = np.quantile(r["t2"] / r["t1"], [0.25, 0.75])
