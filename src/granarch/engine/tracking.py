@@ -117,6 +117,12 @@ def _update_air(sk, rset, m):
     air[n] = na
 
 
+@jit(inline="always")
+def _part(m, t, nt):
+    """Bounds ``lo, hi`` of part ``t`` of ``nt`` equal parts of ``m`` items."""
+    return (m * t) // nt, (m * (t + 1)) // nt
+
+
 @jit(parallel=True)
 def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                      right, width, rset, m, airv2, sref, budget2, mode, touch_any, gate2,
@@ -129,8 +135,7 @@ def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     rechecked here after, on one thread. Returns ``(changed, flying)``."""
     nt, cap = push_j.shape
     for t in numba.prange(nt):
-        lo = (m * t) // nt
-        hi = (m * (t + 1)) // nt
+        lo, hi = _part(m, t, nt)
         room = 0  # at most max(2, listed partners) pushes a disk
         for k in range(lo, hi):
             i = rset[k]
@@ -150,8 +155,7 @@ def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     for t in range(nt):
         npush = pout[t, 2]
         if npush < 0:
-            lo = (m * t) // nt
-            hi = (m * (t + 1)) // nt
+            lo, hi = _part(m, t, nt)
             c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                     wall_t0, ncon, left, right, width, rset[lo:hi], hi - lo,
                                     airv2, sref, budget2, mode, touch_any, gate2)
@@ -291,6 +295,8 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
             return c, f, -1
     changed = 0
     flying = False
+    # a restart (dirty) rechecks all n disks, far more than the lists are sized for (the
+    # spike test caps the other steps at n / SKIP_HEAVY, so a part at n / 16): one thread
     if m >= PAR_RECHECK_MIN and sk.pout.shape[0] > 1 and not dirty:
         changed, flying = recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                            wall_t0, ncon, left, right, width, rset, m, airv2,
