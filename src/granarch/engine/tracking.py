@@ -257,9 +257,11 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
             dy = pos[i, 1] - sref[i, 1]
             if dx * dx + dy * dy >= budget2[i]:
                 # the disks whose tests read i, and so pushed into i's budget, are i, the
-                # disks i supports and those of cases (c) and (e) that touch i (modes 2, 3;
-                # mode 1 is rechecked anyway), all listed partners of i: they are
-                # rechecked, so i's budget and reference start again
+                # disks i supports and those of cases (c) and (e) that touch i (modes 3, 2;
+                # mode 1 is rechecked anyway): they are rechecked, so i's budget and
+                # reference start again. A partner in mode 2 or 3 that does not touch i now
+                # did not touch it at its last recheck either (a contact that starts or
+                # ends rechecks both disks in that step), so it does not read i
                 budget2[i] = np.inf
                 sref[i, 0] = pos[i, 0]
                 sref[i, 1] = pos[i, 1]
@@ -270,7 +272,8 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                 si = np.int64(i)
                 for q in range(full_start[i], full_start[i + one]):
                     j = full_j[q]
-                    if mark[j] != stamp and (left[j] == si or right[j] == si or mode[j] != 0):
+                    if mark[j] != stamp and (left[j] == si or right[j] == si
+                                             or (mode[j] != 0 and nb_t0[U(full_p[q])] >= 0)):
                         mark[j] = stamp
                         rset[m] = j
                         m += 1
