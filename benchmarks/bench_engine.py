@@ -25,7 +25,9 @@ the machine is tens of per cent), the tiled bed and the one- and two-thread runs
 largest bed for ``LARGE_BED_SECONDS`` each (a round of the tiled bed takes 20 s, and the
 speed-up of one round varies most). The deposition (deterministic, the same work in every
 round) is timed chunk by chunk, the protocol's chunks of 20 000 steps, the three variants
-side by side, each chunk at its fastest round.
+side by side, each chunk at its fastest round, in ``DEPOSITION_ROUNDS`` rounds at least;
+its cost by round also comes with a distribution-free 95 % interval of the median
+(:func:`median_interval`).
 
 Support tracking is timed twice: as the time loop runs it (the exact skip of the rules for
 disks whose outcome cannot have changed) and with the debug switch
@@ -55,6 +57,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
+import scipy.stats
 
 import granarch as ga
 from granarch.engine import kernel
@@ -69,6 +72,10 @@ MIN_STEPS = 1000
 # the tiled bed on one thread, and the one- and two-thread runs of the largest bed, run
 # rounds for this many seconds at least (each)
 LARGE_BED_SECONDS = 240.0
+# rounds of the deposition at least (about 13 s each): with 5, the cost from the bests came
+# out at 19.1-20.7 % and its median by round at 11.9-23.6 % in three runs of one morning
+# (docs/performance.md); the median's 95 % interval needs 6 rounds at least
+DEPOSITION_ROUNDS = 12
 
 
 def settled(n: int = 512, seed: int = 1) -> Simulation:
@@ -205,6 +212,24 @@ def paired_cost(num: np.ndarray, den: np.ndarray) -> tuple[float, float, float]:
     c = np.asarray(num) / np.asarray(den) - 1.0
     q1, med, q3 = np.quantile(c, [0.25, 0.5, 0.75])
     return float(med), float(q1), float(q3)
+
+
+def median_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Distribution-free confidence interval of the median of ``values`` (independent
+    rounds): the order statistics ``x_(k)`` and ``x_(n+1-k)`` with the largest ``k`` such
+    that ``P(B < k) <= (1 - level) / 2`` for ``B ~ Binomial(n, 1/2)``, which cover the
+    median with probability at least ``level`` whatever the distribution. ``(nan, nan)``
+    when ``n`` is too small for ``level`` (fewer than 6 rounds for 95 %)."""
+    x = np.sort(np.asarray(values, dtype=float))
+    n = x.size
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    ks = np.arange(1, n // 2 + 1)
+    ok = ks[scipy.stats.binom.cdf(ks - 1, n, 0.5) <= (1.0 - level) / 2.0]
+    if ok.size == 0:
+        return float("nan"), float("nan")
+    k = int(ok.max())
+    return float(x[k - 1]), float(x[n - k])
 
 
 def _pair_worker(path: str, steps: int) -> None:
@@ -438,12 +463,14 @@ def main(argv=None) -> int:
     warm = ga.random_initial(32, 5.0, 20.0, seed=0)
     warm.track_supports = False
     warm.run(1000)
-    nsteps, (wall, wall_e, wall0), per_round = deposition_walls(rep)
+    nsteps, (wall, wall_e, wall0), per_round = deposition_walls(max(rep, DEPOSITION_ROUNDS))
     med, q1, q3 = paired_cost(per_round[:, 0], per_round[:, 2])
+    lo, hi = median_interval(per_round[:, 0] / per_round[:, 2] - 1.0)
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
           f"{wall / wall0 - 1:6.1%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.1%}"
-          f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s; cost by round: "
-          f"median {med:.1%}, quartiles {q1:.1%}-{q3:.1%})", flush=True)
+          f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s; cost by round, "
+          f"{len(per_round)} rounds: median {med:.1%} (95 % interval {lo:.1%}-{hi:.1%}), "
+          f"quartiles {q1:.1%}-{q3:.1%})", flush=True)
     threads_check = ceiling_half = None
     for n0, k in sizes:
         base = settled(n0)
