@@ -518,19 +518,6 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 if idx is None:
                     continue
                 fast = True
-        elif (min(lft, rgt) == WALL and max(lft, rgt) >= 0
-              and (t_lw if lft == WALL else t_rw)):
-            # fast path (d1), the same tests as _rule: the wall still touches, and the disk
-            # support still touches, is on its side and passes the chord: nothing changes
-            k = U(max(lft, rgt))
-            xk = pos[k, 0]
-            yk = pos[k, 1]
-            rk = radius[k]
-            if ((xk > xi) == (lft == WALL) and _touch(xi, yi, ri, xk, yk, rk)
-                    and _chord_ok(xi, yi, ri, lft, rgt, xk, yk, rk, xk, yk, rk, wpts)):
-                if idx is None:
-                    continue
-                fast = True
         elif lft == UNDEFINED and rgt == UNDEFINED and not on_base and ncon[i] == 0:
             # (e) touching no disk, with an outlet: nothing to find, only the flight test
             if not flying:
@@ -569,17 +556,13 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                         if ok:
                             best = WALL
                             best_age = age_lw if k_right else age_rw
-                    # the support touches i: a candidate needs a second disk contact. The
-                    # walk stops once it has seen the ncon[i] touching partners
-                    unseen = ncon[i] if ncon[i] > 1 else 0
-                    for q in range(full_start[i], full_start[i + one]):
-                        if unseen == 0:
-                            break
+                    # the support touches i: a candidate needs a second disk contact
+                    q1 = full_start[i + one] if ncon[i] > 1 else full_start[i]
+                    for q in range(full_start[i], q1):
                         # touching: the force pass's contact start at these positions, the
                         # same overlap test as _touch
                         if nb_t0[U(full_p[q])] < 0:
                             continue
-                        unseen -= 1
                         j = full_j[q]
                         xj = pos[U(j), 0]
                         if j == lft or j == rgt or (xj > xi) == k_right:
@@ -606,13 +589,10 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                     # (e2): the oldest contact with a disk below i, then the lowest index
                     best = UNDEFINED
                     best_age = -1
-                    unseen = ncon[i]
-                    for q in range(full_start[i], full_start[i + one]):
-                        if unseen == 0:
-                            break
+                    q1 = full_start[i + one] if ncon[i] > 0 else full_start[i]
+                    for q in range(full_start[i], q1):
                         if nb_t0[U(full_p[q])] < 0:  # not touching (as in the c1 search)
                             continue
-                        unseen -= 1
                         j = full_j[q]
                         uj = U(j)
                         if not (pos[uj, 1] < yi):
@@ -695,15 +675,9 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                     if t_rw:
                         eps = min(eps, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap,
                                                          False))
-                unseen = ncon[i]  # the walks over the partners stop once all have been seen
                 for q in range(full_start[i], full_start[i + one]):
-                    if unseen == 0:
-                        break
-                    if nb_t0[U(full_p[q])] < 0:
-                        continue
-                    unseen -= 1
                     j = full_j[q]
-                    if j == lft or j == rgt:
+                    if j == lft or j == rgt or nb_t0[U(full_p[q])] < 0:
                         continue
                     uj = U(j)
                     xj = pos[uj, 0]
@@ -731,12 +705,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 eps = np.inf
                 anyt = t_lw or t_rw
                 below = on_base
-                unseen = ncon[i]
                 for q in range(full_start[i], full_start[i + one]):
-                    if unseen == 0:
-                        break
                     if nb_t0[U(full_p[q])] >= 0:
-                        unseen -= 1
                         yj = pos[U(full_j[q]), 1]
                         anyt = True
                         if yj < yi:
@@ -753,13 +723,9 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
             e2 = dx * dx + dy * dy
             if newmode != 1 and eps < np.inf:
                 if partners:
-                    unseen = ncon[i]
                     for q in range(full_start[i], full_start[i + one]):
-                        if unseen == 0:
-                            break
                         uj = U(full_j[q])
                         if nb_t0[U(full_p[q])] >= 0:
-                            unseen -= 1
                             dx = pos[uj, 0] - ref_pos[uj, 0]
                             dy = pos[uj, 1] - ref_pos[uj, 1]
                             e2 = max(e2, dx * dx + dy * dy)
@@ -791,15 +757,11 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 t2 = t * t
                 budget2[i] = min(budget2[i], t2)
                 q0 = full_start[i]
-                unseen = ncon[i]
                 for r in range(full_start[i + one] - q0 if partners else 2):
                     if partners:  # the touching partners
-                        if unseen == 0:
-                            break
                         q = q0 + r
                         if nb_t0[U(full_p[q])] < 0:
                             continue
-                        unseen -= 1
                         kp = full_j[q]
                     else:  # the supports
                         kp = lft if r == 0 else rgt
