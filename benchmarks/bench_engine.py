@@ -73,9 +73,10 @@ MIN_STEPS = 1000
 # rounds for this many seconds at least (each)
 LARGE_BED_SECONDS = 240.0
 # rounds of the deposition at least (about 13 s each): with 5, the cost from the bests came
-# out at 19.1-20.7 % and its median by round at 11.9-23.6 % in three runs of one morning
-# (docs/performance.md); the median's 95 % interval needs 6 rounds at least
-DEPOSITION_ROUNDS = 12
+# out at 19.1-20.7 % and its median by round at 11.9-23.6 % in three runs of one morning;
+# with 12, the 95 % interval of the median spanned 10-11 points (7.7-17.7 %, 11.6-22.6 %;
+# docs/performance.md). With 30 it spans the rounds ranked 10 to 21
+DEPOSITION_ROUNDS = 30
 
 
 def settled(n: int = 512, seed: int = 1) -> Simulation:
