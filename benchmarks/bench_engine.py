@@ -217,20 +217,16 @@ def paired_cost(num: np.ndarray, den: np.ndarray) -> tuple[float, float, float]:
 
 def median_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
     """Distribution-free confidence interval of the median of ``values`` (independent
-    rounds): the order statistics ``x_(k)`` and ``x_(n+1-k)`` with the largest ``k`` such
-    that ``P(B < k) <= (1 - level) / 2`` for ``B ~ Binomial(n, 1/2)``, which cover the
-    median with probability at least ``level`` whatever the distribution. ``(nan, nan)``
-    when ``n`` is too small for ``level`` (fewer than 6 rounds for 95 %)."""
-    x = np.sort(np.asarray(values, dtype=float))
-    n = x.size
+    rounds), from :func:`scipy.stats.quantile_test`: the order statistics ``x_(k)`` and
+    ``x_(n+1-k)`` with the largest ``k`` such that ``P(B < k) <= (1 - level) / 2`` for
+    ``B ~ Binomial(n, 1/2)``, which cover the median with probability at least ``level``
+    whatever the distribution. ``(nan, nan)`` when ``n`` is too small for ``level`` (fewer
+    than 6 rounds for 95 %)."""
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1), got {level}")
-    ks = np.arange(1, n // 2 + 1)
-    ok = ks[scipy.stats.binom.cdf(ks - 1, n, 0.5) <= (1.0 - level) / 2.0]
-    if ok.size == 0:
-        return float("nan"), float("nan")
-    k = int(ok.max())
-    return float(x[k - 1]), float(x[n - k])
+    ci = scipy.stats.quantile_test(np.asarray(values, dtype=float), q=0.0,
+                                   p=0.5).confidence_interval(level)
+    return float(ci.low), float(ci.high)
 
 
 def _pair_worker(path: str, steps: int) -> None:
