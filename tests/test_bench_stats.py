@@ -15,6 +15,9 @@ def test_median_interval_picks_the_binomial_order_statistics():
     # n = 12: P(B <= 2) = 79/4096 = 0.0193 <= 0.025 < P(B <= 3) = 0.073, so x_(3) and x_(10)
     x = np.arange(12.0)[::-1]
     assert median_interval(x) == (2.0, 9.0)
+    # n = 30 (the deposition's DEPOSITION_ROUNDS): P(B <= 9) = 0.021 <= 0.025 < P(B <= 10)
+    # = 0.049, so the rounds ranked 10 and 21
+    assert median_interval(np.arange(30.0)) == (9.0, 20.0)
     # n = 5: P(B = 0) = 1/32 > 0.025, no 95 % interval from five rounds
     lo, hi = median_interval(np.arange(5.0))
     assert np.isnan(lo) and np.isnan(hi)
