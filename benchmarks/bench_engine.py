@@ -206,12 +206,17 @@ def round_rates(sim: Simulation, steps: int, variants, repeat: int = 1,
     return np.array(rows)
 
 
+def round_costs(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """The cost ``num / den - 1`` of each round, from its two rates (or walls) a moment
+    apart."""
+    return np.asarray(num) / np.asarray(den) - 1.0
+
+
 def paired_cost(num: np.ndarray, den: np.ndarray) -> tuple[float, float, float]:
-    """Median and quartiles over the rounds of ``num / den - 1``, each ratio from one
-    round: robust where the best of each variant is not (a slow spell during every run of
-    one variant makes the bests disagree by more than the cost measured)."""
-    c = np.asarray(num) / np.asarray(den) - 1.0
-    q1, med, q3 = np.quantile(c, [0.25, 0.5, 0.75])
+    """Median and quartiles over the rounds of :func:`round_costs`: robust where the best
+    of each variant is not (a slow spell during every run of one variant makes the bests
+    disagree by more than the cost measured)."""
+    q1, med, q3 = np.quantile(round_costs(num, den), [0.25, 0.5, 0.75])
     return float(med), float(q1), float(q3)
 
 
@@ -462,7 +467,7 @@ def main(argv=None) -> int:
     warm.run(1000)
     nsteps, (wall, wall_e, wall0), per_round = deposition_walls(max(rep, DEPOSITION_ROUNDS))
     med, q1, q3 = paired_cost(per_round[:, 0], per_round[:, 2])
-    lo, hi = median_interval(per_round[:, 0] / per_round[:, 2] - 1.0)
+    lo, hi = median_interval(round_costs(per_round[:, 0], per_round[:, 2]))
     print(f"{'deposition 512':>24} {512 * nsteps / wall0:10.3g} {512 * nsteps / wall:10.3g} "
           f"{wall / wall0 - 1:6.1%} {512 * nsteps / wall_e:10.3g} {wall_e / wall0 - 1:6.1%}"
           f"  ({nsteps} steps, {wall:.2f} s; every step {wall_e:.2f} s; cost by round, "
