@@ -748,6 +748,9 @@ def add_reproduce(p):
                    help="worker processes of the LocalCluster (default: the smaller of the "
                    "number of runs and the number of cores)")
     p.add_argument("--serial", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--beds", type=int, metavar="B",
+                   help="independent beds (depositions), each with its ramp and its fixed-Γ "
+                   "runs (default: the preset's, 4 for --standard)")
     p.add_argument("--runs", type=int, help=argparse.SUPPRESS)
     p.add_argument("--fixed-taps", type=int, help=argparse.SUPPRESS)
     p.add_argument("-o", "--output", default="reproduce-output", metavar="DIR",
@@ -759,6 +762,9 @@ def cmd_reproduce(args) -> int:
     from ..experiments.reproduce import PRESETS, estimate_core_hours, reproduce
 
     over = {}
+    if args.beds is not None:
+        _int_option("--beds", args.beds, 2)
+        over["runs"] = over["fixed_runs"] = args.beds
     if args.runs is not None:
         over["runs"] = args.runs
     if args.fixed_taps is not None:

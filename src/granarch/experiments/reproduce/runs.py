@@ -60,13 +60,13 @@ PRESETS: dict[str, ReproducePlan] = {
                            dgamma=0.6, cycles=1, runs=2, fixed_taps=12, fixed_runs=1, burn=2,
                            calibrate_reps=200),
     "standard": ReproducePlan(
-        "the paper's bed and ΔΓ = 0.0134: one full up-and-down cycle (957 taps) on each of 2 "
-        "beds, then 100 taps at Γ = 0.71 and at 4.99 from the end of each ramp (200 taps at "
-        "each Γ from 2 independent beds); sized for 2 cores", dgamma=0.0134, cycles=1,
-        runs=2, fixed_taps=100, fixed_runs=2, burn=10),
-    "full": ReproducePlan("the paper's statistics: ΔΓ = 0.0134, 2 cycles on 8 beds, 1000 "
-                          "taps at Γ = 0.71 and 4.99 from 2 ramps", dgamma=0.0134, cycles=2,
-                          runs=8, fixed_taps=1000, fixed_runs=2, burn=10),
+        "the paper's bed and ΔΓ = 0.0134: one full up-and-down cycle (957 taps) on each of 4 "
+        "independent beds, then 100 taps at Γ = 0.71 and at 4.99 from the end of each ramp "
+        "(400 taps at each Γ from 4 beds); sized for 2 cores", dgamma=0.0134, cycles=1,
+        runs=4, fixed_taps=100, fixed_runs=4, burn=10),
+    "full": ReproducePlan("the paper's statistics: ΔΓ = 0.0134, 2 cycles on 16 beds, 1000 "
+                          "taps at Γ = 0.71 and 4.99 from each ramp", dgamma=0.0134,
+                          cycles=2, runs=16, fixed_taps=1000, fixed_runs=16, burn=10),
 }
 
 
