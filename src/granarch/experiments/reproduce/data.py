@@ -8,6 +8,7 @@ correlated taps as if independent.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +22,15 @@ from ...io.archive import read_taps
 from ..aggregate import tap_frame
 from .verdicts import Ramp
 
-__all__ = ["ReproData", "TAP_COLUMNS"]
+__all__ = ["ReproData", "TAP_COLUMNS", "bed_of"]
+
+
+def bed_of(label: str) -> int:
+    """The bed of a run label: ``ramp-002`` and ``gamma-0.71-run-002`` (the fixed-Γ run
+    started from the end of ramp 2) both belong to bed 2; -1 when the label names none."""
+    name = Path(str(label)).name
+    m = re.search(r"(?:ramp|run)-(\d+)(?:\.h5)?$", name)
+    return int(m.group(1)) if m else -1
 
 #: Columns of ``taps.csv`` (one row per tap of every archive).
 TAP_COLUMNS = ("run", "kind", "bed", "tap", "gamma", "branch", "cycle", "z_mean",
@@ -39,9 +48,10 @@ class ConfStats:
 
     ``ns[criterion]``: list of (T_r, K) n(s) arrays (``dynamic``, ``random``, ``lowest``),
     index 0 is s = 1; ``spans``: list per run of lists of (sizes, spans) per configuration;
-    ``source``: where the configurations come from."""
+    ``source``: where the configurations come from; ``beds``: the bed of each run."""
 
     runs: list[str] = field(default_factory=list)
+    beds: list[int] = field(default_factory=list)
     ns: dict[str, list[np.ndarray]] = field(default_factory=dict)
     spans: list[list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=list)
     n_disks: int = 0
@@ -102,8 +112,7 @@ class ReproData:
         taps = tap_frame(tables, labels=labels) if tables else pd.DataFrame()
         if len(taps):
             taps.insert(1, "kind", np.where(taps["branch"] == "fixed", "fixed", "ramp"))
-            bed = {lab: i for i, lab in enumerate(labels[: len(ramp_paths)])}
-            taps.insert(2, "bed", taps["run"].map(bed).fillna(-1).astype(int))
+            taps.insert(2, "bed", [bed_of(r) for r in taps["run"]])
         ramps = cls._ramps(taps, len(ramp_paths))
         fixed: dict = {}
         if len(taps):
@@ -113,6 +122,7 @@ class ReproData:
                 for s in RAMP_STATS + ("n_arches",):
                     d.setdefault(s, []).append(grp[s].to_numpy(float))
                 d.setdefault("runs", []).append(run)
+                d.setdefault("beds", []).append(bed_of(run))
         confs = {}
         for g, st in ((collected or {}).get("states") or {}).items():
             if not (st and st.get("confs")):
@@ -135,6 +145,7 @@ class ReproData:
                     for s in RAMP_STATS + ("n_arches",):
                         d.setdefault(s, []).append(grp[s].to_numpy(float))
                     d.setdefault("runs", []).append(run)
+                    d.setdefault("beds", []).append(bed_of(run))
         return cls(taps=taps, ramps=ramps, fixed=fixed, confs=confs, burn=burn)
 
     @staticmethod
@@ -174,6 +185,7 @@ class ReproData:
             if not idx.size:
                 continue
             out.runs.append(Path(run).stem)
+            out.beds.append(bed_of(run))
             for crit in ("dynamic", "random", "lowest"):
                 out.ns[crit].append(np.asarray(st["per_conf"][crit])[idx])
             sp = []

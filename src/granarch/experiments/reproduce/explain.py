@@ -28,39 +28,42 @@ from ...analysis.arches import arch_labels, arch_table
 from ...analysis.packing import packing_fractions
 from ...analysis.stats import mean_err
 from ...io.archive import load_tap, read_taps
-from .claims import EDGE, HALF, SLIGHT, Claim, _curvature_claim, _fmt
+from .beds import combine_beds
+from .claims import EDGE, HALF, Claim, _curvature_claim, _decide_extremum, _fmt
 from .data import ConfStats, ReproData
-from .verdicts import AGREES, Ramp, Z, decide_effect, extremum_contrast, runs_mean
+from .deltas import delta
+from .verdicts import AGREES, Ramp, runs_mean
 
 __all__ = ["explanations", "ns_shape", "power_needed", "ramp_rate", "slab_choice", "tap_law",
            "vertical_pairs"]
 
 
 def power_needed(claims: Sequence[Claim]) -> dict | None:
-    """Data needed for 80 % power, for each claim not confirmed."""
-    rows = ["| claim | verdict | error σ | δ | power | data needed for 80 % power |",
-            "|---|---|---|---|---|---|"]
-    z80 = 0.8416
+    """Beds needed for 80 % power, for each claim not confirmed."""
+    rows = ["| claim | verdict | beds | error σ | δ | power | beds for 80 % power |",
+            "|---|---|---|---|---|---|---|"]
     n = 0
     for c in claims:
         if c.verdict == AGREES or not c.calibration:
             continue
         if not (math.isfinite(c.err) and math.isfinite(c.delta) and c.err > 0):
             continue
-        need = (c.delta / (c.z + z80)) ** 2
-        factor = (c.err**2) / need
-        rows.append(f"| {c.claim} | {c.verdict} | {_fmt(c.err)} | {_fmt(c.delta)} | "
-                    f"{100 * c.calibration['power']:.0f} % | "
-                    f"{'this run' if factor <= 1 else f'{factor:.1f}× as many beds / taps'} |")
+        need = c.beds_for_power
+        txt = ("unknown" if need is None else
+               "this run" if need <= c.n_beds else
+               f"more than {need - 1}" if need > 10_000 else f"{need}")
+        rows.append(f"| {c.claim} | {c.verdict} | {c.n_beds} | {_fmt(c.err)} | "
+                    f"{_fmt(c.delta)} | {100 * c.calibration['power']:.0f} % | {txt} |")
         n += 1
     if not n:
         return None
-    return {"title": "How much more data each open claim needs",
-            "text": "A verdict reaches 80 % power when its error is δ/(z + 0.84); errors fall "
-                    "as the square root of the number of independent samples (beds for the "
-                    "ramps, beds × taps/g for fixed-Γ runs). The factors below are for the "
-                    "same protocol with more beds (ramp claims) or more taps (fixed-Γ "
-                    "claims).", "table": rows}
+    return {"title": "How many beds each open claim needs",
+            "text": "Beds are the independent samples: the error of a claim falls as 1/√B "
+                    "with the number of beds B, and its decision uses Student's t on B − 1 "
+                    "degrees of freedom. The column gives the smallest B whose error δ / "
+                    "(t_{B−1, 0.975} + t_{B−1, 0.8}) or less reaches 80 % power for an effect "
+                    "of size δ (an '≈' claim: for the distance from its interval's edge), "
+                    "the error of one bed taken from this run.", "table": rows}
 
 
 def _ramp_configs(data: ReproData, paths: Sequence[Path]):
@@ -94,12 +97,12 @@ def slab_choice(data: ReproData, ramp_paths: Sequence[Path],
             y.append([packing_fractions(c["positions"], c["radii"], c["box"], bulk=(lo, hi))[
                 "phi_bed" if (lo, hi) == (0.0, 0.0) else "phi_bulk"] for c in confs])
         r = Ramp(beds[0][0], np.asarray(y))
-        i = extremum_contrast(r, "min", edge=EDGE, half=HALF)
-        v = decide_effect(i["high"], i["high_err"], SLIGHT * abs(i["low"]))
-        if v == AGREES and not i["low"] > Z * i["low_err"]:
-            v = "inconclusive"
-        rows.append(f"| {lo:g}, {hi:g} | {_fmt(i['low'], i['low_err'])} | "
-                    f"{_fmt(i['high'], i['high_err'])} | {v} |")
+        i = r.extremum_by_bed("min", edge=EDGE, half=HALF)
+        parts = {"low": combine_beds(i["low"], i["low_err"]),
+                 "high": combine_beds(i["high"], i["high_err"])}
+        v = _decide_extremum(parts, float(delta("phi_minimum")["value"]))
+        rows.append(f"| {lo:g}, {hi:g} | {_fmt(parts['low'].value, parts['low'].err)} | "
+                    f"{_fmt(parts['high'].value, parts['high'].err)} | {v} |")
     return {"title": "φ: the choice of slab",
             "text": "The paper does not say which part of the bed φ measures. The same "
                     "cross-fitted minimum test on φ measured in other slabs of the same "
@@ -234,7 +237,7 @@ def tap_law(outdir: Path, data: ReproData) -> dict | None:
         law = read_config(paths[0]).protocol.tap_law
         cosine = {s: [read_taps(p)[s].to_numpy(float)[data.burn:] for p in paths]
                   for s in stats}
-        cs = ConfStats(runs=[p.stem for p in paths],
+        cs = ConfStats(runs=[p.stem for p in paths], beds=list(range(len(paths))),
                        ns={"dynamic": [_arch_counts(p, data.burn) for p in paths]},
                        source=f"{law} law")
         K = max(a.shape[1] for a in cs.ns["dynamic"])

@@ -54,10 +54,10 @@ class ReproducePlan:
 PRESETS: dict[str, ReproducePlan] = {
     "toy": ReproducePlan("CI size: 64 disks, 4 Γ values, a few taps; decides nothing",
                          n=64, width=5.0, gamma_max=6.0, dgamma=2.0, cycles=1, runs=2,
-                         fixed_taps=3, fixed_runs=1, burn=0, calibrate_reps=50),
+                         fixed_taps=3, fixed_runs=2, burn=0, calibrate_reps=50),
     "quick": ReproducePlan("the paper's 512-disk bed, coarse ΔΓ = 0.6, one up-and-down ramp "
                            "on each of 2 beds, 12 taps at each fixed Γ; decides few claims",
-                           dgamma=0.6, cycles=1, runs=2, fixed_taps=12, fixed_runs=1, burn=2,
+                           dgamma=0.6, cycles=1, runs=2, fixed_taps=12, fixed_runs=2, burn=2,
                            calibrate_reps=200),
     "standard": ReproducePlan(
         "the paper's bed and ΔΓ = 0.0134: one full up-and-down cycle (957 taps) on each of 4 "
@@ -200,10 +200,17 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
     from ...plots import build_figures
     from ...plots.style import save
     from ..figdata import collect
-    from .claims import claims_table, fig7_table
+    from .claims import claims_table, consistency_checks, fig7_table
     from .data import ReproData
     from .explain import explanations
-    from .report import fig7_frame, write_claims_json, write_report, write_taps_csv
+    from .report import (
+        fig7_frame,
+        ramp_noise_frame,
+        write_claims_json,
+        write_report,
+        write_tallies,
+        write_taps_csv,
+    )
 
     plan, name = _plan(preset, overrides)
     t0 = time.perf_counter()
@@ -226,6 +233,8 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
     data = ReproData.from_archives(ramps, fixed, collected=collected, burn=plan.burn)
     claims = claims_table(data, calibrate_reps=plan.calibrate_reps, seed=plan.seed)
     fig7 = fig7_table(data)
+    checks = consistency_checks(data)
+    noise = ramp_noise_frame(data)
     figs = build_figures(collected)
     fig_paths: list[Path] = []
     for fname, fig in figs.items():
@@ -242,10 +251,13 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
                 "scheduler": scheduler or ("serial" if serial else "LocalCluster"),
                 "cpu_count": os.cpu_count()}
     report = write_report(outdir, claims, fig_paths, settings, data, fig7, exps,
-                          collected.get("skipped"))
+                          collected.get("skipped"), checks=checks, ramp_noise=noise)
     write_claims_json(outdir / "claims.json", claims, settings,
-                      {"fig7_sizes": fig7, "explanations": exps})
+                      {"fig7_sizes": fig7, "consistency_checks": checks,
+                       "explanations": exps})
     write_taps_csv(outdir / "taps.csv", data)
+    write_tallies(outdir, data, seed=plan.seed)
+    write_csv(outdir / "ramp_noise.csv", noise, float_format="%.6g")
     write_csv(outdir / "fig7_sizes.csv", fig7_frame(fig7), float_format="%.6g")
     return {"report": report, "claims": claims, "figures": fig_paths,
             "archives": ramps + fixed, "wall_seconds": wall, "plan": plan, "data": data,

@@ -46,6 +46,11 @@ __all__ = [
     "AGREES",
     "DISAGREES",
     "INCONCLUSIVE",
+    "NOT_MEASURED",
+    "WEAKER",
+    "decide_bed_effect",
+    "decide_bed_equivalent",
+    "poisson_ratio_interval",
     "Ramp",
     "ar1",
     "calibrate",
@@ -53,8 +58,6 @@ __all__ = [
     "current_z",
     "decide_effect",
     "decide_equivalent",
-    "extremum_contrast",
-    "extremum_shapes",
     "fixed_series_noise",
     "runs_mean",
     "synthetic_runs",
@@ -62,6 +65,10 @@ __all__ = [
 ]
 
 AGREES, DISAGREES, INCONCLUSIVE = "agrees", "disagrees", "inconclusive"
+#: the effect is there but significantly smaller than the paper's wording allows
+WEAKER = "weaker than the paper's wording"
+#: a claim whose data are missing keeps its row with this verdict
+NOT_MEASURED = "not measured"
 
 #: z of every decision unless calibration raises it: two standard errors.
 Z = 2.0
@@ -112,9 +119,10 @@ def decide_effect(theta: float, err: float, delta: float, z: float | None = None
     Returns
     -------
     str
-        ``agrees`` (``theta > z err``), ``disagrees`` (``theta < delta - z err``: an effect
-        of size ``delta`` is excluded), else ``inconclusive``; ``inconclusive`` for
-        non-finite input.
+        ``agrees`` (``theta > z err``, and an effect of size ``delta`` is not excluded),
+        :data:`WEAKER` (``theta > z err`` but ``theta < delta - z err``: present, and
+        significantly smaller than ``delta``), ``disagrees`` (``theta < delta - z err`` with
+        no significant effect), else ``inconclusive``; ``inconclusive`` for non-finite input.
     """
     if not _finite(theta, err, delta) or err < 0:
         return INCONCLUSIVE
@@ -122,7 +130,7 @@ def decide_effect(theta: float, err: float, delta: float, z: float | None = None
     if delta <= 0:
         raise ValueError(f"delta must be > 0, got {delta!r}")
     if theta > z * err:
-        return AGREES
+        return WEAKER if theta < delta - z * err else AGREES
     if theta < delta - z * err:
         return DISAGREES
     return INCONCLUSIVE
@@ -150,6 +158,56 @@ def decide_equivalent(value: float, err: float, target: float, tol: float,
     if d - z * err > tol:
         return DISAGREES
     return INCONCLUSIVE
+
+
+def decide_bed_effect(est, delta: float) -> str:
+    """The decision of an effect across beds (:class:`~.beds.BedEstimate`), from its
+    two-sided 95 % interval ``[L, U]`` (Student's t on B − 1 degrees of freedom).
+
+    ``agrees``: ``L > 0`` and ``U ≥ delta``; :data:`WEAKER`: ``L > 0`` and ``U < delta``;
+    ``disagrees``: ``U < delta`` and ``L ≤ 0`` (an effect of size ``delta`` is excluded and
+    none is seen); ``inconclusive`` otherwise, and with fewer than two beds.
+    """
+    if not (math.isfinite(delta) and delta > 0):
+        raise ValueError(f"delta must be a positive number, got {delta!r}")
+    lo, hi = est.interval()
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return INCONCLUSIVE
+    if lo > 0:
+        return AGREES if hi >= delta else WEAKER
+    return DISAGREES if hi < delta else INCONCLUSIVE
+
+
+def decide_bed_equivalent(est, target: float, tol: float) -> str:
+    """The decision of "value ≈ target ± tol" across beds: ``agrees`` when the 95 % interval
+    lies within ``[target − tol, target + tol]``, ``disagrees`` when it lies wholly outside,
+    ``inconclusive`` otherwise (and with fewer than two beds)."""
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    lo, hi = est.interval()
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return INCONCLUSIVE
+    if lo >= target - tol and hi <= target + tol:
+        return AGREES
+    if hi < target - tol or lo > target + tol:
+        return DISAGREES
+    return INCONCLUSIVE
+
+
+def poisson_ratio_interval(a: float, b: float, level: float = 0.95) -> tuple[float, float]:
+    """Exact interval of the ratio of two Poisson means from counts ``a`` and ``b``:
+    conditionally on ``a + b``, ``a`` is binomial with ``p = r / (1 + r)``; the
+    Clopper-Pearson interval of ``p`` maps to ``r = p / (1 − p)``. ``(0, U)`` for ``a = 0``,
+    ``(L, inf)`` for ``b = 0``."""
+    from scipy.stats import binomtest
+
+    a, b = int(round(a)), int(round(b))
+    if a < 0 or b < 0 or a + b == 0:
+        raise ValueError(f"counts must be >= 0 and not both zero, got {a!r}, {b!r}")
+    ci = binomtest(a, a + b).proportion_ci(confidence_level=level, method="exact")
+    lo = ci.low / (1 - ci.low) if ci.low < 1 else math.inf
+    hi = ci.high / (1 - ci.high) if ci.high < 1 else math.inf
+    return float(lo), float(hi)
 
 
 def ar1(rng: np.random.Generator, n: int, g: float, size: int = 1) -> np.ndarray:
@@ -226,80 +284,95 @@ class Ramp:
         neff = max(n / self.g, 1.0) if math.isfinite(self.g) else 1.0
         return float(rows[:, m].mean()), math.sqrt(s2 / neff / rows.shape[0]), n
 
+    def _mask(self, lo: float, hi: float) -> np.ndarray:
+        return (self.gamma >= lo - 1e-9) & (self.gamma <= hi + 1e-9)
+
+    def bed_windows(self, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+        """Each bed's mean over the taps with ``lo <= Γ <= hi`` and its within-bed error.
+
+        The error comes from the bed's own taps in the window: its residual about the
+        bed-averaged curve (which removes the common trend; scaled by √(B/(B−1)) for the
+        bed's share in that average), with the statistical inefficiency of those taps
+        (:func:`granarch.analysis.stats.series_mean`), so that the noise and its
+        correlation are local to the window. A persistent offset of the bed (a frozen or
+        crystallised bed) is not in this error: it is the bed effect, which the spread
+        between beds measures.
+
+        Returns
+        -------
+        means, errs : ndarray, shape (B,)
+        """
+        m = self._mask(lo, hi)
+        if not m.any():
+            raise ValueError(f"no tap with Γ in [{lo:g}, {hi:g}]")
+        y = self.y[:, m]
+        B = y.shape[0]
+        resid = (y - y.mean(axis=0)) * math.sqrt(B / (B - 1))
+        errs = np.array([series_mean(r).err for r in resid])
+        return y.mean(axis=1), errs
+
+    def window_check(self, lo: float, hi: float) -> dict:
+        """The noise model of one window: per-bed window means and errors, the between-bed
+        standard deviation, the bed effect τ, and the rms of every pair's difference of
+        window means divided by its error (≈ 1 when the beds differ by their tap noise
+        alone; larger when the beds carry a persistent offset)."""
+        from .beds import combine_beds
+
+        means, errs = self.bed_windows(lo, hi)
+        est = combine_beds(means, errs)
+        z = [(means[i] - means[j]) / math.hypot(errs[i], errs[j])
+             for i in range(means.size) for j in range(i + 1, means.size)
+             if math.hypot(errs[i], errs[j]) > 0]
+        return {"lo": lo, "hi": hi, "n_taps": int(self._mask(lo, hi).sum()),
+                "err_within_median": float(np.median(errs)),
+                "sd_between": float(np.std(means, ddof=1)), "tau": est.tau,
+                "rms_pair_z": float(np.sqrt(np.mean(np.square(z)))) if z else float("nan")}
+
+    def extremum_by_bed(self, kind: str = "min", *, edge: float = 0.6,
+                        half: float = 0.3) -> dict:
+        """How far each bed's curve rises (``kind="min"``) or falls (``"max"``) from an
+        interior extremum towards both ends, the extremum located for each bed on the
+        smoothed mean of the *other* beds (never on the data that measure it: the minimum
+        of noise is low).
+
+        Γ* is searched among the Γ whose window ``Γ* ± half`` stays clear of the end windows
+        ``[Γ_min, Γ_min + edge]`` and ``[Γ_max − edge, Γ_max]``.
+
+        Returns
+        -------
+        dict
+            Lists over the beds: ``high``/``high_err`` (end window at high Γ minus the
+            extremum window, sign flipped for a maximum so that a rise towards the end is
+            positive), ``low``/``low_err`` (the same at low Γ), ``gamma_star``.
+        """
+        if kind not in ("min", "max"):
+            raise ValueError(f"kind must be 'min' or 'max', got {kind!r}")
+        sgn = 1.0 if kind == "min" else -1.0
+        g0, g1 = self.gamma[0], self.gamma[-1]
+        idx = np.flatnonzero((self.gamma >= g0 + edge + half) & (self.gamma <= g1 - edge - half))
+        if not idx.size:
+            raise ValueError("the ramp is too short for its end windows and extremum window")
+        B = self.y.shape[0]
+        top_m, top_e = self.bed_windows(g1 - edge, g1)
+        low_m, low_e = self.bed_windows(g0, g0 + edge)
+        out = {"high": [], "high_err": [], "low": [], "low_err": [], "gamma_star": []}
+        for b in range(B):
+            others = np.delete(np.arange(B), b)
+            curve = _running_mean(self.y[others].mean(axis=0), self._w)
+            gs = float(self.gamma[idx[np.argmin(sgn * curve[idx])]])
+            ext_m, ext_e = self.bed_windows(gs - half, gs + half)
+            out["high"].append(sgn * (top_m[b] - ext_m[b]))
+            out["high_err"].append(math.hypot(top_e[b], ext_e[b]))
+            out["low"].append(sgn * (low_m[b] - ext_m[b]))
+            out["low_err"].append(math.hypot(low_e[b], ext_e[b]))
+            out["gamma_star"].append(gs)
+        return out
+
     def synthetic(self, rng: np.random.Generator, curve: np.ndarray) -> Ramp:
         """A ramp with the same Γ grid and beds whose mean is ``curve`` (K,) and whose
         noise has this ramp's ``sigma(Γ)`` and ``g``."""
         noise = ar1(rng, self.gamma.size, self.g, self.y.shape[0]) * self.sigma
         return Ramp(self.gamma, np.asarray(curve)[None, :] + noise, self.smooth)
-
-
-def extremum_contrast(ramp: Ramp, kind: str = "min", *, edge: float = 0.6,
-                      half: float = 0.3) -> dict:
-    """How far a curve rises (``kind="min"``) or falls (``"max"``) from an interior extremum
-    towards both ends, with the extremum located on *other* beds than those that measure
-    the rise.
-
-    The beds are split in two halves (even and odd rows). The extremum Γ* is located on
-    the smoothed mean of one half, among the Γ whose window ``Γ* ± half`` stays clear of the
-    end windows ``[Γ_min, Γ_min + edge]`` and ``[Γ_max - edge, Γ_max]``; the other half
-    measures the window means there. Both directions are averaged (errors averaged, not
-    added in quadrature: the two are not independent). Choosing the point on the data that
-    test it would bias the test: the minimum of noise is low.
-
-    Returns
-    -------
-    dict
-        ``high``/``high_err``: end window at high Γ minus the extremum window (sign flipped
-        for a maximum, so a rise towards the end is positive); ``low``/``low_err``: the same
-        at low Γ; ``gamma_star``: the mean located Γ*.
-    """
-    if kind not in ("min", "max"):
-        raise ValueError(f"kind must be 'min' or 'max', got {kind!r}")
-    sgn = 1.0 if kind == "min" else -1.0
-    g0, g1 = ramp.gamma[0], ramp.gamma[-1]
-    inside = (ramp.gamma >= g0 + edge + half) & (ramp.gamma <= g1 - edge - half)
-    if not inside.any():
-        raise ValueError("the ramp is too short for its end windows and extremum window")
-    rows = np.arange(ramp.y.shape[0])
-    halves = (rows[0::2], rows[1::2])
-    out = {"high": [], "high_err": [], "low": [], "low_err": [], "gamma_star": []}
-    for sel, test in (halves, halves[::-1]):
-        curve = _running_mean(ramp.y[sel].mean(axis=0), ramp._w)
-        idx = np.flatnonzero(inside)
-        gs = float(ramp.gamma[idx[np.argmin(sgn * curve[idx])]])
-        ext = ramp.window(gs - half, gs + half, test)
-        top = ramp.window(g1 - edge, g1, test)
-        low = ramp.window(g0, g0 + edge, test)
-        out["high"].append(sgn * (top[0] - ext[0]))
-        out["high_err"].append(math.hypot(top[1], ext[1]))
-        out["low"].append(sgn * (low[0] - ext[0]))
-        out["low_err"].append(math.hypot(low[1], ext[1]))
-        out["gamma_star"].append(gs)
-    return {k: float(np.mean(v)) for k, v in out.items()}
-
-
-def extremum_shapes(ramp: Ramp, kind: str, delta: float, *, edge: float = 0.6,
-                    half: float = 0.3) -> dict[str, np.ndarray]:
-    """Mean curves for the calibration of an extremum claim, built from the measured one.
-
-    ``flat``: constant; ``falls_then_flat``: the measured curve up to the measured extremum,
-    constant after it (no rise); ``smallest_rise``: the same, then a linear rise after the
-    extremum whose end-window contrast is exactly ``delta`` (sign flipped for a maximum).
-    """
-    sgn = 1.0 if kind == "min" else -1.0
-    f = ramp.mean_curve
-    info = extremum_contrast(ramp, kind, edge=edge, half=half)
-    gs = info["gamma_star"]
-    fe = float(np.interp(gs, ramp.gamma, f))
-    base = np.where(ramp.gamma <= gs, f, fe)
-    ramp_up = np.clip(ramp.gamma - gs, 0.0, None)
-    g1 = ramp.gamma[-1]
-    top = (ramp.gamma >= g1 - edge - 1e-9)
-    ext = np.abs(ramp.gamma - gs) <= half + 1e-9
-    unit = ramp_up[top].mean() - ramp_up[ext].mean()
-    rise = sgn * delta * ramp_up / unit if unit > 0 else np.zeros_like(f)
-    return {"flat": np.full_like(f, f.mean()), "falls_then_flat": base,
-            "smallest_rise": base + rise}
 
 
 # ------------------------------------------------------------------------ calibration
