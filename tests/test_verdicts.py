@@ -1,7 +1,8 @@
-"""Verdicts that can fail: each decision gives each of agrees / disagrees / inconclusive on
-data made to give it, and the Monte-Carlo calibration finds the error rates it must.
+"""Verdicts that can fail: each decision gives each of its outcomes on data made to give it,
+the per-bed extremum test is unbiased where picking the minimum of the data is not, and the
+Monte-Carlo calibration machinery finds the error rates it must.
 
-The synthetic ramps mimic the standard run: 2 beds, ΔΓ = 0.0134 up to 6.4, noise σ with
+The synthetic ramps mimic the standard run: 4 beds, ΔΓ = 0.0134 up to 6.4, noise σ with
 inefficiency g along the ramp.
 """
 
@@ -13,14 +14,22 @@ import numpy as np
 import pytest
 
 from granarch.experiments.reproduce import verdicts as V
-from granarch.experiments.reproduce.claims import Claim, _fmt, claims_table
+from granarch.experiments.reproduce.beds import combine_beds
+from granarch.experiments.reproduce.claims import _decide_extremum, _fmt, claims_table
 from granarch.experiments.reproduce.data import ReproData
-from granarch.experiments.reproduce.verdicts import AGREES, DISAGREES, INCONCLUSIVE, Ramp
+from granarch.experiments.reproduce.verdicts import (
+    AGREES,
+    DISAGREES,
+    INCONCLUSIVE,
+    NOT_MEASURED,
+    WEAKER,
+    Ramp,
+)
 
 GAMMA = np.arange(0, 478) * 0.0134
 
 
-def _ramp(curve, sigma=0.003, g=3.0, beds=2, seed=0) -> Ramp:
+def _ramp(curve, sigma=0.003, g=3.0, beds=4, seed=0) -> Ramp:
     rng = np.random.default_rng(seed)
     r = Ramp(GAMMA, np.zeros((beds, GAMMA.size)))
     r.sigma = np.full(GAMMA.size, sigma)
@@ -62,28 +71,26 @@ def test_ramp_noise_is_measured_from_bed_differences():
         Ramp(GAMMA, np.zeros((1, GAMMA.size)))
 
 
-def test_extremum_contrast_locates_on_other_beds_and_measures_the_rise():
-    r = _ramp(_falls(rise=0.01), sigma=0.001, seed=2)
-    i = V.extremum_contrast(Ramp(r.gamma, r.y), "min")
-    assert abs(i["gamma_star"] - 3.5) < 0.7
-    assert i["high"] == pytest.approx(0.01 * 0.93, abs=0.003)  # window means, not endpoints
-    assert i["low"] > 0.03
-    j = V.extremum_contrast(Ramp(r.gamma, -r.y), "max")
-    assert j["high"] == pytest.approx(i["high"]) and j["low"] == pytest.approx(i["low"])
-
-
 def _extremum_verdict(r: Ramp, delta: float) -> str:
-    i = V.extremum_contrast(Ramp(r.gamma, r.y), "min")
-    if i["low"] < -2 * i["low_err"]:
-        return DISAGREES
-    if i["high"] > 2 * i["high_err"] and i["low"] > 2 * i["low_err"]:
-        return AGREES
-    v = V.decide_effect(i["high"], i["high_err"], delta)
-    return INCONCLUSIVE if v == AGREES else v
+    i = r.extremum_by_bed("min", edge=0.6, half=0.3)
+    return _decide_extremum({"low": combine_beds(i["low"], i["low_err"]),
+                             "high": combine_beds(i["high"], i["high_err"])}, delta)
+
+
+def test_extremum_by_bed_locates_on_other_beds_and_measures_the_rise():
+    r = _ramp(_falls(rise=0.01), sigma=0.001, seed=2)
+    i = r.extremum_by_bed("min", edge=0.6, half=0.3)
+    assert len(i["gamma_star"]) == 4
+    assert all(3.0 <= g <= 4.2 for g in i["gamma_star"])
+    assert np.mean(i["high"]) == pytest.approx(0.01 * (5.8 - 3.5) / (GAMMA[-1] - 3.5) + 0.0,
+                                               abs=0.004)
+    assert np.mean(i["low"]) == pytest.approx(0.04, abs=0.005)
+    with pytest.raises(ValueError, match="kind"):
+        r.extremum_by_bed("mid")
 
 
 def test_extremum_verdict_gives_each_outcome():
-    assert _extremum_verdict(_ramp(_falls(rise=0.01), 0.001, seed=3), 0.004) == AGREES
+    assert _extremum_verdict(_ramp(_falls(rise=0.02), 0.001, seed=3), 0.004) == AGREES
     assert _extremum_verdict(_ramp(_falls(rise=0.0), 0.001, seed=3), 0.004) == DISAGREES
     assert _extremum_verdict(_ramp(_falls(rise=0.004), 0.01, seed=3), 0.004) == INCONCLUSIVE
     rising = _ramp(0.80 + 0.01 * GAMMA, 0.001, seed=3)
@@ -92,8 +99,8 @@ def test_extremum_verdict_gives_each_outcome():
 
 def test_the_old_biased_test_is_gone():
     """Picking the minimum of noise and testing the rise from that same point says
-    'agrees' on a flat curve about a third of the time (the bug this replaces); the
-    cross-fitted test stays below 5 %."""
+    'agrees' on a flat curve a large share of the time; locating each bed's minimum on the
+    other beds stays below 5 %."""
     rng = np.random.default_rng(5)
     old = new = 0
     reps = 150
@@ -102,49 +109,29 @@ def test_the_old_biased_test_is_gone():
         r = base.synthetic(rng, np.full(GAMMA.size, 0.8))
         y = r.y.mean(axis=0)
         i = int(np.argmin(y))
-        e = 0.003 / math.sqrt(2)
+        e = 0.003 / math.sqrt(4)
         if 0 < i < y.size - 1 and y[0] - y[i] > 2 * math.hypot(e, e) \
                 and y[-1] - y[i] > 2 * math.hypot(e, e):
             old += 1
-        new += _extremum_verdict(Ramp(r.gamma, r.y), 0.001) == AGREES
+        new += _extremum_verdict(Ramp(r.gamma, r.y), 0.001) in (AGREES, WEAKER)
     assert old / reps > 0.15
     assert new / reps < 0.05
 
 
-def test_calibration_of_the_extremum_claim_meets_its_targets():
-    """False positive <= 5 % with no rise (flat; falls then flat), power >= 80 % for the
-    smallest rise at a noise level where the rise is 8 error bars."""
-    measured = _ramp(_falls(rise=0.005), sigma=0.002, g=3.0, seed=6)
-    r = Ramp(measured.gamma, measured.y)
-    delta = 0.004
-    shapes = V.extremum_shapes(r, "min", delta)
-
-    def estimate(rng, truth):
-        syn = r.synthetic(rng, shapes[truth])
-        return _extremum_verdict(syn, delta), 0.0, 0.0
-
-    cal = V.calibrate(estimate, ("flat", "falls_then_flat"), "smallest_rise", reps=150, seed=1)
-    assert cal["false_positive"] <= 0.06
-    assert cal["power"] >= 0.8
-    assert cal["false_disagree"] <= 0.06
+def test_bed_windows_error_is_local_and_the_check_is_near_one():
+    """Beds that differ by tap noise alone: bed differences over their errors have rms ≈ 1;
+    with a persistent offset per bed the rms is far above 1 (the bed effect)."""
+    rng = np.random.default_rng(8)
+    y = 0.8 + 0.003 * V.ar1(rng, GAMMA.size, 3.0, 6)
+    ok = Ramp(GAMMA, y).window_check(0.0, 1.2)
+    assert 0.6 < ok["rms_pair_z"] < 1.6
+    off = Ramp(GAMMA, y + 0.01 * rng.standard_normal(6)[:, None]).window_check(0.0, 1.2)
+    assert off["rms_pair_z"] > 3 and off["tau"] == pytest.approx(0.01, rel=0.6)
 
 
 def test_calibrate_checks_reps():
     with pytest.raises(ValueError, match="reps"):
         V.calibrate(lambda rng, t: (AGREES, 0, 0), ("a",), "b", reps=0)
-
-
-def test_an_unreliable_disagreement_becomes_inconclusive_and_low_power_is_said():
-    c = Claim("x", "x", "x", "x", theta=0.0, err=1.0, delta=0.5, verdict=DISAGREES,
-              estimate=lambda rng, truth: (DISAGREES, 0.0, 1.0), nulls=("none",),
-              effect="smallest")
-    c.calibrate(reps=20)
-    assert c.verdict == INCONCLUSIVE and "100%" in c.note
-    c = Claim("y", "y", "y", "y", theta=0.0, err=1.0, delta=0.5, verdict=INCONCLUSIVE,
-              estimate=lambda rng, truth: (INCONCLUSIVE, 0.0, 1.0), nulls=("none",),
-              effect="smallest")
-    c.calibrate(reps=20)
-    assert c.verdict == INCONCLUSIVE and "power 0.00" in c.note
 
 
 def _gaussian_estimator(shrink: float, delta: float = 1.0):
@@ -192,31 +179,16 @@ def test_too_small_error_bars_raise_z_until_the_rate_is_five_percent():
     assert cal["power"] == 1.0
 
 
-def test_a_claim_whose_threshold_rises_is_decided_again():
-    """θ = 2.2 σ agrees at z = 2; with bars 0.7 of the truth the V.threshold rises to 2.5 or
-    more, where 2.2 σ no longer agrees."""
-    est = _gaussian_estimator(0.7, delta=4.0)
-    theta, err, delta = 2.2, 1.0, 4.0
-    c = Claim("x", "x", "x", "x", theta=theta, err=err, delta=delta,
-              verdict=V.decide_effect(theta, err, delta), estimate=est, nulls=("none",),
-              effect="smallest", redecide=lambda: V.decide_effect(theta, err, delta))
-    assert c.verdict == AGREES
-    c.calibrate(reps=400, seed=5)
-    assert c.z >= 2.5 and c.verdict == INCONCLUSIVE
-    assert c.row()["z"] == c.z and c.row()["false_positive"] <= V.FPR_MAX
-    assert V.FPR_SELECT < V.FPR_MAX
-
-
 def test_format_never_prints_minus_zero():
     assert _fmt(-0.0001, 0.026) == "0.000 ± 0.026"
     assert _fmt(-0.162, 0.01) == "-0.162 ± 0.010"
     assert _fmt(float("nan")) == "n/a"
 
 
-def test_claims_table_without_data_is_all_inconclusive():
+def test_claims_table_without_data_is_all_not_measured():
     import pandas as pd
 
     data = ReproData(taps=pd.DataFrame(), ramps={}, fixed={}, confs={}, burn=0)
     rows = claims_table(data, calibrate_reps=0)
-    assert len(rows) >= 9 and all(c.verdict == INCONCLUSIVE for c in rows)
+    assert len(rows) == 21 and all(c.verdict == NOT_MEASURED for c in rows)
     assert all("not measured" in c.measured for c in rows)

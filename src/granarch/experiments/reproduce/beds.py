@@ -165,14 +165,15 @@ def pooled_estimate(values: Sequence[float], errs: Sequence[float],
     return float(w @ v), float(math.sqrt(np.sum(w**2 * e**2)))
 
 
-def jackknife_beds(fit, beds: Sequence) -> BedEstimate:
+def jackknife_beds(fit, beds: Sequence, within: float = float("nan")) -> BedEstimate:
     """A statistic of the pooled beds with its error from leaving one bed out at a time.
 
     ``fit(list_of_beds) -> float`` computes the statistic from any subset of the beds; the
     per-bed values of the result are the jackknife pseudo-values
     ``B θ(all) − (B − 1) θ(all but b)``, whose mean and ``sd/√B`` are the jackknife estimate
     and error (so a pooled fit is decided, like every other claim, on B − 1 degrees of
-    freedom).
+    freedom). ``within``, the pooled fit's own error (e.g. from its likelihood, corrected
+    for correlated taps), is the floor of the error, as for every other claim.
     """
     beds = list(beds)
     B = len(beds)
@@ -182,8 +183,9 @@ def jackknife_beds(fit, beds: Sequence) -> BedEstimate:
     loo = np.array([float(fit(beds[:b] + beds[b + 1:])) for b in range(B)])
     pseudo = B * full - (B - 1) * loo
     est = combine_beds(pseudo)
-    return BedEstimate(full, est.err, est.dof, pseudo, est.bed_errs, est.err_between,
-                       est.err_within, est.tau)
+    err = max(est.err, within) if math.isfinite(within) else est.err
+    return BedEstimate(full, err, est.dof, pseudo, est.bed_errs, est.err_between,
+                       float(within), est.tau)
 
 
 def synthetic_beds(rng: np.random.Generator, est: BedEstimate, truth: float) -> BedEstimate:

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...analysis.randomwalk import sample_spans
-from ...analysis.stats import poisson_polyfit, ratio_of_means, series_mean
+from ...analysis.stats import inefficiency, poisson_polyfit, ratio_of_means, series_mean
 from .beds import (
     ALPHA,
     BedEstimate,
@@ -418,10 +418,15 @@ def _curvature_claim(g: float, cs) -> Claim:
     if np.count_nonzero(counts(beds)) < 3:
         return _missing(cid, claim, paper, f"fewer than 3 of the sizes 2..{smax} seen")
 
-    def fit(bs):
-        return -poisson_polyfit(s, counts(bs), 2, exposure=sum(len(a) for a in bs))["coef"][0]
+    def fit(bs, full=False):
+        f = poisson_polyfit(s, counts(bs), 2, exposure=sum(len(a) for a in bs))
+        return (-f["coef"][0], math.sqrt(f["cov"][0, 0])) if full else -f["coef"][0]
 
-    est = jackknife_beds(fit, beds)
+    # the pooled fit's Poisson error, inflated by the correlation of consecutive taps
+    g = np.nanmean([inefficiency(a[:, 1:].sum(axis=1)) for a in beds])
+    _, e_fit = fit(beds, full=True)
+    est = jackknife_beds(fit, beds, within=e_fit * math.sqrt(max(g, 1.0) if math.isfinite(g)
+                                                             else 1.0))
     c = _effect_claim(cid, claim, paper, est, "", f"{cs.source}: {sum(len(a) for a in beds)} "
                       f"configurations in {len(beds)} beds, Poisson fit of the summed counts, "
                       "error by leaving one bed out")
@@ -515,7 +520,13 @@ def _conf_claims(data: ReproData, seed: int) -> list[Claim]:
                                  f"fraction of arches with s = 2 minus one half: "
                                  f"{_describe(combine_beds(est.beds - 0.5, est.bed_errs))}",
                                  cl.source))
-    if ch:
+    else:
+        out.append(_missing("two_disk_majority_0.71", "at Γ = 0.71 most arches have 2 disks",
+                            "Fig. 2(a)", "no configurations at Γ = 0.71"))
+    if not ch:
+        out.append(_missing("largest_arch_4.99", "at Γ = 4.99 the largest arch has about 6 "
+                            "disks", "Fig. 2(b)", "no configurations at Γ = 4.99"))
+    else:
         m, e = _bed_means(_smax_by_bed(ch))
         est = combine_beds(m, e)
         out.append(_equivalent_claim("largest_arch_4.99", "at Γ = 4.99 the largest arch of a "

@@ -410,7 +410,8 @@ def calibrate(estimate: Callable[[np.random.Generator, str], tuple[str, float, f
     def rates(truth):
         with threshold(z):
             v = [estimate(rng, truth)[0] for _ in range(reps)]
-        return v.count(AGREES) / reps, v.count(DISAGREES) / reps
+        # "weaker" also says the effect is there: a false positive under a null
+        return (v.count(AGREES) + v.count(WEAKER)) / reps, v.count(DISAGREES) / reps
 
     by_null = {t: rates(t)[0] for t in nulls}
     power, fd = rates(effect) if effect is not None else (float("nan"), float("nan"))
