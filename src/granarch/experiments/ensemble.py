@@ -19,6 +19,7 @@ from ..io import archive as A
 from ..io import silo_archive as S
 from ..io.config import RunConfig
 from .aggregate import aggregate, aggregate_tables
+from .progress import bar as progress_bar
 from .runner import gamma_schedule, resume, run
 from .silo import resume_silo, run_silo
 
@@ -167,7 +168,9 @@ def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
 
     if not (isinstance(poll, (int, float)) and poll > 0):
         raise ValueError(f"poll must be a number of seconds > 0, got {poll!r}")
-    bar = tqdm(total=len(tasks), unit="run", disable=not progress, desc=desc)
+    # the runs' own bars (serially) or the taps' bar (watched) open inside this one
+    bar = progress_bar(progress=progress, outer=serial or watch is not None, total=len(tasks),
+                       unit="run", desc=desc)
     try:
         if serial:
             out = []

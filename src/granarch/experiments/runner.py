@@ -25,6 +25,7 @@ from ..io import archive as A
 from ..io.config import ConfigError, RunConfig
 from ..jit import compile_notice
 from ..protocol.deposit import deposit
+from .progress import COMPILE_MESSAGE, DEPOSITION_TIME, DepositionProgress
 
 __all__ = ["RunInterrupted", "gamma_schedule", "n_done", "resume", "run", "start_state"]
 
@@ -72,6 +73,17 @@ def gamma_schedule(cfg: RunConfig) -> list[tuple[float, str, int]]:
     return out
 
 
+def typical_deposition_time(cfg: RunConfig) -> float | None:
+    """How long the deposition of ``cfg``'s bed typically lasts [sqrt(d/g)]: that of the
+    paper's bed (:data:`granarch.experiments.progress.DEPOSITION_TIME`) when the bed is the
+    paper's (512 disks of diameter 1, 13.91 d, dropped from 100 d), else None (unknown)."""
+    b = cfg.bed
+    paper = type(b)()
+    same = all(getattr(b, f) == getattr(paper, f) for f in ("n", "width", "height", "radius",
+                                                            "polydispersity"))
+    return DEPOSITION_TIME if same else None
+
+
 def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
     """The state the run starts from: a new deposition (``protocol.start = "deposit"``) or
     the checkpoint of the archive named by ``protocol.start``, whose bed, contact law and
@@ -79,23 +91,17 @@ def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
     p = cfg.protocol
     if p.start == "deposit":
         b = cfg.bed
-        # the length of a deposition is not known in advance: the bar counts steps
-        note = compile_notice()  # cold kernel cache: the first chunk compiles for a minute
-        bar = tqdm(desc=f"deposition: {note}" if note else "deposition", unit="step",
-                   unit_scale=True, disable=not progress)
-
-        def tick(k: int) -> None:
-            if note and bar.n == 0:
-                bar.set_description("deposition", refresh=False)
-            bar.update(k)
-
+        # cold kernel cache: the first chunk compiles for a minute, with a ticker; then the
+        # bar counts simulated time, against the paper's deposition for the paper's bed
+        tick = DepositionProgress(compile_notice(), progress, dt=cfg.integration.dt,
+                                  typical=typical_deposition_time(cfg))
         try:
             return deposit(b.n, b.width, cfg.seed, height=b.height,
                            max_time=cfg.integration.max_settle_time, radii=b.radii(cfg.seed),
                            velocity_std=b.velocity_std, box=cfg.box(), progress=tick,
                            **cfg.sim_kwargs())
         finally:
-            bar.close()
+            tick.close()
     src = Path(p.start)
     other = A.read_config(src)
     diff = [d for d in A.config_diff(other, cfg)
@@ -105,7 +111,8 @@ def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
                           f"or integration ({'; '.join(diff)})")
     state, _ = A.load_checkpoint(src)
     if progress and (note := compile_notice()):
-        tqdm.write(f"granarch: {note}")
+        message = COMPILE_MESSAGE if "once" in note else COMPILE_MESSAGE.replace("once; ", "")
+        tqdm.write(f"granarch: {message}, before the first tap")
     return Simulation.from_state(state)
 
 

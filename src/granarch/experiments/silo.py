@@ -43,6 +43,7 @@ from ..io.config import RunConfig
 from ..jit import compile_notice
 from ..protocol.deposit import deposit
 from ..protocol.silo import Silo, open_outlet
+from .progress import DepositionProgress
 from .runner import RunInterrupted
 
 __all__ = ["fill", "lowest_over_outlet", "resume_silo", "run_silo", "silo_settings"]
@@ -67,16 +68,15 @@ def fill(cfg: RunConfig, *, progress: bool = False) -> Silo:
     """The silo of ``cfg`` filled (deposited with the outlet closed) and opened."""
     _check(cfg)
     b = cfg.bed
-    note = compile_notice()
-    bar = tqdm(desc=f"filling: {note}" if note else "filling", unit="step",
-               unit_scale=True, disable=not progress)
+    tick = DepositionProgress(compile_notice(), progress, dt=cfg.integration.dt,
+                              desc="filling")
     try:
         sim = deposit(b.n, b.width, cfg.seed, height=b.height,
                       max_time=cfg.integration.max_settle_time, radii=b.radii(cfg.seed),
-                      velocity_std=b.velocity_std, box=cfg.box(), progress=bar.update,
+                      velocity_std=b.velocity_std, box=cfg.box(), progress=tick,
                       **cfg.sim_kwargs())
     finally:
-        bar.close()
+        tick.close()
     return Silo(open_outlet(sim, cfg.silo.outlet_width, cfg.outlet_x()),
                 **silo_settings(cfg))
 
