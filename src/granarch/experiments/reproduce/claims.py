@@ -423,7 +423,8 @@ def _curvature_claim(g: float, cs) -> Claim:
         return (-f["coef"][0], math.sqrt(f["cov"][0, 0])) if full else -f["coef"][0]
 
     # the pooled fit's Poisson error, inflated by the correlation of consecutive taps
-    g = np.nanmean([inefficiency(a[:, 1:].sum(axis=1)) for a in beds])
+    gs = np.array([inefficiency(a[:, 1:].sum(axis=1)) for a in beds])
+    g = float(gs[np.isfinite(gs)].mean()) if np.isfinite(gs).any() else float("nan")
     _, e_fit = fit(beds, full=True)
     est = jackknife_beds(fit, beds, within=e_fit * math.sqrt(max(g, 1.0) if math.isfinite(g)
                                                              else 1.0))

@@ -87,8 +87,10 @@ def _noise_table(data: ReproData, ramp_noise: pd.DataFrame) -> list[str]:
             means = np.array([m.mean for m in ms])
             sd = float(np.std(means, ddof=1)) if means.size > 1 else float("nan")
             within = float(np.median([m.err for m in ms]))
+            gs = np.array([m.g for m in ms])
+            g_med = float(np.median(gs[np.isfinite(gs)])) if np.isfinite(gs).any() else np.nan
             lines.append(f"| {k} | fixed Γ = {g:g} | {_fmt(within)} (g = "
-                         f"{np.nanmedian([m.g for m in ms]):.1f}) | {_fmt(sd)} | — | "
+                         f"{g_med:.1f}) | {_fmt(sd)} | — | "
                          f"{len(ms)} runs of {', '.join(str(m.n) for m in ms)} taps |")
     return lines
 
