@@ -62,8 +62,15 @@ def test_report_says_it_is_not_a_steady_state_and_points_to_the_runs_that_are():
     assert "Not a steady state" in text and "3 taps" in text
     for cmd, _ in STEADY_COMMANDS:
         assert cmd in text
-    # 1000 taps at 5 s each
-    assert f"about {1000 * 5.0 / 3600:.1f} h" in text
+    # 1000 taps at Γ = 0.71 of the paper's bed: the rate of taps at 0.71, not that of the
+    # measured taps at 4.99 (about three times as long), on the bed of the rows (512 disks)
+    from granarch.experiments.estimate import format_duration
+    from granarch.experiments.reproduce.runs import tap_seconds
+
+    at_071 = 1000 * tap_seconds(0.71) * 5.0 / tap_seconds(4.99)
+    assert f"about {format_duration(at_071)} on one core" in text
+    assert f"about {format_duration(1000 * 5.0)} on one core" not in text
+    assert "the rate of taps at Γ = 0.71" in text
     # φ printed with its error, never as "-0"
     assert re.search(r"φ bulk = 0\.81\d* ± 0\.000\d+", text)
     assert "-0 " not in text
@@ -120,3 +127,47 @@ def test_compile_notice_follows_the_cache(tmp_path, monkeypatch):
     assert jit.compile_notice() is not None
     monkeypatch.setitem(jit.JIT_FLAGS, "cache", False)
     assert "compiling the kernels" in jit.compile_notice()
+
+
+def test_every_estimate_uses_the_rate_of_its_own_taps(monkeypatch):
+    from granarch.experiments import estimate as E
+    from granarch.experiments.demo import steady_estimates
+    from granarch.experiments.reproduce import PRESETS, estimate_core_hours
+    from granarch.experiments.reproduce.runs import tap_seconds
+
+    assert tap_seconds(4.99) > 2 * tap_seconds(0.71)  # why the Γ matters
+    monkeypatch.setattr(E, "free_cores", lambda: (2, 2.0))
+    fixed, standard = steady_estimates(speed=2.0)  # a machine half as fast
+    assert f"about {E.format_duration(2000 * tap_seconds(0.71))}" in fixed
+    plan = PRESETS["standard"]
+    wall = estimate_core_hours(plan) * 3600 * 2.0 / 2  # its beds on the two free cores
+    assert f"about {E.format_duration(wall)} here (2.0 of 2 cores free" in standard
+    # 100 core-seconds on two workers: 50 s on two free cores; on two busy cores the
+    # workers share them with the load, half a core each: 100 s
+    assert E.run_seconds(100.0, 2)[0] == pytest.approx(50.0)
+    monkeypatch.setattr(E, "free_cores", lambda: (2, 0.0))
+    assert E.run_seconds(100.0, 2)[0] == pytest.approx(100.0)
+    assert E.machine_speed(2 * tap_seconds(4.99, 64), 4.99, 64) == pytest.approx(2.0)
+
+
+def test_panels_side_by_side_share_one_colour_scale():
+    """The demo's snapshot and the notebook's three panels: one scale of arch sizes (the
+    largest arch of all the panels), its bar drawn once, also beside a panel without arches."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    from granarch.plots.figures import largest_arch, plot_bed
+    from scenes import three_disk_arch
+
+    pos, left, right = three_disk_arch()  # one arch of 3 disks
+    none = np.full(5, -1)  # every disk on the base: no arch
+    smax = largest_arch((left, right), (none, none))
+    assert smax == 3 and largest_arch((none, none)) == 2
+    fig, axes = plt.subplots(1, 2)
+    plot_bed(pos, 0.5, left, right, width=4.1, ax=axes[0], colorbar=False, size_max=smax)
+    plot_bed(pos, 0.5, none, none, width=4.1, ax=axes[1], colorbar=True, size_max=smax)
+    norms = [c.norm for ax in axes for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(norms) == 2 and all(np.array_equal(n.boundaries, norms[0].boundaries)
+                                   for n in norms)
+    assert [len(ax.child_axes) for ax in axes] == [0, 1]  # one colour bar, the last
+    plt.close(fig)

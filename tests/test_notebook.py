@@ -75,12 +75,22 @@ def test_notebook_executes_on_a_small_bed(tmp_path, monkeypatch):
     nbclient = pytest.importorskip("nbclient")
     monkeypatch.setenv("GRANARCH_TUTORIAL_SMALL", "1")
     monkeypatch.delenv("MPLBACKEND", raising=False)  # the inline backend shows the figures
+    # the kernel's temporary folders go here, to see that the notebook removes its own
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(temp))
+    work = tmp_path / "work"
+    work.mkdir()
     nb = _notebook()
     client = nbclient.NotebookClient(nb, timeout=900, kernel_name="python3",
-                                     resources={"metadata": {"path": str(tmp_path)}})
+                                     resources={"metadata": {"path": str(work)}})
     client.execute()
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
+    assert not list(temp.rglob("*.h5")) and not list(work.rglob("*.h5"))
+    # the progress bars are widgets: no warning that ipywidgets is missing
+    streams = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    assert "IProgress not found" not in streams and "TqdmWarning" not in streams
     # the Simulation drew itself, and so did the plots
     pngs = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(pngs) >= 6

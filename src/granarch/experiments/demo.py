@@ -23,15 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run_demo", "format_table", "format_arches", "format_report", "STEADY_COMMANDS"]
+__all__ = ["run_demo", "demo_outputs", "steady_estimates", "format_table", "format_arches",
+           "format_report", "STEADY_COMMANDS"]
 
 #: Commands that run the paper's steady-state statistics (shown by the demo).
 STEADY_COMMANDS = (
     ("granarch fixed examples/paper-fixed.toml -o fixed.h5",
      "1000 taps at Γ = 0.71 on the paper's bed; --gamma 4.99 for the loose state"),
     ("granarch reproduce --standard -o report/",
-     "the paper's ramps (ΔΓ = 0.0134) on 2 beds, then 100 taps at Γ = 0.71 and 4.99: the "
-     "paper's figures and a report of each claim (hours: see --help)"),
+     "the paper's ramps (ΔΓ = 0.0134) on 4 beds, then 100 taps at Γ = 0.71 and 4.99 from "
+     "each: the paper's figures and a report of each claim (hours: printed before it "
+     "starts)"),
 )
 
 _COLUMNS = (
@@ -90,8 +92,35 @@ def format_arches(rows: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+def steady_estimates(speed: float = 1.0) -> list[str]:
+    """How long each of :data:`STEADY_COMMANDS` takes here, one phrase per command.
+
+    Parameters
+    ----------
+    speed : float
+        This machine's time over :func:`granarch.experiments.reproduce.runs.tap_seconds`'
+        (:func:`granarch.experiments.estimate.machine_speed` of a tap measured here).
+
+    Returns
+    -------
+    list of str
+        For ``fixed``: 1000 taps at Γ = 0.71 of the paper's bed on one core, at the rate of
+        taps at 0.71; for ``reproduce --standard``: its core-hours shared among the cores
+        free now.
+    """
+    from .estimate import format_duration, run_seconds, taps_seconds
+    from .reproduce import PRESETS, estimate_core_hours
+
+    fixed = taps_seconds(0.71, 1000, 512, speed=speed)
+    plan = PRESETS["standard"]
+    wall, usable, free = run_seconds(estimate_core_hours(plan) * 3600 * speed, plan.runs)
+    return [f"about {format_duration(fixed)} on one core at this machine's speed (the rate "
+            "of taps at Γ = 0.71)",
+            f"about {format_duration(wall)} here ({free:.1f} of {usable} cores free now)"]
+
+
 def _steady_note(rows: Sequence[dict], gammas: Sequence[float], taps: int,
-                 seconds_per_tap: float | None) -> str:
+                 seconds_per_tap: float | None, speed: float | None = None) -> str:
     from ..analysis.stats import mean_err
     from ..plots.style import format_value
 
@@ -112,23 +141,70 @@ def _steady_note(rows: Sequence[dict], gammas: Sequence[float], taps: int,
     ]
     text = textwrap.fill(lines[0], width=92, break_on_hyphens=False)
     cmds = [[c, why] for c, why in STEADY_COMMANDS]
-    if seconds_per_tap:
-        cmds[0][1] += (f"\n      about {1000 * seconds_per_tap / 3600:.1f} h at this "
-                       "machine's speed")
+    if speed is None and seconds_per_tap and rows and gammas:
+        # the measured taps were those of the last Γ, on the demo's bed
+        n = int(np.sum(np.arange(1, len(rows[0]["n_s"]) + 1) * rows[0]["n_s"]))
+        from .estimate import machine_speed
+
+        speed = machine_speed(seconds_per_tap, gammas[-1], n)
+    if speed:
+        for cmd, when in zip(cmds, steady_estimates(speed), strict=True):
+            cmd[1] += f"\n      {when}"
     return text + "\n" + "\n".join(f"  {c}\n      {why}" for c, why in cmds)
 
 
 def format_report(rows: Sequence[dict], *, gammas: Sequence[float], taps: int,
-                  seconds_per_tap: float | None = None) -> str:
+                  seconds_per_tap: float | None = None, speed: float | None = None) -> str:
     """Everything the demo prints: the table, its key, the arches after each tap and the
-    note on the steady state."""
+    note on the steady state.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`run_demo`.
+    gammas : sequence of float
+        The demo's Γ values [g], in order.
+    taps : int
+        Taps at each Γ.
+    seconds_per_tap : float, optional
+        Wall seconds of one tap at the last Γ, measured on the demo's bed: the machine's
+        speed for the time estimates (each scaled to the Γ and bed of its command).
+    speed : float, optional
+        The machine's speed itself (see :func:`steady_estimates`); replaces
+        ``seconds_per_tap``.
+    """
     n_disks = int(np.sum(np.arange(1, len(rows[0]["n_s"]) + 1) * rows[0]["n_s"])) if rows else 0
     parts = [format_table(rows), textwrap.fill(_KEY, width=92), "",
              textwrap.fill(f"Arches after each tap: the number of the {n_disks} disks that are "
                            "in no arch, then the number of arches of s disks for every s "
                            "(an arch is a chain of s >= 2 mutually stable disks).", width=92),
-             format_arches(rows), "", _steady_note(rows, gammas, taps, seconds_per_tap)]
+             format_arches(rows), "", _steady_note(rows, gammas, taps, seconds_per_tap, speed)]
     return "\n".join(parts)
+
+
+def demo_outputs(outdir: str | os.PathLike, gammas: Sequence[float] = (0.71, 4.99)
+                 ) -> list[Path]:
+    """The files and folders :func:`run_demo` writes into ``outdir``.
+
+    Parameters
+    ----------
+    outdir : path-like
+        The demo's output folder.
+    gammas : sequence of float
+        Its tapping amplitudes [g].
+
+    Returns
+    -------
+    list of pathlib.Path
+        One archive ``demo-gamma-G.h5`` and its tap folder, and one export folder
+        ``ovito-gamma-G`` per Γ, then ``snapshots.png`` and ``snapshots.pdf``.
+    """
+    outdir = Path(outdir)
+    out: list[Path] = []
+    for g in gammas:
+        h5 = outdir / f"demo-gamma-{g:g}.h5"
+        out += [h5, h5.with_name(h5.name + ".taps"), outdir / f"ovito-gamma-{g:g}"]
+    return out + [outdir / "snapshots.png", outdir / "snapshots.pdf"]
 
 
 def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: float = 13.91,
@@ -167,7 +243,7 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
     from ..io.archive import load_tap, read_taps
     from ..io.config import RunConfig
     from ..io.export import export_tap
-    from ..plots.figures import plot_bed
+    from ..plots.figures import largest_arch, plot_bed
     from ..plots.style import new_figure, save
     from .runner import run
 
@@ -178,14 +254,14 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
                                   "protocol.kind": "fixed", "protocol.taps": taps})
     archives: list[Path] = []
     start = "deposit"
-    per_tap = None
+    per_tap = per_tap_gamma = None
     for g in gammas:
         cfg = base.replace(**{"protocol.gamma": float(g), "protocol.start": start})
         path = outdir / f"demo-gamma-{g:g}.h5"
         t_run = time.perf_counter()
         run(cfg, path, progress=progress, overwrite=overwrite)
         if start != "deposit":  # a run without the deposition: the time of its taps alone
-            per_tap = (time.perf_counter() - t_run) / taps
+            per_tap, per_tap_gamma = (time.perf_counter() - t_run) / taps, float(g)
         archives.append(path)
         start = str(path.resolve())
 
@@ -204,12 +280,19 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
 
     fig, axes = new_figure(1, len(beds), width=3.3, height=3.3 + 0.12 * n / width,
                            layout="constrained")
-    for ax, b in zip(axes[0], beds, strict=True):
+    # one colour scale of the arch sizes for all the panels, its bar beside the last
+    smax = largest_arch(*[(b["left"], b["right"]) for b in beds])
+    for k, (ax, b) in enumerate(zip(axes[0], beds, strict=True)):
         plot_bed(b["positions"], b["radii"], b["left"], b["right"], width=b["box"].width,
-                 ax=ax, title=rf"$\Gamma = {b['gamma']:g}$, tap {b['tap']}")
+                 ax=ax, title=rf"$\Gamma = {b['gamma']:g}$, tap {b['tap']}",
+                 size_max=smax, colorbar=k == len(beds) - 1)
     png, _ = save(fig, outdir, "snapshots")
     plt.close(fig)
+    from .estimate import machine_speed
+
+    # the machine's speed from the taps timed here, at their own Γ and on their own bed
+    speed = machine_speed(per_tap, per_tap_gamma, n) if per_tap else None
     return {"rows": rows,
-            "table": format_report(rows, gammas=gammas, taps=taps, seconds_per_tap=per_tap),
+            "table": format_report(rows, gammas=gammas, taps=taps, speed=speed),
             "archives": archives, "snapshot": png, "exports": exports,
             "seconds_per_tap": per_tap, "wall_seconds": time.perf_counter() - t0}

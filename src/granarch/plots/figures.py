@@ -23,6 +23,7 @@ __all__ = [
     "place_legend",
     "plot_bed",
     "plot_snapshot",
+    "largest_arch",
     "plot_coordination",
     "plot_packing_fraction",
     "plot_branches",
@@ -198,12 +199,12 @@ def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis
     ax.add_collection(disks)
     pairs = np.asarray(data.get("pairs", np.zeros((0, 2))), dtype=np.int64).reshape(-1, 2)
     sizes = np.asarray(data.get("pair_size", np.full(pairs.shape[0], 2)), dtype=float)
-    if pairs.shape[0]:
-        smax = max(int(data.get("size_max", sizes.max())), 3)
+    if pairs.shape[0] or "size_max" in data:
+        smax = max(int(data.get("size_max", sizes.max(initial=2))), 3)
         norm = mpl.colors.BoundaryNorm(np.arange(1.5, smax + 1.5), mpl.colormaps[cmap].N)
         segs = LineCollection(pos[pairs], array=sizes, cmap=cmap, norm=norm, linewidths=1.6)
         ax.add_collection(segs)
-        if colorbar:
+        if colorbar:  # also for a panel without arches whose scale is shared
             # in the panel's own coordinates: as tall as 70 % of the drawn bed whatever its
             # aspect, thin, and counted by the layout so it does not crowd the next panel
             cax = ax.inset_axes((1.03, 0.15, 0.04, 0.7))
@@ -229,7 +230,7 @@ def plot_snapshot(data: Mapping, ax: Axes | None = None, *, cmap: str = "viridis
 
 def plot_bed(positions, radii, left=None, right=None, *, width: float | None = None,
              arches: bool = True, ax: Axes | None = None, title: str | None = None,
-             colorbar: bool = True) -> Axes:
+             colorbar: bool = True, size_max: int | None = None) -> Axes:
     """A bed with the arches found from its support arrays, Fig. 2 style.
 
     The drawing behind :meth:`granarch.Simulation.plot`; it serves any supports, those of
@@ -252,6 +253,10 @@ def plot_bed(positions, radii, left=None, right=None, *, width: float | None = N
     title : str, optional
     colorbar : bool
         The colour scale of the arch sizes.
+    size_max : int, optional
+        Top of the colour scale of the arch sizes (default: the largest arch drawn). Panels
+        side by side that give the same ``size_max`` (:func:`largest_arch` of all of them)
+        share one scale, and one of them needs the colour bar.
 
     Returns
     -------
@@ -274,7 +279,28 @@ def plot_bed(positions, radii, left=None, right=None, *, width: float | None = N
         data["width"] = float(width)
     if title is not None:
         data["title"] = title
+    if size_max is not None:
+        data["size_max"] = int(size_max)
     return plot_snapshot(data, ax=ax, colorbar=colorbar)
+
+
+def largest_arch(*supports) -> int:
+    """The largest arch of several beds: the shared top of their colour scales.
+
+    Parameters
+    ----------
+    *supports : tuple of (left, right)
+        The support arrays of each bed.
+
+    Returns
+    -------
+    int
+        The largest arch size, at least 2.
+    """
+    from ..analysis.arches import arch_labels
+
+    sizes = [np.bincount(arch_labels(lft, rgt))[1:] for lft, rgt in supports]
+    return max([2] + [int(c.max()) for c in sizes if c.size])
 
 
 def plot_coordination(data: Mapping, ax: Axes | None = None) -> Axes:
