@@ -262,6 +262,7 @@ def valid_configs(draw):
             d[name] = draw(_valid(spec))
         else:
             d.setdefault(sec, {})[name] = draw(_valid(spec))
+    _step_rule(d)
     bed = d.get("bed", {})
     largest = 2 * bed.get("radius", 0.5) * (1 + bed.get("polydispersity", 0.0))
     if largest > bed.get("width", 13.91):  # cross-key rule of the bed
@@ -270,6 +271,34 @@ def valid_configs(draw):
     if silo.get("restart") == "ramp" and silo.get("gamma", 1.0) > silo.get("gamma_max", 10.0):
         d["silo"]["gamma_max"] = silo.get("gamma", 1.0)  # cross-key rule of the ramp
     return d
+
+
+def _step_rule(d: dict) -> None:
+    """The cross-key rules of the time step (engine/params.py, ``time_step_problem``): a
+    contact law stiff enough for the heaviest disk, then a step small enough for every
+    spring and for the silo's vibration."""
+    from granarch.engine.params import STATIC_OVERLAP_BOUND, time_step_problem
+
+    bed = d.setdefault("bed", {})
+    if bed.get("radius", 0.5) < 1e-3:
+        bed["radius"] = 1e-3
+    r, p = bed.get("radius", 0.5), bed.get("polydispersity", 0.0)
+    lo, hi = (2 * r * (1 - p)) ** 2, (2 * r * (1 + p)) ** 2
+    if lo < 1e-12:
+        bed["polydispersity"] = 0.0
+        lo = hi = (2 * r) ** 2
+    contact = d.setdefault("contact", {})
+    if hi / contact.get("kn", 1e5) > STATIC_OVERLAP_BOUND:
+        contact["kn"] = 2 * hi / STATIC_OVERLAP_BOUND
+    law = ga.ContactParams(**contact)
+    integ = d.setdefault("integration", {})
+    dt = integ.get("dt", 1e-4)
+    while time_step_problem(law, dt, mass_min=lo, mass_max=hi) is not None:
+        dt /= 4
+    integ["dt"] = dt
+    silo = d.setdefault("silo", {})
+    if silo.get("frequency", 0.5) * dt * 20 >= 1:
+        silo["frequency"] = 0.5 / (20 * dt)
 
 
 def _invalid(spec):

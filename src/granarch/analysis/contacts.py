@@ -6,13 +6,16 @@ The geometry (what overlaps what, strict inequalities, the threshold) is that of
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import NamedTuple
 
 import numpy as np
 
-from ..engine.geometry import overlapping_pairs, wall_contacts
+from ..engine.geometry import coincident_centres, overlapping_pairs, wall_contacts
+from ..engine.params import Box
 
-__all__ = ["Contacts", "find_contacts"]
+__all__ = ["Contacts", "check_box", "contact_tolerance", "find_contacts"]
 
 
 class Contacts(NamedTuple):
@@ -43,11 +46,34 @@ def _as_positions(positions, radii) -> tuple[np.ndarray, np.ndarray]:
     r = np.full(N, float(r)) if r.ndim == 0 else r
     if r.shape != (N,):
         raise ValueError(f"radii must be a scalar or have shape ({N},), got {r.shape}")
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(r))):
-        raise ValueError("positions and radii must be finite")
+    for name, a in (("positions", pos.reshape(N, -1)), ("radii", r.reshape(N, -1))):
+        bad = ~np.isfinite(a).all(axis=1)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{name} must be finite: disk {k} has {a[k].tolist()} "
+                             f"({int(bad.sum())} such disks)")
     if np.any(r <= 0):
-        raise ValueError("radii must be > 0")
+        k = int(np.flatnonzero(r <= 0)[0])
+        raise ValueError(f"radii must be > 0: disk {k} has {r[k]!r}")
+    coincident_centres(pos)
     return np.ascontiguousarray(pos), np.ascontiguousarray(r)
+
+
+def contact_tolerance(contact_tol) -> float:
+    """``contact_tol`` [d] as a float, refused by name unless a finite number >= 0."""
+    if isinstance(contact_tol, bool) or not isinstance(contact_tol, numbers.Real):
+        raise ValueError(f"contact_tol must be a number [d], got {contact_tol!r}")
+    tol = float(contact_tol)
+    if not (math.isfinite(tol) and tol >= 0.0):
+        raise ValueError(f"contact_tol must be a finite number >= 0 [d], got {contact_tol!r}")
+    return tol
+
+
+def check_box(box) -> Box:
+    """``box`` itself, refused by name unless a :class:`granarch.Box` (the walls and base)."""
+    if not isinstance(box, Box):
+        raise TypeError(f"box must be a granarch.Box (its walls and base), got {box!r}")
+    return box
 
 
 def find_contacts(positions, radii, box, contact_tol: float = 0.0) -> Contacts:
@@ -73,8 +99,9 @@ def find_contacts(positions, radii, box, contact_tol: float = 0.0) -> Contacts:
     -------
     Contacts
     """
+    tol, box = contact_tolerance(contact_tol), check_box(box)
     pos, r = _as_positions(positions, radii)
     # the engine's contact geometry, with the threshold "overlap > -contact_tol"
-    threshold = -float(contact_tol)
+    threshold = -tol
     pairs, _ = overlapping_pairs(pos, r, threshold)
     return Contacts(pairs, *wall_contacts(pos, r, box, threshold))

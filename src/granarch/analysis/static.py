@@ -34,7 +34,7 @@ import numpy as np
 
 from ..jit import jit
 from ..supports.geometry import stable_on_disks, stable_on_wall_and_disk
-from .contacts import _as_positions, find_contacts
+from .contacts import _as_positions, check_box, contact_tolerance, find_contacts
 
 __all__ = ["CRITERIA", "StabilizingPairs", "stabilizing_pairs", "static_supports"]
 
@@ -216,8 +216,12 @@ def static_supports(
     Raises
     ------
     ValueError
-        Unknown ``criterion``.
+        Unknown ``criterion``; ``contact_tol`` not a finite number >= 0; positions or radii
+        not finite, radii <= 0, or two disks with the same centre (each named).
+    TypeError
+        ``box`` is not a :class:`granarch.Box`.
     """
+    contact_tol, box = contact_tolerance(contact_tol), check_box(box)
     if criterion not in CRITERIA:
         raise ValueError(f"unknown criterion {criterion!r}; allowed: {', '.join(CRITERIA)}")
     sp = stabilizing_pairs(positions, radii, box, contact_tol)

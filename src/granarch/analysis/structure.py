@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .arches import _as_supports, arch_labels, arch_table, arches_per_disk, size_distribution
-from .contacts import Contacts, _as_positions, find_contacts
+from .contacts import Contacts, _as_positions, check_box, contact_tolerance, find_contacts
 from .coordination import (
     _support_counts,
     _weighted_contacts,
@@ -103,11 +103,12 @@ def structure(
             raise ValueError(f"structure() needs {name!r}: pass it or an object that has it")
         return getattr(obj, name)
 
+    contact_tol = contact_tolerance(contact_tol)
     positions = pick("positions", positions)
     radii = pick("radii", radii)
     left = pick("left", left)
     right = pick("right", right)
-    box = pick("box", box)
+    box = check_box(pick("box", box))
     pos, r = _as_positions(positions, radii)
     left, right = _as_supports(left, right)
     N = pos.shape[0]

@@ -857,19 +857,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    from ..engine.interrupt import stop_signals_as_interrupts
+
+    # SIGTERM and SIGHUP stop a command as Ctrl-C does: what is finished is kept
+    with stop_signals_as_interrupts():
+        return _run_command(args)
+
+
+def _run_command(args) -> int:
+    """``args.func(args)``, its errors and interrupts turned into one line and a status."""
     from ..engine.interrupt import is_interrupt
     from ..engine.simulation import SimulationError
 
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt as e:
-        print(f"{PROG}: interrupted{_interrupted_note(args, e)}", file=sys.stderr)
-        return 130
+        return _interrupted(args, e)
     except SystemError as e:  # Ctrl-C inside compiled code that was not held back
         if not is_interrupt(e):
             raise
-        print(f"{PROG}: interrupted{_interrupted_note(args, e)}", file=sys.stderr)
-        return 130
+        return _interrupted(args, e)
     except Exception as e:
         if args.traceback:
             traceback.print_exc()
@@ -880,6 +887,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             msg = f"{type(e).__name__}: {msg}"
         print(f"{PROG}: error: {msg}", file=sys.stderr)
         return 2 if bad_input else 1
+
+
+def _interrupted(args, exc: BaseException) -> int:
+    """Say what an interrupted command kept; its status, 128 + the signal (130 Ctrl-C, 143
+    SIGTERM, 129 SIGHUP)."""
+    import signal
+
+    from ..engine.interrupt import exit_status, interrupt_signal
+
+    signum = interrupt_signal(exc)
+    by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
+    print(f"{PROG}: interrupted{by}{_interrupted_note(args, exc)}", file=sys.stderr)
+    return exit_status(exc)
 
 
 def _interrupted_note(args, exc: BaseException) -> str:
@@ -924,9 +944,11 @@ def entry() -> None:
     """Console-script entry point."""
     try:
         code = main()
-    except KeyboardInterrupt:  # before main could catch it (e.g. while importing)
+    except KeyboardInterrupt as e:  # before main could catch it (e.g. while importing)
+        from ..engine.interrupt import exit_status
+
         print(f"{PROG}: interrupted", file=sys.stderr)
-        code = 130
+        code = exit_status(e)
     sys.exit(code)
 
 

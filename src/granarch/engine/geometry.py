@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 
 from .params import Box
 
-__all__ = ["overlapping_pairs", "wall_contacts", "wall_overlaps"]
+__all__ = ["coincident_centres", "overlapping_pairs", "wall_contacts", "wall_overlaps"]
 
 
 def overlapping_pairs(positions: np.ndarray, radii: np.ndarray,
@@ -148,3 +148,28 @@ def wall_overlaps(positions: np.ndarray, radii: np.ndarray, box: Box) -> np.ndar
             else:
                 cols.append(ov)
     return np.stack(cols, axis=1)
+
+
+def coincident_centres(pos: np.ndarray, what: str = "disks") -> None:
+    """Refuse two disks with the same centre (their contact normal is undefined).
+
+    Parameters
+    ----------
+    pos : ndarray, shape (N, 2)
+        Centres [d], finite.
+    what : str
+        How the message names the two (``"disks"``).
+
+    Raises
+    ------
+    ValueError
+        Naming the two disks and their centre.
+    """
+    if pos.shape[0] < 2:
+        return
+    order = np.lexsort((pos[:, 1], pos[:, 0]))
+    same = np.flatnonzero((pos[order[1:]] == pos[order[:-1]]).all(axis=1))
+    if same.size:
+        i, j = sorted((int(order[same[0]]), int(order[same[0] + 1])))
+        raise ValueError(f"positions: {what} {i} and {j} have the same centre "
+                         f"({pos[i, 0]:g}, {pos[i, 1]:g}); {same.size} such pairs")

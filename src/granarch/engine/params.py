@@ -18,8 +18,10 @@ import numbers
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-__all__ = ["Box", "ContactParams", "ParameterError", "ParameterTypeError", "Spec", "param",
-           "specs", "validate"]
+__all__ = ["DAMPING_BOUND", "DT_PER_CONTACT", "RUN_OVERLAP_BOUND", "STATIC_OVERLAP_BOUND",
+           "VIBRATION_STEPS", "Box",
+           "ContactParams", "ParameterError", "ParameterTypeError", "Spec", "param", "specs",
+           "time_step_problem", "validate"]
 
 
 class ParameterError(ValueError):
@@ -258,6 +260,99 @@ class ContactParams:
         return d
 
 
+#: steps per contact: ``dt`` is at most ``t_c / DT_PER_CONTACT`` for the normal spring [1]
+DT_PER_CONTACT = 20.0
+#: largest stability number ``(k dt^2 + 2 gamma dt) / M`` of either spring [1]; the explicit
+#: step of one spring-dashpot is unstable from 4 (docs/engine.md, "Stability")
+DAMPING_BOUND = 1.0
+#: largest static overlap of one disk resting on the base, ``m g / k_n`` [d]
+STATIC_OVERLAP_BOUND = 0.05
+#: largest overlap [d] of a disk pair or a disk and a wall at a chunk boundary of a run
+RUN_OVERLAP_BOUND = 0.1
+#: fewest steps in one period of a vibration: a frequency f needs f dt <= 1/VIBRATION_STEPS
+VIBRATION_STEPS = 20.0
+
+
+def time_step_problem(params: ContactParams, dt: float, *, mass_min: float = 1.0,
+                      mass_max: float | None = None, gravity: float = 1.0, prefix: str = "",
+                      dt_name: str = "dt") -> tuple[str, str] | None:
+    """What makes ``dt`` unstable or inaccurate for the contact law, or None when it is fine.
+
+    Four checks, each against a documented bound (docs/engine.md, "Stability"):
+
+    1. the normal contact time ``t_c = pi / sqrt(k_n/M - (gamma_n / 2M)^2)`` (the undamped
+       ``pi sqrt(M/k_n)`` when over-damped) of the lightest pair and of the lightest disk on a
+       wall: ``dt <= t_c /`` :data:`DT_PER_CONTACT`;
+    2. the explicit step of the normal spring-dashpot, ``(k_n dt^2 + 2 gamma_n dt) / M <=``
+       :data:`DAMPING_BOUND` with ``M = m/2`` (pair) or ``m`` (wall);
+    3. the same for the tangential one, ``(k_s dt^2 + 2 gamma_s dt) / M_t <=``
+       :data:`DAMPING_BOUND`, with the tangential mass of a pair ``M_t = m/6`` or of a disk on
+       a wall ``m/3`` (translation and rotation of disks, ``I = m r^2 / 2``);
+    4. the static overlap of the heaviest disk on the base, ``m g / k_n <=``
+       :data:`STATIC_OVERLAP_BOUND`.
+
+    Parameters
+    ----------
+    params : ContactParams
+        The contact law.
+    dt : float
+        Time step [sqrt(d/g)].
+    mass_min, mass_max : float
+        Smallest and largest disk mass [m]; ``mass_max`` defaults to ``mass_min``.
+    gravity : float
+        Gravitational acceleration [g] (0: no static overlap to check).
+    prefix : str
+        Put before the contact parameters' names in the message (``"contact."``).
+    dt_name : str
+        The name of the time step in the message (``"integration.dt"``).
+
+    Returns
+    -------
+    (name, message) or None
+        The parameter most likely to blame (``"dt"``, ``"gamma_s"``, ``"kn"``, ...) and the
+        whole message, which names it, its value and the bound.
+    """
+    mass_max = mass_min if mass_max is None else mass_max
+    if not mass_min > 0.0:
+        return "mass", (f"the smallest disk mass must be > 0 (from its radius, (2 r)^2), "
+                        f"got {mass_min!r}")
+    kn, gn, ks, gs = params.kn, params.gamma_n, params.ks, params.gamma_s
+    tc = min(params.contact_time(mass_min), params.contact_time(mass_min, wall=True))
+    if dt > tc / DT_PER_CONTACT:
+        return dt_name, (
+            f"{dt_name} = {dt:g} is larger than 1/{DT_PER_CONTACT:g} of the contact time "
+            f"{tc:.4g} implied by {prefix}kn = {kn:g}, {prefix}gamma_n = {gn:g} and the "
+            f"smallest mass {mass_min:g}: use {dt_name} <= {tc / DT_PER_CONTACT:.3g}")
+    for spring, k, gamma, meff, who in (
+            ("normal", kn, gn, mass_min / 2.0, "a pair"),
+            ("tangential", ks, gs, mass_min / 6.0, "a pair, rotation included")):
+        number = (k * dt * dt + 2.0 * gamma * dt) / meff
+        if number <= DAMPING_BOUND:
+            continue
+        kname, gname = ("kn", "gamma_n") if spring == "normal" else ("ks", "gamma_s")
+        damped = 2.0 * gamma * dt >= k * dt * dt
+        name = gname if damped else kname
+        # the largest gamma (at this dt) and the largest dt (at these k, gamma) allowed
+        g_ok = max(0.0, (DAMPING_BOUND * meff - k * dt * dt) / (2.0 * dt))
+        dt_ok = ((math.sqrt(gamma * gamma + k * DAMPING_BOUND * meff) - gamma) / k if k > 0
+                 else DAMPING_BOUND * meff / (2.0 * gamma))
+        return name, (
+            f"{prefix}{name} = {params.to_dict()[name]:g} is too large for {dt_name} = "
+            f"{dt:g}: the explicit step of the {spring} spring-dashpot ({prefix}{kname} = "
+            f"{k:g}, {prefix}{gname} = {gamma:g}) on the smallest effective mass M = "
+            f"{meff:.4g} ({who}) has (k dt^2 + 2 gamma dt) / M = {number:.3g}, above "
+            f"{DAMPING_BOUND:g} (unstable above 4): use "
+            f"{prefix}{gname} <= {g_ok:.3g} or {dt_name} <= {dt_ok:.3g}")
+    static = mass_max * abs(gravity) / kn
+    if static > STATIC_OVERLAP_BOUND:
+        return "kn", (
+            f"{prefix}kn = {kn:g} is too soft: a disk of mass {mass_max:g} resting on the base "
+            f"overlaps it by m g / kn = {static:.3g} d, more than {STATIC_OVERLAP_BOUND:g} d "
+            f"(a bed sinks into itself): use {prefix}kn >= "
+            f"{mass_max * abs(gravity) / STATIC_OVERLAP_BOUND:.3g}")
+    return None
+
+
 @dataclass(frozen=True)
 class Box:
     """The container: a flat base and two flat side walls that move together vertically,
@@ -307,6 +402,13 @@ class Box:
 
     def __post_init__(self) -> None:
         validate(self, "Box")
+        for name in ("walls", "base", "left_wall", "right_wall"):
+            v = getattr(self, name)
+            if v is None and name in ("left_wall", "right_wall"):
+                continue
+            if type(v).__name__ not in ("bool", "bool_"):  # Python's or NumPy's (1.x: bool_)
+                raise ParameterTypeError("Box", name, f"must be true or false, got {v!r}")
+            object.__setattr__(self, name, bool(v))
         if self.ceiling <= self.base_y:
             raise ParameterError("Box", "ceiling",
                                  f"must be above base_y = {self.base_y:g}, got {self.ceiling!r}")

@@ -17,10 +17,17 @@ import numba
 import numpy as np
 
 from . import kernel as K
-from .geometry import overlapping_pairs, wall_contacts, wall_overlaps
+from .geometry import coincident_centres, overlapping_pairs, wall_contacts, wall_overlaps
 from .interrupt import deferred_sigint
 from .neighbours import VerletList
-from .params import Box, ContactParams
+from .params import (
+    RUN_OVERLAP_BOUND,
+    VIBRATION_STEPS,
+    Box,
+    ContactParams,
+    ParameterError,
+    time_step_problem,
+)
 from .runparams import (
     ISTATE_SIZE,
     S_CHANGED,
@@ -252,8 +259,11 @@ class Simulation:
         params : ContactParams, optional
             Contact law; the paper's by default.
         dt : float
-            Time step [sqrt(d/g)]. Must be at most 1/20 of the contact time implied by
-            ``params`` and the smallest mass. Paper: 1e-4.
+            Time step [sqrt(d/g)]. Paper: 1e-4. Checked against ``params`` and the masses
+            by :func:`~granarch.engine.params.time_step_problem`: at most 1/20 of the normal
+            contact time of the smallest mass, both springs' explicit step well inside its
+            stability limit, and ``m g / k_n`` at most 0.05 d (docs/engine.md,
+            "Stability").
         gravity : float
             Gravitational acceleration [g] (1 in reduced units; 0 switches it off).
         masses : (N,) array_like, optional
@@ -292,7 +302,7 @@ class Simulation:
         if radii is None:
             rad = np.full(n, 0.5)
         elif np.ndim(radii) == 0:
-            rad = np.full(n, float(radii))
+            rad = _as_array("radii", np.full(n, float(radii)), (n,))
         else:
             rad = _as_array("radii", radii, (n,))
         if np.any(rad <= 0):
@@ -305,14 +315,10 @@ class Simulation:
             ("gravity", gravity), ("air_speed", air_speed), ("overlap_tol", overlap_tol)))
         dt, skin = _real("dt", dt, positive=True), _real("skin", skin, positive=True)
         settle_window = _count("settle_window", settle_window, lo=1)
-        mmin = float(mass.min())
-        tc = min(params.contact_time(mmin), params.contact_time(mmin, wall=True))
-        if dt > tc / 20.0:
-            raise ValueError(
-                f"dt = {dt:g} is larger than 1/20 of the contact time {tc:.4g} implied by "
-                f"kn = {params.kn:g}, gamma_n = {params.gamma_n:g} and the smallest mass "
-                f"{mmin:g}: use dt <= {tc / 20:.3g}"
-            )
+        bad = time_step_problem(params, dt, mass_min=float(mass.min()),
+                                mass_max=float(mass.max()), gravity=gravity)
+        if bad is not None:
+            raise ParameterError("", bad[0], bad[1].removeprefix(bad[0]).lstrip())
         _check_overlaps(pos, rad, overlap_tol)
         _check_inside(pos, rad, box, overlap_tol)
 
@@ -502,7 +508,50 @@ class Simulation:
                                          self._right, self._istate, self._fstate, p,
                                          int(nsteps))
         self._raise_on_error(p)
+        self._watch_overlaps()
         return int(done)
+
+    def _watch_overlaps(self) -> None:
+        """Stop with a :class:`SimulationError` when two disks, or a disk and a wall at rest,
+        overlap by more than :data:`~granarch.engine.params.RUN_OVERLAP_BOUND` at the end of a
+        chunk: a contact law too soft for the load (``kn``) or a step too large (``dt``).
+
+        From positions, between two calls of the compiled loop: every touching pair is in
+        the Verlet list, so its rows are the candidates; the walls through
+        :func:`~granarch.engine.geometry.wall_contacts` (during a lift the base is above its
+        rest height, so a disk on it is judged by a base lower than the real one).
+        """
+        bound = RUN_OVERLAP_BOUND
+        start, nbr = self._nb[0], self._nb[1]
+        worst = None
+        if len(nbr):
+            rows = np.repeat(np.arange(self.n), np.diff(start))
+            d = self._pos[rows] - self._pos[nbr]
+            ov = self._radius[rows] + self._radius[nbr] - np.hypot(d[:, 0], d[:, 1])
+            k = int(np.argmax(ov))
+            if ov[k] > bound:
+                worst = (float(ov[k]), f"disks {int(rows[k])} and {int(nbr[k])}")
+        if worst is None:
+            cols = ((0, 3), (1,), (2,))  # wall_overlaps' columns of each (3: outlet)
+            for what, mask, col in zip(("the base", "the left wall", "the right wall"),
+                                       wall_contacts(self._pos, self._radius, self.box, bound),
+                                       cols, strict=True):
+                if mask.any():
+                    k = int(np.flatnonzero(mask)[0])
+                    ov = wall_overlaps(self._pos[k:k + 1], self._radius[k:k + 1], self.box)[0]
+                    worst = (float(max(ov[c] for c in col if c < len(ov))),
+                             f"disk {k} and {what}")
+                    break
+        if worst is None:
+            return
+        ov, who = worst
+        p, m = self.params, float(self._mass.max())
+        step = self.step_count
+        raise SimulationError(
+            f"{who} overlap by {ov:.3g} d at step {step} (t = {step * self.dt:.6g}), more "
+            f"than {bound:g} d: the contact law is too soft for the load or the step too "
+            f"large (kn = {p.kn:g}, one disk's static overlap m g / kn = "
+            f"{m * abs(self.gravity) / p.kn:.3g} d, dt = {self.dt:g}): raise kn or lower dt")
 
     def _raise_on_error(self, p: RunParams) -> None:
         code, disk, step = (int(self._istate[k]) for k in (S_ERROR, S_ERROR_DISK, S_ERROR_STEP))
@@ -687,7 +736,8 @@ class Simulation:
         steps : int
             Steps to run (>= 0).
         frequency : float
-            f [sqrt(g/d)] (> 0): cycles per unit of time.
+            f [sqrt(g/d)] (> 0): cycles per unit of time; at most ``1 / (20 dt)``, a period
+            of 20 steps or more.
         since : int, optional
             The step ``t0 / dt`` at which the vibration started (<= the current step); now
             by default.
@@ -702,6 +752,11 @@ class Simulation:
         gamma = _real("gamma", gamma)
         steps = _count("steps", steps)
         frequency = _real("frequency", frequency, positive=True)
+        if frequency * self.dt > (1.0 + 1e-9) / VIBRATION_STEPS:
+            raise ValueError(
+                f"frequency = {frequency:g} is too high for dt = {self.dt:g}: a period must "
+                f"last at least {VIBRATION_STEPS:g} steps, frequency <= 1 / ({VIBRATION_STEPS:g}"
+                f" dt) = {1.0 / (VIBRATION_STEPS * self.dt):.4g}")
         chunk = _count("chunk", chunk, lo=1)
         now = int(self._istate[S_STEP])
         tap0 = now if since is None else _count("since", since)
@@ -960,7 +1015,9 @@ def spatial_order(positions: np.ndarray, block: float = 16.0, row: float = 1.0) 
 
 
 def _check_overlaps(pos: np.ndarray, rad: np.ndarray, tol: float) -> None:
-    """Refuse two disks that overlap by more than ``tol`` [d] (see :mod:`.geometry`)."""
+    """Refuse two disks with the same centre, or that overlap by more than ``tol`` [d] (see
+    :mod:`.geometry`)."""
+    coincident_centres(pos, "initial disks")
     pairs, ov = overlapping_pairs(pos, rad, tol)
     if len(pairs):
         k = int(np.argmax(ov))

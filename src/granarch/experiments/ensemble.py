@@ -23,7 +23,8 @@ from .progress import bar as progress_bar
 from .runner import gamma_schedule, resume, run
 from .silo import resume_silo, run_silo
 
-__all__ = ["aggregate", "aggregate_tables", "child_seeds", "run_ensemble", "run_one"]
+__all__ = ["EnsembleFailed", "TasksFailed", "aggregate", "aggregate_tables", "child_seeds",
+           "run_ensemble", "run_one"]
 
 
 def child_seeds(seed: int, runs: int) -> list[int]:
@@ -114,8 +115,67 @@ def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: st
     outdir.mkdir(parents=True, exist_ok=True)
     seeds = child_seeds(cfg.seed, runs)
     tasks = [(cfg.replace(seed=s), outdir / f"run-{i:03d}.h5", i) for i, s in enumerate(seeds)]
-    return apply(run_one, tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
-                 progress=progress, desc="ensemble", watch=tap_watch(tasks))
+    try:
+        return apply(run_one, tasks, scheduler=scheduler, n_workers=n_workers, serial=serial,
+                     progress=progress, desc="ensemble", watch=tap_watch(tasks))
+    except TasksFailed as exc:
+        raise EnsembleFailed(exc.tasks, exc.failed) from exc
+
+
+class TasksFailed(RuntimeError):
+    """Tasks of :func:`apply` on Dask that raised (a ``KilledWorker`` after Dask's retries,
+    or the task's own error) while the other tasks ran to their end.
+
+    Attributes
+    ----------
+    tasks : list of tuple
+        Every task.
+    failed : list of (int, Exception)
+        The index of each failed task and its error, in task order.
+    """
+
+    def __init__(self, tasks: list[tuple], failed: list[tuple[int, BaseException]]):
+        self.tasks, self.failed = tasks, failed
+        super().__init__(f"{len(failed)} of {len(tasks)} tasks failed: " + "; ".join(
+            f"task {k}: {_reason(e)}" for k, e in failed))
+
+
+class EnsembleFailed(TasksFailed):
+    """Members of an ensemble that failed; the message names each one's archive, what it
+    keeps and why it failed, and says how to continue: the same call (the same ``granarch
+    ensemble`` command) resumes the failed members and keeps the finished ones."""
+
+    def __init__(self, tasks: list[tuple], failed: list[tuple[int, BaseException]]):
+        RuntimeError.__init__(self)
+        self.tasks, self.failed = tasks, failed
+        parts = []
+        for k, e in failed:
+            cfg, path = tasks[k][0], Path(tasks[k][1])
+            parts.append(f"member {k} ({path.name}, {_kept(cfg, path)}): {_reason(e)}")
+        self.args = (f"{len(failed)} of {len(tasks)} ensemble members failed: "
+                     + "; ".join(parts) + f". The other archives in {Path(tasks[0][1]).parent}"
+                     " are complete; run the same ensemble again (the same `granarch "
+                     "ensemble` command) to resume the failed members from their last "
+                     "finished tap",)
+
+
+def _reason(exc: BaseException) -> str:
+    """Why a task failed, in one line (a worker that died is said so, not Dask's repr)."""
+    if type(exc).__name__ == "KilledWorker":
+        return ("KilledWorker: the worker running it died each time Dask tried it (out of "
+                "memory, or killed)")
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _kept(cfg: RunConfig, path: Path) -> str:
+    """What a member's archive keeps, in words."""
+    try:
+        if cfg.protocol.kind == "silo":
+            return f"keeps {S.n_clogs(path)} of {cfg.silo.clogs} records"
+        return f"keeps {A.n_taps(path)} of {len(gamma_schedule(cfg))} taps"
+    except (A.ArchiveError, OSError):
+        return "no archive yet"
 
 
 def tap_watch(tasks: list[tuple]) -> list[tuple[Path, int]] | None:
@@ -195,10 +255,21 @@ def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
             futs = {client.submit(func, *[str(a) if isinstance(a, Path) else a for a in task],
                                   pure=False): k for k, task in enumerate(tasks)}
             results: dict[int, object] = {}
+            failed: list[tuple[int, BaseException]] = []
+
+            def take(fut, k):  # a task's error (after Dask's retries) is kept, not raised
+                try:
+                    results[k] = fut.result()
+                except Exception as exc:
+                    results[k] = None
+                    failed.append((k, exc))
+
             if watch is None or not progress:
                 for fut in as_completed(list(futs)):
-                    results[futs[fut]] = fut.result()
+                    take(fut, futs[fut])
                     bar.update(1)
+                if failed:
+                    raise TasksFailed(tasks, sorted(failed, key=lambda f: f[0]))
                 return [results[k] for k in range(len(tasks))]
             taps = tqdm(total=sum(p for _, p in watch), unit="tap", desc="taps",
                         initial=_taps_done(watch))
@@ -206,13 +277,15 @@ def apply(func, tasks: list[tuple], *, scheduler: str | None = None,
                 while len(results) < len(futs):
                     for fut, k in futs.items():
                         if k not in results and fut.done():
-                            results[k] = fut.result()  # a task's error is raised here
+                            take(fut, k)
                             bar.update(1)
                     taps.update(_taps_done(watch) - taps.n)
                     if len(results) < len(futs):
                         time.sleep(poll)
             finally:
                 taps.close()
+            if failed:
+                raise TasksFailed(tasks, sorted(failed, key=lambda f: f[0]))
             return [results[k] for k in range(len(tasks))]
         except KeyboardInterrupt:
             # Ctrl-C: stop the workers without their shutdown chatter; every archive keeps

@@ -481,7 +481,7 @@ def create_archive(path: str | Path, cfg: RunConfig, schedule: list[tuple[float,
     }
     if len(head["schedule"]["branch"]) and max(map(len, head["schedule"]["branch"])) > 16:
         raise ValueError("branch names must be at most 16 characters")
-    with deferred_sigint():
+    with deferred_sigint(commit=True):
         # commit the empty head first: from then on the old tap bytes are past its extents
         _write_head(path, head, {k: 0 for k in ("table", *_PER_DISK, *_RAGGED, *_ENDS)})
         _truncate_raw(_taps_dir(path))
@@ -587,7 +587,7 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
         new[k] = ext[k] + 1
     head["state"] = state
     tdir = _taps_dir(path, head["taps_dir"])
-    with deferred_sigint():  # a Ctrl-C here waits for the commit: the finished tap is kept
+    with deferred_sigint(commit=True):  # a stop signal waits for the commit: the tap is kept
         tdir.mkdir(exist_ok=True)
         for k, b in data.items():
             _append_raw(tdir / f"{k}.raw", ext[k] * itemsize[k], b)
@@ -617,7 +617,7 @@ def upgrade_archive(path: str | Path) -> bool:
         for k, d in SCALAR_COLUMNS.items():
             rows[k] = np.char.encode(cols[k].astype(str), "utf-8") if d == "str" else cols[k]
         ext = {"table": a.T, **{k: a.T for k in _PER_DISK}}
-        with deferred_sigint():
+        with deferred_sigint(commit=True):
             for k in ("table", *_PER_DISK):
                 with open(tdir / f"{k}.raw", "wb") as fh:
                     for lo in range(0, a.T, 256):  # in blocks: big beds do not fit in memory
@@ -636,7 +636,7 @@ def upgrade_archive(path: str | Path) -> bool:
                 ext[k] = len(ends)
                 _write_whole(tdir / f"{k}.raw", ends.tobytes())
             _fsync_dir(tdir)
-    with deferred_sigint():
+    with deferred_sigint(commit=True):
         _write_head(path, head, ext)
     return True
 

@@ -24,7 +24,16 @@ from typing import Any
 
 import tomli_w
 
-from ..engine.params import Box, ContactParams, ParameterError, param, specs, validate
+from ..engine.params import (
+    VIBRATION_STEPS,
+    Box,
+    ContactParams,
+    ParameterError,
+    param,
+    specs,
+    time_step_problem,
+    validate,
+)
 from ..engine.runparams import TAP_LAWS
 from ..protocol.deposit import random_radii
 from ..protocol.silo import RESTARTS
@@ -326,6 +335,19 @@ class RunConfig:
         if error is not None:
             raise ConfigError(f"seed {problem}")
         object.__setattr__(self, "seed", value)
+        b, dt = self.bed, self.integration.dt
+        bad = time_step_problem(self.contact, dt, prefix="contact.", dt_name="integration.dt",
+                                mass_min=(2.0 * b.radius * (1.0 - b.polydispersity)) ** 2,
+                                mass_max=(2.0 * b.radius * (1.0 + b.polydispersity)) ** 2)
+        if bad is not None:
+            raise ConfigError(f"bed.radius = {b.radius!r} {bad[1]}" if bad[0] == "mass"
+                              else bad[1])
+        if self.silo.frequency * dt * VIBRATION_STEPS >= 1.0:
+            raise ConfigError(
+                f"silo.frequency = {self.silo.frequency:g} is too high for integration.dt = "
+                f"{dt:g}: a period of the vibration must last more than {VIBRATION_STEPS:g} "
+                f"steps, silo.frequency < 1 / ({VIBRATION_STEPS:g} dt) = "
+                f"{1.0 / (VIBRATION_STEPS * dt):.4g}")
 
     # ------------------------------------------------------------------ conversions
     @classmethod
@@ -446,14 +468,18 @@ def load_config(path: str | Path) -> RunConfig:
     Raises
     ------
     ConfigError
-        The file is missing, not TOML, or holds unknown keys or bad values; the message
-        names the file and the key.
+        The file is missing, not UTF-8, not TOML, or holds unknown keys or bad values; the
+        message names the file and the key.
     """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the config: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        line = exc.object[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"{path}:{line}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}); "
+                          "TOML files are UTF-8") from None
     try:
         return RunConfig.from_toml(text)
     except ConfigError as exc:

@@ -6,7 +6,10 @@ Format
 - The first other line is the header. It must name columns ``x`` and ``y``, and may name
   ``radius`` (or ``r``); names are case-insensitive, surrounding spaces ignored; other
   columns are ignored.
-- One disk per following line, values in units of the disk diameter d.
+- One disk per following line, values in units of the disk diameter d, written as CSV
+  numbers: an optional sign, decimal digits with an optional point, an optional exponent
+  (``1.5``, ``-2``, ``3e-2``); Python's other float spellings (``1_0``, ``0x1p3``) are errors.
+- UTF-8 text; a byte-order mark at the start (as spreadsheets write it) is allowed.
 
 Positions are shifted into the box frame: ``x -> x - left_x`` (left wall at x = 0) and
 ``y -> y - base_y`` (base at y = 0). The box width is ``right_x - left_x`` or ``width``.
@@ -18,13 +21,15 @@ with ``path:line:``.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 
-from ..engine.geometry import overlapping_pairs, wall_contacts
+from ..engine.geometry import coincident_centres, overlapping_pairs, wall_contacts
 from ..engine.params import Box
 
 __all__ = ["PositionsFileError", "read_positions_csv"]
@@ -82,9 +87,9 @@ def read_positions_csv(
     Raises
     ------
     PositionsFileError
-        Missing header or columns, non-numeric, NaN or infinite values, non-positive radius,
-        two disks overlapping by more than ``overlap_tol`` (both lines named), a disk outside
-        the box, or no disk at all.
+        A file that is not UTF-8, missing header or columns, non-numeric, NaN or infinite
+        values, non-positive radius, two disks with the same centre or overlapping by more
+        than ``overlap_tol`` (both lines named), a disk outside the box, or no disk at all.
     ValueError
         Neither or both of ``right_x`` and ``width``, or a non-positive width.
     """
@@ -98,17 +103,16 @@ def read_positions_csv(
     header: list[str] | None = None
     header_line = None
     rows: list[tuple[int, list[str]]] = []
-    with open(path, newline="") as fh:
-        for lineno, fields in _numbered_rows(fh):
-            if not fields or all(not f.strip() for f in fields):
-                continue
-            if fields[0].lstrip().startswith("#"):
-                continue
-            if header is None:
-                header = [f.strip().lower() for f in fields]
-                header_line = lineno
-                continue
-            rows.append((lineno, fields))
+    for lineno, fields in _numbered_rows(io.StringIO(_read_text(path), newline="")):
+        if not fields or all(not f.strip() for f in fields):
+            continue
+        if fields[0].lstrip().startswith("#"):
+            continue
+        if header is None:
+            header = [f.strip().lower() for f in fields]
+            header_line = lineno
+            continue
+        rows.append((lineno, fields))
     if header is None:
         raise PositionsFileError(path, None, "empty file: no header line naming columns x, y")
     for name in ("x", "y"):
@@ -141,13 +145,14 @@ def read_positions_csv(
         vals = []
         for name, c in cols:
             text = fields[c].strip()
-            try:
-                v = float(text)
-            except ValueError:
+            if text.lower().lstrip("+-") in _NON_FINITE:
+                raise PositionsFileError(path, lineno, f"column {name!r}: {text!r} is not finite")
+            if not _NUMBER.fullmatch(text):
                 raise PositionsFileError(
-                    path, lineno, f"column {name!r}: {text!r} is not a number"
-                ) from None
-            if not math.isfinite(v):
+                    path, lineno, f"column {name!r}: {text!r} is not a number (decimal digits, "
+                    "an optional sign, point and exponent, as 1.5, -2, 3e-2)")
+            v = float(text)
+            if not math.isfinite(v):  # an exponent too large
                 raise PositionsFileError(path, lineno, f"column {name!r}: {text!r} is not finite")
             vals.append(v)
         pos[k] = vals[0] - left_x, vals[1] - base_y
@@ -155,6 +160,15 @@ def read_positions_csv(
         if not rad[k] > 0:
             raise PositionsFileError(path, lineno, f"radius must be > 0, got {rad[k]!r}")
 
+    try:
+        coincident_centres(pos)
+    except ValueError:
+        order = np.lexsort((pos[:, 1], pos[:, 0]))
+        k = np.flatnonzero((pos[order[1:]] == pos[order[:-1]]).all(axis=1))[0]
+        a, c = sorted((int(lines[order[k]]), int(lines[order[k + 1]])))
+        raise PositionsFileError(path, a, f"disks on lines {a} and {c} have the same centre "
+                                 f"({pos[order[k], 0]:g}, {pos[order[k], 1]:g}) (box frame)"
+                                 ) from None
     tol = float(overlap_tol)
     box = Box(width=W, walls=True, base=True, base_y=0.0)
     # the engine's geometry (engine/geometry.py): crossing a wall or overlapping by > tol
@@ -180,6 +194,29 @@ def read_positions_csv(
             f"disks on lines {a} and {c} overlap by {ov[b]:.4g} d (> overlap_tol = {tol:g})",
         )
     return pos, rad, box
+
+
+#: a number as a CSV file writes it (ASCII digits: no ``_`` separators, spaces or hex)
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_NON_FINITE = ("nan", "inf", "infinity")
+
+
+def _read_text(path: Path) -> str:
+    """The file as UTF-8 text, a byte-order mark (as spreadsheets write it) dropped.
+
+    Raises
+    ------
+    PositionsFileError
+        Bytes that are not UTF-8, naming the line and the byte.
+    """
+    raw = path.read_bytes()
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise PositionsFileError(
+            path, line, f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at offset {exc.start} "
+            "(save the file as UTF-8)") from None
 
 
 def _numbered_rows(fh):

@@ -223,7 +223,7 @@ def create_silo_archive(path: str | Path, cfg: RunConfig, radii, initial: Mappin
                       "n_planned": cfg.silo.clogs},
             "radii": np.asarray(radii, np.float64), "initial": dict(initial),
             "state": state, "clogs_dir": path.name + ".clogs"}
-    with deferred_sigint():
+    with deferred_sigint(commit=True):
         # commit the empty head first: from then on the old bytes are past its extents
         _write_head(path, head, dict.fromkeys(_NAMES, 0))
         _truncate_raw(_clogs_dir(path))
@@ -296,7 +296,7 @@ def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
         new[k] = ext[k] + 1
     head["state"] = state
     cdir = _clogs_dir(path, head["clogs_dir"])
-    with deferred_sigint():  # Ctrl-C here waits for the commit: the record is kept
+    with deferred_sigint(commit=True):  # a stop signal waits for the commit: the record is kept
         cdir.mkdir(exist_ok=True)
         for k, b in data.items():
             dt, tail = _dtype_of(k)

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..engine.params import Box
+from ..engine.params import VIBRATION_STEPS, Box
 from ..engine.simulation import Simulation, _count, _real
 from .deposit import deposit
 
@@ -361,7 +361,7 @@ class Silo:
         gamma : float
             Γ [g] (> 0), the first level of a ramp.
         frequency : float
-            f [sqrt(g/d)] (> 0). 0.5: 50 Hz for disks of 1 mm.
+            f [sqrt(g/d)] (> 0, below ``1 / (20 dt)``). 0.5: 50 Hz for disks of 1 mm.
         dgamma : float
             Ramp step [g] (>= 0; 0: a fixed Γ).
         ramp_periods : int
@@ -387,6 +387,11 @@ class Silo:
         max_time = _real("max_time", max_time, positive=True)
         fall_depth = _real("fall_depth", fall_depth, positive=True)
         sim = self.sim
+        if frequency * sim.dt * VIBRATION_STEPS >= 1.0:
+            raise ValueError(
+                f"frequency = {frequency:g} is too high for dt = {sim.dt:g}: a period must last "
+                f"more than {VIBRATION_STEPS:g} steps, frequency < 1 / ({VIBRATION_STEPS:g} dt)"
+                f" = {1.0 / (VIBRATION_STEPS * sim.dt):.4g}")
         period = max(1, round(1.0 / (frequency * sim.dt)))
         f = 1.0 / (period * sim.dt)
         since, t0 = sim.step_count, sim.time
