@@ -22,8 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "src" / "granarch"
 
 # bottom to top; a module of layer k may import layers 0..k
-LAYERS = ("jit", "supports", "engine", "protocol", "analysis", "io", "plots", "experiments",
-          "cli")
+LAYERS = ("jit", "supports", "engine", "protocol", "analysis", "io", "plots", "imaging",
+          "experiments", "cli")
 
 # (importing module, enclosing function, imported layer): the convenience methods that draw a
 # Simulation import the drawing layer lazily, inside the method

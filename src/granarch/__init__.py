@@ -24,6 +24,7 @@ from .engine.simulation import (
     TapReport,
 )
 from .engine.state import State
+from .imaging import ImageError, detect_disks, image_arches, render_bed
 from .io.positions_csv import PositionsFileError, read_positions_csv
 from .protocol.deposit import deposit, random_initial
 from .protocol.silo import Avalanche, Silo, open_outlet
@@ -31,15 +32,19 @@ from .protocol.silo import Avalanche, Silo, open_outlet
 __all__ = [
     "CRITERIA",
     "Avalanche",
+    "ImageError",
     "PositionsFileError",
     "arch_labels",
     "arch_table",
     "arches_per_disk",
     "compare_supports",
+    "detect_disks",
     "find_contacts",
+    "image_arches",
     "mutual_pairs",
     "packing_fractions",
     "read_positions_csv",
+    "render_bed",
     "sample_spans",
     "size_distribution",
     "span_histogram",

@@ -1,0 +1,205 @@
+"""Arches of a photographed packing: detection, contacts with a tolerance set by the
+detection error, then the static criteria of ``granarch static``.
+
+Contact tolerance rule
+----------------------
+Two disks (or a disk and a wall or the base) are in contact when the gap between their
+surfaces is at most ``tol`` [d]. A gap is a difference of two measured centres, each with a
+standard error ``sigma_pos`` [d] (the median of the per-disk errors of the circle fits), so
+its error is ``sqrt(2) sigma_pos``; the radii come from the class sizes and add nothing. The
+default is::
+
+    tol = max(0.02, 3 * sqrt(2) * sigma_pos)
+
+0.02 d being ``granarch static``'s default for measured positions: at 30 px per d the
+detection error is about 0.001 d and the floor applies. ``contact_tol`` overrides it.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..analysis.arches import arch_labels, arch_table
+from ..analysis.contacts import find_contacts
+from ..analysis.static import CRITERIA, static_supports
+from ..analysis.structure import structure
+from ..engine.params import Box
+from .detect import detect_disks
+
+__all__ = ["ImageArches", "contact_tolerance", "image_arches", "positions_arches",
+           "SUMMARY_KEYS"]
+
+#: the statistics of one packing reported per image, as ``granarch static`` reports them
+SUMMARY_KEYS = ("n_disks", "n_arches", "arches_per_disk", "n_s", "n_without_two_supports",
+                "z_support_eq1", "z_support_direct", "z_mean", "phi_bulk", "phi_bed")
+
+TOL_FLOOR = 0.02  # [d]
+
+
+def contact_tolerance(sigma_pos: float) -> float:
+    """The default contact tolerance [d] for centres measured with error ``sigma_pos`` [d]:
+    ``max(0.02, 3 sqrt(2) sigma_pos)`` (module docstring)."""
+    if isinstance(sigma_pos, bool) or not isinstance(sigma_pos, numbers.Real) \
+            or not math.isfinite(sigma_pos) or sigma_pos < 0:
+        raise ValueError(f"sigma_pos must be a finite number >= 0 [d], got {sigma_pos!r}")
+    return max(TOL_FLOOR, 3.0 * math.sqrt(2.0) * float(sigma_pos))
+
+
+@dataclass
+class ImageArches:
+    """The arches of one photograph, with what they were computed from.
+
+    Attributes
+    ----------
+    disks : pandas.DataFrame
+        :func:`~granarch.imaging.detect.detect_disks`'s table (``x``, ``y``, ``radius`` [d],
+        box frame; image coordinates in px), plus ``left``, ``right`` (supports) and
+        ``arch`` (label, 0 = in no arch).
+    box : granarch.Box
+        The cell in d (walls and base, ``base_y = 0``).
+    contact_tol : float
+        [d] The tolerance used.
+    criterion : str
+    seed : int
+    table : pandas.DataFrame
+        :func:`granarch.analysis.arches.arch_table` of the packing.
+    structure : dict
+        :func:`granarch.analysis.structure.structure` of the packing.
+    source : str
+        The file, or ``"<array>"``.
+    """
+
+    disks: pd.DataFrame
+    box: Box
+    contact_tol: float
+    criterion: str
+    seed: int
+    table: pd.DataFrame
+    structure: dict = field(repr=False)
+    source: str = "<array>"
+
+    @property
+    def px_per_d(self) -> float:
+        """[px] The scale of the photograph."""
+        return float(self.disks.attrs["px_per_d"])
+
+    def summary(self) -> dict:
+        """The packing's statistics (:data:`SUMMARY_KEYS`, as ``granarch static`` reports
+        them) and the detection's: ``px_per_d`` [px], ``width`` [d], ``sigma_pos`` [d],
+        ``contact_tol`` [d], ``lighting``, ``criterion``, ``seed``."""
+        st = self.structure
+        out = {"source": self.source}
+        for k in SUMMARY_KEYS:
+            v = st["N"] if k == "n_disks" else st[k]
+            out[k] = v.tolist() if isinstance(v, np.ndarray) else v
+        out.update({"px_per_d": self.px_per_d, "width": float(self.box.width),
+                    "sigma_pos": float(self.disks.attrs["sigma_pos"]),
+                    "contact_tol": float(self.contact_tol),
+                    "lighting": self.disks.attrs["lighting"], "criterion": self.criterion,
+                    "seed": int(self.seed)})
+        return out
+
+
+def _check_common(criterion, seed, contact_tol):
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    if contact_tol is not None:
+        if isinstance(contact_tol, bool) or not isinstance(contact_tol, numbers.Real) \
+                or not math.isfinite(contact_tol) or contact_tol < 0:
+            raise ValueError(f"contact_tol must be a finite number >= 0 [d], got "
+                             f"{contact_tol!r}")
+
+
+def positions_arches(positions, radii, box: Box, *, criterion: str = "random", seed: int = 0,
+                     contact_tol: float = 0.02):
+    """Supports, labels, arch table and structure of a packing, by the calls of
+    ``granarch static`` (:func:`granarch.experiments.static_file.analyze_positions_file`).
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        [d] Box frame.
+    radii : array_like, shape (N,)
+        [d]
+    box : granarch.Box
+    criterion : {"random", "lowest"}
+    seed : int
+    contact_tol : float
+        [d]
+
+    Returns
+    -------
+    left, right, labels : ndarray of int64, shape (N,)
+    table : pandas.DataFrame
+    st : dict
+        :func:`granarch.analysis.structure.structure`.
+    """
+    _check_common(criterion, seed, contact_tol)
+    pos = np.asarray(positions, float)
+    rad = np.asarray(radii, float)
+    left, right = static_supports(pos, rad, box, criterion=criterion, seed=seed,
+                                  contact_tol=contact_tol)
+    labels = arch_labels(left, right)
+    table = arch_table(labels, pos, left, right)
+    contacts = find_contacts(pos, rad, box, contact_tol)
+    st = structure(positions=pos, radii=rad, left=left, right=right, box=box,
+                   contact_tol=contact_tol, contacts=contacts)
+    return left, right, labels, table, st
+
+
+def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto", box=None,
+                 radius_classes="auto", contact_tol: float | None = None,
+                 criterion: str = "random", seed: int = 0, path=None,
+                 **detect_kwargs) -> ImageArches:
+    """Arches of a photographed packing.
+
+    Parameters
+    ----------
+    image : path-like or array_like
+        The photograph (see :func:`~granarch.imaging.detect.detect_disks`).
+    px_per_d, lighting, box, radius_classes, path, **detect_kwargs
+        Passed to :func:`~granarch.imaging.detect.detect_disks` (``px_per_d`` [px], ``box``
+        [px]).
+    contact_tol : float, optional
+        [d] Largest gap counted as a contact; default :func:`contact_tolerance` of the
+        detection's ``sigma_pos``.
+    criterion : {"random", "lowest"}
+        Static criterion (:func:`granarch.analysis.static.static_supports`).
+    seed : int
+        Seed of the random criterion (the disks are numbered by height, then x).
+
+    Returns
+    -------
+    ImageArches
+
+    Raises
+    ------
+    ImageError
+        The photograph cannot be analysed (see :func:`detect_disks`).
+    ValueError, TypeError
+        A bad argument, named in the message.
+    """
+    _check_common(criterion, seed, contact_tol)
+    disks = detect_disks(image, px_per_d=px_per_d, lighting=lighting, box=box,
+                         radius_classes=radius_classes, path=path, **detect_kwargs)
+    tol = contact_tolerance(disks.attrs["sigma_pos"]) if contact_tol is None \
+        else float(contact_tol)
+    bx = Box(width=float(disks.attrs["width"]), walls=True, base=True, base_y=0.0)
+    pos = disks[["x", "y"]].to_numpy()
+    rad = disks["radius"].to_numpy()
+    left, right, labels, table, st = positions_arches(pos, rad, bx, criterion=criterion,
+                                                      seed=seed, contact_tol=tol)
+    disks = disks.copy()
+    disks["left"] = left
+    disks["right"] = right
+    disks["arch"] = np.asarray(labels, np.int64)
+    return ImageArches(disks=disks, box=bx, contact_tol=tol, criterion=criterion,
+                       seed=int(seed), table=table, structure=st,
+                       source=str(disks.attrs["source"]))

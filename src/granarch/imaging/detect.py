@@ -1,0 +1,603 @@
+"""Disks, their radii and the cell from a photograph of a 2D packing.
+
+The pipeline, every image operation from scikit-image or ``scipy.ndimage``:
+
+1. **Read and polarity.** The image becomes grey floats (:func:`skimage.util.img_as_float`,
+   :func:`skimage.color.rgb2gray`) and is turned so that the disks are bright: a back-lit
+   photograph (dark disks on a bright field) is inverted, a front-lit one (bright disks with
+   a specular highlight on a dark field) is kept. ``lighting="auto"`` compares the bottom of
+   the image (the base, opaque like the disks) with its top (the open field above the bed):
+   a darker bottom means back-lit.
+2. **Flat field.** Otsu's threshold (:func:`skimage.filters.threshold_otsu`) on the
+   smoothed image (:func:`scipy.ndimage.gaussian_filter`, 1 px) splits disks from field; a
+   quadratic surface fitted to each class (robust least squares) gives the local field and
+   disk levels, so an illumination gradient drops out: the *coverage* ``c`` is 0 on the
+   field and 1 on a disk.
+3. **Cell.** The frame (side walls and base) is foreground like the disks: the walls are the
+   columns covered from top to base, the base the rows covered across the image. Each inner
+   edge is refined to sub-pixel as the median of the per-row (per-column) 50 % crossings of
+   ``c``, rows where a disk touches the wall left out; a wall or base that drifts across the
+   image by more than 0.5 deg is a tilted photograph and an error.
+4. **Seeds.** The distance transform of ``c > 0.5`` inside the cell
+   (:func:`scipy.ndimage.distance_transform_edt`) peaks at each disk centre with a value
+   close to its radius, also for touching disks; :func:`skimage.feature.peak_local_max`
+   gives one seed per disk.
+5. **Sub-pixel fit.** From each seed, ``n_rays`` rays sample ``c``
+   (:func:`scipy.ndimage.map_coordinates`, bilinear); the 50 % crossing on each ray is an edge
+   point. Rays that meet a neighbour or a wall before the field (no crossing, or the field not
+   reached within 2 px) are left out. A least-squares circle (algebraic fit, one round of
+   outlier rejection) through the edge points gives the centre and radius; the fit is done
+   twice, the second time from the first fit's centre. The scatter of the edge points gives
+   each centre's standard error ``sigma``.
+6. **Radii and scale.** The fitted radii are classified (``radius_classes="auto"``: split at
+   gaps in the sorted radii; or nearest of given nominal radii; or ``None``: measured radii
+   kept). The unit d is the diameter of the largest class: ``px_per_d`` is measured as twice
+   its median radius unless given, and a given one that disagrees with the disks by more
+   than 15 % is an error.
+
+Coordinates: a pixel ``(row, col)`` has its centre at ``(x, y) = (col, row)`` [px]. The
+output is in the box frame of :mod:`granarch.io.positions_csv`: ``x`` from the left wall's
+inner edge, ``y`` up from the base [d] (rows grow downwards in the image: gravity is down).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import ndimage as ndi
+
+from .errors import ImageError
+
+__all__ = ["LIGHTINGS", "detect_disks", "read_image"]
+
+LIGHTINGS = ("back", "front", "auto")
+
+_SMOOTH_PX = 1.0  # [px] smoothing before thresholding and sampling
+_MIN_RADIUS_PX = 5.0  # [px] smallest disk radius the fit is accurate for
+_SCALE_TOL = 0.15  # relative disagreement accepted between a given scale and the disks
+_TILT_DEG = 0.5  # [deg] largest drift of a wall or of the base across the image
+
+
+# ----------------------------------------------------------------------------- reading
+def read_image(image, path=None) -> tuple[np.ndarray, str]:
+    """A photograph as a 2-D float array in [0, 1].
+
+    Parameters
+    ----------
+    image : path-like or array_like
+        A PNG, TIFF or JPEG file (read with :func:`skimage.io.imread`), or an array of shape
+        (H, W) (grey) or (H, W, 3|4) (RGB, RGBA; alpha ignored), any numeric dtype.
+    path : str, optional
+        The name used in error messages for an array.
+
+    Returns
+    -------
+    grey : ndarray of float64, shape (H, W)
+    name : str
+        The file, ``path``, or ``"<array>"``.
+
+    Raises
+    ------
+    ImageError
+        Missing or unreadable file, wrong shape, non-finite values, an image under 32 px.
+    """
+    from skimage import color, io, util
+
+    if isinstance(image, (str, os.PathLike)):
+        name = str(image)
+        p = Path(image)
+        if not p.is_file():
+            raise ImageError(name, "file not found")
+        try:
+            arr = io.imread(p)
+        except Exception as exc:  # every reader's failure is the same to the user
+            why = " ".join(str(exc).split())
+            why = why if len(why) <= 100 else why[:97] + "..."
+            raise ImageError(name, f"cannot be read as an image ({type(exc).__name__}: "
+                             f"{why})") from None
+    else:
+        name = "<array>" if path is None else str(path)
+        arr = np.asarray(image)
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise ImageError(name, f"not a numeric image (dtype {arr.dtype})")
+    if arr.ndim == 3 and arr.shape[2] in (3, 4):
+        arr = arr[..., :3]
+        arr = color.rgb2gray(util.img_as_float(arr) if arr.dtype != bool else arr.astype(float))
+    elif arr.ndim != 2:
+        raise ImageError(name, f"expected a grey (H, W) or RGB(A) (H, W, 3|4) image, got shape "
+                         f"{arr.shape}")
+    if arr.dtype == bool:
+        grey = arr.astype(np.float64)
+    elif np.issubdtype(arr.dtype, np.integer):
+        grey = util.img_as_float(arr).astype(np.float64)
+    else:
+        grey = np.asarray(arr, np.float64)
+    if not np.all(np.isfinite(grey)):
+        raise ImageError(name, "the image holds NaN or infinite values")
+    if min(grey.shape) < 32:
+        raise ImageError(name, f"image of {grey.shape[1]} x {grey.shape[0]} px is too small "
+                         "(need at least 32 px each way)")
+    return grey, name
+
+
+# ----------------------------------------------------------------------------- helpers
+def _auto_lighting(grey: np.ndarray, name: str) -> str:
+    """``"back"`` if the bottom band (the base) is darker than the top band (the field)."""
+    H = grey.shape[0]
+    k = max(2, H // 50)
+    top, bottom = float(np.median(grey[:k])), float(np.median(grey[-k:]))
+    span = float(np.percentile(grey, 99) - np.percentile(grey, 1))
+    if not span > 0 or abs(top - bottom) < 0.2 * span:
+        raise ImageError(name, "cannot tell a back-lit from a front-lit photograph (the "
+                         "bottom of the image, where the base is, and its top, the open field "
+                         "above the bed, look alike); pass lighting='back' or 'front'")
+    return "back" if bottom < top else "front"
+
+
+def _poly_terms(y: np.ndarray, x: np.ndarray, H: int, W: int) -> np.ndarray:
+    u, v = x / max(W - 1, 1) - 0.5, y / max(H - 1, 1) - 0.5
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1)
+
+
+def _surface(values, y, x, H, W) -> np.ndarray:
+    """Coefficients of a quadratic surface through ``values`` (one round of 3-sigma
+    rejection)."""
+    A = _poly_terms(y, x, H, W)
+    keep = np.ones(values.shape[0], bool)
+    coef = None
+    for _ in range(2):
+        coef, *_ = np.linalg.lstsq(A[keep], values[keep], rcond=None)
+        res = values - A @ coef
+        s = 1.4826 * np.median(np.abs(res[keep])) + 1e-12
+        keep = np.abs(res) < 3 * s
+    return coef
+
+
+def _coverage(f: np.ndarray, name: str) -> tuple[np.ndarray, float]:
+    """Coverage ``c`` (0 field, 1 disk) of the smoothed, polarity-turned image, and the
+    contrast (disk minus field level, median over the image)."""
+    from skimage.filters import threshold_otsu
+
+    H, W = f.shape
+    fs = ndi.gaussian_filter(f, _SMOOTH_PX, mode="nearest")
+    if float(fs.max() - fs.min()) < 1e-6:
+        raise ImageError(name, "the image is uniform: no disks found")
+    stride = max(1, int(math.sqrt(H * W / 60000)))
+    sub = fs[::stride, ::stride]
+    t = float(threshold_otsu(sub))
+    lo, hi = sub[sub < t], sub[sub >= t]
+    if lo.size < 20 or hi.size < 20:
+        raise ImageError(name, "no disks found (the image has one grey level)")
+    yy, xx = np.mgrid[0:H:stride, 0:W:stride]
+    # the levels from pixels 3 px or more from any edge (blur lifts a narrow pore's floor)
+    bg = ndi.maximum_filter(fs, size=7, mode="nearest")[::stride, ::stride] < t
+    fg = ndi.minimum_filter(fs, size=7, mode="nearest")[::stride, ::stride] > t
+    if bg.sum() < 20 or fg.sum() < 20:
+        bg, fg = sub < t, sub >= t
+    cb = _surface(sub[bg], yy[bg].astype(float), xx[bg].astype(float), H, W)
+    cf = _surface(sub[fg], yy[fg].astype(float), xx[fg].astype(float), H, W)
+    # the surfaces are smooth: evaluate them on a coarse grid, then interpolate (cheap)
+    gy = np.linspace(0, H - 1, min(H, 64))
+    gx = np.linspace(0, W - 1, min(W, 64))
+    GY, GX = np.meshgrid(gy, gx, indexing="ij")
+    T = _poly_terms(GY, GX, H, W)
+    B, F = T @ cb, T @ cf
+    contrast = float(np.median(F - B))
+    if not contrast > 0.02:
+        raise ImageError(name, f"no disks found (contrast {contrast:.3g} between disks and "
+                         "field is too low)")
+    zoom = (H / B.shape[0], W / B.shape[1])
+    Bf = ndi.zoom(B, zoom, order=1, mode="nearest", grid_mode=True)
+    Ff = ndi.zoom(F, zoom, order=1, mode="nearest", grid_mode=True)
+    c = (fs - Bf) / np.maximum(Ff - Bf, 0.5 * contrast)
+    return c, contrast
+
+
+def _first_crossing(P: np.ndarray, reach: int, level=0.5):
+    """Where each profile (rows of ``P``, starting inside the foreground) first falls below
+    ``level`` (a number or one per row); valid where it started above, crossed, and fell
+    below 0.25 within ``reach`` samples after the crossing. Returns (position in samples,
+    valid, slope at the crossing per sample)."""
+    lev = np.broadcast_to(np.asarray(level, float), P.shape[:1])[:, None]
+    below = P < lev
+    j = np.argmax(below, axis=1)
+    n, S = P.shape
+    rows = np.arange(n)
+    ok = below[rows, j] & (j >= 1)
+    jm = np.maximum(j - 1, 0)
+    a, b = P[rows, jm], P[rows, j]
+    d = np.where(a - b > 1e-12, a - b, 1.0)
+    pos = jm + np.clip(np.where(ok, (a - lev[:, 0]) / d, 0.0), 0.0, 1.0)
+    idx = np.minimum(j[:, None] + np.arange(reach)[None, :], S - 1)
+    low = P[rows[:, None], idx].min(axis=1) < 0.25
+    return pos, ok & low, a - b
+
+
+def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
+    """Inner edges of the left wall, the right wall and the base [px]."""
+    H, W = c.shape
+    hint = ("; is this a photograph of the cell with gravity pointing down the image "
+            "columns? rotate it, or pass box=(x0, x1, y_base) in px")
+    fgm = c > 0.5
+    rows = fgm.mean(axis=1)
+    k = H - 1
+    while k >= 0 and rows[k] > 0.97:
+        k -= 1
+    if k == H - 1 or k < H // 4:
+        raise ImageError(name, "no cell found: no base (a band of foreground rows across the "
+                         "bottom of the image)" + hint)
+    cols = fgm[: k + 1].mean(axis=0)
+    left = 0
+    while left < W and cols[left] > 0.97:
+        left += 1
+    right = W - 1
+    while right >= 0 and cols[right] > 0.97:
+        right -= 1
+    if left == 0 or right == W - 1 or right - left < W // 4:
+        which = ("left wall" if left == 0 else "right wall" if right == W - 1
+                 else "cell (the walls are closer than a quarter of the image)")
+        raise ImageError(name, f"no cell found: no {which} (a band of foreground columns "
+                         "from the top of the image to the base)" + hint)
+    S = 10
+    r0, r1 = 0, k - 2
+    ys = np.arange(r0, r1 + 1)
+    xs = np.arange(S) - 2.0
+
+    def edge(pos_rows, axis_start, sign, along_rows):
+        if along_rows:  # profiles along x in each row
+            Y = np.repeat(pos_rows[:, None], S, 1).astype(float)
+            X = axis_start + sign * xs[None, :] + 0.0 * Y
+        else:  # profiles along y (upwards) in each column
+            X = np.repeat(pos_rows[:, None], S, 1).astype(float)
+            Y = axis_start + sign * xs[None, :] + 0.0 * X
+        P = ndi.map_coordinates(c, [Y.ravel(), X.ravel()], order=1,
+                                mode="nearest").reshape(Y.shape)
+        p, ok, _ = _first_crossing(P, 3)
+        return axis_start + sign * (p - 2.0), ok
+
+    xl, okl = edge(ys, float(left - 1), +1, True)
+    xr, okr = edge(ys, float(right + 1), -1, True)
+    xcols = np.arange(left + 2, right - 1)
+    yb, okb = edge(xcols, float(k + 1), -1, False)
+    out = []
+    for what, v, ok, t in (("left wall", xl, okl, ys), ("right wall", xr, okr, ys),
+                           ("base", yb, okb, xcols)):
+        if ok.sum() < 10:
+            raise ImageError(name, f"no cell found: the inner edge of the {what} is nowhere "
+                             "visible" + hint)
+        vv, tt = v[ok], t[ok].astype(float)
+        slope = np.polyfit(tt, vv, 1)[0]
+        if abs(math.degrees(math.atan(slope))) > _TILT_DEG:
+            raise ImageError(name, f"the {what} is tilted by "
+                             f"{math.degrees(math.atan(slope)):.2f} deg from the image's "
+                             f"{'columns' if what != 'base' else 'rows'} (more than "
+                             f"{_TILT_DEG} deg): rotate the photograph so that gravity "
+                             "points down the columns")
+        out.append(float(np.median(vv)))
+    return out[0], out[1], out[2]
+
+
+def _fit_circles(c, cy, cx, r0, n_rays):
+    """Sub-pixel circles from rays; returns cy, cx, r, rms residual, number of edge points."""
+    N = cy.shape[0]
+    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    cos, sin = np.cos(th), np.sin(th)
+    S = int(max(16, math.ceil(2.0 * float(r0.max()))))
+    frac = np.linspace(0.55, 1.45, S)
+    step = r0 * (frac[1] - frac[0])  # [px] per sample, per disk
+    rho = r0[:, None] * frac[None, :]  # (N, S)
+    Y = cy[:, None, None] + rho[:, None, :] * sin[None, :, None]
+    X = cx[:, None, None] + rho[:, None, :] * cos[None, :, None]
+    P = ndi.map_coordinates(c, [Y.ravel(), X.ravel()], order=1, mode="nearest")
+    P = P.reshape(N * n_rays, S)
+    reach = int(np.maximum(2, np.ceil(4.0 / step)).max())
+    pos, ok, _ = _first_crossing(P, reach)
+    # the local level of each ray: half the disk's level 3 px inside the crossing (a shading
+    # of the face the flat field missed drops out); rays on which the field is not reached
+    # (a neighbour or a wall closer than about 2 blur widths) are left out
+    k_in = np.clip(np.rint(pos - 3.0 / np.repeat(step, n_rays)), 0, S - 1).astype(int)
+    rows = np.arange(N * n_rays)
+    j_out = np.minimum(np.floor(pos).astype(int)[:, None] + np.arange(reach + 1)[None, :],
+                       S - 1)
+    c_in = P[rows, k_in]
+    c_out = P[rows[:, None], j_out].min(axis=1)
+    pos1 = pos
+    pos, ok2, drop = _first_crossing(P, reach, 0.5 * c_in)
+    strict = ok & ok2 & (c_out < 0.15) & (c_in > 0.7)
+    # a disk caged by close neighbours keeps its looser rays (field reached within 4 px)
+    few = np.repeat(strict.reshape(N, n_rays).sum(1) < 12, n_rays)
+    ok = np.where(few, ok, strict)
+    pos = np.where(few, pos1, pos)
+    slope = drop / np.maximum(c_in, 1e-6) / np.repeat(step, n_rays)  # [1/px]
+    pos = pos.reshape(N, n_rays)
+    ok = ok.reshape(N, n_rays)
+    re = (r0[:, None] * frac[0]) + pos * step[:, None]  # [px] edge radius on each ray
+    ex = re * cos[None, :]  # relative to the seed
+    ey = re * sin[None, :]
+    w = ok.astype(np.float64)
+    for _ in range(2):
+        a, b, r, res = _kasa(ex, ey, w)
+        mad = np.sum(np.abs(res) * w, 1) / np.maximum(w.sum(1), 1)
+        w = w * (np.abs(res) < np.maximum(3.0 * 1.2533 * mad, 0.3)[:, None])
+    a, b, r, res = _kasa(ex, ey, w)
+    n = w.sum(1)
+    rms = np.sqrt(np.sum(res * res * w, 1) / np.maximum(n - 3, 1))
+    sl = slope[w.ravel() > 0]
+    # the edge's width: a Gaussian-blurred step has slope 1 / (sqrt(2 pi) sigma) at its middle
+    sigma_edge = float(1.0 / (math.sqrt(2 * math.pi) * np.median(sl))) if sl.size else 0.0
+    return cy + b, cx + a, r, rms, n, sigma_edge
+
+
+def _kasa(x, y, w):
+    """Batched weighted algebraic circle fit x^2 + y^2 + D x + E y + F = 0."""
+    z = x * x + y * y
+    cols = (x, y, np.ones_like(x))
+    M = np.empty(x.shape[:1] + (3, 3))
+    v = np.empty(x.shape[:1] + (3,))
+    for i in range(3):
+        v[:, i] = -np.sum(w * cols[i] * z, 1)
+        for j in range(3):
+            M[:, i, j] = np.sum(w * cols[i] * cols[j], 1)
+    M += np.eye(3)[None] * 1e-9
+    sol = np.linalg.solve(M, v[..., None])[..., 0]
+    a, b = -0.5 * sol[:, 0], -0.5 * sol[:, 1]
+    r = np.sqrt(np.maximum(a * a + b * b - sol[:, 2], 0.0))
+    res = np.hypot(x - a[:, None], y - b[:, None]) - r[:, None]
+    return a, b, r, res
+
+
+def _classes_auto(r: np.ndarray, sr: np.ndarray, max_classes: int):
+    """Class labels (0 = largest) from gaps in the sorted radii, and whether each class is
+    narrow enough to be one nominal size."""
+    order = np.argsort(r)
+    rs = r[order]
+    gaps = np.diff(rs)
+    med = float(np.median(r))
+    cut = np.flatnonzero(gaps > max(0.06 * med, 1.0))
+    if cut.size > max_classes - 1:
+        cut = np.sort(cut[np.argsort(gaps[cut])[::-1][: max_classes - 1]])
+    lab_sorted = np.zeros(r.size, np.int64)
+    for k in cut:
+        lab_sorted[k + 1:] += 1
+    lab = np.empty_like(lab_sorted)
+    lab[order] = lab_sorted
+    K = int(lab.max()) + 1
+    lab = K - 1 - lab  # 0 = largest
+    narrow = []
+    for k in range(K):
+        rk = r[lab == k]
+        spread = 1.4826 * float(np.median(np.abs(rk - np.median(rk))))
+        narrow.append(spread <= max(5.0 * float(np.median(sr[lab == k])), 0.01 * med))
+    return lab, narrow
+
+
+def _positive(name: str, value, lo: float = 0.0) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > lo):
+        raise ValueError(f"{name} must be finite and > {lo:g}, got {value!r}")
+    return v
+
+
+def _check_box(box, shape) -> tuple[float, float, float]:
+    try:
+        x0, x1, yb = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ValueError(f"box must be three numbers (x0, x1, y_base) in px, got {box!r}") \
+            from None
+    H, W = shape
+    if not all(math.isfinite(v) for v in (x0, x1, yb)):
+        raise ValueError(f"box must be finite, got {box!r}")
+    if not (0 <= x0 < x1 <= W - 1):
+        raise ValueError(f"box: need 0 <= x0 < x1 <= {W - 1} px (the image width), got "
+                         f"x0 = {x0:g}, x1 = {x1:g}")
+    if not (0 < yb <= H - 1):
+        raise ValueError(f"box: need 0 < y_base <= {H - 1} px (the image height), got "
+                         f"y_base = {yb:g}")
+    return x0, x1, yb
+
+
+# ----------------------------------------------------------------------------- public
+def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto",
+                 box=None, radius_classes="auto", max_classes: int = 3, n_rays: int = 64,
+                 path=None) -> pd.DataFrame:
+    """Disk centres and radii, and the cell, from a photograph (module docstring: method).
+
+    Parameters
+    ----------
+    image : path-like or array_like
+        The photograph (PNG, TIFF, JPEG file or a grey/RGB array). Gravity points down the
+        image (rows grow downwards); the cell's side walls and base are in the image unless
+        ``box`` is given.
+    px_per_d : float, optional
+        [px] The diameter d of the largest disks in pixels. Measured when not given; a given
+        value that disagrees with the disks by more than 15 % is an error.
+    lighting : {"auto", "back", "front"}
+        ``"back"``: dark disks on a bright field (back-lit); ``"front"``: bright disks, with or
+        without a specular highlight, on a dark field; ``"auto"``: from the base and the field
+        above the bed (module docstring).
+    box : (x0, x1, y_base), optional
+        [px] Inner edges of the left wall, the right wall and the base, in pixel coordinates
+        (x = column, y = row, pixel centres at integers). Detected from the frame when not
+        given.
+    radius_classes : "auto", sequence of float, or None
+        ``"auto"``: cluster the measured radii into at most ``max_classes`` classes and give
+        every disk its class's radius, 0.5 d times the class's median over the largest
+        class's median (a class much wider than the measurement error
+        is polydisperse: its disks keep their measured radii); a sequence: nominal radii [d],
+        each disk gets the nearest one and a disk more than 15 % from it is an error; ``None``:
+        every disk keeps its measured radius.
+    max_classes : int
+        Most classes for ``"auto"`` (>= 1).
+    n_rays : int
+        Rays per disk for the sub-pixel fit (>= 16).
+    path : str, optional
+        Name of an array image in error messages.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per disk, sorted by height then x. Columns: ``x``, ``y`` [d] (box frame:
+        left wall at x = 0, base at y = 0, y up), ``radius`` [d] (the class radius, or the
+        measured one), ``radius_class`` (0 = largest), ``r_measured`` [d], ``sigma`` [d]
+        (standard error of the centre from the fit), ``x_px``, ``y_px``, ``r_px`` [px]
+        (image coordinates), ``n_edge`` (edge points used). ``attrs``: ``px_per_d`` [px],
+        ``box_px`` (x0, x1, y_base) [px], ``width`` [d], ``lighting``, ``sigma_pos`` [d]
+        (median ``sigma``), ``radius_classes`` (the class radii [d]), ``source``.
+
+    Raises
+    ------
+    ImageError
+        Unreadable file, no disks, no cell (or a tilted one), disks smaller than 5 px in
+        radius, a scale or nominal radii that disagree with the disks.
+    ValueError, TypeError
+        A bad argument, named in the message.
+    """
+    if lighting not in LIGHTINGS:
+        raise ValueError(f"lighting must be one of {', '.join(LIGHTINGS)}, got {lighting!r}")
+    if px_per_d is not None:
+        px_per_d = _positive("px_per_d", px_per_d)
+    if isinstance(max_classes, bool) or not isinstance(max_classes, numbers.Integral) \
+            or max_classes < 1:
+        raise ValueError(f"max_classes must be an integer >= 1, got {max_classes!r}")
+    if isinstance(n_rays, bool) or not isinstance(n_rays, numbers.Integral) or n_rays < 16:
+        raise ValueError(f"n_rays must be an integer >= 16, got {n_rays!r}")
+    nominal = None
+    if isinstance(radius_classes, str):
+        if radius_classes != "auto":
+            raise ValueError(f"radius_classes must be 'auto', None or nominal radii [d], got "
+                             f"{radius_classes!r}")
+    elif radius_classes is not None:
+        try:
+            nominal = np.sort(np.asarray(radius_classes, float).ravel())[::-1]
+        except (TypeError, ValueError):
+            raise ValueError(f"radius_classes must be 'auto', None or nominal radii [d], got "
+                             f"{radius_classes!r}") from None
+        if nominal.size == 0 or not np.all(np.isfinite(nominal)) or np.any(nominal <= 0):
+            raise ValueError(f"radius_classes: nominal radii must be finite and > 0 [d], got "
+                             f"{radius_classes!r}")
+
+    grey, name = read_image(image, path)
+    H, W = grey.shape
+    light = _auto_lighting(grey, name) if lighting == "auto" else lighting
+    f = 1.0 - grey if light == "back" else grey
+    c, _ = _coverage(f, name)
+    x0, x1, yb = _check_box(box, (H, W)) if box is not None else _frame(c, name)
+
+    mask = c > 0.5
+    inside = np.zeros_like(mask)
+    inside[: int(math.floor(yb)) + 1, int(math.ceil(x0)): int(math.floor(x1)) + 1] = True
+    mask &= inside
+    dt = ndi.distance_transform_edt(mask)
+    from skimage.feature import peak_local_max
+
+    if px_per_d is not None:
+        r_hint = 0.5 * px_per_d
+    else:
+        p0 = peak_local_max(dt, min_distance=3, threshold_abs=3.0, exclude_border=False)
+        if p0.shape[0] == 0:
+            raise ImageError(name, "no disks found inside the cell")
+        r_hint = float(np.percentile(dt[p0[:, 0], p0[:, 1]], 90))
+    if r_hint < _MIN_RADIUS_PX:
+        raise ImageError(name, f"the disks are too small for sub-pixel detection (radius "
+                         f"about {r_hint:.1f} px; need at least {_MIN_RADIUS_PX:g} px, i.e. "
+                         f"{2 * _MIN_RADIUS_PX:g} px per d)")
+    seeds = peak_local_max(dt, min_distance=max(2, int(0.35 * r_hint)),
+                           threshold_abs=max(0.3 * r_hint, 2.0), exclude_border=False)
+    if seeds.shape[0] == 0:
+        raise ImageError(name, "no disks found inside the cell")
+    cy, cx = seeds[:, 0].astype(float), seeds[:, 1].astype(float)
+    r0 = np.maximum(dt[seeds[:, 0], seeds[:, 1]], 0.3 * r_hint)
+    cy, cx, r, rms, n, _ = _fit_circles(c, cy, cx, r0, int(n_rays))
+    good = (n >= 10) & np.isfinite(r) & (r > 0.5 * r0) & (r < 1.6 * r0 + 1.0)
+    cy, cx, r, rms, n, sig_edge = _fit_circles(c, cy[good], cx[good], r[good], int(n_rays))
+    # a blurred circle's half-level contour lies sigma^2 / (2 r) inside the circle
+    r = r + sig_edge**2 / (2.0 * np.maximum(r, 1.0))
+    good = (n >= 10) & np.isfinite(r) & (r > 0.25 * r_hint) & (rms < 0.15 * r + 0.5)
+    cy, cx, r, rms, n = cy[good], cx[good], r[good], rms[good], n[good]
+    # one disk, two seeds: both fits land on the same circle; keep the better supported one
+    if cy.size > 1:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(np.c_[cx, cy]).query_pairs(0.5 * float(np.median(r)),
+                                                   output_type="ndarray")
+        drop = np.zeros(cy.size, bool)
+        for i, j in pairs:
+            if not (drop[i] or drop[j]):
+                drop[j if n[i] >= n[j] else i] = True
+        keep = ~drop
+        cy, cx, r, rms, n = cy[keep], cx[keep], r[keep], rms[keep], n[keep]
+    if cy.size == 0:
+        raise ImageError(name, "no disks found inside the cell")
+    sig_px = rms * np.sqrt(2.0 / np.maximum(n, 1))
+    sig_r_px = rms / np.sqrt(np.maximum(n, 1))
+
+    # radii, classes and the scale
+    if nominal is not None:
+        if px_per_d is None:
+            px0 = 2.0 * float(np.percentile(r, 95)) / (2.0 * nominal[0])
+        else:
+            px0 = px_per_d
+        lab = np.argmin(np.abs(r[:, None] / px0 - nominal[None, :]), axis=1)
+        scale = px0
+        if px_per_d is None and np.any(lab == 0):
+            scale = float(np.median(r[lab == 0])) / nominal[0]
+            lab = np.argmin(np.abs(r[:, None] / scale - nominal[None, :]), axis=1)
+        rd = r / scale
+        off = np.abs(rd / nominal[lab] - 1.0)
+        if np.any(off > _SCALE_TOL):
+            k = int(np.argmax(off))
+            raise ImageError(name, f"a disk at ({cx[k]:.0f}, {cy[k]:.0f}) px measures "
+                             f"{rd[k]:.3f} d in radius, {100 * off[k]:.0f} % from the nearest "
+                             f"nominal radius {nominal[lab[k]]:g} d: wrong scale (px_per_d = "
+                             f"{scale:.4g} px) or radius classes")
+        radius_d = nominal[lab]
+        classes = [float(v) for v in nominal]
+        px = scale * 1.0
+    else:
+        if radius_classes is None:
+            lab = np.zeros(r.size, np.int64)
+            narrow = [False]
+        else:
+            lab, narrow = _classes_auto(r, sig_r_px, int(max_classes))
+        big = float(np.median(r[lab == 0]))
+        if px_per_d is not None:
+            if abs(2.0 * big / px_per_d - 1.0) > _SCALE_TOL:
+                raise ImageError(name, f"wrong scale: the largest disks measure "
+                                 f"{2 * big:.1f} px across, but px_per_d = {px_per_d:g} px "
+                                 f"makes them {2 * big / px_per_d:.3f} d (d is the diameter of "
+                                 "the largest disks)")
+            px = px_per_d
+        else:
+            px = 2.0 * big
+        radius_d = r / px
+        classes = []
+        for k in range(int(lab.max()) + 1):
+            # d is the largest class's diameter: its radius is 0.5 d, the others' follow from
+            # the ratio of the medians (an edge bias common to all disks cancels)
+            rk = 0.5 * float(np.median(r[lab == k])) / big
+            classes.append(rk)
+            if narrow[k]:
+                radius_d = np.where(lab == k, rk, radius_d)
+
+    x = (cx - x0) / px
+    y = (yb - cy) / px
+    df = pd.DataFrame({
+        "x": x, "y": y, "radius": radius_d, "radius_class": lab.astype(np.int64),
+        "r_measured": r / px, "sigma": sig_px / px,
+        "x_px": cx, "y_px": cy, "r_px": r, "n_edge": n.astype(np.int64),
+    })
+    df = df.sort_values(["y", "x"], kind="stable").reset_index(drop=True)
+    df.attrs.update({
+        "px_per_d": float(px), "box_px": (float(x0), float(x1), float(yb)),
+        "width": float((x1 - x0) / px), "lighting": light,
+        "sigma_pos": float(np.median(df["sigma"])), "radius_classes": classes,
+        "source": name,
+    })
+    return df

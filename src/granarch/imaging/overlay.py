@@ -1,0 +1,71 @@
+"""The overlay of a photograph: detected disks outlined, each arch's chain drawn."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["draw_overlay"]
+
+
+def draw_overlay(grey: np.ndarray, result, path: str | os.PathLike, *,
+                 max_px: int = 1600) -> str:
+    """Write a PNG of the photograph with the detected disks and the arches.
+
+    Parameters
+    ----------
+    grey : ndarray, shape (H, W)
+        The photograph, grey, any range.
+    result : ImageArches
+        :func:`~granarch.imaging.arches.image_arches` of that photograph.
+    path : path-like
+        The PNG written.
+    max_px : int
+        [px] Longest side of the PNG (the photograph is shown whole, scaled down if larger).
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import EllipseCollection, LineCollection
+    from matplotlib.figure import Figure
+
+    grey = np.asarray(grey, float)
+    if grey.ndim != 2:
+        raise ValueError(f"grey must be a 2-D image, got shape {grey.shape}")
+    if not isinstance(max_px, int) or max_px < 64:
+        raise ValueError(f"max_px must be an integer >= 64, got {max_px!r}")
+    H, W = grey.shape
+    scale = min(1.0, max_px / max(H, W))
+    dpi = 100.0
+    fig = Figure(figsize=(W * scale / dpi, H * scale / dpi), dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.imshow(grey, cmap="gray", interpolation="antialiased")
+    ax.set_xlim(-0.5, W - 0.5)
+    ax.set_ylim(H - 0.5, -0.5)
+    ax.set_axis_off()
+    d = result.disks
+    xy = d[["x_px", "y_px"]].to_numpy()
+    diam = 2.0 * d["r_px"].to_numpy()
+    lw = max(0.4, 1.2 * scale)
+    ax.add_collection(EllipseCollection(diam, diam, 0.0, units="xy", offsets=xy,
+                                        offset_transform=ax.transData, facecolors="none",
+                                        edgecolors="#00bfff", linewidths=lw))
+    x0, x1, yb = d.attrs["box_px"]
+    ax.plot([x0, x0, x1, x1], [0, yb, yb, 0], color="#ffb000", lw=lw)
+    chains = [xy[np.asarray(ds, np.int64)] for ds in result.table["disks"]]
+    if chains:
+        import matplotlib as mpl
+
+        cmap = mpl.colormaps["tab10"]
+        colors = [cmap(k % 10) for k in range(len(chains))]
+        ax.add_collection(LineCollection(chains, colors=colors, linewidths=3 * lw))
+        sizes = np.concatenate([np.asarray(ds) for ds in result.table["disks"]])
+        ax.scatter(xy[sizes, 0], xy[sizes, 1], s=(4 * lw) ** 2, c="#ff3030", zorder=3,
+                   linewidths=0)
+    fig.savefig(path, dpi=dpi)
+    return str(path)
