@@ -380,3 +380,30 @@ def test_ctrl_c_is_held_until_the_block_ends():
     wrapped = SystemError("returned a result with an exception set")
     wrapped.__cause__ = KeyboardInterrupt()
     assert is_interrupt(wrapped) and not is_interrupt(SystemError("other"))
+
+
+# ---------------------------------------------------------------- ensemble members that fail
+
+
+def test_failed_members_are_named_with_their_archive_and_how_to_continue(tmp_path):
+    """After Dask's retries a member that failed is reported with its archive, what the
+    archive keeps and why (a dead worker said so, not Dask's repr), and the way on: the
+    same ensemble again."""
+    from granarch.experiments.ensemble import EnsembleFailed
+
+    class KilledWorker(Exception):  # the name Dask gives it
+        pass
+
+    cfg = tiny_config()
+    tasks = [(cfg, tmp_path / f"run-{i:03d}.h5", i) for i in range(3)]
+    e = EnsembleFailed(tasks, [(1, KilledWorker("('run_one-1f3c', <WorkerState ...>)")),
+                               (2, ValueError("bad\nsecond line"))])
+    msg = str(e)
+    assert "\n" not in msg
+    assert msg.startswith("2 of 3 ensemble members failed: member 1 (run-001.h5, no archive "
+                          "yet): KilledWorker: the worker running it died")
+    assert "member 2 (run-002.h5, no archive yet): ValueError: bad;" not in msg
+    assert "member 2 (run-002.h5, no archive yet): ValueError: bad." in msg
+    assert "WorkerState" not in msg
+    assert "run the same ensemble again (the same `granarch ensemble` command)" in msg
+

@@ -968,7 +968,10 @@ def _interrupted(args, exc: BaseException) -> int:
 
     signum = interrupt_signal(exc)
     by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
-    print(f"{PROG}: interrupted{by}{_interrupted_note(args, exc)}", file=sys.stderr)
+    try:
+        print(f"{PROG}: interrupted{by}{_interrupted_note(args, exc)}", file=sys.stderr)
+    except OSError:  # SIGHUP: the terminal may be gone
+        pass
     return exit_status(exc)
 
 
