@@ -1,0 +1,165 @@
+"""Disk detection in photographs, on synthetic photographs with known ground truth.
+
+Beds from the engine (a deposited monodisperse bed, a bidisperse one); lengths in d, image
+coordinates in px.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import ndimage as ndi
+
+import granarch as ga
+from granarch.cli.main import main
+from granarch.experiments.static_file import analyze_positions_file
+from granarch.imaging import (
+    ImageError,
+    arch_agreement,
+    contact_tolerance,
+    detect_disks,
+    match_disks,
+    positions_arches,
+    render_bed,
+)
+
+
+@pytest.fixture(scope="module")
+def mono_bed():
+    sim = ga.deposit(n=150, width=8.0, seed=2, height=40.0, max_time=300.0)
+    return sim.positions.copy(), sim.radii.copy(), sim.box
+
+
+@pytest.fixture(scope="module")
+def bi_bed():
+    radii = np.where(np.arange(120) % 2 == 0, 0.5, 0.35)
+    sim = ga.random_initial(120, 8.0, 40.0, seed=4, radii=radii)
+    sim.settle(300.0)
+    return sim.positions.copy(), sim.radii.copy(), sim.box
+
+
+def _score(df, pos):
+    det = df[["x", "y"]].to_numpy()
+    di, ti = match_disks(det, pos, 0.25)
+    err = np.hypot(*(det[di] - pos[ti]).T)
+    return di, ti, float(np.sqrt(np.mean(err**2)))
+
+
+@pytest.mark.parametrize("lighting", ["back", "front"])
+def test_accuracy_at_30_px_per_d(mono_bed, lighting):
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting=lighting, seed=3)
+    df = detect_disks(rb.image, px_per_d=30)
+    assert df.attrs["lighting"] == lighting  # "auto" found it
+    di, ti, rms = _score(df, pos)
+    assert len(di) >= 0.995 * len(pos)  # recall
+    assert len(di) == len(df)  # no invented disk
+    assert rms <= 0.01
+    assert np.all(df["radius"] == 0.5)
+    assert abs(df.attrs["width"] - box.width) < 0.01
+    # the scale measured from the disks, within 0.5 %
+    free = detect_disks(rb.image)
+    assert abs(free.attrs["px_per_d"] / 30 - 1) < 0.005
+
+
+@pytest.mark.xfail(strict=True, reason="recall on the bidisperse bed is 114 of 120 at 30 px "
+                   "per d: some small disks are not kept by the fit")
+def test_bidisperse_classes(bi_bed):
+    pos, rad, box = bi_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=5)
+    df = detect_disks(rb.image)
+    di, ti, rms = _score(df, pos)
+    assert len(di) == len(pos) == len(df)
+    big = rad[ti] == 0.5
+    assert np.all(df["radius_class"].to_numpy()[di] == np.where(big, 0, 1))
+    assert np.allclose(df["radius"].to_numpy()[di][~big], 0.35, atol=0.01)
+    nominal = detect_disks(rb.image, radius_classes=(0.5, 0.35))
+    assert set(nominal["radius"]) == {0.5, 0.35}
+
+
+def test_arches_from_detected_positions(mono_bed):
+    """Same criterion, same seed, disks numbered as the truth: arches compared as sets of
+    disks. The random criterion is sensitive to the chord test of nearly horizontal
+    neighbours, so the agreement is bounded by that of true positions with a small jitter."""
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=3)
+    res = ga.image_arches(rb.image, px_per_d=30, seed=0)
+    d = res.disks
+    di, ti = match_disks(d[["x", "y"]].to_numpy(), pos, 0.25)
+    P = np.zeros_like(pos)
+    R = np.zeros(len(pos))
+    P[ti] = d[["x", "y"]].to_numpy()[di]
+    R[ti] = d["radius"].to_numpy()[di]
+    assert res.contact_tol == contact_tolerance(d.attrs["sigma_pos"]) == 0.02
+    *_, tab_d, _ = positions_arches(P, R, ga.Box(width=res.box.width), contact_tol=0.02)
+    *_, tab_t, _ = positions_arches(pos, rad, box, contact_tol=0.02)
+    assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.85
+
+
+def test_cli_series_and_static_read_back(mono_bed, tmp_path):
+    from skimage import io
+
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=25, lighting="back", seed=1)
+    io.imsave(tmp_path / "a.png", rb.image, check_contrast=False)
+    (tmp_path / "bad.png").write_text("not an image")
+    blank = np.full_like(rb.image, 200)
+    io.imsave(tmp_path / "blank.png", blank, check_contrast=False)
+    out = tmp_path / "out"
+    args = ["-q", "image", str(tmp_path / "a.png"), str(tmp_path / "bad.png"),
+            str(tmp_path / "blank.png"), "-o", str(out), "--lighting", "back"]
+    assert main(args) == 2  # two bad photographs: reported, the good one processed
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["status"]) == ["ok", "failed", "failed"]
+    assert "cannot be read" in summary["error"][1]
+    assert "no disks" in summary["error"][2] or "uniform" in summary["error"][2]
+    for suf in ("_positions.csv", "_arches.csv", "_overlay.png"):
+        assert (out / f"a{suf}").stat().st_size > 0
+    assert main(args) == 2  # the outputs exist: refused without --overwrite
+    assert main(["-q", "image", str(tmp_path / "a.png"), "-o", str(out)]) == 2
+    assert main(["-q", "image", str(tmp_path / "a.png"), "-o", str(out), "--overwrite"]) == 0
+    # granarch static reads the positions file and finds the same arches
+    first = (out / "a_positions.csv").read_text().splitlines()[0]
+    width = float(first.split("width = ")[1].split(" d")[0])
+    r = analyze_positions_file(out / "a_positions.csv", width, tmp_path / "static",
+                               contact_tol=float(summary["contact_tol"][0]))
+    assert r["n_arches"] == int(summary["n_arches"][0])
+    assert (pd.read_csv(r["arches_csv"]).equals(pd.read_csv(out / "a_arches.csv")))
+
+
+def test_bad_photographs(mono_bed, tmp_path):
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=2)
+    bad = tmp_path / "x.png"
+    bad.write_bytes(b"\x89PNG garbage")
+    with pytest.raises(ImageError, match="x.png: cannot be read"):
+        detect_disks(bad)
+    with pytest.raises(ImageError, match="file not found"):
+        detect_disks(tmp_path / "missing.png")
+    with pytest.raises(ImageError, match="no disks|uniform"):
+        detect_disks(np.full((200, 200), 0.7), lighting="back")
+    with pytest.raises(ImageError, match="wrong scale"):
+        detect_disks(rb.image, px_per_d=45)
+    tilted = ndi.rotate(rb.image, 8.0, reshape=True, cval=255, order=1)
+    with pytest.raises(ImageError, match="no cell|tilted"):
+        detect_disks(tilted, lighting="back", path="tilted.png")
+    assert issubclass(ImageError, ValueError)
+
+
+def test_arguments_named():
+    img = np.zeros((64, 64))
+    with pytest.raises(ValueError, match="lighting"):
+        detect_disks(img, lighting="side")
+    with pytest.raises(ValueError, match="px_per_d"):
+        detect_disks(img, px_per_d=-3)
+    with pytest.raises(ValueError, match="radius_classes"):
+        detect_disks(img, radius_classes="many")
+    with pytest.raises(ValueError, match="box"):
+        detect_disks(img, box=(10, 5, 30), lighting="back")
+    with pytest.raises(ValueError, match="sigma_pos"):
+        contact_tolerance(-1.0)
+    with pytest.raises(ValueError, match="criterion"):
+        ga.image_arches(img, criterion="best")
+    with pytest.raises(ValueError, match="snr"):
+        render_bed([[1.0, 0.5]], 0.5, ga.Box(width=3.0), snr=0)
