@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from granarch import __version__
+from granarch.analysis.structure import BulkSlabWarning
 from granarch.cli.main import main
 from granarch.io.archive import (
     load_tap,
@@ -79,9 +80,15 @@ def test_static_good_file(tmp_path, capsys):
     y = float(0.5 + h)
     src.write_text(f"x,y\n0.5,0.5\n2.5,0.5\n1.0,{y!r}\n2.0,{y!r}\n")
     out = tmp_path / "out"
-    assert main(["static", str(src), "--width", "3", "--contact-tol", "0.01", "-o",
-                 str(out)]) == 0
-    assert "1 arches" in capsys.readouterr().out
+    # four disks have no bulk slab away from the base and the free surface
+    with pytest.warns(BulkSlabWarning):
+        assert main(["static", str(src), "--width", "3", "--contact-tol", "0.01", "-o",
+                     str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "1 arches" in said
+    # n(s) starts at s = 1 (the disks in no arch), and φ bulk is said in words when NaN
+    assert "n(s) for s = 1, 2 (s = 1: disks in no arch" in said and ": [2, 1]" in said
+    assert "φ bulk not measured" in said and "nan" not in said
     rows = _rows(out / "arches.csv")
     assert len(rows) == 1 and rows[0]["size"] == "2"
     assert json.loads((out / "structure.json").read_text())["structure"]["n_arches"] == 1
@@ -94,6 +101,23 @@ def test_static_malformed_file_names_the_line(tmp_path, capsys):
     line = _err_line(capsys)
     assert "bad.csv:3" in line and "oops" in line
     assert "Traceback" not in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # checked before the folder is made
+
+
+def test_static_prints_phi_bulk_rounded(tmp_path, capsys, monkeypatch):
+    from granarch.experiments import static_file
+
+    real = static_file.analyze_positions_file
+
+    def measured(*a, **k):
+        return {**real(*a, **k), "phi_bulk": 0.823456789}
+
+    src = tmp_path / "pos.csv"
+    src.write_text("x,y\n0.5,0.5\n2.5,0.5\n")
+    monkeypatch.setattr(static_file, "analyze_positions_file", measured)
+    with pytest.warns(BulkSlabWarning):
+        assert main(["static", str(src), "--width", "3", "-o", str(tmp_path / "o")]) == 0
+    assert "φ bulk 0.8235\n" in capsys.readouterr().out
 
 
 def test_traceback_flag_shows_traceback(tmp_path, capsys):
@@ -259,13 +283,15 @@ def test_static_does_not_overwrite_its_output_and_checks_options(tmp_path, capsy
     src = tmp_path / "pos.csv"
     src.write_text("x,y\n0.5,0.5\n2.5,0.5\n")
     out = tmp_path / "st"
-    assert main(["static", str(src), "--width", "3", "-q", "-o", str(out)]) == 0
+    with pytest.warns(BulkSlabWarning):  # two disks: no bulk slab
+        assert main(["static", str(src), "--width", "3", "-q", "-o", str(out)]) == 0
     before = (out / "disks.csv").read_text()
     assert main(["static", str(src), "--width", "3", "--seed", "4", "-q", "-o", str(out)]) == 2
     assert "--overwrite" in _err_line(capsys)
     assert (out / "disks.csv").read_text() == before
-    assert main(["static", str(src), "--width", "3", "-q", "--overwrite", "-o",
-                 str(out)]) == 0
+    with pytest.warns(BulkSlabWarning):
+        assert main(["static", str(src), "--width", "3", "-q", "--overwrite", "-o",
+                     str(out)]) == 0
     for bad in ("-1", "nan", "inf"):
         assert main(["static", str(src), "--width", "3", "--contact-tol", bad, "-q",
                      "--overwrite", "-o", str(out)]) == 2

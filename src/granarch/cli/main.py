@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import tomllib
 import traceback
@@ -69,6 +68,40 @@ def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
         raise FileExistsError(f"{path} already exists{what}: pass --overwrite to replace it")
 
 
+def _refuse_existing(paths, overwrite: bool) -> None:
+    """FileExistsError naming the first of ``paths`` that exists, unless ``overwrite``.
+
+    Parameters
+    ----------
+    paths : iterable of path-like
+        The files (or folders) a command is about to write.
+    overwrite : bool
+        The command's ``--overwrite``: replacing them is allowed.
+    """
+    if overwrite:
+        return
+    there = [Path(p) for p in paths if Path(p).exists()]
+    if there:
+        more = f" (and {len(there) - 1} more of its outputs)" if len(there) > 1 else ""
+        raise FileExistsError(f"{there[0]} already exists{more}: pass --overwrite to "
+                              "replace it")
+
+
+def _add_overwrite_option(p, what: str) -> None:
+    """``--overwrite``: replace the files ``what`` names if they exist."""
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"replace {what} if they exist (default: refuse and exit with 2)")
+
+
+def _not_its_own_start(start: Path, output: str) -> None:
+    """UsageError when the output archive is the archive the run starts from."""
+    out = Path(output)
+    if out.exists() and out.resolve() == start.resolve():
+        raise UsageError(f"-o {output} is the start archive itself: --overwrite would delete "
+                         "the state the run starts from; write to another file, e.g. "
+                         f"-o {out.with_name(out.stem + '-taps.h5')}")
+
+
 def _input_file(path, what: str = "archive") -> Path:
     """``path`` as a Path, or FileNotFoundError "``what`` ``path`` not found"."""
     p = Path(path)
@@ -94,14 +127,25 @@ def _float_option(name: str, value, *, lo: float | None = 0.0, positive: bool = 
     return value
 
 
-def _add_set_option(p) -> None:
-    """``--set KEY=VALUE`` (repeatable): override any config key."""
+def _add_set_option(p, after: str = "", example: str = "protocol.gamma=4.99") -> None:
+    """``--set KEY=VALUE`` (repeatable): override any config key.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    after : str
+        The command's own options that replace config keys after ``--set`` (e.g.
+        ``"--gamma, --taps, --start"``); empty when it has none.
+    example : str
+        A ``KEY=VALUE`` this command would use.
+    """
+    then = f"; {after} {'are' if ',' in after else 'is'} applied after it" if after else ""
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    dest="set_values",
-                   help="override a config key, e.g. --set protocol.gamma=4.99 or "
+                   help=f"override a config key, e.g. --set {example} or "
                    "--set bed.n=1024; VALUE is read as a TOML value (a bare word is a "
-                   "string); repeat for several keys; --gamma, --taps, --start are "
-                   "applied after it")
+                   f"string); repeat for several keys{then}")
 
 
 def _add_archive_output(p, what: str = "run archive to write (.h5)") -> None:
@@ -177,6 +221,7 @@ def add_demo(p):
     p.add_argument("--gammas", type=float, nargs="+", default=[0.71, 4.99], metavar="Γ",
                    help="tapping amplitudes Γ, the peak acceleration of the lift [g], "
                    "applied in this order to the same bed (default: 0.71 4.99)")
+    _add_overwrite_option(p, "the archives, exports and snapshot in OUTPUT")
 
 
 def cmd_demo(args) -> int:
@@ -184,10 +229,13 @@ def cmd_demo(args) -> int:
 
     if args.n < 2 or args.taps < 1:
         raise UsageError("--n must be >= 2 and --taps >= 1")
+    from ..experiments.demo import demo_outputs
+
+    _refuse_existing(demo_outputs(args.output, args.gammas), args.overwrite)
     _say(args, f"granarch demo: depositing {args.n} disks in a {args.width:g} d wide box, "
          f"then {args.taps} taps at Γ = {', '.join(f'{g:g}' for g in args.gammas)}")
     r = run_demo(args.output, n=args.n, width=args.width, seed=args.seed, taps=args.taps,
-                 gammas=args.gammas, progress=_progress(args))
+                 gammas=args.gammas, progress=_progress(args), overwrite=True)
     print(r["table"])
     _say(args, f"\nsnapshot with the arches drawn: {r['snapshot']}")
     _say(args, f"archives: {', '.join(str(p) for p in r['archives'])}")
@@ -269,6 +317,7 @@ def cmd_tap(args) -> int:
     _float_option("--gamma", args.gamma)
     _int_option("--taps", args.taps, 1)
     out = Path(args.output)
+    _not_its_own_start(start, args.output)
     _check_output(out, args.overwrite)
     cfg = read_config(start).replace(**{"protocol.kind": "fixed", "protocol.gamma": args.gamma,
                                         "protocol.taps": args.taps,
@@ -295,7 +344,10 @@ def _print_taps(args, path: Path) -> int:
 # ------------------------------------------------------------------ anneal / fixed
 def _add_run_options(p, kind: str) -> None:
     """The options ``anneal`` and ``fixed`` share: a config of ``kind``, the archive."""
-    _add_set_option(p)
+    if kind == "fixed":
+        _add_set_option(p, "--gamma, --taps, --start")
+    else:
+        _add_set_option(p, example="protocol.gamma_max=2.0")
     _add_force_kind_option(p)
     p.add_argument("config", metavar="CONFIG",
                    help=f"run config (TOML; see examples/paper-{kind}.toml and "
@@ -320,11 +372,14 @@ def _force_kind(cfg, kind: str, args, **over):
     ``--force-kind`` is given (and then the command says what it runs)."""
     have = cfg.protocol.kind
     if have != kind and not getattr(args, "force_kind", False):
-        other = "fixed" if kind == "anneal" else "anneal"
+        article = "an" if have[0] in "aeiou" else "a"
+        output = getattr(args, "output", None) or f"{have}.h5"
         raise UsageError(
-            f"{args.config}: protocol.kind is {have!r}, but `granarch {kind}` runs "
-            f"{'annealing ramps' if kind == 'anneal' else 'taps at a fixed Γ'}: use "
-            f"`granarch {other} {args.config}`, or pass --force-kind to run it as {kind}")
+            f"{args.config} is {article} {have} config (protocol.kind is {have!r}), but "
+            f"`granarch {kind}` runs "
+            f"{'annealing ramps' if kind == 'anneal' else 'taps at a fixed Γ'}: run it with "
+            f"`granarch {have} {args.config} -o {output}`, or pass --force-kind to run it "
+            f"as {kind}")
     cfg = cfg.replace(**{"protocol.kind": kind, **over})
     if have != kind:
         from ..experiments.runner import gamma_schedule
@@ -368,7 +423,9 @@ def cmd_fixed(args) -> int:
     if args.taps is not None:
         over["protocol.taps"] = _int_option("--taps", args.taps, 1)
     if args.start is not None:
-        over["protocol.start"] = str(_input_file(args.start, "--start archive").resolve())
+        start = _input_file(args.start, "--start archive")
+        _not_its_own_start(start, args.output)
+        over["protocol.start"] = str(start.resolve())
     cfg = _apply_sets(_load_cfg(args.config), args)
     cfg = _force_kind(cfg, "fixed", args, **over)
     return _run_to_archive(run, cfg, args)
@@ -406,7 +463,7 @@ def cmd_resume(args) -> int:
 
 # ----------------------------------------------------------------------------- silo
 def add_silo(p):
-    _add_set_option(p)
+    _add_set_option(p, "--clogs, --outlet-width, --restart", example="silo.gamma=1.5")
     p.add_argument("config", metavar="CONFIG",
                    help="config (TOML) with a [silo] section (see examples/silo.toml and "
                    "docs/silo.md); the bed section gives the disks and the silo's width; "
@@ -441,16 +498,17 @@ def cmd_silo(args) -> int:
         raise UsageError(f"-o {out}: the silo archive must end in .h5")
     _check_output(out, args.overwrite)
     run_silo(cfg, out, progress=_progress(args), overwrite=args.overwrite)
-    from ..analysis.clog import clog_summary
+    from ..analysis.silo_stats import silo_summary
 
     t = read_clogs(out)
-    summary = clog_summary(t)
-    _say(args, f"{len(t)} records, {int(t['clogged'].sum())} clogs, {int(t['size'].sum())} "
-         "disks out")
+    summary = silo_summary(t)
+    # the summary is the command's result: printed with --quiet too
+    print(f"{len(t)} records, {int(t['clogged'].sum())} clogs, {int(t['size'].sum())} "
+          "disks out")
     for r in summary.itertuples(index=False):  # the first avalanche, from the fill, left out
-        _say(args, f"after the first avalanche: {r.clogs} clogs, mean avalanche "
-             f"{r.mean_avalanche:.1f} ± {r.avalanche_err:.1f} disks, clogging arches of "
-             f"{r.mean_arch_size:.2f} disks on average")
+        print(f"after the first avalanche: {r.clogs} clogs, mean avalanche "
+              f"{r.mean_avalanche:.1f} ± {r.mean_avalanche_err:.1f} disks, clogging arches of "
+              f"{r.mean_arch_size:.2f} disks on average")
     _say(args, f"wrote {out} (tables: `granarch analyze {out} -o DIR`)")
     return 0
 
@@ -475,6 +533,9 @@ def add_ensemble(p):
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="required: folder for run-XXX.h5, aggregate.csv (clogs.csv for a "
                    "silo config), summaries.json")
+    _add_overwrite_option(p, "aggregate.csv (clogs.csv) and summaries.json in OUTPUT (the "
+                          "run archives of the same config are kept and an interrupted one "
+                          "resumed either way)")
 
 
 def cmd_ensemble(args) -> int:
@@ -487,6 +548,8 @@ def cmd_ensemble(args) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"-o {out}: exists and is not a folder")
+    table = "clogs.csv" if cfg.protocol.kind == "silo" else "aggregate.csv"
+    _refuse_existing([out / table, out / "summaries.json"], args.overwrite)
     res = run_ensemble(cfg, out, args.runs, scheduler=args.scheduler, n_workers=args.workers,
                        serial=args.serial, progress=_progress(args))
     if cfg.protocol.kind == "silo":
@@ -521,10 +584,14 @@ def add_analyze(p):
                    help="folder for taps.csv, aggregate.csv, aggregate.json (silo archives: "
                    "clogs.csv, angles.csv, exit_times.csv, summary.csv, summary.json) "
                    "(default: print the table only, write nothing)")
+    _add_overwrite_option(p, "the tables already in OUTPUT")
+    p.add_argument("--pool", action="store_true",
+                   help="silo archives: pool the records of silos of different sizes "
+                   "(bed.n disks) at the same outlet width (default: refuse, since the "
+                   "avalanches of a smaller silo are not those of a larger one)")
 
 
 def cmd_analyze(args) -> int:
-    import numpy as np
     import pandas as pd
 
     from ..experiments.ensemble import aggregate
@@ -542,22 +609,16 @@ def cmd_analyze(args) -> int:
     tables = [read_taps(p) for p in paths]
     if not any(len(t) for t in tables):
         raise UsageError("no finished taps in " + ", ".join(map(str, paths)))
-    agg = pd.DataFrame(aggregate(paths))
-    stats = ("z_mean", "z_support_direct", "z_support_eq1", "phi_bulk", "arches_per_disk")
-    if not args.quiet:
-        print(f"{'branch':>12} {'Γ [g]':>7} {'taps':>5} " +
-              " ".join(f"{s:>20}" for s in stats))
-        for _, r in agg.iterrows():
-            cells = []
-            for s in stats:
-                m, e = r[f"{s}_mean"], r[f"{s}_err"]
-                cells.append(f"{m:10.4f} ± {e:7.4f}" if np.isfinite(e) else f"{m:20.4f}")
-            print(f"{r['branch']:>12} {r['gamma']:7.4g} {int(r['n_taps']):5d} "
-                  + " ".join(f"{c:>20}" for c in cells))
     if args.output:
         out = Path(args.output)
         if out.exists() and not out.is_dir():
             raise NotADirectoryError(f"-o {out}: exists and is not a folder")
+        _refuse_existing([out / n for n in ("taps.csv", "aggregate.csv", "aggregate.json")],
+                         args.overwrite)
+    agg = pd.DataFrame(aggregate(paths))
+    if not args.quiet:
+        print(format_tap_statistics(agg))
+    if args.output:
         taps = pd.concat([t.assign(archive=str(p))[["archive", *t.columns]]
                           for p, t in zip(paths, tables, strict=True)], ignore_index=True)
         write_csv(out / "taps.csv", taps)
@@ -568,27 +629,173 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+#: the columns of ``granarch analyze``'s table of run archives: (column stem in
+#: :func:`granarch.experiments.ensemble.aggregate`, header, what it is)
+TAP_COLUMNS = (
+    ("z_mean", "⟨z⟩", "mean contacts per disk (a base contact counts twice)"),
+    ("z_support_direct", "⟨z⟩_support (counted)",
+     "supporting contacts per disk, counted from the two supports of each disk"),
+    ("z_support_eq1", "⟨z⟩_support (Eq. 1)",
+     "the same from the arch sizes by the paper's Eq. (1); the two agree when every disk "
+     "has two supports"),
+    ("phi_bulk", "φ bulk", "packing fraction of the slab away from the base and the free "
+     "surface"),
+    ("arches_per_disk", "arches per disk", "number of arches / number of disks"),
+)
+
+#: the columns of ``granarch analyze``'s table of silo archives that it names in words:
+#: (column of :func:`granarch.analysis.silo_stats.silo_summary`, header, unit and meaning); any
+#: other column is printed under its own name
+SILO_COLUMNS = (
+    ("outlet_width", "D [d]", "outlet width, in disk diameters d"),
+    ("records", "records", "records pooled (each archive's first flow left out)"),
+    ("clogs", "clogs", "clogs counted, one per avalanche"),
+    ("censored", "censored", "flows that had not clogged when the record ended"),
+    ("mean_avalanche", "avalanche [disks]", "mean avalanche size: disks out per clog"),
+    ("arch_found", "arch found", "fraction of clogs with an arch over the outlet"),
+    ("arches", "arches", "clogging arches found"),
+    ("mean_arch_size", "arch [disks]", "mean size of the clogging arch"),
+    ("mean_aspect_ratio", "aspect ratio", "mean height / half-span of the clogging arch"),
+    ("mean_max_angle", "max angle [°]", "mean largest vertex angle of the arch, in degrees"),
+    ("with_defect", "with defect", "fraction of arches with a vertex angle above 180°"),
+    ("angles", "angles", "vertex angles of the arches"),
+    ("below_180", "below 180°", "fraction of the vertex angles below 180°"),
+    ("broken", "broken", "fraction of vibrated clogs that broke"),
+    ("mean_break_time", "break time [√(d/g)]", "mean time to break a clog by vibration"),
+)
+
+
+def format_tap_statistics(agg) -> str:
+    """The table ``granarch analyze`` prints for run archives, with its legend.
+
+    Parameters
+    ----------
+    agg : pandas.DataFrame
+        :func:`granarch.experiments.ensemble.aggregate` of the archives.
+
+    Returns
+    -------
+    str
+        One row per (branch, Γ): each statistic as mean ± standard error, the headers in
+        words, then a legend of the columns.
+    """
+    import numpy as np
+
+    heads = [h for _, h, _ in TAP_COLUMNS]
+    widths = [max(len(h), 19) for h in heads]
+    lines = [f"{'branch':>12} {'Γ [g]':>7} {'taps':>5} "
+             + " ".join(f"{h:>{w}}" for h, w in zip(heads, widths, strict=True))]
+    lines.append("-" * len(lines[0]))
+    for _, r in agg.iterrows():
+        cells = []
+        for (s, _, _), w in zip(TAP_COLUMNS, widths, strict=True):
+            m, e = r[f"{s}_mean"], r[f"{s}_err"]
+            cell = f"{m:.4f} ± {e:.4f}" if np.isfinite(e) else f"{m:.4f} (1 sample)"
+            cells.append(f"{cell:>{w}}")
+        lines.append(f"{r['branch']:>12} {r['gamma']:7.4g} {int(r['n_taps']):5d} "
+                     + " ".join(cells))
+    lines += ["",
+              "Each cell: mean ± standard error over the taps at that branch and Γ (the taps "
+              "of one fixed-Γ run",
+              "are correlated: their error uses the run's statistical inefficiency; runs are "
+              "independent); \"(1 sample)\": one tap, no error.",
+              "All the statistics are dimensionless. Γ: peak acceleration of the tap, in g; "
+              "taps: taps pooled."]
+    lines += [f"  {h}: {what}" for _, h, what in TAP_COLUMNS]
+    return "\n".join(lines)
+
+
+def format_silo_summary(summary) -> str:
+    """The table ``granarch analyze`` prints for silo archives, with its legend.
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        :func:`granarch.analysis.silo_stats.silo_summary` of the records (one row per outlet
+        width); its numbers are printed as they are.
+
+    Returns
+    -------
+    str
+        The table with its headers in words and units, a line saying that each silo's first
+        flow is left out, and a legend of the columns.
+    """
+    import math
+
+    import pandas as pd
+
+    names = {c: (h, what) for c, h, what in SILO_COLUMNS}
+
+    def cell(v) -> str:
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    def err_of(c):
+        for e in (f"{c}_err", "avalanche_err" if c == "mean_avalanche" else None):
+            if e in summary.columns:
+                return e
+        return None
+
+    shown, paired = {}, set()
+    for c in summary.columns:
+        if c in paired:
+            continue
+        e = err_of(c)
+        head = names.get(c, (c, ""))[0]
+        if e is None:
+            shown[head] = [cell(v) for v in summary[c]]
+            continue
+        paired.add(e)
+        shown[head] = [cell(m) + (f" ± {s:.2g}" if isinstance(s, float) and math.isfinite(s)
+                                  else "") for m, s in zip(summary[c], summary[e],
+                                                           strict=True)]
+    lines = [pd.DataFrame(shown).to_string(index=False), "",
+             "Each silo's first flow (record 0, from the filled silo, not from a broken clog) "
+             "is left out.",
+             "Each ± is the standard error of the mean. Lengths in disk diameters d, angles "
+             "in degrees, times in √(d/g)."]
+    lines += [f"  {names[c][0]}: {names[c][1]}" for c in summary.columns if c in names]
+    return "\n".join(lines)
+
+
+def _check_silo_sizes(paths, args) -> None:
+    """UsageError when silo archives of different sizes (bed.n) would be pooled without
+    ``--pool``."""
+    from ..io import silo_archive as S
+
+    sizes = {p: S.read_silo_config(p).bed.n for p in paths}
+    if len(set(sizes.values())) > 1 and not getattr(args, "pool", False):
+        listed = ", ".join(f"{p} ({n} disks)" for p, n in sizes.items())
+        raise UsageError(f"analyze: these silos have different sizes: {listed}; their "
+                         "records at the same outlet width would be pooled into one mean: "
+                         "analyze each size apart, or pass --pool to pool them anyway")
+
+
 def _analyze_silos(args, paths) -> int:
     """``granarch analyze`` of silo archives: the avalanche and clogging-arch tables."""
     import pandas as pd
 
-    from ..analysis.clog import clog_summary
+    from ..analysis.silo_stats import silo_summary
     from ..io import silo_archive as S
     from ..io.tables import write_csv, write_json
 
     def joined(read):
         return pd.concat([read(p).assign(archive=str(p)) for p in paths], ignore_index=True)
 
-    clogs = joined(S.read_clogs)
-    summary = clog_summary(clogs)
-    if not args.quiet:
-        print(summary.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    _check_silo_sizes(paths, args)
     if args.output:
         out = Path(args.output)
         if out.exists() and not out.is_dir():
             raise NotADirectoryError(f"-o {out}: exists and is not a folder")
+        _refuse_existing([out / n for n in ("clogs.csv", "angles.csv", "exit_times.csv",
+                                            "summary.csv", "summary.json")], args.overwrite)
+    clogs = joined(S.read_clogs)
+    angles = joined(S.read_angles)
+    summary = silo_summary(clogs, angles)
+    if not args.quiet:
+        print(format_silo_summary(summary))
+    if args.output:
         write_csv(out / "clogs.csv", clogs)
-        write_csv(out / "angles.csv", joined(S.read_angles))
+        write_csv(out / "angles.csv", angles)
         write_csv(out / "exit_times.csv", joined(S.read_exit_times))
         write_csv(out / "summary.csv", summary)
         write_json(out / "summary.json", summary)
@@ -642,9 +849,16 @@ def cmd_static(args) -> int:
                                radius=args.radius, left_x=args.left_x, base_y=args.base_y,
                                overwrite=args.overwrite)
     _say(args, f"{r['n_disks']} disks, {r['n_arches']} arches "
-         f"({r['arches_per_disk']:.4f} per disk), n(s) = {r['n_s']}")
+         f"({r['arches_per_disk']:.4f} per disk)")
+    top = len(r["n_s"])
+    sizes = ", ".join(map(str, range(1, top + 1))) if top <= 3 else f"1, 2, ..., {top}"
+    _say(args, f"n(s) for s = {sizes} (s = 1: disks in no arch; s >= 2: arches of s "
+         f"disks): {r['n_s']}")
+    phi = r["phi_bulk"]
+    phi = (f"{phi:.4f}" if math.isfinite(phi) else
+           "not measured (the bed is too thin for a bulk slab away from base and surface)")
     _say(args, f"⟨z⟩_support: {r['z_support_direct']:.3f} (contacts), "
-         f"{r['z_support_eq1']:.3f} (Eq. 1); φ bulk {r['phi_bulk']}")
+         f"{r['z_support_eq1']:.3f} (Eq. 1); φ bulk {phi}")
     _say(args, f"wrote {r['arches_csv']}, {r['disks_csv']}, {r['structure_json']}")
     return 0
 
@@ -732,6 +946,7 @@ def add_export(p):
     p.add_argument("-o", "--output", default="export", metavar="DIR",
                    help="folder for tap-XXXXX.dump and .bonds (OVITO) and .vtu (ParaView) "
                    "(default: ./export)")
+    _add_overwrite_option(p, "the .dump, .bonds and .vtu files of this tap or clog in OUTPUT")
 
 
 def cmd_export(args) -> int:
@@ -747,6 +962,9 @@ def cmd_export(args) -> int:
     if not -n <= k < n:
         raise UsageError(f"{option} {k}: {path} has {n} {what} "
                          f"(valid: 0..{n - 1} or -{n}..-1)")
+    stem = Path(args.output) / f"{option[2:]}-{k % n:05d}"
+    _refuse_existing([stem.with_suffix(s) for s in (".dump", ".bonds", ".vtu")],
+                     args.overwrite)
     for p in export(path, k, args.output):
         _say(args, f"wrote {p}")
     return 0
@@ -762,6 +980,16 @@ def add_figures(p):
                    "breaking by vibration, the discharge curve (docs/silo.md)")
     p.add_argument("-o", "--output", default="figures", metavar="DIR",
                    help="folder for the PNG (200 dpi) and PDF files (default: ./figures)")
+    _add_overwrite_option(p, "figures already in OUTPUT")
+
+
+#: the names of the paper's figures that ``granarch figures`` writes (``NAME.png``, ``.pdf``)
+PAPER_FIGURES = ("fig2_snapshots", "fig3_structure", "fig4_arches_per_disk",
+                 "fig5_size_distribution", "fig6_spans", "fig7_static_criteria")
+
+
+def _figure_files(outdir, names) -> list[Path]:
+    return [Path(outdir) / f"{name}.{ext}" for name in names for ext in ("png", "pdf")]
 
 
 def cmd_figures(args) -> int:
@@ -772,13 +1000,15 @@ def cmd_figures(args) -> int:
     if any(silo):
         if not all(silo):
             raise UsageError("figures: give either run archives or silo archives, not both")
-        from ..experiments.silo_figdata import make_silo_figures
+        from ..experiments.silo_figdata import SILO_FIGURES, make_silo_figures
 
+        _refuse_existing(_figure_files(args.output, SILO_FIGURES), args.overwrite)
         written, skipped = make_silo_figures(paths, args.output)
         nothing = "no figure could be made: the silo archives hold no record"
     else:
         from ..experiments.figdata import make_figures
 
+        _refuse_existing(_figure_files(args.output, PAPER_FIGURES), args.overwrite)
         written, skipped = make_figures(paths, args.output)
         nothing = ("no figure could be made: the archives hold no ramp and no "
                    "configuration at Γ = 0.71 or 4.99")
@@ -796,15 +1026,17 @@ def add_reproduce(p):
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--quick", dest="preset", action="store_const", const="quick",
                    help="the paper's bed with small statistics (coarse ΔΓ = 0.6, 12 fixed-Γ "
-                   "taps), about 10 min on 2 cores; a smoke test that decides few claims")
+                   "taps): a smoke test of the chain that decides little; minutes, its "
+                   "estimate printed before it starts")
     g.add_argument("--standard", dest="preset", action="store_const", const="standard",
-                   help="the paper's ΔΓ = 0.0134: one up-and-down cycle on each of 2 beds, "
-                   "then 100 taps at Γ = 0.71 and 4.99 from each (about 2 core-hours: "
-                   "67 min on 2 cores, measured end to end; up to twice that on a slow "
-                   "machine: docs/reproduction.md)")
+                   help="the paper's ΔΓ = 0.0134: one up-and-down cycle on each of 4 "
+                   "independent beds, then 100 taps at Γ = 0.71 and 4.99 from each (its "
+                   "core-hours are printed before it starts; measured wall time: "
+                   "docs/performance.md)")
     g.add_argument("--full", dest="preset", action="store_const", const="full",
-                   help="the paper's statistics: 2 cycles on 8 beds, 1000 taps at each "
-                   "fixed Γ (about 18 core-hours, printed before it starts: use a cluster)")
+                   help="the paper's statistics: 2 cycles on 16 beds, 1000 taps at each "
+                   "fixed Γ from each (its core-hours are printed before it starts: use a "
+                   "cluster, docs/reproduction.md)")
     g.add_argument("--analyse-only", dest="preset", action="store_const", const="analyse",
                    help="run nothing: recompute the claims, figures and report from the "
                    "archives already in the output folder (of the --standard preset)")
@@ -827,8 +1059,44 @@ def add_reproduce(p):
                    "again with the same folder to continue (default: ./reproduce-output)")
 
 
+#: what ``reproduce --quick`` says last
+QUICK_NOTE = ("reproduce --quick is a smoke test: it checks that the whole chain runs, and its "
+              "small statistics decide little (most verdicts are inconclusive by design); "
+              "`granarch reproduce --standard` decides the claims.")
+
+
+def reproduce_estimate(preset: str, plan, workers: int | None = None) -> str:
+    """The line ``granarch reproduce`` prints before it starts: the plan's core-hours and
+    the wall time on the cores free now.
+
+    Parameters
+    ----------
+    preset : str
+        The preset's name.
+    plan : granarch.experiments.reproduce.ReproducePlan
+        The plan (the preset's, with the command's changes).
+    workers : int, optional
+        ``--workers`` (default: one per bed, at most the usable cores).
+
+    Returns
+    -------
+    str
+        One line; every number comes from
+        :func:`granarch.experiments.reproduce.estimate_core_hours` (the measured rate of each
+        tap at its own Γ) and :func:`granarch.experiments.estimate.run_seconds`.
+    """
+    from ..experiments.estimate import format_duration, run_seconds
+    from ..experiments.reproduce import estimate_core_hours
+
+    hours = estimate_core_hours(plan)
+    wall, usable, free = run_seconds(hours * 3600, workers or plan.runs)
+    return (f"reproduce --{preset}: about {hours:.2g} core-hours of taps, about "
+            f"{format_duration(wall)} here ({free:.1f} of {usable} cores free now; plus the "
+            "first compilation and the analysis; up to twice that on a slow machine)")
+
+
 def cmd_reproduce(args) -> int:
-    from ..experiments.reproduce import PRESETS, estimate_core_hours, reproduce
+    from ..experiments.reproduce import PRESETS, reproduce
 
     over = {}
     if args.beds is not None:
@@ -843,10 +1111,8 @@ def cmd_reproduce(args) -> int:
     if args.preset != "analyse":
         from dataclasses import replace
 
-        hours = estimate_core_hours(replace(plan, **over) if over else plan)
-        _say(args, f"reproduce --{preset}: about {hours:.1f} core-hours "
-                   f"({hours * 60 / max(os.cpu_count() or 1, 1):.0f} min on this machine's "
-                   f"{os.cpu_count()} cores)")
+        _say(args, reproduce_estimate(preset, replace(plan, **over) if over else plan,
+                                      args.workers))
     r = reproduce(args.output, preset, scheduler=args.scheduler, n_workers=args.workers,
                   serial=args.serial, progress=_progress(args),
                   analyse_only=args.preset == "analyse", **over)
@@ -854,6 +1120,8 @@ def cmd_reproduce(args) -> int:
         for c in r["claims"]:
             print(f"[{c.verdict:>12}] {c.claim}: {c.measured}")
         print(f"report: {r['report']} ({r['wall_seconds']:.0f} s)")
+        if preset == "quick":
+            print(QUICK_NOTE)
     return 0
 
 

@@ -115,10 +115,11 @@ def analyze_positions_file(
     if there and not overwrite:
         raise FileExistsError(f"{outdir} already holds {', '.join(there)} (pass --overwrite "
                               "to replace them)")
-    outdir.mkdir(parents=True, exist_ok=True)
+    # the file is read and checked before the folder is made: a bad file leaves nothing
     pos, rad, box = read_positions_csv(
         csv_path, radius=radius, left_x=left_x, base_y=base_y, width=width
     )
+    outdir.mkdir(parents=True, exist_ok=True)
     left, right = static_supports(pos, rad, box, criterion=criterion, seed=seed,
                                   contact_tol=contact_tol)
     labels = arch_labels(left, right)
