@@ -690,7 +690,7 @@ def format_tap_statistics(agg) -> str:
         cells = []
         for (s, _, _), w in zip(TAP_COLUMNS, widths, strict=True):
             m, e = r[f"{s}_mean"], r[f"{s}_err"]
-            cell = f"{m:.4f} ± {e:.4f}" if np.isfinite(e) else f"{m:.4f} (1 sample)"
+            cell = f"{m:.4f} ± {e:.4f}" if np.isfinite(e) else f"{m:.4f} (no error)"
             cells.append(f"{cell:>{w}}")
         lines.append(f"{r['branch']:>12} {r['gamma']:7.4g} {int(r['n_taps']):5d} "
                      + " ".join(cells))
@@ -698,7 +698,7 @@ def format_tap_statistics(agg) -> str:
               "Each cell: mean ± standard error over the taps at that branch and Γ (the taps "
               "of one fixed-Γ run",
               "are correlated: their error uses the run's statistical inefficiency; runs are "
-              "independent); \"(1 sample)\": one tap, no error.",
+              "independent); \"(no error)\": too few taps to estimate one.",
               "All the statistics are dimensionless. Γ: peak acceleration of the tap, in g; "
               "taps: taps pooled."]
     lines += [f"  {h}: {what}" for _, h, what in TAP_COLUMNS]
