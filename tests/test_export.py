@@ -4,8 +4,10 @@ hand-built packing whose supports and arches are known on paper."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import granarch as ga
+from granarch.analysis.structure import BulkSlabWarning
 from granarch.io import archive as A
 from granarch.io.config import RunConfig
 from granarch.io.export import export_tap, write_bonds, write_lammps_dump
@@ -101,7 +103,8 @@ def test_export_tap_from_an_archive(tmp_path):
     path = tmp_path / "hand.h5"
     A.create_archive(path, cfg, [(0.5, "irreversible", 0)], np.full(4, 0.5),
                      {"positions": POS}, state, version="test")
-    st = ga.structure(positions=POS, radii=0.5, left=LEFT, right=RIGHT, box=cfg.box())
+    with pytest.warns(BulkSlabWarning):  # four disks: no bulk slab to measure φ in
+        st = ga.structure(positions=POS, radii=0.5, left=LEFT, right=RIGHT, box=cfg.box())
     row = {k: 0 for k in A.SCALAR_COLUMNS}
     row.update(tap=0, gamma=0.5, branch="irreversible")
     arrays = {"positions": POS, "omega": np.zeros(4), "left": LEFT, "right": RIGHT,

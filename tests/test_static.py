@@ -16,7 +16,7 @@ from granarch import Box
 from granarch.analysis.arches import arch_labels, arch_table, mutual_pairs, size_distribution
 from granarch.analysis.compare import compare_supports
 from granarch.analysis.static import stabilizing_pairs, static_supports
-from granarch.analysis.structure import structure
+from granarch.analysis.structure import BulkSlabWarning, structure
 from granarch.experiments.static_file import analyze_positions_file
 from scenes import SC, column, leaning_pair, random_supports, triangular_stack
 
@@ -239,8 +239,9 @@ def test_analyze_positions_file_writes_tables(tmp_path):
             # file frame: left wall at x = 10, base at y = 2
             fh.write(f"{float(x) + 10.0!r},{float(y) + 2.0!r}\n")
     out = tmp_path / "out"
-    summ = analyze_positions_file(f, width=4.0, outdir=out, criterion="lowest",
-                                  contact_tol=0.0, left_x=10.0, base_y=2.0)
+    with pytest.warns(BulkSlabWarning):  # four disks: no bulk slab to measure φ in
+        summ = analyze_positions_file(f, width=4.0, outdir=out, criterion="lowest",
+                                      contact_tol=0.0, left_x=10.0, base_y=2.0)
     assert summ["n_disks"] == 4 and summ["n_arches"] == 1 and summ["n_s"] == [2, 1]
     with open(out / "arches.csv") as fh:
         rows = list(csv.DictReader(fh))

@@ -14,6 +14,7 @@ from scipy.integrate import quad
 from granarch import Box
 from granarch.analysis.arches import arch_labels, size_distribution
 from granarch.analysis.structure import (
+    BulkSlabWarning,
     Contacts,
     disk_slab_area,
     find_contacts,
@@ -133,7 +134,8 @@ def test_structure_reports_missing_supports():
     pos = np.array([[0.5, 0.4995], [0.6, 1.4], [1.2, 1.1]])
     left = np.array([-1, -1, 0])
     right = np.array([-1, 0, -2])
-    s = structure(positions=pos, radii=0.5, left=left, right=right, box=Box(width=3.0))
+    with pytest.warns(BulkSlabWarning):  # three disks: no bulk slab to measure φ in
+        s = structure(positions=pos, radii=0.5, left=left, right=right, box=Box(width=3.0))
     assert s["n_without_two_supports"] == 1
     assert s["support_contacts"]["supports_not_in_contacts"] == 1
 
@@ -166,7 +168,8 @@ def test_quadratic_fit_of_ln_ns_passes_through_three_points():
     for a, b in [(7, 8), (9, 10), (11, 12), (13, 14), (14, 15)]:
         left[b], right[a] = a, b
     pos = np.column_stack([np.arange(16.0), np.ones(16)])
-    s = structure(positions=pos, radii=0.5, left=left, right=right, box=Box(width=20.0))
+    with pytest.warns(BulkSlabWarning):  # one row of disks: no bulk slab
+        s = structure(positions=pos, radii=0.5, left=left, right=right, box=Box(width=20.0))
     c = s["ln_ns_quadratic_fit"]
     assert np.polyval(c, [1, 2, 3]) == pytest.approx(np.log([7, 3, 1]))
     assert s["spans_by_size"][2].tolist() == [1.0, 1.0, 1.0]
