@@ -147,6 +147,10 @@ def test_every_estimate_uses_the_rate_of_its_own_taps(monkeypatch):
     assert E.run_seconds(100.0, 2)[0] == pytest.approx(50.0)
     monkeypatch.setattr(E, "free_cores", lambda: (2, 0.0))
     assert E.run_seconds(100.0, 2)[0] == pytest.approx(100.0)
+    # the demo's own load (it just ran on one core) is not counted against the run
+    monkeypatch.setattr(E, "free_cores", lambda: (2, 1.0))
+    assert E.run_seconds(100.0, 2, own_load=1.0)[1:] == (2, 2.0)
+    assert E.run_seconds(100.0, 2, own_load=1.0)[0] == pytest.approx(50.0)
     assert E.machine_speed(2 * tap_seconds(4.99, 64), 4.99, 64) == pytest.approx(2.0)
 
 

@@ -15,6 +15,7 @@ are not the steady state the paper measures, with the commands that are.
 
 from __future__ import annotations
 
+import math
 import os
 import textwrap
 import time
@@ -92,7 +93,7 @@ def format_arches(rows: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
-def steady_estimates(speed: float = 1.0) -> list[str]:
+def steady_estimates(speed: float = 1.0, own_load: float = 0.0) -> list[str]:
     """How long each of :data:`STEADY_COMMANDS` takes here, one phrase per command.
 
     Parameters
@@ -100,6 +101,9 @@ def steady_estimates(speed: float = 1.0) -> list[str]:
     speed : float
         This machine's time over :func:`granarch.experiments.reproduce.runs.tap_seconds`'
         (:func:`granarch.experiments.estimate.machine_speed` of a tap measured here).
+    own_load : float
+        The demo's own part of the load average (see
+        :func:`granarch.experiments.estimate.run_seconds`).
 
     Returns
     -------
@@ -113,14 +117,16 @@ def steady_estimates(speed: float = 1.0) -> list[str]:
 
     fixed = taps_seconds(0.71, 1000, 512, speed=speed)
     plan = PRESETS["standard"]
-    wall, usable, free = run_seconds(estimate_core_hours(plan) * 3600 * speed, plan.runs)
+    wall, usable, free = run_seconds(estimate_core_hours(plan) * 3600 * speed, plan.runs,
+                                     own_load=own_load)
     return [f"about {format_duration(fixed)} on one core at this machine's speed (the rate "
             "of taps at Γ = 0.71)",
             f"about {format_duration(wall)} here ({free:.1f} of {usable} cores free now)"]
 
 
 def _steady_note(rows: Sequence[dict], gammas: Sequence[float], taps: int,
-                 seconds_per_tap: float | None, speed: float | None = None) -> str:
+                 seconds_per_tap: float | None, speed: float | None = None,
+                 own_load: float = 0.0) -> str:
     from ..analysis.stats import mean_err
     from ..plots.style import format_value
 
@@ -148,13 +154,14 @@ def _steady_note(rows: Sequence[dict], gammas: Sequence[float], taps: int,
 
         speed = machine_speed(seconds_per_tap, gammas[-1], n)
     if speed:
-        for cmd, when in zip(cmds, steady_estimates(speed), strict=True):
+        for cmd, when in zip(cmds, steady_estimates(speed, own_load), strict=True):
             cmd[1] += f"\n      {when}"
     return text + "\n" + "\n".join(f"  {c}\n      {why}" for c, why in cmds)
 
 
 def format_report(rows: Sequence[dict], *, gammas: Sequence[float], taps: int,
-                  seconds_per_tap: float | None = None, speed: float | None = None) -> str:
+                  seconds_per_tap: float | None = None, speed: float | None = None,
+                  own_load: float = 0.0) -> str:
     """Everything the demo prints: the table, its key, the arches after each tap and the
     note on the steady state.
 
@@ -172,13 +179,16 @@ def format_report(rows: Sequence[dict], *, gammas: Sequence[float], taps: int,
     speed : float, optional
         The machine's speed itself (see :func:`steady_estimates`); replaces
         ``seconds_per_tap``.
+    own_load : float
+        The demo's own part of the load average (see :func:`steady_estimates`).
     """
     n_disks = int(np.sum(np.arange(1, len(rows[0]["n_s"]) + 1) * rows[0]["n_s"])) if rows else 0
     parts = [format_table(rows), textwrap.fill(_KEY, width=92), "",
              textwrap.fill(f"Arches after each tap: the number of the {n_disks} disks that are "
                            "in no arch, then the number of arches of s disks for every s "
                            "(an arch is a chain of s >= 2 mutually stable disks).", width=92),
-             format_arches(rows), "", _steady_note(rows, gammas, taps, seconds_per_tap, speed)]
+             format_arches(rows), "", _steady_note(rows, gammas, taps, seconds_per_tap, speed,
+                                                     own_load)]
     return "\n".join(parts)
 
 
@@ -292,7 +302,10 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
 
     # the machine's speed from the taps timed here, at their own Γ and on their own bed
     speed = machine_speed(per_tap, per_tap_gamma, n) if per_tap else None
+    # this process kept one core busy: its share of the 1-minute load average
+    own_load = 1.0 - math.exp(-(time.perf_counter() - t0) / 60.0)
     return {"rows": rows,
-            "table": format_report(rows, gammas=gammas, taps=taps, speed=speed),
+            "table": format_report(rows, gammas=gammas, taps=taps, speed=speed,
+                                   own_load=own_load),
             "archives": archives, "snapshot": png, "exports": exports,
             "seconds_per_tap": per_tap, "wall_seconds": time.perf_counter() - t0}

@@ -73,7 +73,8 @@ def machine_speed(seconds_per_tap: float, gamma: float, n: int = 512) -> float:
     return float(seconds_per_tap) / tap_seconds(gamma, n)
 
 
-def run_seconds(core_seconds: float, workers: int = 1) -> tuple[float, int, float]:
+def run_seconds(core_seconds: float, workers: int = 1, *, own_load: float = 0.0
+                ) -> tuple[float, int, float]:
     """Wall seconds of ``core_seconds`` of work split among ``workers`` processes here.
 
     Each worker gets a whole core while enough are free; when the machine is busier, the
@@ -85,6 +86,10 @@ def run_seconds(core_seconds: float, workers: int = 1) -> tuple[float, int, floa
         The work, in seconds of one core [s].
     workers : int
         Processes that share it (capped at the usable cores).
+    own_load : float
+        The part of the load average that is the calling process's own work, which stops
+        before the run starts (a process busy for ``t`` seconds adds ``1 - exp(-t / 60)`` to
+        the 1-minute load average).
 
     Returns
     -------
@@ -96,6 +101,7 @@ def run_seconds(core_seconds: float, workers: int = 1) -> tuple[float, int, floa
         Of those, the cores free now (see :func:`free_cores`).
     """
     usable, free = free_cores()
+    free = min(float(usable), free + max(float(own_load), 0.0))
     workers = max(1, min(int(workers), usable))
     load = usable - free
     share = min(1.0, usable / (load + workers))  # of a core, for each worker
