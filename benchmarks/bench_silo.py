@@ -35,7 +35,7 @@ def break_clog(silo: ga.Silo) -> int:
     "remove"; returns the arch's size."""
     sim = silo.sim
     box = sim.box
-    chain = blocking_arch(sim.positions, sim.radii, box.outlet_edges, box.base_y, box.width)
+    chain = blocking_arch(sim.positions, sim.radii, box)
     silo.remove(lowest_over_outlet(silo, chain))
     return int(chain.size)
 

@@ -8,8 +8,15 @@ import math
 import numpy as np
 import pytest
 
+import granarch as ga
 from granarch.analysis.clog import arch_shape, blocking_arch, clogging_arch, vertex_angles
 from scenes import outlet_arch
+
+
+def _box(outlet, width=10.0) -> ga.Box:
+    """The silo of side walls ``width`` [d] apart with the outlet ``(a, b)`` [d]."""
+    a, b = outlet
+    return ga.Box(width=width, outlet_width=b - a, outlet_x=0.5 * (a + b))
 
 
 def test_three_disk_arch_over_an_outlet_is_the_clogging_arch():
@@ -20,7 +27,7 @@ def test_three_disk_arch_over_an_outlet_is_the_clogging_arch():
     the angle at M between L - M = (-0.95, -0.309032) and R - M = (0.95, -0.309032) is
     2 atan(0.95 / 0.309032) = 143.961 deg; no defect."""
     sc = outlet_arch()
-    chain = clogging_arch(sc.pos, sc.radii, sc.left, sc.right, sc.outlet)
+    chain = clogging_arch(sc.pos, sc.radii, sc.left, sc.right, _box(sc.outlet))
     assert chain.tolist() == [sc.L, sc.M, sc.R]
     sh = arch_shape(sc.pos, chain)
     dy = math.sqrt(0.999**2 - 0.95**2)
@@ -39,13 +46,13 @@ def test_an_arch_that_does_not_span_the_outlet_is_not_the_clog():
     sc = outlet_arch()
     far = sc.pos.copy()
     far[sc.R] += (0.6, 0.0)  # 0.5 + 0.6 - 0.3 from the corner: no contact
-    assert clogging_arch(far, sc.radii, sc.left, sc.right, sc.outlet).size == 0
+    assert clogging_arch(far, sc.radii, sc.left, sc.right, _box(sc.outlet)).size == 0
     left, right = sc.left.copy(), sc.right.copy()
     right[sc.R] = sc.B  # rests on disk B, which is itself not on the base
     left[sc.B], right[sc.B] = -2, -2
-    assert clogging_arch(sc.pos, sc.radii, left, right, sc.outlet).size == 0
+    assert clogging_arch(sc.pos, sc.radii, left, right, _box(sc.outlet)).size == 0
     right[sc.B] = left[sc.B] = -1  # B on the base, but left of the outlet
-    assert clogging_arch(sc.pos, sc.radii, left, right, sc.outlet).size == 0
+    assert clogging_arch(sc.pos, sc.radii, left, right, _box(sc.outlet)).size == 0
 
 
 def test_vertex_angles_roof_straight_defect():
@@ -68,11 +75,14 @@ def test_two_disk_arch_has_no_angles():
     assert math.isclose(sh.height, 0.0, abs_tol=1e-15)
 
 
-@pytest.mark.parametrize("outlet", [(2.0, 1.0), (1.0,), "ab"])
-def test_bad_outlet_is_named(outlet):
+def test_a_box_without_an_outlet_is_named():
     sc = outlet_arch()
     with pytest.raises(ValueError, match="outlet"):
-        clogging_arch(sc.pos, sc.radii, sc.left, sc.right, outlet)
+        clogging_arch(sc.pos, sc.radii, sc.left, sc.right, ga.Box(width=10.0))
+    with pytest.raises(ValueError, match="outlet"):
+        blocking_arch(sc.pos, sc.radii, ga.Box(width=10.0))
+    with pytest.raises(TypeError, match="Box"):
+        blocking_arch(sc.pos, sc.radii, sc.outlet)
 
 
 def test_bad_chain_is_named():
@@ -88,7 +98,7 @@ def test_the_blocking_chain_of_the_three_disk_arch():
     (L on the corner; B at x = 1 is farther) turns counter-clockwise to M, then to R, which
     touches the corner b: the chain is L, M, R, the support rules' arch."""
     sc = outlet_arch()
-    chain = blocking_arch(sc.pos, sc.radii, sc.outlet, 0.0, sc.width)
+    chain = blocking_arch(sc.pos, sc.radii, _box(sc.outlet, sc.width))
     assert chain.tolist() == [sc.L, sc.M, sc.R]
 
 
@@ -110,7 +120,7 @@ def test_a_defect_hangs_in_the_blocking_chain_but_fails_the_chord_test():
     its centre below the chord of its contacts, so no support rule can hold it; the chain
     still closes the outlet, and the shape counts the defect."""
     pos, rad, outlet = _sagging_chain()
-    chain = blocking_arch(pos, rad, outlet, 0.0, 8.0)
+    chain = blocking_arch(pos, rad, _box(outlet, 8.0))
     assert chain.tolist() == [0, 1, 2, 3, 4]
     sh = arch_shape(pos, chain)
     assert sh.n_defects == 1 and sh.defects.tolist() == [2]
@@ -125,13 +135,31 @@ def test_an_open_outlet_and_a_bridging_disk():
     disk of 1 d over an outlet of 0.8 d touches both corners: a chain of one disk. A disk
     hanging from the three-disk arch (touching only M) is walked around and left out."""
     pos = np.array([[1.0, 0.499], [5.0, 0.499]])
-    assert blocking_arch(pos, np.full(2, 0.5), (2.0, 4.0), 0.0, 6.0).size == 0
+    assert blocking_arch(pos, np.full(2, 0.5), _box((2.0, 4.0), 6.0)).size == 0
     one = np.array([[5.0, math.sqrt(0.499**2 - 0.4**2)]])
-    assert blocking_arch(one, [0.5], (4.6, 5.4), 0.0, 10.0).tolist() == [0]
+    assert blocking_arch(one, [0.5], _box((4.6, 5.4))).tolist() == [0]
     sc = outlet_arch()
     hang = np.vstack([sc.pos, sc.pos[sc.M] + [0.0, -0.999]])
     hang[sc.B] = [0.2, 0.499]  # keep B out of the way
-    chain = blocking_arch(hang, np.full(5, 0.5), sc.outlet, 0.0, sc.width)
+    chain = blocking_arch(hang, np.full(5, 0.5), _box(sc.outlet, sc.width))
     assert chain.tolist() == [sc.L, sc.M, sc.R]
+
+
+def test_the_base_segments_and_contacts_of_the_scene():
+    """engine.geometry, which the clogging arch uses: B rests on the flat part of the left
+    segment (contact point below its centre), L on the corner a, R on the corner b; M
+    touches no segment; the contacts are L-M and M-R. A disk below the base near a corner
+    overlaps the segment but does not touch it from above."""
+    from granarch.engine.geometry import base_segment_contacts, base_segments, contact_neighbours
+
+    sc = outlet_arch()
+    box = _box(sc.outlet)
+    assert base_segments(box) == ((0.0, 3.75), (6.25, 10.0))
+    touch, x = base_segment_contacts(sc.pos, sc.radii, box)
+    assert touch.tolist() == [[True, False], [True, False], [False, False], [False, True]]
+    assert x[sc.B, 0] == 1.0 and x[sc.L, 0] == 3.75 and x[sc.R, 1] == 6.25
+    assert contact_neighbours(sc.pos, sc.radii) == [[], [sc.M], [sc.L, sc.R], [sc.M]]
+    below = base_segment_contacts(np.array([[3.5, -0.2]]), [0.5], box)[0]
+    assert not below.any()
     with pytest.raises(ValueError, match="outlet"):
-        blocking_arch(pos, np.full(2, 0.5), (4.0, 2.0))
+        base_segments(ga.Box(width=10.0))

@@ -97,7 +97,7 @@ def test_every_command_turns_ctrl_c_into_130_and_one_line(name, monkeypatch, cap
                 "resume": ["x.h5"], "ensemble": ["c.toml", "-o", "ens"],
                 "analyze": ["x.h5"], "static": ["p.csv", "--width", "3"],
                 "export": ["x.h5"], "figures": ["x.h5"], "reproduce": ["--toy"],
-                "silo": ["c.toml", "-o", "x.h5"]}[name]
+                "silo": ["c.toml", "-o", "x.h5"], "image": ["p.png", "-o", "img"]}[name]
         monkeypatch.chdir(tmp_path)
         assert main([name, *argv]) == 130
         err = capsys.readouterr().err.strip().splitlines()

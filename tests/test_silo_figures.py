@@ -1,4 +1,4 @@
-"""The silo's figures (issue 15): each plot function on synthetic tables with the column
+"""The silo's figures: each plot function on synthetic tables with the column
 names of :mod:`granarch.io.silo_archive`, checked for what it draws; and
 ``make_silo_figures`` and ``granarch figures`` on small archives written by hand (no
 simulation: only building the checkpoint's Simulation compiles its first kernels).
@@ -14,7 +14,8 @@ import pytest
 from matplotlib.collections import EllipseCollection, LineCollection
 
 import granarch as ga
-from granarch.analysis.clog import clog_summary, vertex_angles
+from granarch.analysis.clog import vertex_angles
+from granarch.analysis.silo_stats import silo_summary
 from granarch.cli.main import main
 from granarch.experiments.silo_figdata import (
     SILO_FIGURES,
@@ -146,7 +147,7 @@ def test_mean_avalanche_against_the_outlet_width():
                                                    (4.0, [99]))
             for k, s in enumerate(sizes)]
     rows.append(_row(1, 50, width=4.0, clogged=False))  # D = 4: no clog after the first
-    summary = clog_summary(_clogs(rows))
+    summary = silo_summary(_clogs(rows))
     assert summary["mean_avalanche"].isna().tolist() == [False, False, True]
     ax = P.plot_mean_avalanche(summary)
     assert ax.get_yscale() == "log"

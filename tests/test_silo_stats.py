@@ -1,6 +1,8 @@
 """The silo's checks against the literature (``granarch.analysis.silo_stats``), on synthetic
 data with a known truth: every fit must recover its parameter within its error at the
-advertised rate, and every test must reject data that break its law.
+advertised rate, and every test must reject data that break its law. The general fits and
+tests they call are checked in ``tests/test_stats.py``; what an avalanche is, and that every
+consumer counts it the same, in ``tests/test_silo_consistency.py``.
 
 Reduced units: lengths [d], time [sqrt(d/g)], rates [disks per sqrt(d/g)], angles [deg].
 """
@@ -16,16 +18,15 @@ from scipy import stats as sps
 
 from granarch.analysis.silo_stats import (
     angle_breaking_correlation,
-    arch_statistics,
     avalanche_distribution_fit,
-    avalanche_sizes,
     beverloo_fit,
     discharge_rate,
-    geometric_ks,
     mean_avalanche_growth,
     pooled_rate,
+    silo_summary,
     stretch_rates,
 )
+from granarch.analysis.stats import geometric_fit, mean_err
 from granarch.experiments.reproduce.verdicts import ar1
 
 CHUNK = 0.1  # [sqrt(d/g)]: 1000 steps of 1e-4, the default chunk
@@ -199,71 +200,17 @@ def test_beverloo_fit_bad_input():
 
 
 # ------------------------------------------------------------------ avalanche sizes
-def test_geometric_ks_is_the_supremum_over_the_integers():
-    rng = np.random.default_rng(1)
-    for s_min in (0, 3):
-        x = s_min - 1 + rng.geometric(0.2, size=40)
-        grid = np.arange(s_min - 1, 300)
-        fn = (x[:, None] <= grid).mean(axis=0)
-        f = 1.0 - 0.8 ** (grid - s_min + 1)
-        assert geometric_ks(x, s_min, 0.2) == pytest.approx(np.abs(fn - f).max(), abs=1e-14)
-    # several samples at once along an axis, each with its own MLE
-    xs = rng.geometric(0.1, size=(3, 50)) - 1
-    assert np.allclose(geometric_ks(xs, 0), [geometric_ks(r, 0) for r in xs])
-    assert np.allclose(geometric_ks(xs.T, 0, axis=0), geometric_ks(xs, 0))
-
-
-def test_avalanche_fit_is_the_mle_and_recovers_the_parameter():
-    """Sizes >= 0 from a geometric law of mean 80: the fit's p is scipy's MLE of the same
-    law, it is within its error of the truth, and the geometric law is not rejected."""
+def test_avalanche_fit_is_the_mean_and_the_geometric_fit():
+    """The mean and its error are mean_err of all the sizes; the law's numbers are
+    geometric_fit's on the tail."""
     rng = np.random.default_rng(21)
-    p_true = 1 / 81
-    s = rng.geometric(p_true, size=300) - 1
-    f = avalanche_distribution_fit(s)
-    ref = sps.fit(sps.geom, s + 1, bounds={"p": (1e-6, 1.0), "loc": (0, 0)})
-    assert f.p == pytest.approx(ref.params.p, rel=1e-5)
-    assert f.n == f.n_tail == 300 and f.s_min == 0
-    assert abs(f.p - p_true) < 3 * f.p_err
-    assert abs(f.scale - 80) < 3 * f.scale_err
-    assert f.mean == pytest.approx(s.mean()) and f.mean_err == pytest.approx(
-        s.std(ddof=1) / math.sqrt(300))
-    assert f.p_value > 0.05
-
-
-def test_avalanche_fit_coverage_and_a_calibrated_test():
-    """Over 200 geometric samples the mean's error covers the truth about 68% of the time,
-    and the bootstrap KS test rejects at 5% about 5% of the time (its level is right)."""
-    rng = np.random.default_rng(9)
-    cover, reject = [], []
-    for k in range(200):
-        s = rng.geometric(1 / 31, size=100) - 1
-        f = avalanche_distribution_fit(s, n_boot=199, seed=k)
-        cover.append(abs(f.mean - 30) < f.mean_err)
-        reject.append(f.p_value < 0.05)
-    assert 0.58 < np.mean(cover) < 0.78
-    assert np.mean(reject) < 0.1
-
-
-@pytest.mark.parametrize("law", ["peaked", "heavy"])
-def test_avalanche_fit_rejects_sizes_that_are_not_exponential(law):
-    """Peaked sizes (gamma of shape 4, rounded) and heavy-tailed ones (lognormal) of about
-    the same mean are rejected."""
-    rng = np.random.default_rng(13)
-    s = (np.round(rng.gamma(4.0, 25.0, size=200)) if law == "peaked"
-         else np.floor(rng.lognormal(3.5, 1.2, size=200)))
-    f = avalanche_distribution_fit(s, seed=1)
-    assert f.p_value <= 0.01
-
-
-def test_avalanche_fit_of_the_tail_alone():
-    """An excess of small avalanches (sizes 0-4) on top of a geometric tail: the whole
-    sample is rejected; the tail s >= 10 is accepted and gives the tail's parameter."""
-    rng = np.random.default_rng(17)
-    s = np.r_[rng.integers(0, 5, size=150), 10 + rng.geometric(1 / 51, size=300) - 1]
-    assert avalanche_distribution_fit(s, seed=2).p_value <= 0.01
-    f = avalanche_distribution_fit(s, s_min=10, seed=2)
-    assert f.n == 450 and f.n_tail == 300
-    assert abs(f.scale - 50) < 3 * f.scale_err and f.p_value > 0.05
+    s = np.r_[rng.integers(0, 3, size=20), 5 + rng.geometric(1 / 21, size=100) - 1]
+    f = avalanche_distribution_fit(s, s_min=5, n_boot=99, seed=3)
+    g = geometric_fit(s, 5, n_boot=99, seed=3)
+    assert (f.mean, f.mean_err) == pytest.approx(mean_err(s))
+    assert f.n == 120 and f.n_tail == g.n_tail == 100
+    assert (f.p, f.p_err, f.scale, f.scale_err, f.ks, f.p_value) == (
+        g.p, g.p_err, g.scale, g.scale_err, g.ks, g.p_value)
 
 
 def test_avalanche_fit_bad_input():
@@ -273,18 +220,6 @@ def test_avalanche_fit_bad_input():
         avalanche_distribution_fit([-1, 2, 3])
     with pytest.raises(ValueError, match="at least 2"):
         avalanche_distribution_fit([1, 2, 30], s_min=10)
-
-
-def test_avalanche_sizes_join_records_that_did_not_clog():
-    """Record 0 (from the filled silo) clogged; 1 ran out of time and 2 clogged: one
-    avalanche of 40 + 5; 3 clogged at once (size 0); 4 is unfinished."""
-    clogs = pd.DataFrame({"clog": [0, 1, 2, 3, 4], "size": [7, 40, 5, 0, 12],
-                          "clogged": [True, False, True, True, False]})
-    av = avalanche_sizes(clogs.sample(frac=1.0, random_state=1))  # any row order
-    assert av.to_dict("list") == {"first": [0, 1, 3, 4], "last": [0, 2, 3, 4],
-                                  "records": [1, 2, 1, 1], "size": [7, 45, 0, 12],
-                                  "clogged": [True, True, True, False]}
-    assert len(avalanche_sizes(clogs.iloc[:0])) == 0
 
 
 # ------------------------------------------------------------------ growth
@@ -331,22 +266,6 @@ def _arches(rng, n, slope):
     return ang, t
 
 
-def test_breaking_correlation_finds_the_negative_trend():
-    rng = np.random.default_rng(41)
-    ang, t = _arches(rng, 150, 1.5)
-    r = angle_breaking_correlation(ang, t)
-    assert r.rho < -0.3 and r.p_negative < 1e-4 and r.p_value < 2e-4
-    assert r.n_broken == 150 and r.n_censored == 0 and math.isnan(r.p_censored_smaller)
-
-
-def test_breaking_correlation_is_not_found_where_there_is_none():
-    """Angles and times independent: a false alarm at 5% about 5% of the time."""
-    rng = np.random.default_rng(43)
-    alarms = [angle_breaking_correlation(*_arches(rng, 60, 0.0)).p_negative < 0.05
-              for _ in range(300)]
-    assert 0.02 < np.mean(alarms) < 0.09
-
-
 def test_breaking_correlation_keeps_censored_arches_apart():
     """A vibration of 30 time units: arches that needed longer are censored. rho is the
     Spearman correlation of the broken ones only (not of times cut at 30), the censored
@@ -370,23 +289,31 @@ def test_breaking_correlation_keeps_censored_arches_apart():
 
 # ------------------------------------------------------------------ arches
 def test_arch_statistics_by_hand():
-    """Records 1-4 clogged (0 is skipped): 1 and 2 with arches of 3 and 5 disks, 3 without an
-    arch, 4 with an arch of 4; angles: 1 -> (150), 2 -> (170, 190, 160), 4 -> (200, 175)."""
-    clogs = pd.DataFrame({"clog": [0, 1, 2, 3, 4], "clogged": [True] * 5,
-                          "arch_size": [3, 3, 5, 0, 4],
+    """Records 1-4 clogged (0, the first flow, is left out): 1 and 2 with arches of 3 and 5
+    disks, 3 without an arch, 4 with an arch of 4; angles: 1 -> (150), 2 -> (170, 190, 160),
+    4 -> (200, 175)."""
+    clogs = pd.DataFrame({"clog": [0, 1, 2, 3, 4], "size": [9, 1, 2, 3, 4],
+                          "clogged": [True] * 5, "arch_size": [3, 3, 5, 0, 4],
                           "aspect_ratio": [9.0, 0.4, 0.6, np.nan, 0.8],
-                          "n_defects": [0, 0, 1, 0, 1]})
+                          "max_angle": [100.0, 150.0, 190.0, np.nan, 200.0],
+                          "n_defects": [0, 0, 1, 0, 1], "restart": "remove", "broken": True,
+                          "break_time": np.nan, "outlet_width": 3.0})
     angles = pd.DataFrame({"clog": [0, 1, 2, 2, 2, 4, 4],
                            "angle": [100.0, 150.0, 170.0, 190.0, 160.0, 200.0, 175.0]})
-    st = arch_statistics(clogs, angles)
+    st = silo_summary(clogs, angles).iloc[0]
     assert st["arches"] == 3 and st["angles"] == 6
-    assert st["arch_size"] == pytest.approx(4.0) and st["aspect_ratio"] == pytest.approx(0.6)
-    assert st["aspect_ratio_err"] == pytest.approx(0.2 / math.sqrt(3))
+    assert st["mean_arch_size"] == pytest.approx(4.0)
+    assert st["mean_aspect_ratio"] == pytest.approx(0.6)
+    assert st["mean_aspect_ratio_err"] == pytest.approx(0.2 / math.sqrt(3))
     assert st["with_defect"] == pytest.approx(2 / 3)
+    assert st["with_defect_err"] == pytest.approx(mean_err([0, 1, 1])[1])
+    assert st["arch_found"] == pytest.approx(3 / 4)
     assert st["below_180"] == pytest.approx(4 / 6)
     # the arches are the samples: u = below - r n = (1 - 2/3, 2 - 2, 1 - 4/3) over n = 2
     u = np.array([1 / 3, 0.0, -1 / 3])
     assert st["below_180_err"] == pytest.approx(u.std(ddof=1) / math.sqrt(3) / 2.0)
+    assert (st["mean_avalanche"], st["mean_avalanche_err"]) == pytest.approx(
+        mean_err([1, 2, 3, 4]))
 
 
 # ------------------------------------------------------------------ the studies
@@ -422,5 +349,5 @@ def test_studies_run_end_to_end_and_resume(tmp_path):
     av = avalanche_study(tmp_path / "av", widths=(2.5,), clogs=2, n_boot=99,
                          options={"silo.max_flow_time": 30.0}, **kw)
     row = av["widths"].iloc[0]
-    assert row["outlet_width"] == 2.5 and row["avalanches"] + row["unfinished"] >= 1
+    assert row["outlet_width"] == 2.5 and row["clogs"] + row["censored"] >= 1
     assert n_clogs(av["paths"][0]) == 3 and av["growth"] is None

@@ -2,8 +2,9 @@
 
 Pure functions over arrays. Conventions: the support arrays of
 :mod:`granarch.analysis.arches` (``-1`` a wall support: the base, a side wall or, with an
-outlet, a corner; ``-2`` none); the outlet is the gap ``a < x < b`` in a base at
-``y = base_y`` (``granarch.Box.outlet_edges``). Reduced units: lengths [d], angles [deg].
+outlet, a corner; ``-2`` none); the silo is a :class:`granarch.Box` with an outlet, the gap
+``a < x < b`` in a base at ``y = box.base_y`` (``box.outlet_edges``); its contacts and base
+segments come from :mod:`granarch.engine.geometry`. Reduced units: lengths [d], angles [deg].
 
 The clogging arch is the arch (:func:`~granarch.analysis.arches.arch_labels`) whose left end
 rests, outside the arch, on the outlet's left corner or on a disk lying on the base left of
@@ -30,24 +31,22 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
+from ..engine.geometry import base_segment_contacts, base_segments, contact_neighbours
+from ..engine.params import Box
 from .arches import arch_labels, arch_table
 
-__all__ = ["ArchShape", "arch_shape", "blocking_arch", "clog_summary", "clogging_arch",
-           "vertex_angles"]
+__all__ = ["ArchShape", "arch_shape", "blocking_arch", "clogging_arch", "vertex_angles"]
 
 
-def _scene(positions, radii, outlet):
-    """Positions (N, 2), radii (N,) and the outlet ``(a, b)``, checked."""
+def _scene(positions, radii, box):
+    """Positions (N, 2), radii (N,) and the outlet's corners ``(a, b)`` of ``box``,
+    checked."""
+    if not isinstance(box, Box):
+        raise TypeError(f"box must be a granarch.Box with an outlet, got {box!r}")
     pos = np.asarray(positions, dtype=np.float64)
     rad = np.asarray(radii, dtype=np.float64)
-    try:
-        a, b = (float(v) for v in outlet)
-    except (TypeError, ValueError):
-        raise ValueError(f"outlet must be two numbers (a, b), got {outlet!r}") from None
-    if not a < b:
-        raise ValueError(f"outlet must have a < b, got {outlet!r}")
+    (_, a), (b, _) = base_segments(box)  # ValueError without an outlet
     n = pos.shape[0] if pos.ndim == 2 else -1
     if pos.shape != (n, 2) or rad.shape != (n,):
         raise ValueError(f"positions must have shape (N, 2) and radii (N,), got {pos.shape} "
@@ -55,23 +54,19 @@ def _scene(positions, radii, outlet):
     return pos, rad, (a, b)
 
 
-def _end_rests_beside(end, base, side_left, pos, rad, left, right, a, b, base_y, tol):
+def _end_rests_beside(end, base, side_left, pos, left, right, corner, a, b):
     """The end disk ``end`` rests on the corner on its side, or on a disk on the base on
-    that side of the outlet (its outside support is ``base``)."""
-    x, y = pos[end]
+    that side of the outlet (its outside support is ``base``); ``corner[end]`` says it
+    touches that side's corner from above."""
     if base == -1:
-        cx = a if side_left else b
-        near = np.hypot(x - cx, y - base_y) < rad[end] + tol
-        beside = x > a if side_left else x < b
-        return bool(near and beside and y > base_y)
+        return bool(corner[end])
     if base >= 0:
         on_base = left[base] == -1 and right[base] == -1
         return bool(on_base and (pos[base, 0] <= a if side_left else pos[base, 0] >= b))
     return False
 
 
-def clogging_arch(positions, radii, left, right, outlet, base_y: float = 0.0,
-                  tol: float = 0.0) -> np.ndarray:
+def clogging_arch(positions, radii, left, right, box: Box, tol: float = 0.0) -> np.ndarray:
     """The disks of the arch that blocks the outlet, in chain order from left to right.
 
     Parameters
@@ -82,13 +77,13 @@ def clogging_arch(positions, radii, left, right, outlet, base_y: float = 0.0,
         Disk radii [d].
     left, right : array_like of int, shape (N,)
         Support arrays (:mod:`granarch.analysis.arches`).
-    outlet : tuple of float
-        ``(a, b)`` [d], the x of the outlet's corners, ``a < b``.
-    base_y : float
-        Height of the base [d].
+    box : granarch.Box
+        The silo, with an outlet.
     tol : float
-        [d] A ``-1`` support of an end disk is its corner when the centre is closer to the
-        corner than its radius plus ``tol`` (0: touching, the force law's test).
+        [d] A ``-1`` support of an end disk is its corner when the disk touches the base
+        segment on its side at the corner from above
+        (:func:`~granarch.engine.geometry.base_segment_contacts`) with a gap of at most
+        ``tol`` (0: touching, the force law's test).
 
     Returns
     -------
@@ -98,50 +93,45 @@ def clogging_arch(positions, radii, left, right, outlet, base_y: float = 0.0,
 
     Raises
     ------
+    TypeError
+        ``box`` is not a :class:`granarch.Box`.
     ValueError
-        ``outlet`` not two numbers with ``a < b``; shapes that do not match; malformed
-        support arrays.
+        The box has no outlet; shapes that do not match; malformed support arrays.
     """
-    pos, rad, (a, b) = _scene(positions, radii, outlet)
+    pos, rad, (a, b) = _scene(positions, radii, box)
     labels = arch_labels(left, right)
     table = arch_table(labels, pos, left, right)
     lft, rgt = np.asarray(left, np.int64), np.asarray(right, np.int64)
+    touch, _ = base_segment_contacts(pos, rad, box, -float(tol))
+    # on the corner on its side: the left segment touched right of a is touched at a
+    at_a = touch[:, 0] & (pos[:, 0] > a)
+    at_b = touch[:, 1] & (pos[:, 0] < b)
     best, best_y = np.zeros(0, np.int64), np.inf
     for row in table.itertuples(index=False):
-        if (_end_rests_beside(row.left_end, row.left_base, True, pos, rad, lft, rgt, a, b,
-                              base_y, tol)
-                and _end_rests_beside(row.right_end, row.right_base, False, pos, rad, lft, rgt,
-                                      a, b, base_y, tol)):
+        if (_end_rests_beside(row.left_end, row.left_base, True, pos, lft, rgt, at_a, a, b)
+                and _end_rests_beside(row.right_end, row.right_base, False, pos, lft, rgt,
+                                      at_b, a, b)):
             ym = float(pos[row.disks, 1].mean())
             if ym < best_y:
                 best, best_y = row.disks, ym
     return np.asarray(best, np.int64)
 
 
-def _segment_contact(x, y, r, lo, hi, base_y):
-    """The closest point of the base segment ``[lo, hi]`` (at ``base_y``) to a disk, or
-    None when the disk does not touch it from above."""
-    cx = min(max(x, lo), hi)
-    if y > base_y and (x - cx) ** 2 + (y - base_y) ** 2 < r * r:
-        return cx, base_y
-    return None
-
-
-def blocking_arch(positions, radii, outlet, base_y: float = 0.0, width: float | None = None
-                  ) -> np.ndarray:
+def blocking_arch(positions, radii, box: Box) -> np.ndarray:
     """The chain of touching disks that closes the outlet from above: the boundary, seen
     from below, of the region open under the outlet.
 
-    Geometry only (contacts from positions, overlap > 0). A walk starts at the disk that
-    touches the left part of the base (``[0, a]``, its corner included) closest to the
-    corner ``a``, and goes from disk to touching disk, always taking the first contact
-    counter-clockwise from the one it came from (the region below stays on its right),
-    until it reaches a disk that touches the right part of the base (``[b, width]``). The
-    disks met are the arch, left end first, without the detours around disks that touch
-    only one other; a walk that comes back to a disk on the left part of the base starts
-    the arch again there. So its end disks rest on the base or a corner on either side of
-    the outlet, and no other disk of it does. A walk that finds no way (a lone disk, a
-    closed loop) hands over to the next disk along the left part; none left: empty.
+    Geometry only: the contacts (overlap > 0) and the base segments of
+    :mod:`granarch.engine.geometry`. A walk starts at the disk that touches the left part of
+    the base (``[0, a]``, its corner included) from above closest to the corner ``a``, and
+    goes from disk to touching disk, always taking the first contact counter-clockwise from
+    the one it came from (the region below stays on its right), until it reaches a disk
+    that touches the right part of the base (``[b, width]``). The disks met are the arch,
+    left end first, without the detours around disks that touch only one other; a walk
+    that comes back to a disk on the left part of the base starts the arch again there. So
+    its end disks rest on the base or a corner on either side of the outlet, and no other
+    disk of it does. A walk that finds no way (a lone disk, a closed loop) hands over to
+    the next disk along the left part; none left: empty.
 
     Unlike :func:`clogging_arch` this does not need the support rules. A disk that hangs
     below its two neighbours, held by friction (a *defect*: its vertex angle exceeds
@@ -154,35 +144,33 @@ def blocking_arch(positions, radii, outlet, base_y: float = 0.0, width: float | 
         Disk centres [d].
     radii : array_like, shape (N,)
         Disk radii [d].
-    outlet : tuple of float
-        ``(a, b)`` [d], the x of the outlet's corners, ``a < b``.
-    base_y : float
-        Height of the base [d].
-    width : float, optional
-        Distance of the side walls [d] (the right end of the base); unbounded by default.
+    box : granarch.Box
+        The silo, with an outlet.
 
     Returns
     -------
     ndarray of int64, shape (s,)
         The disks of the chain from its left end to its right end (s = 1: one disk bridges
         the outlet); empty when the outlet is open.
-    """
-    from scipy.spatial import cKDTree
 
-    pos, rad, (a, b) = _scene(positions, radii, outlet)
+    Raises
+    ------
+    TypeError
+        ``box`` is not a :class:`granarch.Box`.
+    ValueError
+        The box has no outlet; shapes that do not match.
+    """
+    pos, rad, _ = _scene(positions, radii, box)
     n = len(rad)
     empty = np.zeros(0, np.int64)
     if n == 0:
         return empty
-    right_end = np.inf if width is None else float(width)
-    tree = cKDTree(pos)
-    nbrs: list[list[int]] = [[] for _ in range(n)]
-    for i, j in tree.query_pairs(2.0 * float(rad.max())):
-        if np.sum((pos[i] - pos[j]) ** 2) < (rad[i] + rad[j]) ** 2:
-            nbrs[i].append(j)
-            nbrs[j].append(i)
-    left = [_segment_contact(*pos[i], rad[i], 0.0, a, base_y) for i in range(n)]
-    right = [_segment_contact(*pos[i], rad[i], b, right_end, base_y) for i in range(n)]
+    nbrs = contact_neighbours(pos, rad)
+    touch, cx = base_segment_contacts(pos, rad, box)
+    y0 = float(box.base_y)
+    # the contact point on each segment, None where the disk does not touch it from above
+    left = [(float(cx[i, 0]), y0) if touch[i, 0] else None for i in range(n)]
+    right = [(float(cx[i, 1]), y0) if touch[i, 1] else None for i in range(n)]
     starts = [i for i in range(n) if left[i] is not None]
     if not starts:
         return empty
@@ -330,56 +318,3 @@ def arch_shape(positions, chain) -> ArchShape:
         aspect_ratio=height / (0.5 * span) if span != 0.0 else float("nan"),
         angles=ang, max_angle=float(ang.max()) if ang.size else float("nan"),
         defects=np.flatnonzero(ang > 180.0) + 1)
-
-
-def clog_summary(clogs: pd.DataFrame, *, skip_first: bool = True) -> pd.DataFrame:
-    """Avalanche and clogging-arch statistics by outlet width.
-
-    Parameters
-    ----------
-    clogs : pandas.DataFrame
-        Records as :func:`granarch.io.silo_archive.read_clogs` gives them (columns
-        ``clog``, ``size``, ``clogged``, ``arch_size``, ``aspect_ratio``, ``max_angle``,
-        ``n_defects``, ``broken``, ``break_time``, ``outlet_width``), of one or more
-        archives.
-    skip_first : bool
-        Leave out record 0 of each archive: the first avalanche starts from the filled
-        silo, not from a broken clog.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per ``outlet_width`` [d]: ``records``, ``clogs``, ``mean_avalanche`` and
-        its standard error ``avalanche_err`` [disks] (over the clogged records; every
-        avalanche is its own sample), ``arch_found`` (fraction of clogs with an arch over
-        the outlet), ``mean_arch_size`` [disks], ``mean_aspect_ratio`` [1],
-        ``mean_max_angle`` [deg], ``with_defect`` (fraction of arches with an angle above
-        180°), ``broken`` (fraction of vibrated clogs that broke) and
-        ``mean_break_time`` [sqrt(d/g)].
-    """
-    need = {"clog", "size", "clogged", "arch_size", "aspect_ratio", "max_angle", "n_defects",
-            "broken", "break_time", "outlet_width", "restart"}
-    missing = sorted(need - set(clogs.columns))
-    if missing:
-        raise ValueError(f"clogs lacks the columns {missing}")
-    t = clogs[clogs["clog"] > 0] if skip_first else clogs
-    rows = []
-    for width, g in t.groupby("outlet_width", sort=True):
-        c = g[g["clogged"].astype(bool)]
-        arch = c[c["arch_size"] > 0]
-        vib = c[c["restart"].isin(["vibrate", "ramp"])]
-        size = c["size"].to_numpy(float)
-        rows.append({
-            "outlet_width": float(width), "records": len(g), "clogs": len(c),
-            "mean_avalanche": float(size.mean()) if size.size else np.nan,
-            "avalanche_err": (float(size.std(ddof=1) / np.sqrt(size.size)) if size.size > 1
-                              else np.nan),
-            "arch_found": len(arch) / len(c) if len(c) else np.nan,
-            "mean_arch_size": float(arch["arch_size"].mean()) if len(arch) else np.nan,
-            "mean_aspect_ratio": float(arch["aspect_ratio"].mean()) if len(arch) else np.nan,
-            "mean_max_angle": float(arch["max_angle"].mean()) if len(arch) else np.nan,
-            "with_defect": float((arch["n_defects"] > 0).mean()) if len(arch) else np.nan,
-            "broken": float(vib["broken"].astype(bool).mean()) if len(vib) else np.nan,
-            "mean_break_time": (float(vib.loc[vib["broken"].astype(bool), "break_time"].mean())
-                                if len(vib) else np.nan)})
-    return pd.DataFrame(rows)

@@ -1,9 +1,22 @@
-"""Statistics of silo discharges checked against the literature (issue 15): the discharge
-rate and Beverloo's law, the avalanche-size distribution and its growth with the outlet, and
-the breaking of arches against their largest vertex angle.
+"""The physics of silo discharges checked against the literature: the discharge rate and
+Beverloo's law, what an avalanche is and the distribution of its sizes and their growth with
+the outlet, the clogging arches' statistics, and the breaking of arches against their
+largest vertex angle.
 
-Pure functions over arrays. Reduced units: lengths [d], time [sqrt(d/g)], rates [disks per
-sqrt(d/g)], angles [deg].
+Pure functions over arrays and the tables of :mod:`granarch.io.silo_archive`; the general
+fits and tests they call (weighted lines, chi-square p-values, the geometric law and its
+bootstrap KS test, censored rank correlation, means and errors) are in
+:mod:`granarch.analysis.stats`. Reduced units: lengths [d], time [sqrt(d/g)], rates [disks
+per sqrt(d/g)], angles [deg].
+
+**One avalanche** (:func:`avalanches`, used by every summary, figure and fit): a record
+that did not clog (``silo.max_flow_time`` ran out) is continued by the next record without
+a restart, so an avalanche is the sum of the records from one restart to the next clog. The
+first flow of an archive (from record 0: the flow from the filled silo, not from a broken
+clog) is not an avalanche, and the clog that ends it is not counted. A flow that is still
+going when the archive ends is censored (its size only a lower bound): left out of the sizes
+and counted apart. The clogs counted (:func:`counted_clogs`) are those that end the
+avalanches counted, one per avalanche.
 
 Independence, the rule of every error bar here:
 
@@ -26,14 +39,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
 from scipy import optimize
-from scipy import stats as sps
 
-from .stats import SeriesMean, mean_err, pooled_mean, series_mean
+from .stats import (
+    GeometricFit,
+    LineFit,
+    SeriesMean,
+    censored_rank_correlation,
+    checked_points,
+    chi2_p,
+    geometric_fit,
+    line_fit,
+    mean_err,
+    pooled_mean,
+    series_mean,
+)
 
 __all__ = [
     "AvalancheFit",
@@ -41,16 +65,15 @@ __all__ = [
     "BreakingCorrelation",
     "DischargeRate",
     "GrowthFit",
-    "LineFit",
     "angle_breaking_correlation",
-    "arch_statistics",
     "avalanche_distribution_fit",
-    "avalanche_sizes",
+    "avalanches",
     "beverloo_fit",
+    "counted_clogs",
     "discharge_rate",
-    "geometric_ks",
     "mean_avalanche_growth",
     "pooled_rate",
+    "silo_summary",
     "stretch_rates",
 ]
 
@@ -276,22 +299,6 @@ class BeverlooFit:
         return (self.b - BEVERLOO_2D) / self.b_err
 
 
-def _checked_xy(name_x, x, name_y, y, name_e, e):
-    x, y, e = (np.asarray(v, dtype=float).ravel() for v in (x, y, e))
-    if not x.size == y.size == e.size:
-        raise ValueError(f"{name_x}, {name_y} and {name_e} must have the same length, got "
-                         f"{x.size}, {y.size}, {e.size}")
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(e))):
-        raise ValueError(f"{name_x}, {name_y} and {name_e} must be finite")
-    if np.any(e <= 0):
-        raise ValueError(f"{name_e} must be > 0 (an error bar of 0 cannot weight a fit)")
-    return x, y, e
-
-
-def _chi2_p(chi2: float, dof: int) -> float:
-    return float(sps.chi2.sf(chi2, dof)) if dof > 0 else math.nan
-
-
 def beverloo_fit(D, Q, Q_err, k: float | None = None) -> BeverlooFit:
     """Fit Beverloo's law ``Q = C (D - k d)^b`` to the discharge rates of several widths.
 
@@ -322,7 +329,7 @@ def beverloo_fit(D, Q, Q_err, k: float | None = None) -> BeverlooFit:
         not > 0, or a
         fixed ``k >= min(D)``.
     """
-    D, Q, Q_err = _checked_xy("D", D, "Q", Q, "Q_err", Q_err)
+    D, Q, Q_err = checked_points(D, Q, Q_err, ("D", "Q", "Q_err"))
     npar = 2 if k is not None else 3
     if D.size < npar:
         raise ValueError(f"need at least {npar} widths to fit {npar} parameters, got "
@@ -358,87 +365,31 @@ def beverloo_fit(D, Q, Q_err, k: float | None = None) -> BeverlooFit:
                        k=float(popt[2]) if k is None else k0,
                        k_err=float(perr[2]) if k is None else math.nan,
                        k_fixed=k is not None, chi2=chi2, dof=dof,
-                       p_value=_chi2_p(chi2, dof), cov=np.asarray(pcov))
+                       p_value=chi2_p(chi2, dof), cov=np.asarray(pcov))
 
 
 # ------------------------------------------------------------------ avalanche sizes
-def _geom_p(s: np.ndarray, s_min: int, axis: int = -1) -> np.ndarray:
-    """MLE of the geometric success probability of ``s - s_min`` (>= 0): ``1 / (1 + m)``
-    with ``m`` the mean excess."""
-    return 1.0 / (1.0 + np.mean(s - s_min, axis=axis))
-
-
-def geometric_ks(s, s_min: int = 0, p: float | np.ndarray | None = None, axis: int = -1):
-    """The Kolmogorov-Smirnov distance between the sample ``s`` (integers ``>= s_min``) and
-    the geometric law ``P(s) = p (1 - p)^(s - s_min)``, exact for a discrete law: the
-    supremum over the integers, attained at a sample value ``x`` (``F_n(x) - F(x)``) or just
-    below one (``F(x - 1) - F_n(x - 1)``).
-
-    Parameters
-    ----------
-    s : array_like
-        Samples along ``axis`` (several samples at once along the other axes).
-    s_min : int
-        The law's smallest value.
-    p : float or array, optional
-        The law's parameter; by default the MLE of each sample (:func:`avalanche_distribution_fit`).
-    """
-    x = np.sort(np.asarray(s, dtype=float), axis=axis)
-    x = np.moveaxis(x, axis, -1)
-    n = x.shape[-1]
-    q = 1.0 - (_geom_p(x, s_min) if p is None else np.asarray(p, dtype=float))
-    q = np.asarray(q)[..., None]
-    cdf = lambda v: 1.0 - q ** (v - s_min + 1)  # noqa: E731  F(v), F(s_min - 1) = 0
-    i = np.arange(1, n + 1)
-    d_plus = np.max(i / n - cdf(x), axis=-1)
-    d_minus = np.max(cdf(x - 1) - (i - 1) / n, axis=-1)
-    return np.maximum(d_plus, d_minus)
-
-
 @dataclass(frozen=True)
-class AvalancheFit:
+class AvalancheFit(GeometricFit):
     """The avalanche sizes of one outlet width and their geometric (discrete exponential)
     fit (:func:`avalanche_distribution_fit`). Sizes in disks.
 
     Attributes
     ----------
+    s_min, n_tail, p, p_err, scale, scale_err, ks, p_value, n_boot
+        The geometric law fitted to the tail ``s >= s_min`` of the sizes and its bootstrap
+        KS test, as in :class:`~granarch.analysis.stats.GeometricFit` (``scale`` [disks]:
+        the mean excess ``<s - s_min>``, the exponential's decay size).
     n : int
         Avalanches (all sizes).
     mean, mean_err : float
         Mean size and its standard error ``std / sqrt(n)`` over all avalanches (model-free:
         each avalanche is an independent sample).
-    s_min : int
-        The tail fitted: sizes ``s >= s_min``.
-    n_tail : int
-        Avalanches in the tail.
-    p, p_err : float
-        MLE of the geometric law ``P(s) = p (1 - p)^(s - s_min)`` on the tail and its error
-        (inverse Fisher information, ``p sqrt((1 - p) / n_tail)``).
-    scale, scale_err : float
-        Its mean excess ``<s - s_min> = (1 - p) / p`` [disks] (the exponential's decay size)
-        and the error the geometric law gives it, ``sqrt(scale (1 + scale) / n_tail)``.
-    ks : float
-        Kolmogorov-Smirnov distance of the tail to the fitted law (:func:`geometric_ks`).
-    p_value : float
-        Of the KS distance under the fitted law, by parametric bootstrap with the parameter
-        refitted on each synthetic sample (:func:`scipy.stats.monte_carlo_test`); small:
-        the tail is not geometric.
-    n_boot : int
-        Bootstrap samples.
     """
 
     n: int
     mean: float
     mean_err: float
-    s_min: int
-    n_tail: int
-    p: float
-    p_err: float
-    scale: float
-    scale_err: float
-    ks: float
-    p_value: float
-    n_boot: int
 
 
 def avalanche_distribution_fit(sizes, s_min: int = 0, *, n_boot: int = 999,
@@ -448,18 +399,17 @@ def avalanche_distribution_fit(sizes, s_min: int = 0, *, n_boot: int = 999,
 
     The law is on the integers ``s >= s_min`` (``s_min = 0`` by default: an avalanche of
     size 0, a clog right after the restart, is a value of the law), ``P(s) = p (1 -
-    p)^(s - s_min)``, whose MLE is ``p = 1 / (1 + <s - s_min>)`` on the tail ``s >= s_min``
-    (memoryless: the tail of a geometric law is geometric with the same ``p``, so a larger
-    ``s_min`` fits the exponential tail alone, as Janda et al. 2008 do). The test is the KS
-    distance of the tail to the fitted law with a parametric bootstrap: ``n_boot`` samples of
-    the same size drawn from the fitted law, each refitted, give the null distribution of the
-    distance (a KS test with tabulated values would be wrong twice: the law is discrete and
-    its parameter fitted).
+    p)^(s - s_min)``, fitted by maximum likelihood on the tail ``s >= s_min`` (a larger
+    ``s_min`` fits the exponential tail alone, as Janda et al. 2008 do) and tested by the KS
+    distance with a parametric bootstrap (:func:`~granarch.analysis.stats.geometric_fit`).
+    The mean and its error are :func:`~granarch.analysis.stats.mean_err` of all the sizes,
+    the numbers :func:`silo_summary` reports.
 
     Parameters
     ----------
     sizes : array_like of int, shape (n,)
-        Avalanche sizes [disks], >= 0, each from its own avalanche (independent).
+        Avalanche sizes [disks], >= 0, each from its own avalanche (independent): the
+        ``size`` column of :func:`avalanches`.
     s_min : int
         Smallest size of the fitted tail.
     n_boot : int
@@ -477,178 +427,215 @@ def avalanche_distribution_fit(sizes, s_min: int = 0, *, n_boot: int = 999,
         Sizes that are not non-negative integers, or fewer than 2 in the tail.
     """
     s = np.asarray(sizes, dtype=float).ravel()
-    if s.size and (np.any(s < 0) or np.any(s != np.round(s)) or not np.all(np.isfinite(s))):
-        raise ValueError("sizes must be integers >= 0")
-    s_min = int(s_min)
-    if s_min < 0:
-        raise ValueError(f"s_min must be >= 0, got {s_min}")
-    n_boot = int(n_boot)
-    if n_boot < 1:
-        raise ValueError(f"n_boot must be >= 1, got {n_boot}")
-    tail = s[s >= s_min]
-    if tail.size < 2:
-        raise ValueError(f"need at least 2 sizes >= s_min = {s_min}, got {tail.size}")
+    g = geometric_fit(s, s_min, n_boot=n_boot, seed=seed)
     mean, err = mean_err(s)
-    nt = tail.size
-    p = float(_geom_p(tail, s_min))
-    scale = (1.0 - p) / p
-    ks = float(geometric_ks(tail, s_min, p))
-    rng = np.random.default_rng(seed)
-    res = sps.monte_carlo_test(
-        tail, lambda size: s_min - 1 + rng.geometric(p, size=size),
-        lambda x, axis: geometric_ks(x, s_min, axis=axis), vectorized=True,
-        n_resamples=n_boot, batch=100, alternative="greater")
-    return AvalancheFit(n=int(s.size), mean=float(mean), mean_err=float(err), s_min=s_min,
-                        n_tail=int(nt), p=p, p_err=p * math.sqrt((1.0 - p) / nt),
-                        scale=scale, scale_err=math.sqrt(scale * (1.0 + scale) / nt),
-                        ks=ks, p_value=float(res.pvalue), n_boot=n_boot)
+    return AvalancheFit(**asdict(g), n=int(s.size), mean=float(mean), mean_err=float(err))
 
 
-def avalanche_sizes(clogs: pd.DataFrame) -> pd.DataFrame:
-    """The avalanches of one silo archive, records that did not clog joined to the flow
-    they are part of.
+def _archive_keys(clogs: pd.DataFrame) -> list[str]:
+    """``["archive"]`` for a table of several archives, ``[]`` for one; a table whose
+    record numbers repeat without that column is refused."""
+    if "archive" in clogs.columns:
+        return ["archive"]
+    if clogs["clog"].duplicated().any():
+        raise ValueError("clogs holds a record number twice: a table of several archives "
+                         "needs the column 'archive'")
+    return []
 
-    A record that did not clog (``silo.max_flow_time`` ran out) is continued by the next
-    record without a restart: the avalanche is the sum of the records up to the one that
-    clogged. The last avalanche of an archive that ends without a clog is unfinished (its
-    size is only a lower bound: censored).
+
+def avalanches(clogs: pd.DataFrame, *, censored: bool = False) -> pd.DataFrame:
+    """The avalanches of silo archives: the one definition every summary, figure and fit
+    uses.
+
+    - **Records joined**: a record that did not clog (``silo.max_flow_time`` ran out) is
+      continued by the next record without a restart; an avalanche is the sum of the
+      records from one restart to the record that clogged, in record order within each
+      archive.
+    - **The first flow is not an avalanche**: the flow from record 0 is the flow from the
+      filled silo, not from a broken clog; it is left out, with every record it spans (all
+      of them up to its clog when record 0 ran out of time).
+    - **A censored end**: a flow still going when the archive ends is unfinished, its size
+      only a lower bound. It is left out by default; with ``censored=True`` it is kept as a
+      row with ``censored = True`` (for statistics that take censored samples).
 
     Parameters
     ----------
     clogs : pandas.DataFrame
         :func:`granarch.io.silo_archive.read_clogs` of one archive (``clog``, ``size``,
-        ``clogged``).
+        ``clogged``), or of several with the column ``archive`` naming each record's
+        archive. ``outlet_width`` [d] is carried over when present.
+    censored : bool
+        Keep the unfinished flows at the ends of the archives.
 
     Returns
     -------
     pandas.DataFrame
-        One row per avalanche: ``first``, ``last`` (its records), ``records``, ``size``
-        [disks], ``clogged`` (False: unfinished). The avalanche with ``first = 0`` starts
-        from the filled silo, not from a broken clog; leave it out of the statistics of
-        restarts.
+        One row per avalanche, archives in the order they first appear, records in order:
+        ``archive`` (when given), ``outlet_width`` (when given), ``first``, ``last`` (its
+        records; ``last`` is the record whose clog ended it), ``records``, ``size``
+        [disks], ``censored``.
+
+    Raises
+    ------
+    ValueError
+        A missing column, or record numbers that repeat without ``archive``.
     """
     if missing := sorted({"clog", "size", "clogged"} - set(clogs.columns)):
         raise ValueError(f"clogs lacks the columns {missing}")
-    rows, cur = [], None
-    for r in clogs.sort_values("clog").itertuples(index=False):
-        if cur is None:
-            cur = {"first": int(r.clog), "last": int(r.clog), "records": 0, "size": 0}
-        cur["last"] = int(r.clog)
-        cur["records"] += 1
-        cur["size"] += int(r.size)
-        if bool(r.clogged):
-            rows.append({**cur, "clogged": True})
-            cur = None
-    if cur is not None:
-        rows.append({**cur, "clogged": False})
-    cols = ["first", "last", "records", "size", "clogged"]
-    return pd.DataFrame(rows, columns=cols).astype(
+    keys = _archive_keys(clogs)
+    carry = keys + (["outlet_width"] if "outlet_width" in clogs.columns else [])
+    groups = clogs.groupby(keys, sort=False) if keys else [((), clogs)]
+    rows = []
+    for _, g in groups:
+        cur = None
+        for r in g.sort_values("clog").to_dict("records"):
+            if cur is None:
+                cur = {**{k: r[k] for k in carry}, "first": int(r["clog"]), "records": 0,
+                       "size": 0}
+            cur["last"] = int(r["clog"])
+            cur["records"] += 1
+            cur["size"] += int(r["size"])
+            if bool(r["clogged"]):
+                rows.append({**cur, "censored": False})
+                cur = None
+        if cur is not None:
+            rows.append({**cur, "censored": True})
+    cols = [*carry, "first", "last", "records", "size", "censored"]
+    av = pd.DataFrame(rows, columns=cols).astype(
         {"first": np.int64, "last": np.int64, "records": np.int64, "size": np.int64,
-         "clogged": bool})
+         "censored": bool})
+    keep = av["first"] > 0
+    if not censored:
+        keep &= ~av["censored"]
+    return av[keep].reset_index(drop=True)
 
 
-def arch_statistics(clogs: pd.DataFrame, angles: pd.DataFrame, *,
-                    skip_first: bool = True) -> dict:
-    """The clogging arches' headline numbers with their errors: the arches of the clogs
-    that :func:`~granarch.analysis.clog.clog_summary` averages (each clog independent), and
-    the fraction of vertex angles below 180°.
+def counted_clogs(clogs: pd.DataFrame) -> pd.DataFrame:
+    """The records whose clogs the statistics count: those that end an avalanche of
+    :func:`avalanches`, one per avalanche (the clog that ends the first flow is not one).
 
     Parameters
     ----------
     clogs : pandas.DataFrame
-        :func:`granarch.io.silo_archive.read_clogs` of one archive (``clog``, ``clogged``,
-        ``arch_size``, ``aspect_ratio``, ``n_defects``).
-    angles : pandas.DataFrame
-        :func:`granarch.io.silo_archive.read_angles` of the same archive (``clog``,
-        ``angle``).
-    skip_first : bool
-        Leave out record 0 (as :func:`~granarch.analysis.clog.clog_summary`).
+        As :func:`avalanches` takes it.
 
     Returns
     -------
-    dict
-        ``arches`` (clogs with an arch over the outlet); ``arch_size``, ``arch_size_err``
-        [disks]; ``aspect_ratio``, ``aspect_ratio_err`` [1] (arches with a span);
-        ``with_defect``, ``with_defect_err`` (fraction of arches with an angle above 180°,
-        binomial error); ``angles`` (vertex angles), ``below_180`` (the fraction of them
-        below 180°) and its error ``below_180_err`` (the angles of one arch are not
-        independent: the error treats the arches as the samples, the linearised error of
-        a ratio of sums over arches, ``err(mean(u)) / mean(n)`` with ``u = below - f n``).
+    pandas.DataFrame
+        Those rows of ``clogs``, in the order of :func:`avalanches`, with a new index.
     """
-    need = {"clog", "clogged", "arch_size", "aspect_ratio", "n_defects"}
+    keys = _archive_keys(clogs)
+    ends = avalanches(clogs)[[*keys, "last"]].rename(columns={"last": "clog"})
+    c = clogs.assign(clog=clogs["clog"].astype(np.int64))
+    return ends.merge(c, on=[*keys, "clog"], how="inner")[list(clogs.columns)]
+
+
+def _fraction_below(arch: pd.DataFrame, angles: pd.DataFrame, keys: list[str]
+                    ) -> tuple[int, float, float]:
+    """Vertex angles of these arches, the fraction below 180° and its error with the
+    arches as the samples."""
+    a = angles.merge(arch[[*keys, "clog"]], on=[*keys, "clog"], how="inner")
+    per = a.assign(b=a["angle"] < 180.0).groupby([*keys, "clog"])["b"].agg(["sum", "size"])
+    nb, na = per["sum"].to_numpy(float), per["size"].to_numpy(float)
+    if not na.size:
+        return int(len(a)), math.nan, math.nan
+    fb = float(nb.sum() / na.sum())
+    # the ratio's error, linearised (u = below - f n has mean 0), the arches independent
+    return int(len(a)), fb, float(mean_err(nb - fb * na)[1] / na.mean())
+
+
+def silo_summary(clogs: pd.DataFrame, angles: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Avalanche and clogging-arch statistics by outlet width, each mean with its standard
+    error (:func:`~granarch.analysis.stats.mean_err`, named ``*_err``): the table
+    ``granarch analyze`` prints and writes, the figures draw and the studies report.
+
+    The avalanches are those of :func:`avalanches` (records that did not clog joined, the
+    first flow left out, an unfinished flow at an archive's end left out and counted in
+    ``censored``); the arches are those of their clogs (:func:`counted_clogs`). Each
+    avalanche, each clog, is an independent sample; a fraction is the mean of a 0/1
+    indicator over them.
+
+    Parameters
+    ----------
+    clogs : pandas.DataFrame
+        :func:`granarch.io.silo_archive.read_clogs` of one or more archives (with the column
+        ``archive`` for several): ``clog``, ``size``, ``clogged``, ``arch_size``,
+        ``aspect_ratio``, ``max_angle``, ``n_defects``, ``restart``, ``broken``,
+        ``break_time``, ``outlet_width``.
+    angles : pandas.DataFrame, optional
+        :func:`granarch.io.silo_archive.read_angles` of the same archives (``clog``,
+        ``angle``, and ``archive`` when ``clogs`` has it); without it ``angles`` and
+        ``below_180`` are NaN.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per ``outlet_width`` [d], ascending: ``records``; ``clogs`` (the clogs
+        counted, one per avalanche); ``censored`` (unfinished flows); ``mean_avalanche`` ±
+        ``mean_avalanche_err`` [disks]; ``arch_found`` ± ``arch_found_err`` (fraction of
+        clogs with an arch over the outlet); ``arches``; over those arches,
+        ``mean_arch_size`` ± ``mean_arch_size_err`` [disks], ``mean_aspect_ratio`` ±
+        ``mean_aspect_ratio_err`` [1], ``mean_max_angle`` ± ``mean_max_angle_err`` [deg]
+        (arches of 3 disks or more), ``with_defect`` ± ``with_defect_err`` (fraction with an
+        angle above 180°); ``angles`` (their vertex angles), ``below_180`` ±
+        ``below_180_err`` (the fraction of those below 180°; the angles of one arch are not
+        independent, so the error takes the arches as the samples: the linearised error of
+        a ratio of sums, ``err(mean(u)) / mean(n)`` with ``u = below - f n``); of the
+        vibrated clogs (restart ``vibrate`` or ``ramp``), ``broken`` ± ``broken_err``
+        (fraction broken) and ``mean_break_time`` ± ``mean_break_time_err`` [sqrt(d/g)]
+        (those that broke).
+    """
+    need = {"clog", "size", "clogged", "arch_size", "aspect_ratio", "max_angle", "n_defects",
+            "broken", "break_time", "outlet_width", "restart"}
     if missing := sorted(need - set(clogs.columns)):
         raise ValueError(f"clogs lacks the columns {missing}")
-    t = clogs[clogs["clog"] > 0] if skip_first else clogs
-    arch = t[t["clogged"].astype(bool) & (t["arch_size"] > 0)].sort_values("clog")
-    n = len(arch)
-    size_m, size_e = mean_err(arch["arch_size"].to_numpy(float))
-    ar = arch["aspect_ratio"].to_numpy(float)
-    ar_m, ar_e = mean_err(ar[np.isfinite(ar)])
-    f = float((arch["n_defects"] > 0).mean()) if n else math.nan
-    f_e = math.sqrt(f * (1 - f) / n) if n > 1 else math.nan
-    a = angles[angles["clog"].isin(arch["clog"])]
-    below = a.assign(b=a["angle"] < 180.0).groupby("clog")["b"].agg(["sum", "size"])
-    below = below.reindex(arch["clog"]).dropna()
-    below = below[below["size"] > 0]
-    nb, na = below["sum"].to_numpy(float), below["size"].to_numpy(float)
-    fb = float(nb.sum() / na.sum()) if na.size else math.nan
-    # the ratio's error, linearised, with the arches as independent samples
-    fb_e = float(mean_err(nb - fb * na)[1] / na.mean()) if na.size else math.nan
-    return {"arches": n, "arch_size": float(size_m), "arch_size_err": float(size_e),
-            "aspect_ratio": float(ar_m), "aspect_ratio_err": float(ar_e),
-            "with_defect": f, "with_defect_err": f_e, "angles": int(len(a)),
-            "below_180": float(fb), "below_180_err": float(fb_e)}
+    keys = ["archive"] if "archive" in clogs.columns else []  # checked by width below
+    if angles is not None and (missing := sorted({*keys, "clog", "angle"}
+                                                 - set(angles.columns))):
+        raise ValueError(f"angles lacks the columns {missing}")
+
+    def me(name, values):
+        m, e = mean_err(np.asarray(values, dtype=float))
+        return {name: float(m), f"{name}_err": float(e)}
+
+    def finite(v):
+        v = v.to_numpy(float)
+        return v[np.isfinite(v)]
+
+    rows = []
+    for width, g in clogs.groupby("outlet_width", sort=True):
+        av = avalanches(g, censored=True)
+        done = av[~av["censored"]]
+        c = counted_clogs(g)
+        arch = c[c["arch_size"] > 0]
+        vib = c[c["restart"].isin(["vibrate", "ramp"])]
+        broken = vib["broken"].astype(bool)
+        n_ang, below, below_e = (_fraction_below(arch, angles, keys) if angles is not None
+                                 else (math.nan, math.nan, math.nan))
+        rows.append({
+            "outlet_width": float(width), "records": len(g), "clogs": len(c),
+            "censored": int(av["censored"].sum()),
+            **me("mean_avalanche", done["size"]),
+            **me("arch_found", c["arch_size"] > 0), "arches": len(arch),
+            **me("mean_arch_size", arch["arch_size"]),
+            **me("mean_aspect_ratio", finite(arch["aspect_ratio"])),
+            **me("mean_max_angle", finite(arch["max_angle"])),
+            **me("with_defect", arch["n_defects"] > 0),
+            "angles": n_ang, "below_180": below, "below_180_err": below_e,
+            **me("broken", broken), **me("mean_break_time", vib.loc[broken, "break_time"])})
+    return pd.DataFrame(rows)
 
 
 # ------------------------------------------------------------------ growth with D
-@dataclass(frozen=True)
-class LineFit:
-    """A weighted straight line ``y = intercept + slope x`` (:func:`mean_avalanche_growth`).
-
-    Attributes
-    ----------
-    slope, slope_err, intercept, intercept_err : float
-        The parameters and their standard errors (from the given errors, not rescaled).
-    chi2 : float
-        Sum of squared normalised residuals.
-    dof : int
-        Points minus 2.
-    p_value : float
-        ``P(chi2_dof >= chi2)`` (NaN for ``dof = 0``): small rejects the line.
-    cov : numpy.ndarray
-        Covariance of (intercept, slope).
-    """
-
-    slope: float
-    slope_err: float
-    intercept: float
-    intercept_err: float
-    chi2: float
-    dof: int
-    p_value: float
-    cov: np.ndarray
-
-
-def _line(x, y, e) -> LineFit:
-    popt, pcov = optimize.curve_fit(lambda v, a, c: a + c * v, x, y, p0=[y.mean(), 0.0],
-                                    sigma=e, absolute_sigma=True)
-    r = (y - popt[0] - popt[1] * x) / e
-    chi2, dof = float(r @ r), int(x.size - 2)
-    perr = np.sqrt(np.diag(pcov))
-    return LineFit(slope=float(popt[1]), slope_err=float(perr[1]), intercept=float(popt[0]),
-                   intercept_err=float(perr[0]), chi2=chi2, dof=dof,
-                   p_value=_chi2_p(chi2, dof), cov=np.asarray(pcov))
-
-
 @dataclass(frozen=True)
 class GrowthFit:
     """How ln⟨s⟩ grows with the outlet width (:func:`mean_avalanche_growth`).
 
     Attributes
     ----------
-    d2 : LineFit
+    d2 : granarch.analysis.stats.LineFit
         ``ln<s> = a + c D^2``: ``d2.slope`` is c [1/d^2] (Janda et al. 2008's form).
-    d : LineFit
+    d : granarch.analysis.stats.LineFit
         ``ln<s> = a' + c' D``: ``d.slope`` is c' [1/d], the plain slope.
     """
 
@@ -672,30 +659,30 @@ def mean_avalanche_growth(D, mean, err) -> GrowthFit:
     with an error.
 
     Weighted least squares of ``y = ln<s>`` with the error ``err / mean`` (first order in the
-    relative error, fine for the ~10% of a hundred avalanches), with
-    :func:`scipy.optimize.curve_fit` (``absolute_sigma``). The two fits' chi-squares compare
-    the forms: a curvature in ``ln<s>`` against D that ``D^2`` captures shows up as a bad
-    ``d`` fit and a good ``d2`` one.
+    relative error, fine for the ~10% of a hundred avalanches)
+    (:func:`~granarch.analysis.stats.line_fit`). The two fits' chi-squares compare the
+    forms: a curvature in ``ln<s>`` against D that ``D^2`` captures shows up as a bad ``d``
+    fit and a good ``d2`` one.
 
     Parameters
     ----------
     D : array_like, shape (n,)
         Outlet widths [d], at least 2.
     mean, err : array_like, shape (n,)
-        Mean avalanche size and its standard error [disks] (:func:`avalanche_distribution_fit`),
-        ``mean > 0``, ``err > 0``.
+        Mean avalanche size and its standard error [disks] (:func:`silo_summary`'s
+        ``mean_avalanche`` and ``mean_avalanche_err``), ``mean > 0``, ``err > 0``.
 
     Returns
     -------
     GrowthFit
     """
-    D, m, e = _checked_xy("D", D, "mean", mean, "err", err)
+    D, m, e = checked_points(D, mean, err, ("D", "mean", "err"))
     if D.size < 2:
         raise ValueError(f"need at least 2 widths, got {D.size}")
     if np.any(m <= 0):
         raise ValueError("mean must be > 0 (ln<s>)")
     y, ey = np.log(m), e / m
-    return GrowthFit(d2=_line(D**2, y, ey), d=_line(D, y, ey))
+    return GrowthFit(d2=line_fit(D**2, y, ey), d=line_fit(D, y, ey))
 
 
 # ------------------------------------------------------------------ breaking
@@ -738,19 +725,20 @@ class BreakingCorrelation:
 
 def angle_breaking_correlation(max_angle, break_time, broken=None) -> BreakingCorrelation:
     """Spearman's rank correlation between the largest vertex angle of a clogging arch and the
-    time the vibration took to break it, with the unbroken arches kept apart.
+    time the vibration took to break it, with the unbroken arches kept apart
+    (:func:`~granarch.analysis.stats.censored_rank_correlation`).
 
     An arch that did not break within the vibration is censored: its breaking time is only
-    known to be longer than the vibration. Putting it in at the vibration's length would
-    invent a time; it is left out of the correlation and reported with its own count, mean
-    angle and a Mann-Whitney test of its angles against the broken ones'. Arches without a
-    largest angle (fewer than three disks, NaN) are left out.
+    known to be longer than the vibration. It is left out of the correlation and reported
+    with its own count, mean angle and a Mann-Whitney test of its angles against the broken
+    ones', never given the vibration's length as a breaking time. Arches without a largest
+    angle (fewer than three disks, NaN) are left out.
 
     Parameters
     ----------
     max_angle : array_like, shape (n,)
         Largest vertex angle of each arch [deg] (``max_angle`` of
-        :func:`granarch.io.silo_archive.read_clogs`).
+        :func:`granarch.io.silo_archive.read_clogs`; the clogs of :func:`counted_clogs`).
     break_time : array_like, shape (n,)
         Vibration time until the arch broke [sqrt(d/g)] (``break_time``).
     broken : array_like of bool, shape (n,), optional
@@ -765,24 +753,12 @@ def angle_breaking_correlation(max_angle, break_time, broken=None) -> BreakingCo
     if a.size != t.size:
         raise ValueError(f"max_angle and break_time must have the same length, got {a.size} "
                          f"and {t.size}")
-    b = np.isfinite(t) if broken is None else np.asarray(broken, dtype=bool).ravel()
-    if b.size != a.size:
-        raise ValueError(f"broken must have the length of max_angle ({a.size}), got {b.size}")
-    ok = np.isfinite(a)
-    yes = ok & b & np.isfinite(t)
-    cen = ok & ~b
-    ab, tb, ac = a[yes], t[yes], a[cen]
-    nan = math.nan
-    if ab.size >= 3 and np.ptp(ab) > 0 and np.ptp(tb) > 0:
-        rho, p2 = sps.spearmanr(ab, tb)
-        _, pl = sps.spearmanr(ab, tb, alternative="less")
-        rho, p2, pl = float(rho), float(p2), float(pl)
-    else:
-        rho = p2 = pl = nan
-    pmw = (float(sps.mannwhitneyu(ac, ab, alternative="less").pvalue)
-           if ac.size and ab.size else nan)
-    return BreakingCorrelation(rho=rho, p_value=p2, p_negative=pl, n_broken=int(ab.size),
-                               n_censored=int(ac.size),
-                               mean_angle_broken=float(ab.mean()) if ab.size else nan,
-                               mean_angle_censored=float(ac.mean()) if ac.size else nan,
-                               p_censored_smaller=pmw)
+    if broken is not None and np.size(broken) != a.size:
+        raise ValueError(f"broken must have the length of max_angle ({a.size}), got "
+                         f"{np.size(broken)}")
+    r = censored_rank_correlation(a, t, broken)
+    return BreakingCorrelation(rho=r.rho, p_value=r.p_value, p_negative=r.p_negative,
+                               n_broken=r.n_events, n_censored=r.n_censored,
+                               mean_angle_broken=r.mean_x_events,
+                               mean_angle_censored=r.mean_x_censored,
+                               p_censored_smaller=r.p_censored_smaller)

@@ -33,7 +33,8 @@ from scipy.spatial import cKDTree
 
 from .params import Box
 
-__all__ = ["coincident_centres", "overlapping_pairs", "wall_contacts", "wall_overlaps"]
+__all__ = ["base_segment_contacts", "base_segments", "coincident_centres", "contact_neighbours",
+           "overlapping_pairs", "wall_contacts", "wall_overlaps"]
 
 
 def overlapping_pairs(positions: np.ndarray, radii: np.ndarray,
@@ -148,6 +149,95 @@ def wall_overlaps(positions: np.ndarray, radii: np.ndarray, box: Box) -> np.ndar
             else:
                 cols.append(ov)
     return np.stack(cols, axis=1)
+
+
+def contact_neighbours(positions: np.ndarray, radii: np.ndarray,
+                       threshold: float = 0.0) -> list[list[int]]:
+    """The disks each disk touches (overlap above ``threshold``, :func:`overlapping_pairs`),
+    as neighbour lists.
+
+    Parameters
+    ----------
+    positions : ndarray of float64, shape (N, 2)
+        Disk centres [d].
+    radii : ndarray of float64, shape (N,)
+        Disk radii [d].
+    threshold : float
+        [d] As in :func:`overlapping_pairs`.
+
+    Returns
+    -------
+    list of list of int
+        ``N`` lists; list ``i`` holds the disks touching disk ``i`` in increasing order.
+    """
+    pairs, _ = overlapping_pairs(positions, radii, threshold)
+    nbrs: list[list[int]] = [[] for _ in range(np.asarray(positions).shape[0])]
+    for i, j in pairs.tolist():
+        nbrs[i].append(j)
+        nbrs[j].append(i)
+    for v in nbrs:
+        v.sort()
+    return nbrs
+
+
+def base_segments(box: Box) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The two segments of a base with an outlet, as x ranges [d] at ``box.base_y``:
+    ``(0, a)`` left of the outlet and ``(b, width)`` right of it, with
+    ``(a, b) = box.outlet_edges``; ``a`` and ``b`` are the outlet's corners.
+
+    Raises
+    ------
+    ValueError
+        The box has no outlet in its base.
+    """
+    if not box.has_outlet:
+        raise ValueError("the box has no outlet in its base (Box.outlet_width = 0): its base "
+                         "is not two segments")
+    a, b = (float(v) for v in box.outlet_edges)
+    return (0.0, a), (b, float(box.width))
+
+
+def base_segment_contacts(positions: np.ndarray, radii: np.ndarray, box: Box,
+                          threshold: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Which disks touch each base segment of a box with an outlet from above, and where.
+
+    A disk touches a segment from above when its centre is above the base and its overlap
+    with the segment (:func:`wall_overlaps`, columns 0 and 3: ``r`` minus the distance to
+    the segment's closest point) is above ``threshold``. The contact point is that closest
+    point: the foot of the perpendicular on the flat part, or the corner.
+
+    Parameters
+    ----------
+    positions : ndarray of float64, shape (N, 2)
+        Disk centres [d].
+    radii : ndarray of float64, shape (N,)
+        Disk radii [d].
+    box : granarch.Box
+        A box with an outlet (:func:`base_segments`).
+    threshold : float
+        [d] As in :func:`overlapping_pairs` (``-tol`` accepts gaps up to ``tol``).
+
+    Returns
+    -------
+    touch : ndarray of bool, shape (N, 2)
+        Column 0: touches the left segment ``[0, a]`` from above; column 1: the right one,
+        ``[b, width]``.
+    x : ndarray of float64, shape (N, 2)
+        The x [d] of the closest point of each segment (at ``y = box.base_y``): ``min(x_i,
+        a)`` on the left, ``max(x_i, b)`` on the right; ``a`` or ``b`` at a corner.
+
+    Raises
+    ------
+    ValueError
+        The box has no outlet.
+    """
+    (_, a), (b, _) = base_segments(box)
+    pos = np.asarray(positions, dtype=np.float64)
+    ov = wall_overlaps(pos, radii, box)
+    above = pos[:, 1] > box.base_y
+    touch = np.stack([above & (ov[:, 0] > threshold), above & (ov[:, 3] > threshold)], axis=1)
+    x = np.stack([np.minimum(pos[:, 0], a), np.maximum(pos[:, 0], b)], axis=1)
+    return touch, x
 
 
 def coincident_centres(pos: np.ndarray, what: str = "disks") -> None:

@@ -508,18 +508,20 @@ class Simulation:
                                          self._right, self._istate, self._fstate, p,
                                          int(nsteps))
         self._raise_on_error(p)
-        self._watch_overlaps()
+        # with the walls moving (a tap, a vibration) the base may sit below its rest height:
+        # only the disk pairs can be judged from positions alone
+        self._watch_overlaps(walls=amp == 0.0)
         return int(done)
 
-    def _watch_overlaps(self) -> None:
+    def _watch_overlaps(self, walls: bool = True) -> None:
         """Stop with a :class:`SimulationError` when two disks, or a disk and a wall at rest,
         overlap by more than :data:`~granarch.engine.params.RUN_OVERLAP_BOUND` at the end of a
         chunk: a contact law too soft for the load (``kn``) or a step too large (``dt``).
 
         From positions, between two calls of the compiled loop: every touching pair is in
-        the Verlet list, so its rows are the candidates; the walls through
-        :func:`~granarch.engine.geometry.wall_contacts` (during a lift the base is above its
-        rest height, so a disk on it is judged by a base lower than the real one).
+        the Verlet list, so its rows are the candidates; the walls at rest through
+        :func:`~granarch.engine.geometry.wall_contacts`, only when ``walls`` (False while
+        the walls move: a vibrated base goes below its rest height).
         """
         bound = RUN_OVERLAP_BOUND
         start, nbr = self._nb[0], self._nb[1]
@@ -531,7 +533,7 @@ class Simulation:
             k = int(np.argmax(ov))
             if ov[k] > bound:
                 worst = (float(ov[k]), f"disks {int(rows[k])} and {int(nbr[k])}")
-        if worst is None:
+        if worst is None and walls:
             cols = ((0, 3), (1,), (2,))  # wall_overlaps' columns of each (3: outlet)
             for what, mask, col in zip(("the base", "the left wall", "the right wall"),
                                        wall_contacts(self._pos, self._radius, self.box, bound),

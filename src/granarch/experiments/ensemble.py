@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..analysis.silo_stats import silo_summary
 from ..io import archive as A
 from ..io import silo_archive as S
 from ..io.config import RunConfig
@@ -50,11 +51,13 @@ def _summary(path: Path, index: int, seed: int) -> dict:
 
 def _silo_summary(path: Path, index: int, seed: int) -> dict:
     t = S.read_clogs(path)
-    c = t[t["clogged"]]
-    mean = (lambda v: float(np.mean(v)) if len(v) else float("nan"))
+    s = silo_summary(t)
+    r = s.iloc[0] if len(s) else {}
+    nan = float("nan")
     return {"run": index, "seed": seed, "path": str(path), "n_records": len(t),
-            "n_clogs": len(c), "mean_avalanche": mean(c["size"].to_numpy(float)),
-            "mean_arch_size": mean(c.loc[c["arch_size"] > 0, "arch_size"].to_numpy(float)),
+            "n_clogs": int(t["clogged"].sum()), "n_avalanches": int(r.get("clogs", 0)),
+            **{k: float(r.get(k, nan)) for k in ("mean_avalanche", "mean_avalanche_err",
+                                                 "mean_arch_size", "mean_arch_size_err")},
             "final_step_count": int(t["step_count"].iloc[-1]) if len(t) else 0}
 
 
@@ -62,8 +65,11 @@ def run_one(cfg: RunConfig, path: str | Path, index: int = 0) -> dict:
     """One ensemble member: run ``cfg`` into ``path`` (or finish it when an archive of the
     same config is already there), then return its summary: ``run``, ``seed``, ``path``,
     ``n_taps``, ``mean_<stat>`` over its taps, ``final_step_count``; for a silo
-    (``protocol.kind = "silo"``) ``n_records``, ``n_clogs``, ``mean_avalanche``,
-    ``mean_arch_size``, ``final_step_count``."""
+    (``protocol.kind = "silo"``) ``n_records``, ``n_clogs`` (records that clogged),
+    ``n_avalanches``, ``mean_avalanche`` ± ``mean_avalanche_err`` [disks] and
+    ``mean_arch_size`` ± ``mean_arch_size_err`` [disks] as
+    :func:`~granarch.analysis.silo_stats.silo_summary` counts them (the first flow left
+    out, records that did not clog joined), ``final_step_count``."""
     path = Path(path)
     if cfg.protocol.kind == "silo":
         read, cont, start, summary = (S.read_silo_config, resume_silo, run_silo,

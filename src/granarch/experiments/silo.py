@@ -126,10 +126,8 @@ def _record(silo: Silo, cfg: RunConfig, k: int) -> tuple[dict, dict]:
     chain = rules = np.zeros(0, np.int64)
     if av.clogged:
         box = sim.box
-        chain = blocking_arch(sim.positions, sim.radii, box.outlet_edges, box.base_y,
-                              box.width)
-        rules = clogging_arch(sim.positions, sim.radii, sim.left, sim.right,
-                              box.outlet_edges, box.base_y)
+        chain = blocking_arch(sim.positions, sim.radii, box)
+        rules = clogging_arch(sim.positions, sim.radii, sim.left, sim.right, box)
     arrays["arch"] = chain
     nan = math.nan
     unsupported = int(np.sum((sim.left[chain] == -2) | (sim.right[chain] == -2)))

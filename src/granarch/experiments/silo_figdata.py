@@ -1,4 +1,4 @@
-"""Figure data of the silo (issue 15), computed from silo archives, and the figures.
+"""Figure data of the silo, computed from silo archives, and the figures.
 
 :func:`silo_figure_data` reads one or more silo archives (:mod:`granarch.io.silo_archive`),
 of one or several outlet widths, and chooses the records each figure shows;
@@ -7,12 +7,13 @@ writes them. Which records feed which figure:
 
 - ``silo_clog``: the last record with a clogging arch (the last archive that has one, in the
   order given), zoomed on the outlet.
-- ``silo_avalanches``, ``silo_mean_avalanche``: the sizes of the clogged avalanches, record
-  0 of each archive left out (it starts from the filled silo, not from a broken clog, as in
-  :func:`granarch.analysis.clog.clog_summary`), pooled by outlet width.
-- ``silo_arch_shapes``: the clogging arches of those records.
-- ``silo_breaking``: those records whose clog was vibrated (``silo.restart`` vibrate or
-  ramp).
+- ``silo_avalanches``, ``silo_mean_avalanche``: the avalanches of
+  :func:`granarch.analysis.silo_stats.avalanches` (records that did not clog joined to the
+  flow they are part of, the first flow of each archive and an unfinished last flow left
+  out) and their :func:`~granarch.analysis.silo_stats.silo_summary`, pooled by outlet width.
+- ``silo_arch_shapes``: the clogging arches of the clogs that end those avalanches
+  (:func:`~granarch.analysis.silo_stats.counted_clogs`).
+- ``silo_breaking``: those clogs that were vibrated (``silo.restart`` vibrate or ramp).
 - ``silo_discharge``: every exit of every record (the discharge curve is the whole run).
 """
 
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..analysis.clog import clog_summary
+from ..analysis.silo_stats import avalanches, counted_clogs, silo_summary
 from ..io import silo_archive as S
 
 __all__ = ["SILO_FIGURES", "clog_window", "make_silo_figures", "silo_figure_data"]
@@ -70,11 +71,13 @@ def silo_figure_data(paths: Sequence[PathLike]) -> dict:
         ``archive``); ``exits``: every exit (``read_exit_times``, ``archive`` the file
         name) or None; ``clog``: the snapshot's :func:`~granarch.io.silo_archive.load_clog`
         dict (with ``title`` and ``archive``) or None; ``window`` [d] its view; ``sizes``:
-        outlet width [d] -> sizes of the clogged avalanches (record 0 of each archive left
-        out); ``summary``: :func:`~granarch.analysis.clog.clog_summary` or None (fewer than
-        two widths); ``arches``: those records with a clogging arch, and ``angles`` their
-        vertex angles (``read_angles`` with ``archive`` and the record's ``outlet_width``
-        [d]), or None; ``breaking``: those records that were vibrated, and
+        outlet width [d] -> sizes of the avalanches
+        (:func:`~granarch.analysis.silo_stats.avalanches`); ``summary``:
+        :func:`~granarch.analysis.silo_stats.silo_summary` or None (fewer than two widths);
+        ``arches``: the records of their clogs
+        (:func:`~granarch.analysis.silo_stats.counted_clogs`) with a clogging arch, and
+        ``angles`` their vertex angles (``read_angles`` with ``archive`` and the record's
+        ``outlet_width`` [d]), or None; ``breaking``: those records that were vibrated, and
         ``breaking_kinds`` the restarts among them (``vibrate``, ``ramp``); ``skipped``:
         figure name -> why it has no data.
     """
@@ -103,13 +106,13 @@ def silo_figure_data(paths: Sequence[PathLike]) -> dict:
         out["clog"], out["window"] = clog, clog_window(clog)
     else:
         skipped["silo_clog"] = "no record has a clogging arch over the outlet"
-    # the statistics: record 0 of each archive left out, clogged avalanches only
-    stats = clogs[(clogs["clog"] > 0) & clogs["clogged"].astype(bool)]
-    for width, g in stats.groupby("outlet_width", sort=True):
+    # the statistics: the avalanches and the clogs that end them
+    for width, g in avalanches(clogs).groupby("outlet_width", sort=True):
         out["sizes"][float(width)] = g["size"].to_numpy(np.int64)
+    stats = counted_clogs(clogs)
     if not out["sizes"]:
-        why = ("no clogged avalanche after the first record of an archive (the first starts "
-               "from the filled silo and is left out)")
+        why = ("no avalanche after the first flow of an archive (the first flow starts from "
+               "the filled silo and is left out; an unfinished flow has no size yet)")
         skipped["silo_avalanches"] = why
         skipped["silo_mean_avalanche"] = why
     elif len(out["sizes"]) < 2:
@@ -117,15 +120,15 @@ def silo_figure_data(paths: Sequence[PathLike]) -> dict:
             f"one outlet width only (D = {next(iter(out['sizes'])):g} d): the mean avalanche "
             "against D needs archives of at least two widths")
     else:
-        out["summary"] = clog_summary(clogs)
+        out["summary"] = silo_summary(clogs, angles)
     arch = stats[stats["arch_size"] > 0]
     if len(arch):
         out["arches"] = arch
         keys = arch[["archive", "clog"]]
         out["angles"] = angles.merge(keys, on=["archive", "clog"], how="inner")
     else:
-        skipped["silo_arch_shapes"] = ("no clogging arch among the clogged records after "
-                                       "the first of each archive")
+        skipped["silo_arch_shapes"] = ("no clogging arch among the clogs that end the "
+                                       "avalanches (the first flow's clog left out)")
     vib = stats[stats["restart"].isin(["vibrate", "ramp"])
                 & np.isfinite(stats["max_angle"].to_numpy(float))]
     if len(vib):

@@ -1,4 +1,4 @@
-"""The silo studies of issue 15, against the literature: Beverloo's law from wide outlets,
+"""The silo studies against the literature: Beverloo's law from wide outlets,
 and the avalanche sizes and clogging arches of narrow ones (``docs/silo.md``, "Checks
 against the literature").
 
@@ -27,15 +27,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..analysis.clog import clog_summary
 from ..analysis.silo_stats import (
     angle_breaking_correlation,
-    arch_statistics,
     avalanche_distribution_fit,
-    avalanche_sizes,
+    avalanches,
     beverloo_fit,
+    counted_clogs,
     mean_avalanche_growth,
     pooled_rate,
+    silo_summary,
     stretch_rates,
 )
 from ..io import silo_archive as S
@@ -198,10 +198,11 @@ def avalanche_study(outdir, widths: Sequence[float] = (2.0, 2.5, 3.0), *,
     """Avalanche sizes and clogging arches of narrow outlets: the distribution of sizes
     per width and its test, the growth of the mean with D, and the arches' shape.
 
-    Each width's silo records ``clogs + 1`` avalanches (the first, from the filled silo,
-    is left out); the clogs are broken by ``restart``. Records that ran out of
-    ``silo.max_flow_time`` are joined to the avalanche they are part of
-    (:func:`~granarch.analysis.silo_stats.avalanche_sizes`).
+    Each width's silo records ``clogs + 1`` records (the first flow, from the filled silo,
+    is left out); the clogs are broken by ``restart``. The avalanches are those of
+    :func:`~granarch.analysis.silo_stats.avalanches`: records that ran out of
+    ``silo.max_flow_time`` are joined to the avalanche they are part of, an unfinished
+    last flow is counted apart.
 
     Parameters
     ----------
@@ -232,14 +233,14 @@ def avalanche_study(outdir, widths: Sequence[float] = (2.0, 2.5, 3.0), *,
     Returns
     -------
     dict
-        ``widths`` (DataFrame, one row per width): ``outlet_width``, ``avalanches``,
-        ``unfinished`` (0 or 1), ``mean_avalanche``, ``avalanche_err``, the geometric fit
-        (``p``, ``p_err``, ``scale``, ``scale_err``, ``ks``, ``ks_p``), the arches
-        (:func:`~granarch.analysis.clog.clog_summary`'s ``arch_found``,
-        ``mean_arch_size``, ``mean_aspect_ratio``, ``mean_max_angle``, ``with_defect``,
-        with the errors of :func:`~granarch.analysis.silo_stats.arch_statistics`, and
-        ``below_180`` ± ``below_180_err``, the fraction of vertex angles below 180°), and,
-        with a vibration, ``rho``, ``rho_p_negative``, ``broken``, ``censored``;
+        ``widths`` (DataFrame, one row per width): the columns of
+        :func:`~granarch.analysis.silo_stats.silo_summary` (``clogs``: the avalanches
+        counted, ``censored``: unfinished ones (0 or 1), ``mean_avalanche`` ±
+        ``mean_avalanche_err``, the arches' means and fractions with their ``*_err``,
+        ``below_180`` ± ``below_180_err``), the geometric fit (``p``, ``p_err``, ``scale``,
+        ``scale_err``, ``ks``, ``ks_p``), and, with a vibration, ``rho``,
+        ``rho_p_negative``, ``breaks`` (arches broken, the ones correlated),
+        ``censored_breaks`` (arches not broken within the vibration);
         ``growth``: the fits of ln<s> against D² (``c`` ± ``c_err``) and D (``slope`` ±
         ``slope_err``) with their chi-square p-values (None with fewer than 2 widths);
         ``paths``. Also written to ``<outdir>/avalanche.json``.
@@ -262,41 +263,30 @@ def avalanche_summary(paths, *, s_min: int = 0, n_boot: int = 999, seed: int = 1
     for path in paths:
         rec = S.read_clogs(path)
         cfg = S.read_silo_config(path)
-        w = cfg.silo.outlet_width
-        av = avalanche_sizes(rec)
-        done = av[av["clogged"] & (av["first"] > 0)]
-        row: dict = {"outlet_width": w, "avalanches": len(done),
-                     "unfinished": int((~av["clogged"]).sum())}
-        if len(done) >= 2:
-            f = avalanche_distribution_fit(done["size"], s_min, n_boot=n_boot, seed=seed)
-            row.update(mean_avalanche=f.mean, avalanche_err=f.mean_err, p=f.p, p_err=f.p_err,
-                       scale=f.scale, scale_err=f.scale_err, ks=f.ks, ks_p=f.p_value)
-        summ = clog_summary(rec)
-        if len(summ):
-            s = summ.iloc[0]
-            row.update({k: s[k] for k in ("arch_found", "mean_arch_size",
-                                          "mean_aspect_ratio", "mean_max_angle",
-                                          "with_defect")})
-        st = arch_statistics(rec, S.read_angles(path))
-        row.update(arch_size_err=st["arch_size_err"], aspect_ratio_err=st["aspect_ratio_err"],
-                   with_defect_err=st["with_defect_err"], below_180=st["below_180"],
-                   below_180_err=st["below_180_err"])
+        summ = silo_summary(rec, S.read_angles(path))
+        row: dict = ({"outlet_width": cfg.silo.outlet_width} if not len(summ)
+                     else summ.iloc[0].to_dict())
+        sizes = avalanches(rec)["size"]
+        if len(sizes) >= 2:
+            f = avalanche_distribution_fit(sizes, s_min, n_boot=n_boot, seed=seed)
+            row.update(p=f.p, p_err=f.p_err, scale=f.scale, scale_err=f.scale_err, ks=f.ks,
+                       ks_p=f.p_value)
         if cfg.silo.restart != "remove":
-            vib = rec[(rec["clog"] > 0) & rec["clogged"].astype(bool)
-                      & rec["restart"].isin(["vibrate", "ramp"])]
+            c = counted_clogs(rec)
+            vib = c[c["restart"].isin(["vibrate", "ramp"])]
             bc = angle_breaking_correlation(vib["max_angle"], vib["break_time"],
                                             vib["broken"].astype(bool))
-            row.update(rho=bc.rho, rho_p_negative=bc.p_negative, broken=bc.n_broken,
-                       censored=bc.n_censored)
+            row.update(rho=bc.rho, rho_p_negative=bc.p_negative, breaks=bc.n_broken,
+                       censored_breaks=bc.n_censored)
         rows.append(row)
     table = pd.DataFrame(rows)
     growth = None
-    if "avalanche_err" in table:
-        ok = table[np.isfinite(table["avalanche_err"]) & (table["avalanche_err"] > 0)
-                   & (table["mean_avalanche"] > 0)]
+    if "mean_avalanche_err" in table:
+        e = table["mean_avalanche_err"]
+        ok = table[np.isfinite(e) & (e > 0) & (table["mean_avalanche"] > 0)]
         if len(ok) >= 2:
             g = mean_avalanche_growth(ok["outlet_width"], ok["mean_avalanche"],
-                                      ok["avalanche_err"])
+                                      ok["mean_avalanche_err"])
             growth = {"c": g.c, "c_err": g.c_err, "c_chi2": g.d2.chi2,
                       "c_p_value": g.d2.p_value, "slope": g.d.slope,
                       "slope_err": g.d.slope_err, "slope_chi2": g.d.chi2,

@@ -70,7 +70,7 @@ def read_image(image, path=None) -> tuple[np.ndarray, str]:
     Parameters
     ----------
     image : path-like or array_like
-        A PNG, TIFF or JPEG file (read with :func:`skimage.io.imread`), or an array of shape
+        A PNG, TIFF or JPEG file (read with imageio, the reader scikit-image uses), or an array of shape
         (H, W) (grey) or (H, W, 3|4) (RGB, RGBA; alpha ignored), any numeric dtype.
     path : str, optional
         The name used in error messages for an array.
@@ -86,7 +86,8 @@ def read_image(image, path=None) -> tuple[np.ndarray, str]:
     ImageError
         Missing or unreadable file, wrong shape, non-finite values, an image under 32 px.
     """
-    from skimage import color, io, util
+    import imageio.v3 as iio
+    from skimage import color, util
 
     if isinstance(image, (str, os.PathLike)):
         name = str(image)
@@ -94,7 +95,8 @@ def read_image(image, path=None) -> tuple[np.ndarray, str]:
         if not p.is_file():
             raise ImageError(name, "file not found")
         try:
-            arr = io.imread(p)
+            # from the bytes: a reader that fails on a broken file would leave it open
+            arr = iio.imread(p.read_bytes())
         except Exception as exc:  # every reader's failure is the same to the user
             why = " ".join(str(exc).split())
             why = why if len(why) <= 100 else why[:97] + "..."
@@ -485,10 +487,12 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
 
     grey, name = read_image(image, path)
     H, W = grey.shape
+    # a bad box is an argument error, named before the image's content is judged
+    given = _check_box(box, (H, W)) if box is not None else None
     light = _auto_lighting(grey, name) if lighting == "auto" else lighting
     f = 1.0 - grey if light == "back" else grey
     c, _ = _coverage(f, name)
-    x0, x1, yb = _check_box(box, (H, W)) if box is not None else _frame(c, name)
+    x0, x1, yb = given if given is not None else _frame(c, name)
 
     mask = c > 0.5
     inside = np.zeros_like(mask)

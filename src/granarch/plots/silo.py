@@ -1,12 +1,12 @@
-"""Plot functions of the two-dimensional silo (issue 15): ``plot_*(data, ax=None) -> Axes``.
+"""Plot functions of the two-dimensional silo: ``plot_*(data, ax=None) -> Axes``.
 
 Drawing only, from the dicts and DataFrames of :mod:`granarch.io.silo_archive`
 (``load_clog``, ``read_clogs``, ``read_angles``, ``read_exit_times``) and of
-:func:`granarch.analysis.clog.clog_summary`; which records a figure shows is chosen in
-:mod:`granarch.experiments.silo_figdata`. The empirical distributions (histograms, the
-complementary cumulative distribution of avalanche sizes, the cumulative count of exits)
-are drawn here, as :meth:`Axes.hist` would. Units: lengths in disk diameters d, time in
-sqrt(d/g), angles in degrees, Γ in g.
+:mod:`granarch.analysis.silo_stats` (``avalanches``, ``silo_summary``); which records a
+figure shows is chosen in :mod:`granarch.experiments.silo_figdata`. The empirical
+distributions (histograms, the complementary cumulative distribution of avalanche sizes,
+the cumulative count of exits) are drawn here, as :meth:`Axes.hist` would. Units: lengths
+in disk diameters d, time in sqrt(d/g), angles in degrees, Γ in g.
 """
 
 from __future__ import annotations
@@ -137,8 +137,9 @@ def plot_avalanche_distribution(sizes_by_width: Mapping[float, Sequence],
     Parameters
     ----------
     sizes_by_width : mapping
-        Outlet width D [d] -> avalanche sizes [disks] (the ``size`` column of the clogged
-        records); a width without avalanches is left out.
+        Outlet width D [d] -> avalanche sizes [disks] (the ``size`` column of
+        :func:`granarch.analysis.silo_stats.avalanches`); a width without avalanches is
+        left out.
     ax : Axes, optional
 
     Returns
@@ -166,9 +167,9 @@ def plot_mean_avalanche(summary: pd.DataFrame, ax: Axes | None = None) -> Axes:
     Parameters
     ----------
     summary : pandas.DataFrame
-        :func:`granarch.analysis.clog.clog_summary`'s table: ``outlet_width`` [d],
-        ``mean_avalanche`` and ``avalanche_err`` [disks], ``clogs``; rows without a mean
-        are left out.
+        :func:`granarch.analysis.silo_stats.silo_summary`'s table: ``outlet_width`` [d],
+        ``mean_avalanche`` and ``mean_avalanche_err`` [disks]; rows without a mean are left
+        out.
     ax : Axes, optional
 
     Returns
@@ -178,7 +179,7 @@ def plot_mean_avalanche(summary: pd.DataFrame, ax: Axes | None = None) -> Axes:
     ax = _ax(ax)
     t = summary[np.isfinite(summary["mean_avalanche"].to_numpy(float))]
     t = t.sort_values("outlet_width")
-    err = np.nan_to_num(t["avalanche_err"].to_numpy(float))  # one avalanche: no bar
+    err = np.nan_to_num(t["mean_avalanche_err"].to_numpy(float))  # one avalanche: no bar
     ax.errorbar(t["outlet_width"].to_numpy(float), t["mean_avalanche"].to_numpy(float),
                 yerr=err, marker="o", color="k", linestyle="-", capsize=2,
                 label="mean ± s.e.")
