@@ -70,8 +70,9 @@ def read_image(image, path=None) -> tuple[np.ndarray, str]:
     Parameters
     ----------
     image : path-like or array_like
-        A PNG, TIFF or JPEG file (read with imageio, the reader scikit-image uses), or an array of shape
-        (H, W) (grey) or (H, W, 3|4) (RGB, RGBA; alpha ignored), any numeric dtype.
+        A PNG, TIFF or JPEG file (read with imageio, the reader scikit-image uses), or an
+        array of shape (H, W) (grey) or (H, W, 3|4) (RGB, RGBA; alpha ignored), any numeric
+        dtype.
     path : str, optional
         The name used in error messages for an array.
 
