@@ -63,11 +63,15 @@ def test_serial_and_local_cluster_give_identical_runs(tmp_path):
 
 
 @pytest.mark.slow
-def test_dask_ensemble_counts_the_taps_of_its_archives(tmp_path, capsys):
+def test_dask_ensemble_counts_the_taps_of_its_archives(tmp_path, capsys, monkeypatch):
     """On Dask, a second bar counts the finished taps read from the archives, up to the
-    planned total; the archives of a missing or unfinished run count what they hold."""
+    planned total; the archives of a missing or unfinished run count what they hold. The
+    outer bar of runs is drawn on a terminal only (two bars on a log leave cursor escapes);
+    here stderr is made to look like one."""
+    from granarch.experiments import progress as P
     from granarch.experiments.ensemble import _taps_done, apply, run_one, tap_watch
 
+    monkeypatch.setattr(P, "draws_nested_bars", lambda stream=None: True)
     cfg = tiny_config(**ENS)
     tasks = [(cfg.replace(seed=s), tmp_path / f"run-{i:03d}.h5", i)
              for i, s in enumerate(child_seeds(cfg.seed, 2))]
