@@ -111,3 +111,19 @@ def test_reproduce_analyse_only_reuses_the_archives(toy_run):
     assert len(r["claims"]) >= 15 and r["report"].is_file()
     with pytest.raises(FileNotFoundError, match="no archives"):
         reproduce(out / "empty", "toy", analyse_only=True)
+
+
+def test_beds_option_is_checked_and_sets_every_bed(monkeypatch, capsys):
+    """``--beds B`` gives B ramps, each with its fixed-Γ runs; fewer than 2 beds cannot
+    measure a spread between beds and are refused by name."""
+    assert main(["reproduce", "--toy", "--beds", "1", "-o", "unused"]) == 2
+    assert "--beds" in capsys.readouterr().err
+    seen = {}
+
+    def fake(outdir, preset, **kw):
+        seen.update(kw)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("granarch.experiments.reproduce.reproduce", fake)
+    main(["reproduce", "--toy", "--beds", "3", "-o", "unused"])
+    assert seen["runs"] == 3 and seen["fixed_runs"] == 3
