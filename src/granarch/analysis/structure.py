@@ -26,6 +26,7 @@ from .coordination import (
     support_number_eq1,
 )
 from .packing import BulkSlabWarning, disk_slab_area, packing_fractions
+from .static import static_supports
 from .stats import ln_ns_lstsq
 
 __all__ = [
@@ -146,3 +147,42 @@ def structure(
     }
     out.update(packing_fractions(pos, r, box, bulk))
     return out
+
+
+def static_arches(positions, radii, box, *, criterion: str = "random", seed: int = 0,
+                  contact_tol: float = 0.02):
+    """Arches of a packing known only from its positions: the static supports by
+    ``criterion`` (:func:`granarch.static_supports`), their labels and arch table, and the
+    :func:`structure` of the packing with those supports. What ``granarch static`` and the
+    photographs' path both report.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        [d] Box frame.
+    radii : array_like, shape (N,)
+        [d]
+    box : granarch.Box
+    criterion : {"random", "lowest"}
+    seed : int
+        Seed of the random criterion.
+    contact_tol : float
+        [d] Gap below which two bodies touch.
+
+    Returns
+    -------
+    left, right, labels : ndarray of int64, shape (N,)
+    table : dict of columns (:func:`granarch.arch_table`)
+    st : dict
+        :func:`structure`.
+    """
+    pos = np.asarray(positions, float)
+    rad = np.asarray(radii, float)
+    left, right = static_supports(pos, rad, box, criterion=criterion, seed=seed,
+                                  contact_tol=contact_tol)
+    labels = arch_labels(left, right)
+    table = arch_table(labels, pos, left, right)
+    contacts = find_contacts(pos, rad, box, contact_tol)
+    st = structure(positions=pos, radii=rad, left=left, right=right, box=box,
+                   contact_tol=contact_tol, contacts=contacts)
+    return left, right, labels, table, st

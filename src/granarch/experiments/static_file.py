@@ -23,10 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..analysis.arches import arch_labels, arch_table
-from ..analysis.contacts import find_contacts
-from ..analysis.static import static_supports
-from ..analysis.structure import structure
+from ..analysis.structure import static_arches
 from ..io.positions_csv import read_positions_csv
 from ..io.tables import to_jsonable, write_csv, write_json
 
@@ -120,13 +117,8 @@ def analyze_positions_file(
         csv_path, radius=radius, left_x=left_x, base_y=base_y, width=width
     )
     outdir.mkdir(parents=True, exist_ok=True)
-    left, right = static_supports(pos, rad, box, criterion=criterion, seed=seed,
-                                  contact_tol=contact_tol)
-    labels = arch_labels(left, right)
-    table = arch_table(labels, pos, left, right)
-    contacts = find_contacts(pos, rad, box, contact_tol)
-    st = structure(positions=pos, radii=rad, left=left, right=right, box=box,
-                   contact_tol=contact_tol, contacts=contacts)
+    left, right, labels, table, st = static_arches(pos, rad, box, criterion=criterion,
+                                                   seed=seed, contact_tol=contact_tol)
 
     ints = ["label", "size", "left_end", "right_end", "left_base", "right_base"]
     arches = pd.DataFrame({c: np.asarray(table[c], np.int64) for c in ints})

@@ -24,10 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..analysis.arches import arch_labels, arch_table
-from ..analysis.contacts import find_contacts
-from ..analysis.static import CRITERIA, static_supports
-from ..analysis.structure import structure
+from ..analysis.static import CRITERIA
+from ..analysis.structure import static_arches
 from ..engine.params import Box
 from .detect import detect_disks
 
@@ -142,16 +140,8 @@ def positions_arches(positions, radii, box: Box, *, criterion: str = "random", s
         :func:`granarch.analysis.structure.structure`.
     """
     _check_common(criterion, seed, contact_tol)
-    pos = np.asarray(positions, float)
-    rad = np.asarray(radii, float)
-    left, right = static_supports(pos, rad, box, criterion=criterion, seed=seed,
-                                  contact_tol=contact_tol)
-    labels = arch_labels(left, right)
-    table = arch_table(labels, pos, left, right)
-    contacts = find_contacts(pos, rad, box, contact_tol)
-    st = structure(positions=pos, radii=rad, left=left, right=right, box=box,
-                   contact_tol=contact_tol, contacts=contacts)
-    return left, right, labels, table, st
+    return static_arches(positions, radii, box, criterion=criterion, seed=seed,
+                         contact_tol=contact_tol)
 
 
 def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto", box=None,
