@@ -134,18 +134,6 @@ def test_calibrate_checks_reps():
         V.calibrate(lambda rng, t: (AGREES, 0, 0), ("a",), "b", reps=0)
 
 
-def _gaussian_estimator(shrink: float, delta: float = 1.0):
-    """A mean of 30 unit-variance draws (shift 0 or ``delta``) whose error bar is the true
-    one times ``shrink``: below 1 the bar is too small and z = 2 says 'agrees' too often,
-    ``P(N > 2 shrink)`` under the null."""
-    def estimate(rng, truth):
-        shift = 0.0 if truth == "none" else delta
-        x = rng.standard_normal(30) + shift
-        th, er = float(x.mean()), shrink / math.sqrt(30)
-        return V.decide_effect(th, er, delta), th, er
-    return estimate
-
-
 def test_threshold_context_sets_and_restores_z():
     assert V.current_z() == V.Z
     with V.threshold(3.0):
@@ -155,28 +143,6 @@ def test_threshold_context_sets_and_restores_z():
     with pytest.raises(ValueError, match="z"):
         with V.threshold(-1.0):
             pass
-
-
-def test_a_sound_estimator_keeps_z_two():
-    """Honest error bars: P(N > 2) = 2.3 % < 4 %, so z stays 2 (400 sets: the rate is 2.3 %
-    within ±0.75 %, far below the 4 % that would raise it)."""
-    cal = V.calibrate_threshold(_gaussian_estimator(1.0), ("none",), "smallest", reps=400,
-                              seed=3)
-    assert cal["z"] == V.Z and list(cal["z_search"]) == [V.Z]
-    assert cal["false_positive"] < V.FPR_MAX
-
-
-def test_too_small_error_bars_raise_z_until_the_rate_is_five_percent():
-    """Bars 0.7 of the truth: at z = 2 the false-positive rate is P(N > 1.4) = 8.1 %; it is
-    at most 4 % from z = 1.75 / 0.7 = 2.5 on, so the search stops at 2.5 or 2.75 (Monte-Carlo
-    noise), and the independent sample's rate there is within its error of <= 4 % (the
-    power at delta = 1, 5.5 true standard errors, stays 100 %)."""
-    cal = V.calibrate_threshold(_gaussian_estimator(0.7), ("none",), "smallest", reps=400,
-                              seed=5)
-    assert cal["z_search"][V.Z] > V.FPR_MAX
-    assert cal["z"] in (2.5, 2.75)
-    assert cal["false_positive"] <= V.FPR_MAX
-    assert cal["power"] == 1.0
 
 
 def test_format_never_prints_minus_zero():

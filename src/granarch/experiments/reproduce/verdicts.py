@@ -1,32 +1,18 @@
-"""Verdicts that can fail, and their error rates by Monte Carlo.
+"""Verdicts that can fail, the ramp's window statistics, and Monte-Carlo error rates.
 
-Every claim of the paper is reduced to an *effect* ``theta`` (positive when the claim holds),
-its standard error ``err`` and the *smallest effect the paper's wording allows*, ``delta``
-(or, for "≈" claims, a target and a tolerance). Two decisions, both pure functions:
+The reproduction decides across beds (:mod:`.beds`) with :func:`decide_bed_effect` and
+:func:`decide_bed_equivalent`, from the 95 % interval of a combined estimate: agrees,
+:data:`WEAKER` (present, and significantly below the smallest effect the paper's wording
+allows), disagrees, inconclusive. :func:`decide_effect` and :func:`decide_equivalent` are
+the same decisions on a value and a standard error with ``z`` standard errors
+(:data:`Z`, or the one in force: :func:`threshold`, :func:`current_z`);
+:func:`calibrate` measures the error rates of any estimator by Monte Carlo;
+:func:`poisson_ratio_interval` is the exact interval of a ratio of counts.
 
-:func:`decide_effect`
-    ``agrees`` when ``theta > z err`` (the effect is there); ``disagrees`` when
-    ``theta < delta - z err`` (this run excludes an effect as large as the smallest one the
-    paper's wording allows); else ``inconclusive``.
-:func:`decide_equivalent`
-    ``agrees`` when ``|value - target| + z err <= tol``; ``disagrees`` when
-    ``|value - target| - z err > tol``; else ``inconclusive``.
-
-Their false-positive rate and power are not assumed from normal theory: :func:`calibrate`
-reruns the claim's whole estimator (error bars and all) on synthetic data that carry the
-noise measured in the run (amplitude and autocorrelation), with no effect (``agrees`` must
-be rare) and with the smallest allowed effect (``agrees`` is the power).
-
-The number of standard errors ``z`` is :data:`Z` unless that lets a claim's estimator say
-``agrees`` on more than its allowed share of null data sets (an estimator whose error bar
-is a little small, or whose statistic is not normal): :func:`calibrate_threshold` then
-raises it, in steps of :data:`Z_STEP`, until the rate on a selection sample is at most
-:data:`FPR_SELECT`, and reports the rates at that ``z`` from an independent sample (raising
-``z`` further while that sample's rate exceeds :data:`FPR_MAX`). Every decision reads the
-``z`` in force (:func:`threshold`, :func:`current_z`).
-
-The synthetic models are :class:`Ramp` (one noisy series per bed along the Γ ramp) and
-AR(1) series (:func:`ar1`) for fixed-Γ runs and per-configuration counts.
+:class:`Ramp` holds one statistic along one branch of the Γ ramp, one row per bed: each
+bed's window means with errors from its own taps (:meth:`Ramp.bed_windows`), the check of
+that noise model (:meth:`Ramp.window_check`) and each bed's extremum located on the other
+beds (:meth:`Ramp.extremum_by_bed`). AR(1) series (:func:`ar1`) make synthetic taps.
 """
 
 from __future__ import annotations
@@ -54,13 +40,10 @@ __all__ = [
     "Ramp",
     "ar1",
     "calibrate",
-    "calibrate_threshold",
     "current_z",
     "decide_effect",
     "decide_equivalent",
-    "fixed_series_noise",
     "runs_mean",
-    "synthetic_runs",
     "threshold",
 ]
 
@@ -74,11 +57,6 @@ NOT_MEASURED = "not measured"
 Z = 2.0
 #: the largest false-positive rate a verdict may have
 FPR_MAX = 0.05
-#: the rate the threshold search aims at on its selection sample (800 data sets: a margin
-#: of about 1.5 Monte-Carlo standard errors below FPR_MAX)
-FPR_SELECT = 0.04
-Z_STEP = 0.25
-Z_CAP = 4.0
 
 _Z = contextvars.ContextVar("granarch_verdict_z", default=Z)
 
@@ -266,24 +244,6 @@ class Ramp:
         self.g = float(np.nanmean(gs)) if np.any(np.isfinite(gs)) else float("nan")
         self.sigma = np.sqrt(_running_mean((d**2).mean(axis=0) / 2.0, self._w))
 
-    @property
-    def mean_curve(self) -> np.ndarray:
-        """The bed-averaged statistic, smoothed over ±``smooth`` in Γ."""
-        return _running_mean(self.y.mean(axis=0), self._w)
-
-    def window(self, lo: float, hi: float, beds=None) -> tuple[float, float, int]:
-        """Mean over the taps with ``lo <= Γ <= hi`` of the given beds (default all), its
-        standard error (noise ``sigma``, inefficiency ``g``, beds independent) and the
-        number of taps per bed."""
-        rows = self.y if beds is None else self.y[beds]
-        m = (self.gamma >= lo - 1e-9) & (self.gamma <= hi + 1e-9)
-        n = int(m.sum())
-        if n == 0:
-            return float("nan"), float("nan"), 0
-        s2 = float(np.mean(self.sigma[m] ** 2))
-        neff = max(n / self.g, 1.0) if math.isfinite(self.g) else 1.0
-        return float(rows[:, m].mean()), math.sqrt(s2 / neff / rows.shape[0]), n
-
     def _mask(self, lo: float, hi: float) -> np.ndarray:
         return (self.gamma >= lo - 1e-9) & (self.gamma <= hi + 1e-9)
 
@@ -418,64 +378,6 @@ def calibrate(estimate: Callable[[np.random.Generator, str], tuple[str, float, f
     return {"false_positive": max(by_null.values()) if by_null else float("nan"),
             "false_positive_by_null": by_null, "power": power, "false_disagree": fd,
             "reps": reps, "z": z}
-
-
-def calibrate_threshold(estimate: Callable[[np.random.Generator, str], tuple[str, float, float]],
-                        nulls: Sequence[str], effect: str, *, reps: int = 400,
-                        seed: int = 0) -> dict:
-    """The threshold ``z`` of a verdict and its error rates at that ``z``.
-
-    Selection: from :data:`Z` up in steps of :data:`Z_STEP` (at most :data:`Z_CAP`), the
-    first ``z`` whose false-positive rate is at most :data:`FPR_SELECT` on a selection
-    sample of ``2 reps`` data sets per null. Check: the rates at that ``z`` on an independent
-    sample of ``reps`` data sets per truth (:func:`calibrate`); if its false-positive rate
-    is above :data:`FPR_MAX` (the selection stopped on a low fluctuation), ``z`` rises one
-    more step and a new independent sample checks it, until one passes. The rates returned
-    are those of the last check, never of the sample that chose ``z``.
-
-    Returns
-    -------
-    dict
-        :func:`calibrate`'s rates at the chosen ``z``, plus ``z_search`` (the selection
-        sample's false-positive rate at each ``z`` tried) and ``z_checks`` (independent
-        samples drawn).
-    """
-    z = Z
-    search = {}
-    while True:
-        fp = calibrate(estimate, nulls, None, reps=2 * reps, seed=seed, z=z)["false_positive"]
-        search[z] = fp
-        if not fp > FPR_SELECT or z >= Z_CAP:
-            break
-        z = min(z + Z_STEP, Z_CAP)
-    checks = 0
-    while True:
-        checks += 1
-        out = calibrate(estimate, nulls, effect, reps=reps, seed=seed + 7919 * checks, z=z)
-        if not out["false_positive"] > FPR_MAX or z >= Z_CAP:
-            break
-        z = min(z + Z_STEP, Z_CAP)
-    out["z_search"] = search
-    out["z_checks"] = checks
-    return out
-
-
-def fixed_series_noise(runs: Sequence[np.ndarray]) -> tuple[float, float, list[int]]:
-    """Noise of a statistic over independent fixed-Γ runs: pooled standard deviation,
-    mean statistical inefficiency and the run lengths (for :func:`synthetic_runs`)."""
-    runs = [np.asarray(r, float) for r in runs if len(r) > 1]
-    if not runs:
-        return float("nan"), float("nan"), []
-    sd = math.sqrt(np.mean([r.var(ddof=1) for r in runs]))
-    gs = [inefficiency(r) for r in runs]
-    g = float(np.nanmean(gs)) if np.any(np.isfinite(gs)) else 1.0
-    return sd, g, [r.size for r in runs]
-
-
-def synthetic_runs(rng: np.random.Generator, mean: float, sd: float, g: float,
-                   lengths: Sequence[int]) -> list[np.ndarray]:
-    """Independent AR(1) runs of the given lengths with this mean, sd and inefficiency."""
-    return [mean + sd * ar1(rng, n, g)[0] for n in lengths]
 
 
 def runs_mean(runs: Sequence[np.ndarray]) -> tuple[float, float]:
