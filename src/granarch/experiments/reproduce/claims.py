@@ -336,6 +336,7 @@ def _zs_narrower(z: Ramp, zs: Ramp) -> Claim:
 
 # ------------------------------------------------------------------ per-bed series helpers
 def _by_bed(series: Sequence[np.ndarray], beds: Sequence[int]) -> dict[int, np.ndarray]:
+    """The runs of each bed joined in tap order (1-D series, or the rows of 2-D arrays)."""
     out: dict[int, list] = {}
     for b, x in zip(beds, series, strict=True):
         out.setdefault(int(b), []).append(np.asarray(x, float))
@@ -407,7 +408,7 @@ def _curvature_claim(g: float, cs) -> Claim:
     d = _delta(cid)
     smax = int(d["s_max"])
     s = np.arange(2, smax + 1)
-    beds = [a for a in _by_bed_arrays(cs.ns["dynamic"], cs.beds).values()]
+    beds = list(_by_bed(cs.ns["dynamic"], cs.beds).values())
     if len(beds) < 2:
         return _missing(cid, claim, paper, f"{len(beds)} bed(s) with configurations")
 
@@ -434,13 +435,6 @@ def _curvature_claim(g: float, cs) -> Claim:
     c.measured = (f"−c of ln n = c s² + b s + a over s = 2..{smax} (concave when > 0): "
                   f"{_describe(est)}")
     return c
-
-
-def _by_bed_arrays(arrays: Sequence[np.ndarray], beds: Sequence[int]) -> dict[int, np.ndarray]:
-    out: dict[int, list] = {}
-    for b, a in zip(beds, arrays, strict=True):
-        out.setdefault(int(b), []).append(np.asarray(a))
-    return {b: np.vstack(v) for b, v in sorted(out.items())}
 
 
 def lattice_bins(n_bins: int) -> np.ndarray:
@@ -514,13 +508,12 @@ def _conf_claims(data: ReproData, seed: int) -> list[Claim]:
         out.append(_missing("large_arches_loose", "more large arches (s ≥ 3) at Γ = 4.99",
                             "Fig. 5", "no configurations at both Γ"))
     if cl:
-        est = _ratio_beds(_count_by_bed(cl, "dynamic", 2, 2), _count_by_bed(cl, "dynamic", 2))
+        est = _ratio_beds(_count_by_bed(cl, "dynamic", 2, 2), _count_by_bed(cl, "dynamic", 2),
+                          r0=0.5)
         out.append(_effect_claim("two_disk_majority_0.71", "at Γ = 0.71 most arches have 2 "
                                  "disks (a few 3)", "Fig. 2(a): 'most arches consist of only "
-                                 "two particles'", combine_beds(est.beds - 0.5, est.bed_errs),
-                                 f"fraction of arches with s = 2 minus one half: "
-                                 f"{_describe(combine_beds(est.beds - 0.5, est.bed_errs))}",
-                                 cl.source))
+                                 "two particles'", est, "fraction of arches with s = 2 minus "
+                                 f"one half: {_describe(est)}", cl.source))
     else:
         out.append(_missing("two_disk_majority_0.71", "at Γ = 0.71 most arches have 2 disks",
                             "Fig. 2(a)", "no configurations at Γ = 0.71"))
