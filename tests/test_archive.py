@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from granarch.io import archive as A
-from granarch.io import archive_v1 as V1
+import archive_v1 as V1  # tests/ is on sys.path
 from granarch.io.config import RunConfig
 from scenes import (  # tests/ is on sys.path (rootdir-less layout)
     TINY,
@@ -64,7 +64,7 @@ def make_v1(src, dst):
 def test_header_and_contract_columns(archive):
     with h5py.File(archive, "r") as f:
         assert f.attrs["format"] == "granarch-run"
-        assert f.attrs["schema_version"] == A.SCHEMA_VERSION == 2
+        assert f.attrs["schema_version"] == A.SCHEMA_VERSION == 3
         assert f.attrs["seed"] == TINY["seed"] and f.attrs["n_taps"] == 3
         assert "created" in f.attrs and "granarch_version" in f.attrs
     assert A.read_config(archive) == tiny_config(**CFG3)
@@ -73,8 +73,8 @@ def test_header_and_contract_columns(archive):
     assert len(t) == 3 and t["tap"].tolist() == [0, 1, 2]
     assert t["tap"].dtype == np.int64 and t["gamma"].dtype == np.float64
     assert t["branch"].tolist() == ["irreversible", "irreversible", "reversible"]
-    assert A.n_taps(archive) == 3 and A.schema_version(archive) == 2
-    assert [p.name for p in A.archive_paths(archive)] == ["run.h5", "run.h5.taps"]
+    assert A.n_taps(archive) == 3 and A.schema_version(archive) == 3
+    assert [p.name for p in A.archive_paths(archive)] == ["run.h5"]  # a finished run is packed
 
 
 def test_load_tap_and_ragged_statistics_agree(archive):
@@ -139,7 +139,7 @@ def test_refuses_another_schema_version(archive, tmp_path):
     p = A.copy_archive(archive, tmp_path / "v99.h5")
     with h5py.File(p, "r+") as f:
         f.attrs["schema_version"] = 99
-    with pytest.raises(A.ArchiveError, match=r"v99\.h5: archive schema version 99"):
+    with pytest.raises(A.ArchiveError, match=r"v99\.h5: run archive schema version 99"):
         A.load_tap(p, 0)
 
 
@@ -151,14 +151,26 @@ def test_refuses_a_truncated_head(archive, tmp_path):
         A.n_taps(p)
 
 
+def _head_form(archive, path):
+    """A copy of the (packed) archive with one more tap appended: head + tap folder."""
+    p = A.copy_archive(archive, path)
+    row, arrays = _tap_data(p, 2)
+    state, _ = A.load_checkpoint(p)
+    A.append_tap(p, A.read_config(p), {**row, "tap": 3}, arrays, state)
+    return p
+
+
 def test_a_head_without_its_tap_folder_says_so(archive, tmp_path):
-    p = tmp_path / "alone.h5"
-    p.write_bytes(archive.read_bytes())  # the head only; its folder is run.h5.taps
-    with pytest.raises(A.ArchiveError, match=r"missing or shorter than the 3 taps.*copy both"):
+    src = _head_form(archive, tmp_path / "run.h5")
+    assert [q.name for q in A.archive_paths(src)] == ["run.h5", "run.h5.taps"]
+    (tmp_path / "else").mkdir()
+    p = tmp_path / "else" / "alone.h5"
+    p.write_bytes(src.read_bytes())  # the head only; its folder is run.h5.taps
+    with pytest.raises(A.ArchiveError, match=r"data folder run\.h5\.taps/ is missing.*archive copy\|move"):
         A.read_taps(p)
-    q = A.copy_archive(archive, tmp_path / "copy.h5")
+    q = A.copy_archive(src, tmp_path / "copy.h5")
     assert (tmp_path / "copy.h5.taps").is_dir()
-    assert_same_archives(q, archive)
+    assert_same_archives(q, src)
 
 
 def test_append_refuses_another_config_a_wrong_tap_index_and_bad_arrays(archive, tmp_path):
@@ -226,7 +238,7 @@ def test_version_1_archive_is_upgraded_by_its_first_append(archive, v1_archive, 
     row, arrays = _tap_data(archive, 2)
     state, _ = A.load_checkpoint(archive)
     A.append_tap(p, A.read_config(p), {**row, "tap": 3}, arrays, state)
-    assert A.schema_version(p) == 2 and A.n_taps(p) == 4
+    assert A.schema_version(p) == 3 and A.n_taps(p) == 4
     t = A.read_taps(p)
     pd.testing.assert_frame_equal(t.iloc[:3], A.read_taps(archive))
     assert np.array_equal(A.load_tap(p, 3)["positions"], arrays["positions"])
@@ -255,7 +267,7 @@ def test_a_version_1_run_resumes_bit_identically(tmp_path):
     V1.append_tap(p, cfg, row, arrays, sim.state_dict())
     assert A.schema_version(p) == 1 and A.n_taps(p) == 1
     resume(p, progress=False)
-    assert A.schema_version(p) == 2
+    assert A.schema_version(p) == 3
     assert_same_archives(p, ref)
 
 
@@ -274,7 +286,7 @@ def test_an_append_writes_one_tap_not_the_archive(archive, tmp_path):
         sizes.append(sum(f.stat().st_size for f in taps.glob("*.raw")))
         heads.append(p.stat().st_size)
     one_tap = len(arrays["positions"]) * (16 + 8 + 8 + 8) + A.TABLE_DTYPE.itemsize + 16 + 8 * (
-        len(arrays["n_s"]) + 2 * len(arrays["arch_size"]))
+        len(arrays["n_s"]) + 2 * len(arrays["arch_size"])) + A.LAYOUT.index_dtype.itemsize
     assert set(np.diff(sizes)) == {one_tap}
     assert max(heads) - min(heads) < 0.05 * max(heads)  # the head does not grow with T
 
@@ -313,5 +325,5 @@ def test_schema_version_is_written_by_create(tmp_path):
                      {"positions": np.zeros((3, 2))},
                      {"positions": np.zeros((3, 2)), "settings": {"dt": 1e-4}, "box": {},
                       "params": {}}, version="test")
-    assert A.n_taps(tmp_path / "e.h5") == 0 and A.schema_version(tmp_path / "e.h5") == 2
+    assert A.n_taps(tmp_path / "e.h5") == 0 and A.schema_version(tmp_path / "e.h5") == 3
     assert A.read_schedule(tmp_path / "e.h5")["branch"].tolist() == ["irreversible"]

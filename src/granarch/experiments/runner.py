@@ -160,6 +160,7 @@ def _tap_loop(path: Path, cfg: RunConfig, sim: Simulation,
         raise
     finally:
         bar.close()
+    A.pack_archive(path)  # finished: one ordinary HDF5 file
     return path
 
 
@@ -211,10 +212,11 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     if not parent.is_dir():
         raise A.ArchiveError(f"{path}: the folder {parent} does not exist")
     schedule = gamma_schedule(cfg)
-    sim = start_state(cfg, progress=progress)
-    A.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim), sim.state_dict(),
-                     version=__version__)
-    return _tap_loop(path, cfg, sim, schedule, 0, progress)
+    with A.writing(path, new=not overwrite):
+        sim = start_state(cfg, progress=progress)
+        A.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim),
+                         sim.state_dict(), version=__version__)
+        return _tap_loop(path, cfg, sim, schedule, 0, progress)
 
 
 def n_done(path: str | Path) -> tuple[int, int]:
@@ -250,4 +252,5 @@ def resume(path: str | Path, *, progress: bool = True) -> Path:
     if nxt >= len(schedule):
         return path
     sim = Simulation.from_state(state)
-    return _tap_loop(path, cfg, sim, schedule, nxt, progress)
+    with A.writing(path):
+        return _tap_loop(path, cfg, sim, schedule, nxt, progress)

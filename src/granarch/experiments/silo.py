@@ -173,6 +173,7 @@ def _loop(path: Path, cfg: RunConfig, silo: Silo, first: int, progress: bool) ->
         raise
     finally:
         bar.close()
+    S.pack_silo_archive(path)  # finished: one ordinary HDF5 file
     return path
 
 
@@ -210,12 +211,13 @@ def run_silo(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise ArchiveError(f"{path}: the folder {parent} does not exist")
-    silo = fill(cfg, progress=progress)
-    sim = silo.sim
-    S.create_silo_archive(path, cfg, sim.radii,
-                          {"positions": sim.positions.copy(), "left": sim.left.copy(),
-                           "right": sim.right.copy()}, silo.state(), version=__version__)
-    return _loop(path, cfg, silo, 0, progress)
+    with S.writing(path, new=not overwrite):
+        silo = fill(cfg, progress=progress)
+        sim = silo.sim
+        S.create_silo_archive(path, cfg, sim.radii,
+                              {"positions": sim.positions.copy(), "left": sim.left.copy(),
+                               "right": sim.right.copy()}, silo.state(), version=__version__)
+        return _loop(path, cfg, silo, 0, progress)
 
 
 def resume_silo(path: str | Path, *, progress: bool = True) -> Path:
@@ -232,4 +234,5 @@ def resume_silo(path: str | Path, *, progress: bool = True) -> Path:
         raise ArchiveError(f"{path}: the checkpoint is not a usable silo state: {exc}") from exc
     if progress and (note := compile_notice()):
         tqdm.write(f"granarch: {note}")
-    return _loop(path, cfg, silo, nxt, progress)
+    with S.writing(path):
+        return _loop(path, cfg, silo, nxt, progress)

@@ -45,6 +45,7 @@ __all__ = [
     "ProtocolConfig",
     "RunConfig",
     "SiloConfig",
+    "config_diff",
     "default_config_text",
     "load_config",
 ]
@@ -489,3 +490,15 @@ def load_config(path: str | Path) -> RunConfig:
 def default_config_text() -> str:
     """The paper's defaults as TOML text."""
     return RunConfig().to_toml()
+
+
+def config_diff(a: RunConfig, b: RunConfig) -> list[str]:
+    """Dotted keys where two configs differ, as ``key: a != b``."""
+    da, db = a.to_dict(), b.to_dict()
+    out = []
+    for sec, va in da.items():
+        if isinstance(va, dict):
+            out += [f"{sec}.{k}: {va[k]!r} != {db[sec][k]!r}" for k in va if va[k] != db[sec][k]]
+        elif va != db[sec]:
+            out.append(f"{sec}: {va!r} != {db[sec]!r}")
+    return out

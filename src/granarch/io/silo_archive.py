@@ -1,38 +1,41 @@
-"""The silo archive: one HDF5 head file per silo run and a folder of clog data beside it
-(``docs/archive.md``), written like the run archive (:mod:`granarch.io.archive`).
+"""The silo archive: the schema of a silo run on the append store
+(:mod:`granarch.io.store`, ``docs/archive.md``).
 
-Layout (format ``granarch-silo``, schema version 1)::
+Layout (format ``granarch-silo``, schema version 2)::
 
-    silo.h5                HDF5, small; replaced as a whole (atomically) after every clog
-        /                  attrs: format="granarch-silo", schema_version=1,
+    silo.h5                HDF5 head, small; replaced as a whole (atomically) after every
+                           record
+        /                  attrs: format="granarch-silo", schema_version=2,
                                   granarch_version, config (TOML text), seed, created
-                                  (ISO 8601, UTC), n_planned, n_clogs, clogs_dir
+                                  (ISO 8601, UTC), n_planned, n_clogs, clogs_dir,
+                                  archive_id, form, and the store's CRCs
         /bed/radii         (N,) [d] at the opening of the outlet
         /initial/          positions, left, right when the outlet was opened
         /checkpoint/       the simulation's State after the last record (as in the run
                            archive), attrs rng (the re-insertion generator's state, JSON),
                            exits, next_clog (= n_clogs)
-        /clogs/            HDF5 external datasets whose bytes live in silo.h5.clogs/:
+        /clogs/            one dataset per appended quantity, its bytes in silo.h5.clogs/
+                           (or, packed, in the file itself):
             table (C,)     compound row of CLOG_COLUMNS, one per avalanche
             arch (flat) + arch_end (C,)            the clogging arch, chain order
             angles (flat) + angles_end (C,)        its vertex angles [deg]
             exit_times (flat) + exits_end (C,)     one time per disk that left
             positions (flat, 2), radii, left, right (flat) + disks_end (C,)
                                                    the configuration at the clog
-    silo.h5.clogs/         one raw little-endian file per /clogs dataset, append-only
+            _index (C,)    per record: the end row and the CRC-32 of each dataset
+    silo.h5.clogs/         one raw little-endian file per /clogs dataset, append-only;
+                           ARCHIVE, LOCK
 
-A record is appended in two steps, as a tap is: the bytes go to the end of the raw files
-(cut back first to the length the head records) and are ``fsync``-ed; then a new head is
-written beside the old one and moved over it, the commit. So a ``kill -9`` at any instant
-leaves the archive of the last finished record, and the cost of an append does not grow
-with the records stored.
+Crash safety, checksums, binding, the lock and the packed form are the store's. Version-1
+archives (the same layout without index, id and CRCs) are read as they are and become
+version 2 on their next append.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
-import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -41,41 +44,38 @@ import h5py
 import numpy as np
 import pandas as pd
 
-from ..engine.interrupt import deferred_sigint
 from ..engine.params import Box
-from .archive import (
-    ArchiveError,
-    _append_raw,
-    _check_writable_dir,
-    _checked,
-    _fsync_dir,
-    _fsync_file,
-    _Head,
-    _read_checkpoint,
-    _text,
-    _truncate_raw,
-    _write_checkpoint,
-    config_diff,
-)
-from .config import RunConfig
+from ..engine.state import DICT_FIELDS, State
+from . import store
+from .config import ConfigError, RunConfig, config_diff
+from .statefile import checked_state
+from .store import ArchiveError
 
 __all__ = [
     "CLOG_COLUMNS",
     "FORMAT",
+    "LAYOUT",
     "append_clog",
+    "copy_silo_archive",
     "create_silo_archive",
     "is_silo_archive",
     "load_clog",
     "load_silo_checkpoint",
+    "move_silo_archive",
     "n_clogs",
+    "pack_silo_archive",
     "read_angles",
     "read_clogs",
     "read_exit_times",
     "read_silo_config",
+    "truncate_silo_archive",
+    "verify_silo_archive",
+    "writing",
 ]
 
 FORMAT = "granarch-silo"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 
 #: the scalar columns of one record and their dtypes (``restart`` is a short string)
 CLOG_COLUMNS: dict[str, Any] = {
@@ -95,82 +95,56 @@ _FLAT = {"arch": ("<i8", (), "arch_end"), "angles": ("<f8", (), "angles_end"),
          "right": ("<i8", (), "disks_end")}
 _ENDS = {"arch_end": "arch", "angles_end": "angles", "exits_end": "exit_times",
          "disks_end": "positions"}
-_NAMES = ("table", *_FLAT, *_ENDS)
+
+#: the silo archive's schema on the store
+LAYOUT = store.Layout(
+    format=FORMAT, version=SCHEMA_VERSION, what="silo archive", group="clogs",
+    suffix=".clogs", dir_attr="clogs_dir", count_attr="n_clogs",
+    datasets={"table": (TABLE_DTYPE, (), 1),
+              **{k: (np.dtype(dt), tail, ends) for k, (dt, tail, ends) in _FLAT.items()},
+              **{k: (np.dtype("<i8"), (), 1) for k in _ENDS}},
+    state_attrs=tuple(DICT_FIELDS))
+_GROUPS = ("bed", "initial")
 
 
-def _dtype_of(name: str) -> tuple[np.dtype, tuple]:
-    if name == "table":
-        return TABLE_DTYPE, ()
-    if name in _ENDS:
-        return np.dtype("<i8"), ()
-    dt, tail, _ = _FLAT[name]
-    return np.dtype(dt), tail
+def _text(v) -> str:
+    return v.decode() if isinstance(v, bytes) else str(v)
 
 
-def _clogs_dir(path: Path, name: str | None = None) -> Path:
-    return path.with_name(name if name is not None else path.name + ".clogs")
-
-
-def _write_head(path: Path, head: dict, ext: dict[str, int]) -> None:
-    """Write the head with the extents ``ext`` to ``<path>.tmp``, fsync, move it over
-    ``path`` (the commit)."""
-    tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w", libver=("v110", "latest")) as f:
-        for k, v in head["attrs"].items():
-            f.attrs[k] = v
-        f.attrs["schema_version"] = SCHEMA_VERSION
-        f.attrs["n_clogs"] = int(ext["table"])
-        f.attrs["clogs_dir"] = head["clogs_dir"]
-        f.create_group("bed")["radii"] = np.asarray(head["radii"], np.float64)
-        ini = f.create_group("initial")
-        for k, v in head["initial"].items():
-            ini[k] = v
-        c = f.create_group("checkpoint")
-        _write_checkpoint(c, head["state"]["sim"])
-        c.attrs["rng"] = json.dumps(head["state"]["rng"])
-        c.attrs["exits"] = int(head["state"]["exits"])
-        c.attrs["next_clog"] = int(ext["table"])
-        g = f.create_group("clogs")
-        for name in _NAMES:
-            dt, tail = _dtype_of(name)
-            g.create_dataset(name, shape=(int(ext[name]),) + tail, dtype=dt,
-                             external=[(f"{head['clogs_dir']}/{name}.raw", 0,
-                                        h5py.h5f.UNLIMITED)])
-    _fsync_file(tmp)
-    os.replace(tmp, path)
-    _fsync_dir(path.parent if str(path.parent) else Path("."))
-
-
-class _Silo(_Head):
+class _Silo:
     """An open, checked silo archive (a context manager)."""
 
-    what = "silo archive"
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.r = store.Reader(self.path, LAYOUT, versions=READABLE_VERSIONS)
+        self.f = self.r.f
+        try:
+            for g in ("bed", "initial"):
+                if g not in self.f:
+                    raise ArchiveError(f"{self.path}: silo archive is missing /{g} "
+                                       "(truncated?)")
+            self.r.bind()
+        except BaseException:
+            self.r.close()
+            raise
+        self.C = self.r.n
+        self.dir = self.r.dir
 
-    def _check(self) -> None:
-        f, path = self.f, self.path
-        fmt = _text(f.attrs.get("format", ""))
-        if fmt != FORMAT:
-            raise ArchiveError(f"{path}: not a granarch silo archive (format = {fmt!r}, "
-                               f"expected {FORMAT!r})")
-        ver = int(f.attrs.get("schema_version", -1))
-        if ver != SCHEMA_VERSION:
-            raise ArchiveError(f"{path}: silo archive schema version {ver}, this granarch "
-                               f"reads version {SCHEMA_VERSION}")
-        for g in ("clogs", "checkpoint", "bed", "initial"):
-            if g not in f:
-                raise ArchiveError(f"{path}: silo archive is missing /{g} (truncated?)")
-        missing = [k for k in _NAMES if k not in f["clogs"]]
-        if missing:
-            raise ArchiveError(f"{path}: silo archive is missing the datasets {missing}")
-        self.C = int(f["clogs"]["table"].shape[0])
-        if int(f.attrs.get("n_clogs", -1)) != self.C:
-            raise ArchiveError(f"{path}: the head records {f.attrs.get('n_clogs')} clogs but "
-                               f"its table has {self.C}")
-        self.dir = _clogs_dir(path, _text(f.attrs.get("clogs_dir", path.name + ".clogs")))
-        self._external(f["clogs"], _NAMES, self.dir, f"{self.C} records")
+    def __enter__(self):
+        return self
 
-    def offsets(self, flat: str) -> np.ndarray:
-        return np.concatenate([[0], self.read(_FLAT[flat][2])]).astype(np.int64)
+    def __exit__(self, *exc) -> None:
+        self.r.close()
+
+    def config(self) -> RunConfig:
+        try:
+            return RunConfig.from_toml(_text(self.f.attrs["config"]))
+        except (KeyError, ConfigError) as exc:
+            raise ArchiveError(f"{self.path}: the stored config is missing or invalid "
+                               f"({exc})") from exc
+
+    def read(self, name: str, records=None) -> np.ndarray:
+        return self.r.read(name, records)
 
     def index(self, k: int) -> int:
         kk = int(k) + (self.C if int(k) < 0 else 0)
@@ -178,6 +152,15 @@ class _Silo(_Head):
             raise IndexError(f"{self.path}: clog {k} out of range, the archive holds "
                              f"{self.C} records")
         return kk
+
+
+def _bound(path) -> store.Reader:
+    r = store.Reader(Path(path), LAYOUT, versions=READABLE_VERSIONS)
+    try:
+        return r.bind()
+    except BaseException:
+        r.close()
+        raise
 
 
 def is_silo_archive(path: str | Path) -> bool:
@@ -192,11 +175,68 @@ def is_silo_archive(path: str | Path) -> bool:
         return False
 
 
+@contextlib.contextmanager
+def writing(path: str | Path, *, new: bool = False) -> Iterator[None]:
+    """Hold the one-writer lock of the silo archive ``path`` for the block; with ``new``
+    first claim ``path`` atomically as a new archive (as
+    :func:`granarch.io.archive.writing`)."""
+    path = store.check_target(path)
+    folder = path.with_name(path.name + LAYOUT.suffix)
+    made = False
+    if new:
+        if path.exists():
+            raise ArchiveError(f"{path}: exists (give --overwrite to replace it)")
+        try:
+            folder.mkdir()
+            made = True
+        except FileExistsError:
+            raise ArchiveError(f"{path}: its clog folder {folder.name}/ exists (another run "
+                               "is writing it, or an old one left it: give --overwrite)"
+                               ) from None
+    try:
+        with store.writer(path, LAYOUT):
+            yield
+    except BaseException:
+        if made and not path.exists():
+            store._remove_folder(folder)
+        raise
+
+
+def copy_silo_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:
+    """Copy a silo archive to ``dst`` as an independent archive (its own id and folder
+    ``<dst>.clogs``). Refuses ``dst`` equal to ``src``. Returns ``dst``."""
+    return store.copy(_bound(src), dst, _GROUPS, overwrite=overwrite)
+
+
+def move_silo_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:
+    """Move a silo archive (head and folder) to ``dst``. Returns ``dst``."""
+    return store.move(_bound(src), dst, _GROUPS, overwrite=overwrite)
+
+
+def verify_silo_archive(path: str | Path) -> int | None:
+    """The first record whose data do not match their checksums, or None (the head and
+    checkpoint are checked too: a mismatch there raises :class:`ArchiveError`)."""
+    with _Silo(path) as a:
+        bad = a.r.verify()
+        a.r.checkpoint()
+        return bad
+
+
+def truncate_silo_archive(path: str | Path, keep: int) -> None:
+    """Keep the first ``keep`` records (readable, no longer resumable)."""
+    store.truncate(_bound(path), int(keep), _GROUPS)
+
+
+def pack_silo_archive(path: str | Path) -> bool:
+    """Make a silo archive one self-contained HDF5 file; False if packed already."""
+    return store.pack(_bound(path), _GROUPS)
+
+
 # ---------------------------------------------------------------------- writing
 def create_silo_archive(path: str | Path, cfg: RunConfig, radii, initial: Mapping,
-                        state: Mapping, *, version: str) -> None:
+                        state: Mapping, *, version: str, exclusive: bool = False) -> None:
     """Write a new silo archive with no record and ``state`` as its checkpoint, replacing
-    any at ``path`` (its clog data too).
+    any at ``path`` (its clog data too) unless ``exclusive``.
 
     Parameters
     ----------
@@ -212,21 +252,25 @@ def create_silo_archive(path: str | Path, cfg: RunConfig, radii, initial: Mappin
         :meth:`granarch.Silo.state` at the opening.
     version : str
         granarch version written into the head.
+    exclusive : bool
+        Refuse (atomically) when ``path`` or its folder exists.
     """
-    path = Path(path)
-    _check_writable_dir(path)
+    path = store.check_target(path)
     if not isinstance(cfg, RunConfig) or cfg.protocol.kind != "silo":
         raise TypeError("cfg must be a RunConfig with protocol.kind = 'silo'")
-    head = {"attrs": {"format": FORMAT, "granarch_version": version, "config": cfg.to_toml(),
-                      "seed": cfg.seed,
-                      "created": datetime.now(UTC).isoformat(timespec="seconds"),
-                      "n_planned": cfg.silo.clogs},
-            "radii": np.asarray(radii, np.float64), "initial": dict(initial),
-            "state": state, "clogs_dir": path.name + ".clogs"}
-    with deferred_sigint(commit=True):
-        # commit the empty head first: from then on the old bytes are past its extents
-        _write_head(path, head, dict.fromkeys(_NAMES, 0))
-        _truncate_raw(_clogs_dir(path))
+    head = store.Head(
+        attrs={"format": FORMAT, "granarch_version": version, "config": cfg.to_toml(),
+               "seed": cfg.seed, "created": datetime.now(UTC).isoformat(timespec="seconds"),
+               "n_planned": cfg.silo.clogs},
+        groups={"bed": {"radii": np.asarray(radii, np.float64)}, "initial": dict(initial)},
+        checkpoint=_state_dict(state["sim"]),
+        checkpoint_attrs={"rng": json.dumps(state["rng"]), "exits": int(state["exits"]),
+                          "next_clog": 0})
+    store.create(path, LAYOUT, head, exclusive=exclusive)
+
+
+def _state_dict(sim) -> dict:
+    return sim.to_dict() if isinstance(sim, State) else dict(sim)
 
 
 def _row_bytes(row: Mapping) -> bytes:
@@ -242,7 +286,7 @@ def _row_bytes(row: Mapping) -> bytes:
 def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
                 state: Mapping) -> None:
     """Append one record (an avalanche, its clog and how it was broken) and the
-    checkpoint after it, crash-safely (see the module docstring).
+    checkpoint after it, crash-safely (:mod:`granarch.io.store`).
 
     Parameters
     ----------
@@ -258,52 +302,44 @@ def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
     Raises
     ------
     ArchiveError
-        Not a silo archive, another config, or not the next record.
+        Not a silo archive, another config, not the next record, data that fail their
+        checksums, or another process writing it.
     ValueError
         ``arrays`` of inconsistent shapes.
     """
     path = Path(path)
-    with _Silo(path) as a:
-        stored, have = a.config(), a.C
-        ext = {k: int(a.f["clogs"][k].shape[0]) for k in _NAMES}
-        head = {"attrs": {k: a.f.attrs[k] for k in ("format", "granarch_version", "config",
-                                                      "seed", "created", "n_planned")},
-                "radii": a.f["bed"]["radii"][()],
-                "initial": {k: v[()] for k, v in a.f["initial"].items()},
-                "clogs_dir": a.dir.name}
-    if stored != cfg:
-        raise ArchiveError(f"{path}: the archive holds a silo of a different config "
-                           f"({', '.join(config_diff(stored, cfg))}); refusing to append")
-    if int(row["clog"]) != have:
-        raise ArchiveError(f"{path}: archive has {have} records, cannot append record "
-                           f"{row['clog']}")
-    n = len(np.asarray(arrays["radii"]))
-    data: dict[str, bytes] = {"table": _row_bytes(row)}
-    for k, (dt, tail, _) in _FLAT.items():
-        v = np.ascontiguousarray(arrays[k], dtype=dt)
-        if v.ndim != 1 + len(tail) or v.shape[1:] != tail:
-            raise ValueError(f"arrays[{k!r}] must have shape (K,{' 2' if tail else ''}), "
-                             f"got {v.shape}")
-        if _FLAT[k][2] == "disks_end" and len(v) != n:
-            raise ValueError(f"arrays[{k!r}] must have one row per disk ({n}), got {len(v)}")
-        data[k] = v.tobytes()
-    new = dict(ext)
-    for k in data:
-        dt, tail = _dtype_of(k)
-        new[k] = ext[k] + len(data[k]) // (dt.itemsize * int(np.prod(tail, dtype=np.int64)))
-    for k, flat in _ENDS.items():
-        data[k] = np.array([new[flat]], "<i8").tobytes()
-        new[k] = ext[k] + 1
-    head["state"] = state
-    cdir = _clogs_dir(path, head["clogs_dir"])
-    with deferred_sigint(commit=True):  # a stop signal waits for the commit: the record is kept
-        cdir.mkdir(exist_ok=True)
-        for k, b in data.items():
-            dt, tail = _dtype_of(k)
-            size = dt.itemsize * int(np.prod(tail, dtype=np.int64))
-            _append_raw(cdir / f"{k}.raw", ext[k] * size, b)
-        _fsync_dir(cdir)
-        _write_head(path, head, new)
+    r = _bound(path)
+    try:
+        stored = RunConfig.from_toml(_text(r.f.attrs["config"]))
+        have = r.n
+        if stored != cfg:
+            raise ArchiveError(f"{path}: the archive holds a silo of a different config "
+                               f"({', '.join(config_diff(stored, cfg))}); refusing to append")
+        if int(row["clog"]) != have:
+            raise ArchiveError(f"{path}: archive has {have} records, cannot append record "
+                               f"{row['clog']}")
+        n = len(np.asarray(arrays["radii"]))
+        data: dict[str, bytes] = {"table": _row_bytes(row)}
+        for k, (dt, tail, _) in _FLAT.items():
+            v = np.ascontiguousarray(arrays[k], dtype=dt)
+            if v.ndim != 1 + len(tail) or v.shape[1:] != tail:
+                raise ValueError(f"arrays[{k!r}] must have shape (K,{' 2' if tail else ''}), "
+                                 f"got {v.shape}")
+            if _FLAT[k][2] == "disks_end" and len(v) != n:
+                raise ValueError(f"arrays[{k!r}] must have one row per disk ({n}), got "
+                                 f"{len(v)}")
+            data[k] = v.tobytes()
+        for k, flat in _ENDS.items():
+            data[k] = np.array([r.ends(flat)[-1] + len(np.asarray(arrays[flat]))],
+                               "<i8").tobytes()
+        head = r.head(_GROUPS)
+    except BaseException:
+        r.close()
+        raise
+    head.checkpoint = _state_dict(state["sim"])
+    head.checkpoint_attrs = {"rng": json.dumps(state["rng"]), "exits": int(state["exits"]),
+                             "next_clog": have + 1}
+    store.append(r, data, head)
 
 
 # ---------------------------------------------------------------------- reading
@@ -350,7 +386,7 @@ def read_clogs(path: str | Path) -> pd.DataFrame:
 
 def _ragged(path, flat: str, col: str) -> pd.DataFrame:
     with _Silo(path) as a:
-        off, v = a.offsets(flat), a.read(flat)
+        off, v = a.r.ends(flat), a.read(flat)
     clog = np.repeat(np.arange(len(off) - 1), np.diff(off))
     return pd.DataFrame({"clog": clog, col: v})
 
@@ -384,11 +420,10 @@ def load_clog(path: str | Path, k: int) -> dict:
     with _Silo(path) as a:
         kk = a.index(k)
         cfg = a.config()
-        row = a.read("table", kk)
+        row = a.read("table", kk)[0]
         out = {"clog": kk, "time": float(row["end"]), "clogged": bool(row["clogged"])}
         for flat in _FLAT:
-            off = a.offsets(flat)
-            out[flat] = a.read(flat, np.s_[off[kk]:off[kk + 1]])
+            out[flat] = a.read(flat, kk)
     out.pop("exit_times")
     out["box"] = Box(width=cfg.bed.width, outlet_width=cfg.silo.outlet_width,
                      outlet_x=cfg.outlet_x())
@@ -400,12 +435,11 @@ def load_silo_checkpoint(path: str | Path) -> tuple[dict, int]:
     index of the next record."""
     path = Path(path)
     with _Silo(path) as a:
-        c = a.f["checkpoint"]
-        sim = _read_checkpoint(c, path)
-        state = {"sim": _checked(sim, f"{path}: checkpoint"),
-                 "rng": json.loads(_text(c.attrs["rng"])), "exits": int(c.attrs["exits"])}
-        nxt = int(c.attrs["next_clog"])
+        sim, own = a.r.checkpoint()
+        state = {"sim": checked_state(sim, f"{path}: checkpoint"),
+                 "rng": json.loads(_text(own["rng"])), "exits": int(own["exits"])}
+        nxt = int(own["next_clog"])
         if nxt != a.C:
             raise ArchiveError(f"{path}: checkpoint is for record {nxt} but the archive "
-                               f"holds {a.C}")
+                               f"holds {a.C} (truncated?): it can be read but not resumed")
     return state, nxt

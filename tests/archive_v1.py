@@ -1,5 +1,5 @@
 """The writer of schema version 1 of the run archive, kept only to make version-1 archives
-for the tests and for ``benchmarks/bench_archive.py`` (granarch writes version 2).
+for the tests (granarch writes version 3).
 
 Version 1 is one self-contained HDF5 file; every change is made to a copy ``<name>.tmp``
 that is then moved over the archive (``os.replace``), so one append copies the whole file.
@@ -9,6 +9,7 @@ append); ``docs/archive.md`` describes both layouts.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from collections.abc import Callable, Mapping
@@ -18,20 +19,43 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..engine.state import State
-from .archive import (
-    _STR,
+from granarch.engine.state import DICT_FIELDS, State
+from granarch.io.archive import (
     FORMAT,
     SCALAR_COLUMNS,
     ArchiveError,
-    _dtype,
-    _fsync_dir,
-    _fsync_file,
-    _write_checkpoint,
     config_diff,
     read_config,
 )
-from .config import RunConfig
+from granarch.io.config import RunConfig
+
+_STR = h5py.string_dtype("utf-8")
+
+
+def _dtype(d):
+    return _STR if d == "str" else np.dtype(d)
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(path: Path) -> None:
+    _fsync_file(path if str(path) else Path("."))
+
+
+def _write_checkpoint(c: h5py.Group, state) -> None:
+    d = state.to_dict() if isinstance(state, State) else state
+    for k, v in d.items():
+        if k in DICT_FIELDS:
+            c.attrs[k] = json.dumps(v)
+        else:
+            c.create_dataset(k, data=np.asarray(v))
+
 
 __all__ = ["SCHEMA_VERSION", "append_tap", "atomic_update", "create_archive"]
 
