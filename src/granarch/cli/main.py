@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .. import __version__
+from . import archive_cmd
 
 __all__ = ["main", "entry", "build_parser", "UsageError"]
 
@@ -1143,6 +1144,8 @@ COMMANDS = {
     "figures": (add_figures, cmd_figures,
                 "the paper's Figs. 2-7 from run archives, or the silo's figures"),
     "reproduce": (add_reproduce, cmd_reproduce, "run everything and write a claims report"),
+    "archive": (archive_cmd.add, archive_cmd.run,
+                "what an archive is; copy, move, verify, truncate or pack it"),
 }
 
 

@@ -199,7 +199,13 @@ class _Arc:
         if self.version == 1:
             key = "n_s_offsets" if flat == "n_s" else "arch_offsets"
             return self.f["taps"][key][()]
-        return self.r.ends(flat)
+        ends = self.r.ends(flat)
+        # the stored end offsets (what plain HDF5 readers use) are checked too
+        stored = self.r.read(_RAGGED[flat][1])
+        if self.r.indexed and not np.array_equal(stored, ends[1:]):
+            raise ArchiveError(f"{self.path}: /taps/{_RAGGED[flat][1]} disagrees with the "
+                               "index (corrupt); run `granarch archive verify`")
+        return ends
 
     def checkpoint(self) -> tuple[dict, int]:
         if self.version == 1:

@@ -387,6 +387,7 @@ def read_clogs(path: str | Path) -> pd.DataFrame:
 def _ragged(path, flat: str, col: str) -> pd.DataFrame:
     with _Silo(path) as a:
         off, v = a.r.ends(flat), a.read(flat)
+        a.read(_FLAT[flat][2])  # the stored end offsets, checked against their CRCs
     clog = np.repeat(np.arange(len(off) - 1), np.diff(off))
     return pd.DataFrame({"clog": clog, col: v})
 

@@ -618,7 +618,7 @@ class Reader:
 
     def _check_crcs(self, name, rows, r0, r1, e) -> None:
         j = self.layout.names.index(name)
-        buf = memoryview(np.ascontiguousarray(rows)).cast("B")
+        buf = memoryview(np.ascontiguousarray(rows).tobytes())
         size, base = self.row_size(name), int(e[r0])
         for r in range(r0, r1):
             lo, hi = (int(e[r]) - base) * size, (int(e[r + 1]) - base) * size
@@ -694,7 +694,7 @@ def index_of(rows: Mapping[str, np.ndarray | None], ends: Mapping[str, np.ndarra
         index["end"][:, j] = e[1:]
         if rows[k] is not None:
             v = np.ascontiguousarray(rows[k])
-            buf = memoryview(v).cast("B")
+            buf = memoryview(v.tobytes())
             size = v.itemsize * int(np.prod(v.shape[1:], dtype=np.int64))
             index["crc"][:, j] = [zlib.crc32(buf[int(e[r]) * size:int(e[r + 1]) * size])
                                   for r in range(n)]
