@@ -1,35 +1,35 @@
-"""Time of one archive append at a given number of stored taps, old layout vs new.
+"""Time of one archive append at a given number of stored taps, with and without checksums.
 
-``python benchmarks/bench_archive.py [--dir DIR] [--repeat 3]``
+``python benchmarks/bench_archive.py [--dir DIR] [--repeat 5]``
 
 For a 512-disk bed at taps 10, 1000 and 10000, and a 131072-disk bed at taps 10 and 100,
 an archive already holding that many taps is built directly (synthetic but realistically
 sized arrays: the tap arrays, ~60 arches, a checkpoint with ~1.3 contacts per disk), then
-``--repeat`` appends are timed and the median printed, for
+``--repeat`` appends are timed and the median printed, twice in the same run:
 
-- schema version 1 (``granarch.io.archive_v1``: copy the file, append, fsync, replace),
-- schema version 2 (``granarch.io.archive``: append to the raw tap files, commit a new head).
+- with the store's checksums (:mod:`granarch.io.store`: a CRC-32 of every appended record
+  and of the head's content, as every archive is written),
+- without (``store.CHECKSUMS = False``, which only this benchmark sets).
 
 Each append includes its fsyncs. The numbers depend on the disk; the shape does not: the
-version-1 time grows with the taps stored, the version-2 time does not.
+append time does not grow with the taps stored.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
+import shutil
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from granarch import Box, ContactParams, State
 from granarch.io import archive as A
-from granarch.io import archive_v1 as V1
+from granarch.io import store
 from granarch.io.config import RunConfig
 
 CASES = [(512, 10), (512, 1000), (512, 10000), (131072, 10), (131072, 100)]
@@ -62,54 +62,31 @@ def synthetic(n: int, rng: np.random.Generator) -> tuple[dict, dict, State, dict
 
 
 def _schedule(T: int) -> list:
-    return [(0.01 * (k % 479), "irreversible", 0) for k in range(T + 8)]
+    return [(0.01 * (k % 479), "irreversible", 0) for k in range(T + 64)]
 
 
-def build_v2(path: Path, cfg, n: int, T: int, row, arrays, state, initial) -> None:
+def build(path: Path, cfg, n: int, T: int, row, arrays, state, initial) -> None:
+    """An archive holding ``T`` copies of one tap, written in one go by the store."""
     A.create_archive(path, cfg, _schedule(T), np.full(n, 0.5), initial, state,
                      version="bench")
-    tdir = path.with_name(path.name + ".taps")
-    tdir.mkdir(exist_ok=True)
     rec = np.frombuffer(A._row_bytes(row), A.TABLE_DTYPE)
-    per = {"table": rec.tobytes(), **{k: np.ascontiguousarray(arrays[k], d).tobytes()
-                                      for k, (d, _) in A._PER_DISK.items()},
-           **{k: np.ascontiguousarray(arrays[k], d).tobytes() for k, d in A._RAGGED.items()}}
-    for k, b in per.items():
-        with open(tdir / f"{k}.raw", "wb") as fh:
-            for _ in range(T):
-                fh.write(b)
-    ext = {"table": T, **{k: T for k in A._PER_DISK},
-           **{k: T * len(arrays[k]) for k in A._RAGGED}}
+    rows = {"table": np.repeat(rec, T)}
+    ends = {"table": np.arange(T + 1)}
+    for k in ("positions", "omega", "left", "right"):
+        rows[k] = np.broadcast_to(arrays[k], (T,) + arrays[k].shape).astype(
+            A.LAYOUT.datasets[k][0])
+        ends[k] = np.arange(T + 1)
+    for k, (dt, _) in A._RAGGED.items():
+        rows[k] = np.tile(np.asarray(arrays[k], dt), T)
+        ends[k] = np.arange(T + 1) * len(arrays[k])
     for k, flat in A._ENDS.items():
-        ends = (np.arange(1, T + 1) * len(arrays[flat])).astype("<i8")
-        (tdir / f"{k}.raw").write_bytes(ends.tobytes())
-        ext[k] = T
-    with h5py.File(path, "r") as f:
-        head = A._read_head(f, path)
-    A._write_head(path, head, ext)
-
-
-def build_v1(path: Path, cfg, n: int, T: int, row, arrays, state, initial) -> None:
-    V1.create_archive(path, cfg, _schedule(T), np.full(n, 0.5), initial, state,
-                      version="bench")
-    with h5py.File(path, "r+") as f:
-        t = f["taps"]
-        for k in A.SCALAR_COLUMNS:
-            t[k].resize(T, axis=0)
-            t[k][:] = [row[k]] * T if k != "tap" else np.arange(T)
-        for k in ("positions", "omega", "left", "right"):
-            t[k].resize(T, axis=0)
-            for lo in range(0, T, 64):
-                hi = min(T, lo + 64)
-                t[k][lo:hi] = np.broadcast_to(arrays[k], (hi - lo,) + arrays[k].shape)
-        for flat, off in (("n_s", "n_s_offsets"), ("arch_size", "arch_offsets")):
-            t[flat].resize(T * len(arrays[flat]), axis=0)
-            t[flat][:] = np.tile(arrays[flat], T)
-            t[off].resize(T + 1, axis=0)
-            t[off][:] = np.arange(T + 1) * len(arrays[flat])
-        t["arch_span"].resize(T * len(arrays["arch_span"]), axis=0)
-        t["arch_span"][:] = np.tile(arrays["arch_span"], T)
-        f["checkpoint"].attrs["next_tap"] = T
+        rows[k] = (np.arange(1, T + 1) * len(arrays[flat])).astype("<i8")
+        ends[k] = np.arange(T + 1)
+    with store.Reader(path, A.LAYOUT) as r:
+        head = r.bind().head(A._GROUPS)
+    head.checkpoint_attrs = {"next_tap": T}
+    shutil.rmtree(path.with_name(path.name + ".taps"))
+    store.write_all(path, A.LAYOUT.sized(n), head, rows, ends)
 
 
 def time_appends(mod, path, cfg, T, row, arrays, state, repeat) -> list[float]:
@@ -124,39 +101,39 @@ def time_appends(mod, path, cfg, T, row, arrays, state, repeat) -> list[float]:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dir", help="folder for the archives (default: a temporary one)")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", help="also write the results here")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     base = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="bench-archive-"))
     base.mkdir(parents=True, exist_ok=True)
     results = []
-    print(f"{'disks':>7} {'taps':>6} {'v1 [s/append]':>14} {'v2 [s/append]':>14} "
-          f"{'v1 file [MB]':>12} {'v2 head [MB]':>12}")
+    print(f"{'disks':>7} {'taps':>6} {'with [s/append]':>16} {'without [s/append]':>19} "
+          f"{'cost':>6} {'head [MB]':>10}")
     for n, T in CASES:
         cfg = RunConfig().replace(**{"bed.n": n})
         row, arrays, state, initial = synthetic(n, rng)
         res = {"disks": n, "taps": T}
-        for name, mod, build in (("v1", V1, build_v1), ("v2", A, build_v2)):
+        for name, on in (("with", True), ("without", False)):
             path = base / f"{name}-{n}-{T}.h5"
-            build(path, cfg, n, T, row, arrays, state, initial)
-            ts = time_appends(mod, path, cfg, T, row, arrays, state, args.repeat)
+            store.CHECKSUMS = on
+            try:
+                build(path, cfg, n, T, row, arrays, state, initial)
+                ts = time_appends(A, path, cfg, T, row, arrays, state, args.repeat)
+            finally:
+                store.CHECKSUMS = True
             res[f"{name}_s"] = statistics.median(ts)
-            res[f"{name}_mb"] = path.stat().st_size / 1e6
+            res["head_mb"] = path.stat().st_size / 1e6
             for p in A.archive_paths(path):
-                if p.is_dir():
-                    for q in p.iterdir():
-                        q.unlink()
-                    p.rmdir()
-                else:
-                    p.unlink()
+                shutil.rmtree(p) if p.is_dir() else p.unlink()
+        res["cost"] = res["with_s"] / res["without_s"] - 1
         results.append(res)
-        print(f"{n:7d} {T:6d} {res['v1_s']:14.4f} {res['v2_s']:14.4f} "
-              f"{res['v1_mb']:12.1f} {res['v2_mb']:12.2f}", flush=True)
+        print(f"{n:7d} {T:6d} {res['with_s']:16.4f} {res['without_s']:19.4f} "
+              f"{100 * res['cost']:5.0f}% {res['head_mb']:10.2f}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
     if not args.dir:
-        os.rmdir(base)
+        shutil.rmtree(base)
 
 
 if __name__ == "__main__":

@@ -104,3 +104,19 @@ def test_discharge_is_reproducible_bit_for_bit():
     assert e1 > 0 and a1 == a2 and np.array_equal(p1, p2)
     assert not np.array_equal(p1, p3)
     assert base.sim.box.has_outlet and base.sim.n == 24
+
+
+def test_reinsertion_band_ignores_disks_still_falling():
+    """Disk 0 rests on the base, disk 1 was re-inserted earlier and still falls high above
+    (touching nothing), disk 2 has left through the outlet: disk 2 goes back in the band
+    above the bed (disk 0, top at y = 1), not above the falling disk 1 (else each
+    re-insertion goes above the last and the band climbs without end)."""
+    box = ga.Box(width=10.0, outlet_width=1.5)
+    sim = ga.Simulation.from_arrays(np.array([[1.0, 0.5], [8.0, 50.0], [5.0, -5.0]]), box=box,
+                                    settle_window=2000)
+    sim.run(200)
+    silo = Silo(sim, exit_depth=1.0, seed=4)
+    assert silo._left_silo().tolist() == [2]
+    new = silo._free_positions(np.array([2]))
+    top = sim.positions[0, 1] + 0.5
+    assert top + 0.5 <= new[0, 1] <= top + 0.5 + silo.insert_band

@@ -61,6 +61,13 @@ LOCKFILE = "LOCK"
 CRC_ATTR = "content_crc32"
 CHECKPOINT_CRC_ATTR = "checkpoint_crc32"
 _STR = h5py.string_dtype("utf-8")
+#: compute and check the CRCs (switched off only by ``benchmarks/bench_archive.py``, to
+#: measure what they cost; such archives fail their checks once it is on again)
+CHECKSUMS = True
+
+
+def _crc(data, start: int = 0) -> int:
+    return zlib.crc32(data, start) if CHECKSUMS else 0
 
 
 class ArchiveError(ValueError):
@@ -392,9 +399,9 @@ def _write_head_file(target: Path, layout: Layout, head: Head, ext: dict[str, in
                                      external=[(f"{head.dir}/{name}.raw", 0,
                                                 h5py.h5f.UNLIMITED)])
         with h5py.File(tmp, "r+") as f:
-            f.attrs[CRC_ATTR] = np.uint32(_content_crc(f, layout.group))
-            f.attrs[CHECKPOINT_CRC_ATTR] = np.uint32(_content_crc(f, layout.group,
-                                                                  "checkpoint"))
+            f.attrs[CRC_ATTR] = np.uint32(_content_crc(f, layout.group) if CHECKSUMS else 0)
+            f.attrs[CHECKPOINT_CRC_ATTR] = np.uint32(
+                _content_crc(f, layout.group, "checkpoint") if CHECKSUMS else 0)
         fd = os.open(tmp, os.O_RDONLY)
         try:
             os.fsync(fd)
@@ -496,7 +503,8 @@ class Reader:
             raise ArchiveError(f"{path}: {lay.what} schema version {self.version}, this "
                                f"granarch reads versions {', '.join(map(str, versions))}")
         self.indexed = CRC_ATTR in f.attrs
-        if self.indexed and _content_crc(f, lay.group) != int(f.attrs[CRC_ATTR]):
+        if (self.indexed and CHECKSUMS
+                and _content_crc(f, lay.group) != int(f.attrs[CRC_ATTR])):
             raise ArchiveError(
                 f"{path}: the head does not match its checksum (its stored config or metadata "
                 "changed or is corrupt); the archive cannot be trusted")
@@ -547,7 +555,7 @@ class Reader:
                         "archive copy|move`)")
         if self.indexed:
             self.index = self._rows(INDEX, 0, self.n)
-            if zlib.crc32(self.index.tobytes()) != int(f.attrs["index_crc32"]):
+            if _crc(self.index.tobytes()) != int(f.attrs["index_crc32"]):
                 raise ArchiveError(f"{path}: the index of its records does not match its "
                                    f"checksum (corrupt); run `granarch archive verify {path}`")
         else:
@@ -612,7 +620,7 @@ class Reader:
         r1 = max(r0, r1)
         e = self.ends(name)
         rows = self._rows(name, int(e[r0]), int(e[r1]))
-        if self.indexed:
+        if self.indexed and CHECKSUMS:
             self._check_crcs(name, rows, r0, r1, e)
         return rows
 
@@ -652,7 +660,7 @@ class Reader:
         """The stored state (arrays; the layout's state attributes decoded from JSON) and
         the checkpoint's other attributes, with the checkpoint's CRC checked."""
         f = self.f
-        if self.indexed and (_content_crc(f, self.layout.group, "checkpoint")
+        if self.indexed and CHECKSUMS and (_content_crc(f, self.layout.group, "checkpoint")
                              != int(f.attrs[CHECKPOINT_CRC_ATTR])):
             raise ArchiveError(
                 f"{self.path}: the checkpoint does not match its checksum (corrupt): the "
@@ -696,7 +704,7 @@ def index_of(rows: Mapping[str, np.ndarray | None], ends: Mapping[str, np.ndarra
             v = np.ascontiguousarray(rows[k])
             buf = memoryview(v.tobytes())
             size = v.itemsize * int(np.prod(v.shape[1:], dtype=np.int64))
-            index["crc"][:, j] = [zlib.crc32(buf[int(e[r]) * size:int(e[r + 1]) * size])
+            index["crc"][:, j] = [_crc(buf[int(e[r]) * size:int(e[r + 1]) * size])
                                   for r in range(n)]
     return index
 
@@ -794,7 +802,7 @@ def append(reader: Reader, records: Mapping[str, bytes | np.ndarray], head: Head
         for j, k in enumerate(lay.names):
             new[k] = ext[k] + len(data[k]) // size[k]
             row["end"][0, j] = new[k]
-            row["crc"][0, j] = zlib.crc32(data[k])
+            row["crc"][0, j] = _crc(data[k])
         data[INDEX] = row.tobytes()
         new[INDEX] = n + 1
         for k, b in data.items():
@@ -804,7 +812,7 @@ def append(reader: Reader, records: Mapping[str, bytes | np.ndarray], head: Head
         if _read_marker(folder) != {"archive_id": head.archive_id, "head": path.name}:
             _write_marker(folder, head.archive_id, path.name)
         head.dir = folder.name
-        crc = zlib.crc32(data[INDEX], zlib.crc32(index.tobytes()))
+        crc = _crc(data[INDEX], _crc(index.tobytes()))
         _write_head_file(path, lay, head, new, crc)
 
 
@@ -868,7 +876,7 @@ def write_all(path: str | Path, layout: Layout, head: Head, rows: Mapping[str, n
         _write_marker(folder, head.archive_id, path.name)
         ext = {k: len(v) for k, v in rows.items()}
         ext[INDEX] = len(index)
-        _write_head_file(path, layout, head, ext, zlib.crc32(index.tobytes()))
+        _write_head_file(path, layout, head, ext, _crc(index.tobytes()))
 
 
 # ---------------------------------------------------------------------- whole archives
@@ -890,7 +898,7 @@ def truncate(reader: Reader, keep: int, groups: tuple[str, ...]) -> None:
         new[INDEX] = keep
         head.checkpoint_attrs = {**head.checkpoint_attrs, "truncated_from": int(ext[INDEX])}
         _write_marker(folder, head.archive_id, path.name)
-        _write_head_file(path, lay, head, new, zlib.crc32(index.tobytes()))
+        _write_head_file(path, lay, head, new, _crc(index.tobytes()))
 
 
 def _write_packed(g: h5py.Group, reader: Reader, index: np.ndarray) -> None:
@@ -930,7 +938,7 @@ def pack(reader: Reader, groups: tuple[str, ...]) -> bool:
         ext = {k: reader.extents[k] for k in lay.names}
         ext[INDEX] = len(index)
         with _locked(folder, path), deferred_sigint(commit=True):
-            _write_head_file(path, lay, head, ext, zlib.crc32(index.tobytes()),
+            _write_head_file(path, lay, head, ext, _crc(index.tobytes()),
                              packed_from=lambda g: _write_packed(g, reader, index))
     finally:
         reader.close()
@@ -965,7 +973,7 @@ def copy(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
         ext = {k: reader.extents[k] for k in lay.names}
         ext[INDEX] = reader.n
         try:
-            _write_head_file(dst, lay, head, ext, zlib.crc32(reader.index.tobytes()),
+            _write_head_file(dst, lay, head, ext, _crc(reader.index.tobytes()),
                              packed_from=lambda g: _write_packed(g, reader, reader.index))
         finally:
             reader.close()
@@ -1007,7 +1015,7 @@ def move(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
             os.rename(folder, new_dir)
     head.dir = new_dir.name
     _write_marker(new_dir, head.archive_id, dst.name)
-    _write_head_file(dst, lay, head, ext, zlib.crc32(index.tobytes()))
+    _write_head_file(dst, lay, head, ext, _crc(index.tobytes()))
     src.unlink()
     return dst
 

@@ -251,14 +251,23 @@ class Silo:
         return np.flatnonzero(self.sim.positions[:, 1] < self.sim.box.base_y - self.exit_depth)
 
     def _free_positions(self, out: np.ndarray) -> np.ndarray:
-        """Random positions without overlap, in the band above the highest disk still in
-        the silo, for the disks ``out`` in order (rejection sampling)."""
+        """Random positions without overlap, in the band above the top of the bed, for the
+        disks ``out`` in order (rejection sampling).
+
+        The bed is the disks that touch another disk or a wall: a disk re-inserted earlier
+        and still falling does not raise the band (else each disk is put above the last
+        one, the band climbs without end and the disks hit the bed ever faster), but no new
+        disk overlaps it."""
         sim = self.sim
         pos, rad = sim.positions, sim.radii
         stay = np.ones(sim.n, bool)
         stay[out] = False
+        c = sim.contacts()
+        bed = np.zeros(sim.n, bool)
+        bed[c["i"]] = bed[c["j"]] = bed[c["wall_disk"]] = True
+        bed &= stay
+        top = float(np.max(pos[bed, 1] + rad[bed])) if bed.any() else sim.box.base_y
         others, orad = pos[stay], rad[stay]
-        top = float(np.max(others[:, 1] + orad)) if others.size else sim.box.base_y
         new = np.empty((out.size, 2))
         for k, i in enumerate(out):
             r = rad[i]
