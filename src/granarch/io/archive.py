@@ -160,11 +160,7 @@ class _Arc:
         self.r.close()
 
     def config(self) -> RunConfig:
-        try:
-            return RunConfig.from_toml(_text(self.f.attrs["config"]))
-        except (KeyError, ConfigError) as exc:
-            raise ArchiveError(f"{self.path}: the stored config is missing or invalid "
-                               f"({exc})") from exc
+        return _stored_config(self.r)
 
     # -- version-independent access
     def tap_array(self, name: str, k: int) -> np.ndarray:
@@ -240,6 +236,14 @@ class _Arc:
 def _columns(rows: np.ndarray) -> dict[str, np.ndarray]:
     return {k: (np.char.decode(rows[k], "utf-8").astype(str) if d == "str"
                 else rows[k].astype(np.dtype(d))) for k, d in SCALAR_COLUMNS.items()}
+
+
+def _stored_config(r: store.Reader) -> RunConfig:
+    try:
+        return RunConfig.from_toml(_text(r.f.attrs["config"]))
+    except (KeyError, ConfigError) as exc:
+        raise ArchiveError(f"{r.path}: the stored config is missing or invalid "
+                           f"({exc})") from exc
 
 
 # ---------------------------------------------------------------------- files
@@ -330,9 +334,11 @@ def upgrade_archive(path: str | Path) -> bool:
 
 def _bound(path: Path) -> store.Reader:
     """The store's reader of a version-2 or -3 archive (a version-1 one is upgraded)."""
-    if schema_version(path) == 1:
+    r = store.Reader(path, LAYOUT, versions=READABLE_VERSIONS)
+    if r.version == 1:
+        r.close()
         _upgraded(path)
-    r = store.Reader(path, LAYOUT, versions=(2, 3))
+        r = store.Reader(path, LAYOUT, versions=READABLE_VERSIONS)
     try:
         return r.bind()
     except BaseException:
@@ -470,15 +476,15 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
         ``arrays`` do not fit the bed.
     """
     path = Path(path)
-    with _Arc(path) as a:
-        stored, have = a.config(), a.T
-    if stored != cfg:
-        raise ArchiveError(f"{path}: the archive holds a run of a different config "
-                           f"({', '.join(config_diff(stored, cfg))}); refusing to append")
-    if int(row["tap"]) != have:
-        raise ArchiveError(f"{path}: archive has {have} taps, cannot append tap {row['tap']}")
     r = _bound(path)
     try:
+        stored, have = _stored_config(r), r.n
+        if stored != cfg:
+            raise ArchiveError(f"{path}: the archive holds a run of a different config "
+                               f"({', '.join(config_diff(stored, cfg))}); refusing to append")
+        if int(row["tap"]) != have:
+            raise ArchiveError(f"{path}: archive has {have} taps, cannot append tap "
+                               f"{row['tap']}")
         n = len(r.f["bed"]["radii"])
         data: dict[str, bytes] = {"table": _row_bytes(row)}
         for k, (dt, shape) in _PER_DISK.items():
@@ -497,7 +503,7 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
         ends = r.ends("n_s")[-1], r.ends("arch_size")[-1]
         data["n_s_end"] = np.array([ends[0] + len(arrays["n_s"])], "<i8").tobytes()
         data["arch_end"] = np.array([ends[1] + len(arrays["arch_size"])], "<i8").tobytes()
-        head = r.head(_GROUPS)
+        head = r.head(_GROUPS, checkpoint=False)
     except BaseException:
         r.close()
         raise

@@ -332,7 +332,7 @@ def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
         for k, flat in _ENDS.items():
             data[k] = np.array([r.ends(flat)[-1] + len(np.asarray(arrays[flat]))],
                                "<i8").tobytes()
-        head = r.head(_GROUPS)
+        head = r.head(_GROUPS, checkpoint=False)
     except BaseException:
         r.close()
         raise

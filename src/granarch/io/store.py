@@ -318,27 +318,23 @@ def _content_crc(f: h5py.File, records: str, part: str = "head") -> int:
     """CRC-32 of a head's content in a fixed order: with ``part="head"`` every attribute
     (but the CRCs) and every dataset outside the records and the checkpoint (the records'
     datasets by their shapes only); with ``part="checkpoint"`` the ``/checkpoint`` group."""
-    crc = 0
     own = (CRC_ATTR, CHECKPOINT_CRC_ATTR)
 
-    def attrs(obj):
-        nonlocal crc
-        for k in sorted(obj.attrs):
+    def attrs(obj, crc):
+        for k, v in sorted(obj.attrs.items()):
             if k not in own:
-                crc = zlib.crc32(k.encode() + b"=" + _value_bytes(obj.attrs[k]), crc)
+                crc = zlib.crc32(k.encode() + b"=" + _value_bytes(v), crc)
+        return crc
 
-    names: list[str] = []
-    if part == "checkpoint":
-        f["checkpoint"].visit(lambda n: names.append("checkpoint/" + n))
-        attrs(f["checkpoint"])
-    else:
-        attrs(f)
-        f.visit(names.append)
-        names = [n for n in names if n.split("/")[0] != "checkpoint"]
-    for name in sorted(names):
-        obj = f[name]
-        crc = zlib.crc32(name.encode(), crc)
-        attrs(obj)
+    root = f["checkpoint"] if part == "checkpoint" else f
+    prefix = "checkpoint/" if part == "checkpoint" else ""
+    objs: list = []
+    root.visititems(lambda n, o: objs.append((prefix + n, o)))
+    if part != "checkpoint":
+        objs = [(n, o) for n, o in objs if n.split("/")[0] != "checkpoint"]
+    crc = attrs(root, 0)
+    for name, obj in sorted(objs, key=lambda t: t[0]):
+        crc = attrs(obj, zlib.crc32(name.encode(), crc))
         if isinstance(obj, h5py.Dataset):
             crc = zlib.crc32(str(obj.shape).encode(), crc)
             if name.split("/")[0] != records:
@@ -675,15 +671,16 @@ class Reader:
                 own[k] = v
         return state, own
 
-    def head(self, groups: tuple[str, ...]) -> Head:
+    def head(self, groups: tuple[str, ...], *, checkpoint: bool = True) -> Head:
         """The head in memory, to write the next one (``groups``: the kind's head
-        groups besides the checkpoint)."""
+        groups besides the checkpoint; without ``checkpoint`` an empty one, for a writer
+        that replaces it)."""
         f = self.f
         out = {}
         for gname in groups:
             out[gname] = {k: (list(v.asstr()[()]) if h5py.check_string_dtype(v.dtype)
                               else v[()]) for k, v in f[gname].items()}
-        state, own = self.checkpoint()
+        state, own = self.checkpoint() if checkpoint else ({}, {})
         skip = {"schema_version", self.layout.count_attr, self.layout.dir_attr, "archive_id",
                 "form", "index_crc32", CRC_ATTR, CHECKPOINT_CRC_ATTR}
         return Head(attrs={k: f.attrs[k] for k in f.attrs if k not in skip}, groups=out,
