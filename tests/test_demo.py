@@ -175,3 +175,15 @@ def test_panels_side_by_side_share_one_colour_scale():
                                    for n in norms)
     assert [len(ax.child_axes) for ax in axes] == [0, 1]  # one colour bar, the last
     plt.close(fig)
+
+
+@pytest.mark.parametrize("gammas", [[0.5, 0.5], [0.71, 0.7100001]])
+def test_gammas_that_would_share_a_file_are_refused_before_any_work(tmp_path, gammas):
+    from granarch.cli.main import main
+
+    out = tmp_path / "d"
+    assert main(["-q", "demo", "-o", str(out), "--n", "20", "--gammas",
+                 *map(str, gammas)]) == 2
+    assert not out.exists()
+    with pytest.raises(ValueError, match=r"would write one file \(demo-gamma-0\.\d+\.h5\)"):
+        run_demo(out, n=20, gammas=gammas)

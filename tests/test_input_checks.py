@@ -21,7 +21,10 @@ from granarch.engine.params import (
 )
 from granarch.io.config import ConfigError, RunConfig, load_config
 from granarch.io.positions_csv import PositionsFileError, read_positions_csv
-from scenes import two_disk_collision
+from scenes import (
+    TINY_TOML,  # tests/ is on sys.path
+    two_disk_collision,
+)
 
 BOX = ga.Box(width=2.0)
 
@@ -244,3 +247,19 @@ def test_toml_not_utf8_names_the_file(tmp_path):
     from granarch.cli.main import main
 
     assert main(["anneal", str(p), "-o", str(tmp_path / "x.h5")]) == 2
+
+
+@pytest.mark.parametrize("keys", [["protocol.dgamma=1e-12"], ["protocol.cycles=1000000000"]])
+def test_absurd_plans_are_estimated_and_refused_without_yes(tmp_path, capsys, keys):
+    from granarch.cli.main import main
+
+    sets = [a for k in keys for a in ("--set", k)]
+    out = tmp_path / "x.h5"
+    assert main(["anneal", str(TINY_TOML), *sets, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "taps of 48 disks, about" in err and "years of one core; pass --yes" in err
+    assert not out.exists() and not (tmp_path / "x.h5.taps").exists()
+    # with --yes the schedule itself is refused before any work, not a MemoryError
+    assert main(["-q", "anneal", str(TINY_TOML), *sets, "--yes", "-o", str(out)]) == 2
+    assert "more than granarch schedules" in capsys.readouterr().err
+    assert not out.exists()

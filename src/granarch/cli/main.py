@@ -350,6 +350,7 @@ def _add_run_options(p, kind: str) -> None:
     else:
         _add_set_option(p, example="protocol.gamma_max=2.0")
     _add_force_kind_option(p)
+    _add_yes_option(p)
     p.add_argument("config", metavar="CONFIG",
                    help=f"run config (TOML; see examples/paper-{kind}.toml and "
                    f"docs/experiments.md); its protocol.kind is set to {kind}")
@@ -394,9 +395,34 @@ def _force_kind(cfg, kind: str, args, **over):
     return cfg
 
 
+def _add_yes_option(p) -> None:
+    p.add_argument("--yes", action="store_true",
+                   help="run a plan estimated to take more than a week of one core "
+                   "(default: refuse it and exit with 2, saying how long it would take)")
+
+
+def _check_plan(cfg, args, runs: int = 1) -> None:
+    """UsageError for a tapping plan longer than a week of one core, without ``--yes``."""
+    from ..experiments.estimate import LONG_PLAN, format_duration, plan_seconds
+    from ..experiments.runner import planned_taps
+
+    if cfg.protocol.kind == "silo" or getattr(args, "yes", False):
+        return
+    t = runs * plan_seconds(cfg)
+    if t > LONG_PLAN:
+        p = cfg.protocol
+        what = (f"protocol.taps = {p.taps}" if p.kind == "fixed" else
+                f"protocol.gamma_max = {p.gamma_max:g}, dgamma = {p.dgamma:g}, cycles = "
+                f"{p.cycles}")
+        raise UsageError(f"{what}: {runs * planned_taps(cfg):.3g} taps of {cfg.bed.n} disks, "
+                         f"about {format_duration(t)} of one core; pass --yes to run it "
+                         "anyway")
+
+
 def _run_to_archive(run, cfg, args) -> int:
     """Run ``cfg`` into the archive ``args.output`` (anneal and fixed share this)."""
     out = Path(args.output)
+    _check_plan(cfg, args)
     _check_output(out, args.overwrite)
     run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
     _say(args, f"wrote {out}")
@@ -537,6 +563,7 @@ def add_ensemble(p):
     _add_overwrite_option(p, "aggregate.csv (clogs.csv) and summaries.json in OUTPUT (the "
                           "run archives of the same config are kept and an interrupted one "
                           "resumed either way)")
+    _add_yes_option(p)
 
 
 def cmd_ensemble(args) -> int:
@@ -550,6 +577,7 @@ def cmd_ensemble(args) -> int:
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"-o {out}: exists and is not a folder")
     table = "clogs.csv" if cfg.protocol.kind == "silo" else "aggregate.csv"
+    _check_plan(cfg, args, args.runs)
     _refuse_existing([out / table, out / "summaries.json"], args.overwrite)
     res = run_ensemble(cfg, out, args.runs, scheduler=args.scheduler, n_workers=args.workers,
                        serial=args.serial, progress=_progress(args))

@@ -210,6 +210,12 @@ def demo_outputs(outdir: str | os.PathLike, gammas: Sequence[float] = (0.71, 4.9
         ``ovito-gamma-G`` per Γ, then ``snapshots.png`` and ``snapshots.pdf``.
     """
     outdir = Path(outdir)
+    names = [f"{float(g):g}" for g in gammas]
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        same = [repr(float(g)) for g, n in zip(gammas, names, strict=True) if n == dup]
+        raise ValueError(f"gammas {' and '.join(same)} would write one file "
+                         f"(demo-gamma-{dup}.h5): give each Γ once (more taps: --taps)")
     out: list[Path] = []
     for g in gammas:
         h5 = outdir / f"demo-gamma-{g:g}.h5"
@@ -258,6 +264,7 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
     from .runner import run
 
     t0 = time.perf_counter()
+    demo_outputs(outdir, gammas)  # checks that no two Γs share a file
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     base = RunConfig().replace(**{"bed.n": n, "bed.width": width, "seed": seed,

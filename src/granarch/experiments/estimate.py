@@ -12,7 +12,11 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["free_cores", "machine_speed", "run_seconds", "taps_seconds", "format_duration"]
+__all__ = ["LONG_PLAN", "format_duration", "free_cores", "machine_speed", "plan_seconds",
+           "run_seconds", "taps_seconds"]
+
+#: a plan longer than this [core seconds] is refused by the commands without ``--yes``
+LONG_PLAN = 7 * 86400.0
 
 
 def free_cores() -> tuple[int, float]:
@@ -109,9 +113,31 @@ def run_seconds(core_seconds: float, workers: int = 1, *, own_load: float = 0.0
 
 
 def format_duration(seconds: float) -> str:
-    """``"40 s"``, ``"12 min"``, ``"2.3 h"``: a duration for people to read."""
+    """``"40 s"``, ``"12 min"``, ``"2.3 h"``, ``"9.5 days"``, ``"3.1e+04 years"``: a
+    duration for people to read."""
     if seconds < 90:
         return f"{seconds:.0f} s"
     if seconds < 90 * 60:
         return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
+    if seconds < 48 * 3600:
+        return f"{seconds / 3600:.1f} h"
+    if seconds < 2 * 365 * 86400:
+        return f"{seconds / 86400:.1f} days"
+    return f"{seconds / (365 * 86400):.3g} years"
+
+
+def plan_seconds(cfg) -> float:
+    """Core seconds of the taps a tapping config plans (``tap_seconds`` at each planned Γ;
+    the deposition not counted), from the arithmetic of its schedule, so that an absurd
+    plan is estimated without being built."""
+    import numpy as np
+
+    from .reproduce.runs import tap_seconds
+    from .runner import planned_taps
+
+    p, n = cfg.protocol, cfg.bed.n
+    taps = planned_taps(cfg)
+    if p.kind == "fixed":
+        return taps * tap_seconds(p.gamma, n)
+    g = np.linspace(0.0, p.gamma_max, 64)  # a ramp visits every Γ alike
+    return taps * float(np.mean([tap_seconds(x, n) for x in g]))

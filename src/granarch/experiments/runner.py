@@ -46,6 +46,19 @@ class RunInterrupted(KeyboardInterrupt):
         self.path, self.done, self.planned = Path(path), int(done), int(planned)
 
 
+#: the most taps one run schedules (a plan beyond is a mistake in the config)
+MAX_SCHEDULE = 10**8
+
+
+def planned_taps(cfg: RunConfig) -> int:
+    """The number of taps :func:`gamma_schedule` plans, without building it."""
+    p = cfg.protocol
+    if p.kind == "fixed":
+        return int(p.taps)
+    K = int(math.floor(p.gamma_max / p.dgamma + 1e-9))
+    return (K + 1) + K + (p.cycles - 1) * 2 * K  # up and down, turning points once
+
+
 def gamma_schedule(cfg: RunConfig) -> list[tuple[float, str, int]]:
     """The planned taps of a run: ``(gamma [g], branch, cycle)`` per tap.
 
@@ -58,6 +71,13 @@ def gamma_schedule(cfg: RunConfig) -> list[tuple[float, str, int]]:
     Fixed: ``taps`` taps at ``gamma``, branch ``"fixed"``, cycle 0.
     """
     p = cfg.protocol
+    n = planned_taps(cfg)
+    if n > MAX_SCHEDULE:
+        keys = ("protocol.taps" if p.kind == "fixed" else
+                f"protocol.gamma_max = {p.gamma_max:g}, dgamma = {p.dgamma:g}, cycles = "
+                f"{p.cycles}")
+        raise ValueError(f"{keys}: the schedule has {n:.3g} taps, more than granarch "
+                         f"schedules ({MAX_SCHEDULE:.0e}); check the config")
     if p.kind == "fixed":
         return [(float(p.gamma), "fixed", 0)] * p.taps
     K = int(math.floor(p.gamma_max / p.dgamma + 1e-9))
