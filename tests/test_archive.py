@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from granarch.io import archive as A
 import archive_v1 as V1  # tests/ is on sys.path
+from granarch.io import archive as A
 from granarch.io.config import RunConfig
 from scenes import (  # tests/ is on sys.path (rootdir-less layout)
     TINY,

@@ -23,6 +23,7 @@ def test_median_interval_picks_the_binomial_order_statistics():
     assert np.isnan(lo) and np.isnan(hi)
 
 
+@pytest.mark.slow
 def test_median_interval_covers_the_median_at_its_level():
     # a skewed law (the machine's slow spells make a round's cost skewed): exponential,
     # median ln 2; 4000 intervals of 12 rounds each, guaranteed coverage 1 - 2 * 79/4096

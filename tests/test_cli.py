@@ -200,6 +200,7 @@ def test_deposit_tap_analyze_export_resume(tmp_path, capsys):
     assert main(["export", str(run), "--tap", "7", "-q", "-o", str(tmp_path / "ex2")]) == 2
 
 
+@pytest.mark.slow
 def test_anneal_fixed_with_start_and_figures(tmp_path, capsys):
     cfg = _config(tmp_path)
     ramp = tmp_path / "ramp.h5"

@@ -63,6 +63,7 @@ def tiny_ref(tmp_path_factory):
     return run(tiny_config(), tmp_path_factory.mktemp("ref") / "ref.h5", progress=False)
 
 
+@pytest.mark.slow
 def test_anneal_interrupted_keeps_its_taps_and_resumes_bit_identically(tmp_path, tiny_ref):
     out = tmp_path / "run.h5"
     proc = _start(["anneal", str(TINY_TOML), "-o", str(out)], tmp_path)
@@ -97,13 +98,15 @@ def test_every_command_turns_ctrl_c_into_130_and_one_line(name, monkeypatch, cap
                 "resume": ["x.h5"], "ensemble": ["c.toml", "-o", "ens"],
                 "analyze": ["x.h5"], "static": ["p.csv", "--width", "3"],
                 "export": ["x.h5"], "figures": ["x.h5"], "reproduce": ["--toy"],
-                "silo": ["c.toml", "-o", "x.h5"], "image": ["p.png", "-o", "img"]}[name]
+                "silo": ["c.toml", "-o", "x.h5"], "image": ["p.png", "-o", "img"],
+                "archive": ["info", "x.h5"]}[name]
         monkeypatch.chdir(tmp_path)
         assert main([name, *argv]) == 130
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("granarch: interrupted"), err
 
 
+@pytest.mark.slow
 def test_silo_interrupted_keeps_its_records_and_resumes_bit_identically(tmp_path):
     """Ctrl-C during `granarch silo`: 130, one line naming the records kept and the resume
     command; the resumed archive equals one never interrupted, record for record."""

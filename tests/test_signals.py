@@ -57,6 +57,7 @@ def _run_until_first_tap(out, cwd) -> subprocess.Popen:
     pytest.param(getattr(signal, "SIGHUP", None), 129, "SIGHUP",
                  marks=pytest.mark.skipif(not hasattr(signal, "SIGHUP"), reason="no SIGHUP")),
 ])
+@pytest.mark.slow
 def test_stop_signal_keeps_the_taps_and_resume_finishes_the_run(signum, status, name,
                                                                  tmp_path, tiny_ref):
     out = tmp_path / "run.h5"

@@ -336,6 +336,7 @@ def test_one_width_without_vibration_skips_two_figures_and_says_why(archives, tm
     assert {p.stem for p in written} == set(SILO_FIGURES) - set(skipped)
 
 
+@pytest.mark.slow
 def test_cli_figures_of_silo_archives(archives, tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["figures", *map(str, archives), "-q", "-o", str(out)]) == 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 import granarch as ga
 from conftest import record, transitions
@@ -35,6 +36,7 @@ def test_disk_dropped_on_base_case_a():
     _assert_air_only_on_way_down(traj, 0)
 
 
+@pytest.mark.slow
 def test_disk_into_notch_e_c_b():
     # two base disks held by the side walls (box 2 d wide), disk 2 dropped a little right
     # of the notch: it meets the right disk (1) first -> (c) right = 1, then the left one
@@ -51,6 +53,7 @@ def test_disk_into_notch_e_c_b():
     _assert_air_only_on_way_down(traj, 2)
 
 
+@pytest.mark.slow
 def test_lost_support_b3_then_c3():
     # disk 2 rests in the notch of 0 (against the left wall) and 1; then 1 is knocked away
     sim = ga.Simulation.from_arrays([[0.5, 0.5], [1.5, 0.5], [1.0, 0.5 + H + 0.02]],
@@ -68,6 +71,7 @@ def test_lost_support_b3_then_c3():
     _assert_air_only_on_way_down(traj, 2)
 
 
+@pytest.mark.slow
 def test_disk_rolls_off_single_support_c3():
     sim = ga.Simulation.from_arrays([[0.5, 0.5], [0.85, 2.0]], box=ga.Box(width=5.0))
     traj = record(sim, 40_000, 1)
@@ -80,6 +84,7 @@ def test_disk_rolls_off_single_support_c3():
     _assert_air_only_on_way_down(traj, 1)
 
 
+@pytest.mark.slow
 def test_disk_against_side_wall_case_d():
     # disk 0 on the base against the right wall; disk 1 against the left wall lands on it
     sim = ga.Simulation.from_arrays([[1.3, 0.5], [0.5, 1.3]], box=ga.Box(width=1.8))

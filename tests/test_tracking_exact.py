@@ -31,6 +31,7 @@ def _exact(method, *args, **kwargs):
         return method(*args, **kwargs)
 
 
+@pytest.mark.slow
 def test_switch_runs_the_full_rules():
     """The switch replaces the time loop inside its block only, and a short fall onto the
     base gives the same supports either way."""
