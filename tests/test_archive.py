@@ -166,7 +166,8 @@ def test_a_head_without_its_tap_folder_says_so(archive, tmp_path):
     (tmp_path / "else").mkdir()
     p = tmp_path / "else" / "alone.h5"
     p.write_bytes(src.read_bytes())  # the head only; its folder is run.h5.taps
-    with pytest.raises(A.ArchiveError, match=r"data folder run\.h5\.taps/ is missing.*archive copy\|move"):
+    with pytest.raises(A.ArchiveError,
+                       match=r"data folder run\.h5\.taps/ is missing.*archive copy\|move"):
         A.read_taps(p)
     q = A.copy_archive(src, tmp_path / "copy.h5")
     assert (tmp_path / "copy.h5.taps").is_dir()
