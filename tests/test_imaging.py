@@ -63,14 +63,20 @@ def test_accuracy_at_30_px_per_d(mono_bed, lighting):
     assert abs(free.attrs["px_per_d"] / 30 - 1) < 0.005
 
 
-@pytest.mark.xfail(strict=True, reason="recall on the bidisperse bed is 114 of 120 at 30 px "
-                   "per d: some small disks are not kept by the fit")
-def test_bidisperse_classes(bi_bed):
+@pytest.mark.parametrize("lighting", ["back", "front"])
+def test_bidisperse_classes(bi_bed, lighting):
+    """Small disks caged by touching neighbours show few edge points: they are fitted with
+    their class's radius, and every disk is found with its class."""
     pos, rad, box = bi_bed
-    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=5)
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting=lighting, seed=5)
     df = detect_disks(rb.image)
     di, ti, rms = _score(df, pos)
     assert len(di) == len(pos) == len(df)
+    assert abs(df.attrs["px_per_d"] / 30 - 1) < 0.005  # the scale measured from the disks
+    given = detect_disks(rb.image, px_per_d=30)
+    gi, _, grms = _score(given, pos)
+    assert len(gi) == len(pos) == len(given)
+    assert grms <= 0.01
     big = rad[ti] == 0.5
     assert np.all(df["radius_class"].to_numpy()[di] == np.where(big, 0, 1))
     assert np.allclose(df["radius"].to_numpy()[di][~big], 0.35, atol=0.01)

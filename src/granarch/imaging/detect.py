@@ -61,6 +61,11 @@ _SMOOTH_PX = 1.0  # [px] smoothing before thresholding and sampling
 _MIN_RADIUS_PX = 5.0  # [px] smallest disk radius the fit is accurate for
 _SCALE_TOL = 0.15  # relative disagreement accepted between a given scale and the disks
 _TILT_DEG = 0.5  # [deg] largest drift of a wall or of the base across the image
+_RAY_REACH_PX = 7.0  # [px] rays sample the edge from this far inside it to this far outside
+_MIN_EDGE_FREE = 10  # edge points for a free circle (centre and radius)
+_MIN_EDGE_FIXED = 5  # edge points for a circle of known radius (a caged disk)
+_COARSE_SEED_R_PX = 12.0  # [px] disk radius from which seeds come from a 2x coarser grid
+_RAY_STEP_PX = 0.45  # [px] about the distance between samples on a ray
 
 
 # ----------------------------------------------------------------------------- reading
@@ -161,6 +166,32 @@ def _surface(values, y, x, H, W) -> np.ndarray:
     return coef
 
 
+def _eval_surface(coef, H: int, W: int) -> np.ndarray:
+    """The quadratic surface of :func:`_poly_terms` on every pixel (broadcast, no grid)."""
+    u = (np.arange(W, dtype=float) / max(W - 1, 1) - 0.5)[None, :]
+    v = (np.arange(H, dtype=float) / max(H - 1, 1) - 0.5)[:, None]
+    a0, a1, a2, a3, a4, a5 = (float(x) for x in coef)
+    out = v * (a2 + a4 * u)
+    out += a0 + a1 * u + a3 * u * u
+    out += a5 * v * v
+    return out
+
+
+def _window_extreme(f: np.ndarray, stride: int, half: int, fn) -> np.ndarray:
+    """``fn`` (np.max or np.min) of ``f`` over the (2 half + 1)^2 window around every pixel
+    of the grid ``f[::stride, ::stride]`` (edges repeated): a max/min filter evaluated only
+    where it is used."""
+    if stride == 1:
+        filt = ndi.maximum_filter if fn is np.max else ndi.minimum_filter
+        return filt(f, size=2 * half + 1, mode="nearest")
+    H, W = f.shape
+    off = np.arange(-half, half + 1)
+    ri = np.clip(np.arange(0, H, stride)[:, None] + off[None, :], 0, H - 1)
+    ci = np.clip(np.arange(0, W, stride)[:, None] + off[None, :], 0, W - 1)
+    a = fn(f[ri.ravel()].reshape(ri.shape[0], ri.shape[1], W), axis=1)
+    return fn(a[:, ci.ravel()].reshape(a.shape[0], ci.shape[0], ci.shape[1]), axis=2)
+
+
 def _coverage(f: np.ndarray, name: str) -> tuple[np.ndarray, float]:
     """Coverage ``c`` (0 field, 1 disk) of the smoothed, polarity-turned image, and the
     contrast (disk minus field level, median over the image)."""
@@ -178,26 +209,28 @@ def _coverage(f: np.ndarray, name: str) -> tuple[np.ndarray, float]:
         raise ImageError(name, "no disks found (the image has one grey level)")
     yy, xx = np.mgrid[0:H:stride, 0:W:stride]
     # the levels from pixels 3 px or more from any edge (blur lifts a narrow pore's floor)
-    bg = ndi.maximum_filter(fs, size=7, mode="nearest")[::stride, ::stride] < t
-    fg = ndi.minimum_filter(fs, size=7, mode="nearest")[::stride, ::stride] > t
+    hi_w = _window_extreme(fs, stride, 3, np.max)
+    lo_w = _window_extreme(fs, stride, 3, np.min)
+    bg, fg = hi_w < t, lo_w > t
     if bg.sum() < 20 or fg.sum() < 20:
         bg, fg = sub < t, sub >= t
     cb = _surface(sub[bg], yy[bg].astype(float), xx[bg].astype(float), H, W)
     cf = _surface(sub[fg], yy[fg].astype(float), xx[fg].astype(float), H, W)
-    # the surfaces are smooth: evaluate them on a coarse grid, then interpolate (cheap)
+    # the contrast from a coarse grid; the surfaces themselves evaluated exactly
     gy = np.linspace(0, H - 1, min(H, 64))
     gx = np.linspace(0, W - 1, min(W, 64))
     GY, GX = np.meshgrid(gy, gx, indexing="ij")
     T = _poly_terms(GY, GX, H, W)
-    B, F = T @ cb, T @ cf
-    contrast = float(np.median(F - B))
+    contrast = float(np.median(T @ cf - T @ cb))
     if not contrast > 0.02:
         raise ImageError(name, f"no disks found (contrast {contrast:.3g} between disks and "
                          "field is too low)")
-    zoom = (H / B.shape[0], W / B.shape[1])
-    Bf = ndi.zoom(B, zoom, order=1, mode="nearest", grid_mode=True)
-    Ff = ndi.zoom(F, zoom, order=1, mode="nearest", grid_mode=True)
-    c = (fs - Bf) / np.maximum(Ff - Bf, 0.5 * contrast)
+    Bf = _eval_surface(cb, H, W)
+    span = _eval_surface(cf - cb, H, W)
+    np.maximum(span, 0.5 * contrast, out=span)
+    c = fs
+    c -= Bf
+    c /= span
     return c, contrast
 
 
@@ -285,15 +318,20 @@ def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
     return out[0], out[1], out[2]
 
 
-def _fit_circles(c, cy, cx, r0, n_rays):
-    """Sub-pixel circles from rays; returns cy, cx, r, rms residual, number of edge points."""
+def _fit_circles(c, cy, cx, r0, n_rays, half_px=_RAY_REACH_PX):
+    """Sub-pixel circles from rays; returns cy, cx, r, rms residual, number of edge points,
+    the edge's blur width [px], and the edge points (x, y relative to the start, and which
+    rays have one, before the circle's outlier rejection)."""
     N = cy.shape[0]
     th = 2.0 * np.pi * np.arange(n_rays) / n_rays
     cos, sin = np.cos(th), np.sin(th)
-    S = int(max(16, math.ceil(2.0 * float(r0.max()))))
-    frac = np.linspace(0.55, 1.45, S)
-    step = r0 * (frac[1] - frac[0])  # [px] per sample, per disk
-    rho = r0[:, None] * frac[None, :]  # (N, S)
+    # samples from half_px inside the expected edge (at most 0.55 of the way to the centre)
+    # to half_px outside it, about 0.45 px apart: the cost grows with the number of disks,
+    # not with their size
+    inner = np.maximum(0.45 * r0, r0 - half_px)
+    S = int(math.ceil(2.0 * half_px / _RAY_STEP_PX)) + 1
+    step = (r0 + half_px - inner) / (S - 1)  # [px] per sample, per disk
+    rho = inner[:, None] + step[:, None] * np.arange(S)[None, :]  # (N, S)
     Y = cy[:, None, None] + rho[:, None, :] * sin[None, :, None]
     X = cx[:, None, None] + rho[:, None, :] * cos[None, :, None]
     P = ndi.map_coordinates(c, [Y.ravel(), X.ravel()], order=1, mode="nearest")
@@ -319,9 +357,10 @@ def _fit_circles(c, cy, cx, r0, n_rays):
     slope = drop / np.maximum(c_in, 1e-6) / np.repeat(step, n_rays)  # [1/px]
     pos = pos.reshape(N, n_rays)
     ok = ok.reshape(N, n_rays)
-    re = (r0[:, None] * frac[0]) + pos * step[:, None]  # [px] edge radius on each ray
+    re = inner[:, None] + pos * step[:, None]  # [px] edge radius on each ray
     ex = re * cos[None, :]  # relative to the seed
     ey = re * sin[None, :]
+    ok_rays = ok
     w = ok.astype(np.float64)
     for _ in range(2):
         a, b, r, res = _kasa(ex, ey, w)
@@ -333,7 +372,40 @@ def _fit_circles(c, cy, cx, r0, n_rays):
     sl = slope[w.ravel() > 0]
     # the edge's width: a Gaussian-blurred step has slope 1 / (sqrt(2 pi) sigma) at its middle
     sigma_edge = float(1.0 / (math.sqrt(2 * math.pi) * np.median(sl))) if sl.size else 0.0
-    return cy + b, cx + a, r, rms, n, sigma_edge
+    return cy + b, cx + a, r, rms, n, sigma_edge, (ex, ey, ok_rays)
+
+
+def _fixed_radius_centres(ex, ey, ok, radius):
+    """Centres of circles of known radius through edge points (relative to the start):
+    for disks caged by close neighbours, whose few visible edge points do not fix a free
+    circle (robust least squares, :func:`scipy.optimize.least_squares`). Returns the
+    offsets (dx, dy) [px], the rms residual [px] and the number of points kept."""
+    from scipy.optimize import least_squares
+
+    N = ex.shape[0]
+    dx, dy = np.zeros(N), np.zeros(N)
+    rms = np.full(N, np.inf)
+    n = np.zeros(N)
+    for k in range(N):
+        px, py = ex[k][ok[k]], ey[k][ok[k]]
+        if px.size < _MIN_EDGE_FIXED:
+            continue
+        R = float(radius[k])
+
+        def res(p, px=px, py=py, R=R):
+            return np.hypot(px - p[0], py - p[1]) - R
+
+        sol = least_squares(res, np.zeros(2), loss="soft_l1", f_scale=0.3)
+        e = res(sol.x)
+        keep = np.abs(e) < max(3.0 * 1.2533 * float(np.mean(np.abs(e))), 0.3)
+        if keep.sum() < _MIN_EDGE_FIXED:
+            continue
+        sol = least_squares(res, sol.x, kwargs={"px": px[keep], "py": py[keep]})
+        e = res(sol.x, px[keep], py[keep])
+        dx[k], dy[k] = sol.x
+        n[k] = keep.sum()
+        rms[k] = float(np.sqrt(np.sum(e * e) / max(n[k] - 2, 1)))
+    return dx, dy, rms, n
 
 
 def _kasa(x, y, w):
@@ -499,33 +571,74 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     inside = np.zeros_like(mask)
     inside[: int(math.floor(yb)) + 1, int(math.ceil(x0)): int(math.floor(x1)) + 1] = True
     mask &= inside
-    dt = ndi.distance_transform_edt(mask)
     from skimage.feature import peak_local_max
 
+    def seed_map(k):
+        # the distance transform on every k-th pixel, in px: large disks need no finer grid
+        # (the fit starts 7 px either side of the edge)
+        return ndi.distance_transform_edt(mask[::k, ::k]) * float(k)
+
+    k = 2 if (px_per_d is not None and px_per_d >= 4 * _COARSE_SEED_R_PX) \
+        or (px_per_d is None and H * W > 2_000_000) else 1
+    dt = seed_map(k)
     if px_per_d is not None:
         r_hint = 0.5 * px_per_d
     else:
-        p0 = peak_local_max(dt, min_distance=3, threshold_abs=3.0, exclude_border=False)
-        if p0.shape[0] == 0:
-            raise ImageError(name, "no disks found inside the cell")
-        r_hint = float(np.percentile(dt[p0[:, 0], p0[:, 1]], 90))
+        while True:
+            p0 = peak_local_max(dt, min_distance=max(1, 3 // k), threshold_abs=3.0,
+                                exclude_border=False)
+            if p0.shape[0] == 0:
+                raise ImageError(name, "no disks found inside the cell")
+            r_hint = float(np.percentile(dt[p0[:, 0], p0[:, 1]], 90))
+            if k == 1 or r_hint >= 2 * _COARSE_SEED_R_PX:
+                break
+            k = 1
+            dt = seed_map(1)
     if r_hint < _MIN_RADIUS_PX:
         raise ImageError(name, f"the disks are too small for sub-pixel detection (radius "
                          f"about {r_hint:.1f} px; need at least {_MIN_RADIUS_PX:g} px, i.e. "
                          f"{2 * _MIN_RADIUS_PX:g} px per d)")
-    seeds = peak_local_max(dt, min_distance=max(2, int(0.35 * r_hint)),
+    seeds = peak_local_max(dt, min_distance=max(2, int(0.35 * r_hint / k)),
                            threshold_abs=max(0.3 * r_hint, 2.0), exclude_border=False)
     if seeds.shape[0] == 0:
         raise ImageError(name, "no disks found inside the cell")
-    cy, cx = seeds[:, 0].astype(float), seeds[:, 1].astype(float)
+    sy, sx = k * seeds[:, 0].astype(float), k * seeds[:, 1].astype(float)
     r0 = np.maximum(dt[seeds[:, 0], seeds[:, 1]], 0.3 * r_hint)
-    cy, cx, r, rms, n, _ = _fit_circles(c, cy, cx, r0, int(n_rays))
-    good = (n >= 10) & np.isfinite(r) & (r > 0.5 * r0) & (r < 1.6 * r0 + 1.0)
-    cy, cx, r, rms, n, sig_edge = _fit_circles(c, cy[good], cx[good], r[good], int(n_rays))
+    n_rays = int(n_rays)
+    cy1, cx1, r1, _, n1, _, (ex, ey, ok_rays) = _fit_circles(c, sy, sx, r0, n_rays)
+    good1 = (n1 >= _MIN_EDGE_FREE) & np.isfinite(r1) & (r1 > 0.5 * r0) & (r1 < 1.6 * r0 + 1.0)
+    idx1 = np.flatnonzero(good1)
+    cy, cx, r, rms, n, sig_edge, _ = _fit_circles(c, cy1[good1], cx1[good1], r1[good1],
+                                                  n_rays, half_px=5.0)
     # a blurred circle's half-level contour lies sigma^2 / (2 r) inside the circle
     r = r + sig_edge**2 / (2.0 * np.maximum(r, 1.0))
-    good = (n >= 10) & np.isfinite(r) & (r > 0.25 * r_hint) & (rms < 0.15 * r + 0.5)
+    good = (n >= _MIN_EDGE_FREE) & np.isfinite(r) & (r > 0.25 * r_hint) & (rms < 0.15 * r + 0.5)
     cy, cx, r, rms, n = cy[good], cx[good], r[good], rms[good], n[good]
+    # a disk caged by close neighbours shows too few edge points for a free circle: its
+    # centre is fitted with the radius of its class (the free fits' classes; the seed's
+    # distance-transform value picks the class), from the first pass's edge points
+    weak = np.setdiff1d(np.arange(seeds.shape[0]), idx1[good])
+    if weak.size and radius_classes is not None and cy.size >= 3:
+        lab_s, _ = _classes_auto(r, rms / np.sqrt(np.maximum(n, 1)), int(max_classes))
+        med = np.array([np.median(r[lab_s == q]) for q in range(int(lab_s.max()) + 1)])
+        Rk = med[np.argmin(np.abs(r0[weak][:, None] - med[None, :]), axis=1)]
+        dx, dy, frms, fn = _fixed_radius_centres(
+            ex[weak], ey[weak], ok_rays[weak], Rk - sig_edge**2 / (2.0 * np.maximum(Rk, 1.0)))
+        wy, wx = sy[weak] + dy, sx[weak] + dx
+        acc = (fn >= _MIN_EDGE_FIXED) & (np.hypot(dx, dy) < 0.3 * Rk) \
+            & (frms < 0.15 * Rk + 0.5)
+        if acc.any():
+            from scipy.spatial import cKDTree
+
+            # not a disk if it overlaps a fitted one (a seed on a neck or a double seed)
+            near = cKDTree(np.c_[cx, cy]).query(np.c_[wx, wy], k=1)[1]
+            sep = np.hypot(wx - cx[near], wy - cy[near])
+            acc &= sep > 0.8 * (Rk + r[near])
+        cy = np.concatenate([cy, wy[acc]])
+        cx = np.concatenate([cx, wx[acc]])
+        r = np.concatenate([r, Rk[acc]])
+        rms = np.concatenate([rms, frms[acc]])
+        n = np.concatenate([n, fn[acc]])
     # one disk, two seeds: both fits land on the same circle; keep the better supported one
     if cy.size > 1:
         from scipy.spatial import cKDTree
