@@ -225,7 +225,7 @@ def poisson_polyfit(s, counts, degree: int = 2, *, exposure=None) -> dict:
     s0, sc = s.mean(), max(s.std(), 1.0)
     X = np.vander((s - s0) / sc, degree + 1, increasing=True)
     # Newton's method on the (convex) Poisson log-likelihood: a handful of 3x3 solves. A
-    # general-purpose optimiser costs ~1000x more, and this fit runs inside Monte-Carlo
+    # general-purpose optimiser costs orders of magnitude more, and this fit runs inside Monte-Carlo
     # calibrations; the result is the same maximum.
     b = np.zeros(degree + 1)
     b[0] = math.log(max(y.mean(), 1e-12)) - off

@@ -27,8 +27,8 @@ __all__ = ["EV_SHIFT", "compute_forces", "compute_forces_parallel", "ev_size", "
            "partition", "wall_candidates"]
 
 # the contact events are flagged per disk and per block of 2**EV_SHIFT disks, so that the
-# skip finds them without a scan of the bed (at 131072 disks the scan of one flag per disk
-# cost 42-58 µs a step on average)
+# skip finds them without a scan of the bed (what the scan of one flag per disk costs: the
+# table of docs/performance.md)
 EV_SHIFT = 6
 
 

@@ -323,7 +323,7 @@ def exact_every_step():
     if _exact_loop is None:
         # compiled in this process, never taken from the disk cache: a cached copy of this
         # variant, compiled by a process that had the normal loop's callees from the cache,
-        # crashed the process that loaded it (segmentation fault, numba 0.68.1, 2026-12-15)
+        # crashed the process that loaded it (segmentation fault, numba 0.68.1)
         _exact_loop = jit(compiled.py_func, cache=False)
     full = _exact_loop
 

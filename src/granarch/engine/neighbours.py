@@ -53,8 +53,8 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
         The half list (``start``, ``j``, ``zeta``, ``t0``) and the same pairs as a symmetric
         list (``full_*``: every partner of ``i``, both ways), each entry pointing to its pair
         ``p`` in the half list: the support protocol searches the contacts of one disk there
-        (32-bit: only the few disks that search read it, each from a cold cache line; half
-        the bytes is 10 % of the protocol's time at 131072 disks, measured).
+        (32-bit: only the few disks that search read it, each from a cold cache line; the
+        gain of half the bytes is in the table of ``docs/performance.md``).
     """
     n = pos.shape[0]
     rmax = 0.0

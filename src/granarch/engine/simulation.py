@@ -274,7 +274,8 @@ class Simulation:
         adaptive_skin : bool
             At each rebuild choose the skin from the fastest disk's speed ``v`` [sqrt(g d)]:
             ``0.07 sqrt(v)`` between 0.01 and ``skin``. A settled bed then lists few pairs
-            that do not touch (8 % faster at 512 disks), a bed in motion rebuilds rarely.
+            that do not touch (the gain: ``docs/performance.md``), a bed in motion rebuilds
+            rarely.
             Exact either way: the list is rebuilt before a disk moves half its skin.
         track_supports : bool
             Run the support protocol of Sec. III after every step (needed by ``settle``).
@@ -866,7 +867,8 @@ class Simulation:
         order : (N,) int array, optional
             A permutation; by default :func:`spatial_order` of the positions. Neighbours
             with nearby numbers keep the force loop in cache: a wide bed in random order (as
-            deposited from random positions) runs about 1.4x slower at 32768 disks.
+            deposited from random positions) runs slower (by how much:
+            ``docs/performance.md``).
         """
         order = spatial_order(self._pos) if order is None else order
         sim = Simulation.from_state(self.state().renumbered(order))
@@ -1007,8 +1009,8 @@ class Simulation:
 
 def spatial_order(positions: np.ndarray, block: float = 16.0, row: float = 1.0) -> np.ndarray:
     """A numbering of disks that keeps neighbours close: vertical blocks ``block`` [d] wide,
-    within a block rows ``row`` [d] high from the bottom, within a row by x. (Measured at
-    32768 disks: 1.43x the speed of a random numbering.)"""
+    within a block rows ``row`` [d] high from the bottom, within a row by x. (Its speed
+    against a random numbering: the table of ``docs/performance.md``.)"""
     pos = np.asarray(positions, float)
     x0 = pos[:, 0].min()
     y0 = pos[:, 1].min()

@@ -52,9 +52,8 @@ class SkipState(NamedTuple):
     #: (N, 3) float: the list reference (columns 0, 1, a copy of the time loop's
     #: ``ref_pos`` [d]) and the drift's gate (column 2, [d²], see
     #: :func:`granarch.supports.protocol.gate2_of`; ``GATE_UNKNOWN`` or ``GATE_ALWAYS``: the
-    #: budget is tested every step). One array: the drift reads both for every disk, and
-    #: the gate next to the reference costs it 2-4 % instead of 12 % of a separate array
-    #: (131072 disks, the drift alone)
+    #: budget is tested every step). One array: the drift reads both for every disk, one
+    #: stream instead of two (the gain: the table of docs/performance.md)
     lref: np.ndarray
     gate2: np.ndarray  #: (N,) float: the gates, a view of ``lref[:, 2]``
     #: (T, 2N) int64 and float: each thread's list of budget pushes into other disks (the
@@ -90,8 +89,8 @@ def set_list_reference(sk, ref_pos):
         lref[i, 2] = GATE_UNKNOWN
 
 
-# the per-step functions below are inlined into the time loop: 12.89 against 13.33 µs a
-# step at 512 disks at rest (benchmarks/bench_ab.py). A function with branches that takes
+# the per-step functions below are inlined into the time loop (the gain, measured with
+# benchmarks/bench_ab.py: the table of docs/performance.md). A function with branches that takes
 # arrays counts a reference to each per call, inlined or not (see the margins in
 # granarch.supports.protocol._apply_rules); no such call runs once per disk here
 @jit(inline="always")
@@ -197,22 +196,22 @@ def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_
 # than a 1 / SKIP_HEAVY of the disks would be rechecked in one step (a spike), or when the
 # rechecks per step, averaged over the last steps that skipped (weight SKIP_LOAD_RATE, about
 # 16 steps), exceed a 1 / SKIP_BUSY of the disks (a bed in motion: in the paper's
-# deposition a recheck with its margins and walks costs 75-100 ns, ten times a plain
-# application of the rules, 8-10 ns a disk at 512; and a restart after the plain rules
-# rechecks every disk, so the plain rules run long enough to pay for it). The average
-# (2026-12-15): the compaction of the paper's deposition (steps 40 000-140 000) cost more
-# tracked than with the full rules every step, 4.8-6.1 against 2.8-5.1 µs a step, with the
-# spike test alone; with the average at 1/24, 2.8-5.0 (docs/performance.md). 1/16 and 1/32
-# measured against it differ by less than the noise. 256 against 64: 6 % less tracked time in
-# the deposition and in a tap at 4.99 (benchmarks/bench_ab.py)
+# deposition a recheck with its margins and walks costs several plain applications of the
+# rules; and a restart after the plain rules rechecks every disk, so the plain rules run
+# long enough to pay for it). With the spike test alone, the compaction of the paper's
+# deposition costs more tracked than with the full rules every step; with the average at
+# 1/24 it costs what the full rules do, and 1/16 and 1/32 differ from 1/24 by less than the
+# noise. SKIP_COOL = 256 steps takes less tracked time than 64 in the deposition and in a tap
+# at 4.99. Every one of these numbers: the table of docs/performance.md
 SKIP_HEAVY = 8
 SKIP_BUSY = 24
 SKIP_LOAD_RATE = 1.0 / 16.0
 SKIP_COOL = 256
 SKIP_COOL_MAX = 1024
 # with two threads or more the rechecks of a step are split over the threads from this many
-# (recheck_parallel): a part of 128 rechecks takes 10-25 µs, several times what starting a
-# parallel region costs; not tuned (a bed at rest rechecks far fewer, one that falls more)
+# (recheck_parallel): a part of 128 rechecks takes several times what starting a parallel
+# region costs (docs/performance.md); not tuned (a bed at rest rechecks far fewer, one that
+# falls more)
 PAR_RECHECK_MIN = 256
 
 

@@ -25,7 +25,8 @@ Choices where the paper is silent (stated with the rules in ``docs/supports.md``
   it, both become ``-2``.
 - Kernel layout: the rules are a pure function of plain numbers (:func:`_rule`); the two
   searches that need the contact list, (c1) and (e2), run in the calling loop. Helpers that
-  take arrays keep reference counting in the hot loop (measured: several times slower).
+  take arrays keep reference counting in the hot loop (what that costs: the table of
+  ``docs/performance.md``).
 - A disk whose rules do not reach a fixed point in 8 rounds keeps its last state (never seen;
   guards against an endless loop on degenerate geometry).
 """
@@ -628,8 +629,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
             # these positions, as in the searches above). What is left are sides, heights and
             # chords, of the supports and (cases c, e) of the touching partners. Written out
             # here, not in a helper: a function, inlined or not, that takes arrays counts a
-            # reference to each per call (measured: 160 ns a recheck with the ten arrays of a
-            # helper, 35 ns written out)
+            # reference to each per call (a recheck with the ten arrays of a helper against one
+            # written out: the table of docs/performance.md)
             cap = EPS_CAP * ri
             eps = cap
             newmode = 1
