@@ -1,4 +1,4 @@
-"""Silo benchmark: clogs per minute on one core, a 1000-disk silo at D = 4 d (issue 15).
+"""Silo benchmark: clogs per minute on one core, a 1000-disk silo at D = 4 d.
 
 The silo is filled once (deposited with the outlet closed, then opened; not timed), then
 ``--clogs`` avalanches are discharged until they clog, each clog found

@@ -28,9 +28,7 @@ ISSUE = re.compile(r"\bissues?\s*#?\d+|\(#\d+\)", re.IGNORECASE)
 
 #: files (relative to the repository) whose docstrings or comments still cite an issue,
 #: with what is to change; empty when none is left
-ALLOWED: dict[str, str] = {
-    "benchmarks/bench_silo.py": "its module docstring's first line ends with '(issue 15)'",
-}
+ALLOWED: dict[str, str] = {}
 
 # ---------------------------------------------------------------- modules in the map
 

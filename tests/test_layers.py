@@ -25,6 +25,10 @@ PKG = ROOT / "src" / "granarch"
 LAYERS = ("jit", "supports", "engine", "protocol", "analysis", "io", "plots", "imaging",
           "experiments", "cli")
 
+# modules outside the layers that any layer may import: the curated namespaces' lazy
+# loader, which imports nothing of granarch (checked below)
+HELPERS = ("_lazy",)
+
 # (importing module, enclosing function, imported layer): the convenience methods that draw a
 # Simulation import the drawing layer lazily, inside the method
 EXCEPTIONS = {
@@ -117,6 +121,8 @@ def _imported_layer(target: str) -> str | None:
     if target == "granarch.__version__":  # a constant of the package, not a layer
         return None
     lay = layer_of(target)
+    if lay in HELPERS:
+        return None
     # ``from granarch import x``: x is the subpackage, or a public name of the facade
     if lay is not None and lay not in LAYERS and target.count(".") == 1:
         return ""
@@ -154,7 +160,7 @@ def test_every_module_is_in_a_layer():
     files = sorted(PKG.rglob("*.py"))
     assert files, "no package sources found"
     unknown = {_module_name(f) for f in files
-               if layer_of(_module_name(f)) not in ("", *LAYERS)}
+               if layer_of(_module_name(f)) not in ("", *LAYERS, *HELPERS)}
     assert not unknown, f"modules outside the layers of docs/architecture.md: {sorted(unknown)}"
 
 
@@ -221,3 +227,9 @@ def test_cache_key_covers_every_compiled_module():
     assert compiled <= covered, f"not in the cache key: {sorted(map(str, compiled - covered))}"
     # and the cache folder is named by a hash that includes them
     assert re.fullmatch(r"numba-[0-9a-f]{16}", jit_module._cache_dir().name)
+
+
+def test_the_helpers_import_nothing_of_granarch():
+    for name in HELPERS:
+        mine = [imp for imp in package_imports() if imp.module == f"granarch.{name}"]
+        assert not [imp for imp in mine if imp.target.startswith("granarch")], name

@@ -22,7 +22,7 @@ from granarch.analysis.silo_stats import (
 )
 from granarch.analysis.stats import mean_err
 from granarch.cli.main import main
-from granarch.experiments.ensemble import _silo_summary
+from granarch.experiments.silo import SILO
 from granarch.experiments.silo_figdata import silo_figure_data
 from granarch.experiments.silo_study import avalanche_summary
 from granarch.io import silo_archive as S
@@ -193,7 +193,7 @@ def test_every_consumer_gives_the_same_numbers(archives, tmp_path):
     pd.testing.assert_frame_equal(cli, ref, check_dtype=False)
     # the ensemble's member summary, archive by archive
     for path, w in ((a, 2.5), (b, 3.0)):
-        m = _silo_summary(path, 0, 1)
+        m = SILO.summary(path, 0, 1)
         assert m["mean_avalanche"] == pytest.approx(ref.loc[w, "mean_avalanche"])
         assert m["mean_avalanche_err"] == pytest.approx(ref.loc[w, "mean_avalanche_err"])
         assert m["n_avalanches"] == ref.loc[w, "clogs"]

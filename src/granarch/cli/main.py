@@ -465,26 +465,17 @@ def add_resume(p):
 
 
 def cmd_resume(args) -> int:
-    from ..experiments.runner import n_done, resume
-    from ..io import silo_archive as S
+    from ..experiments.driver import kind_of_archive, resume_experiment
 
     path = _input_file(args.archive)
-    if S.is_silo_archive(path):
-        from ..experiments.silo import resume_silo
-
-        before = S.n_clogs(path)
-        resume_silo(path, progress=_progress(args))
-        _say(args, f"{path}: {before} -> {S.n_clogs(path)} of "
-             f"{S.read_silo_config(path).silo.clogs} records")
-        return 0
-    before = n_done(path)
-    resume(path, progress=_progress(args))
-    after = n_done(path)
-    if after[1] == 0:
+    kind = kind_of_archive(path)
+    before, planned = kind.count(path), kind.planned_in(path)
+    if planned == 0:
         _say(args, f"{path} holds a deposit and plans no taps: nothing to resume (tap it "
              f"with `granarch tap {path} --gamma G`)")
-    else:
-        _say(args, f"{path}: {before[0]} -> {after[0]} of {after[1]} taps")
+        return 0
+    resume_experiment(path, progress=_progress(args))
+    _say(args, f"{path}: {before} -> {kind.count(path)} of {planned} {kind.unit}")
     return 0
 
 
@@ -1276,25 +1267,19 @@ def _interrupted(args, exc: BaseException) -> int:
 
 def _interrupted_note(args, exc: BaseException) -> str:
     """What an interrupted command kept and how to continue it (one line)."""
-    from ..experiments.runner import RunInterrupted, n_done
+    from ..experiments.driver import RunInterrupted
     from ..io.archive import ArchiveError
 
     def kept(path: Path) -> str:
-        from ..io import silo_archive as S
+        from ..experiments.driver import kind_of_archive
 
-        if S.is_silo_archive(path):
-            try:
-                have, planned = S.n_clogs(path), S.read_silo_config(path).silo.clogs
-            except (ArchiveError, OSError):
-                return ""
-            return (f"; {path} keeps its {have} finished records of {planned}: continue "
-                    f"with `granarch resume {path}`")
+        kind = kind_of_archive(path)
         try:
-            have, planned = n_done(path)
+            have, planned = kind.count(path), kind.planned_in(path)
         except (ArchiveError, OSError):
             return ""
-        return (f"; {path} keeps its {have} finished taps of {planned}: continue with "
-                f"`granarch resume {path}`")
+        return (f"; {path} keeps its {have} finished {kind.unit} of {planned}: continue "
+                f"with `granarch resume {path}`")
 
     cmd = args.command
     if isinstance(exc, RunInterrupted) and cmd not in ("ensemble", "reproduce", "demo"):

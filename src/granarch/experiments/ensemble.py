@@ -15,14 +15,13 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..analysis.silo_stats import silo_summary
 from ..io import archive as A
 from ..io import silo_archive as S
 from ..io.config import RunConfig
 from .aggregate import aggregate, aggregate_tables
+from .driver import kind_of, run_or_continue
 from .progress import bar as progress_bar
-from .runner import gamma_schedule, resume, run
-from .silo import resume_silo, run_silo
+from .runner import gamma_schedule
 
 __all__ = ["EnsembleFailed", "TasksFailed", "aggregate", "aggregate_tables", "child_seeds",
            "run_ensemble", "run_one"]
@@ -39,28 +38,6 @@ def child_seeds(seed: int, runs: int) -> list[int]:
     return out
 
 
-def _summary(path: Path, index: int, seed: int) -> dict:
-    t = A.read_taps(path)
-    out = {"run": index, "seed": seed, "path": str(path), "n_taps": len(t)}
-    for s in ("z_mean", "z_support_direct", "phi_bulk", "arches_per_disk"):
-        v = t[s].to_numpy(float)  # NaN stays NaN (pandas' mean would skip it)
-        out[f"mean_{s}"] = float(np.mean(v)) if len(v) else float("nan")
-    out["final_step_count"] = int(t["step_count"].iloc[-1]) if len(t) else 0
-    return out
-
-
-def _silo_summary(path: Path, index: int, seed: int) -> dict:
-    t = S.read_clogs(path)
-    s = silo_summary(t)
-    r = s.iloc[0] if len(s) else {}
-    nan = float("nan")
-    return {"run": index, "seed": seed, "path": str(path), "n_records": len(t),
-            "n_clogs": int(t["clogged"].sum()), "n_avalanches": int(r.get("clogs", 0)),
-            **{k: float(r.get(k, nan)) for k in ("mean_avalanche", "mean_avalanche_err",
-                                                 "mean_arch_size", "mean_arch_size_err")},
-            "final_step_count": int(t["step_count"].iloc[-1]) if len(t) else 0}
-
-
 def run_one(cfg: RunConfig, path: str | Path, index: int = 0) -> dict:
     """One ensemble member: run ``cfg`` into ``path`` (or finish it when an archive of the
     same config is already there), then return its summary: ``run``, ``seed``, ``path``,
@@ -70,21 +47,9 @@ def run_one(cfg: RunConfig, path: str | Path, index: int = 0) -> dict:
     ``mean_arch_size`` ± ``mean_arch_size_err`` [disks] as
     :func:`~granarch.analysis.silo_stats.silo_summary` counts them (the first flow left
     out, records that did not clog joined), ``final_step_count``."""
-    path = Path(path)
-    if cfg.protocol.kind == "silo":
-        read, cont, start, summary = (S.read_silo_config, resume_silo, run_silo,
-                                      _silo_summary)
-    else:
-        read, cont, start, summary = A.read_config, resume, run, _summary
-    if path.exists():
-        stored = read(path)
-        if stored != cfg:
-            raise A.ArchiveError(f"{path}: holds a run of another config "
-                                 f"({'; '.join(A.config_diff(stored, cfg))})")
-        cont(path, progress=False)
-    else:
-        start(cfg, path, progress=False)
-    return summary(path, index, cfg.seed)
+    kind = kind_of(cfg)
+    path = run_or_continue(cfg, path, progress=False)
+    return kind.summary(path, index, cfg.seed)
 
 
 def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: str | None = None,

@@ -19,31 +19,16 @@ from tqdm.auto import tqdm
 
 from .. import __version__
 from ..analysis.structure import structure
-from ..engine.interrupt import is_interrupt
 from ..engine.simulation import Simulation
 from ..io import archive as A
 from ..io.config import ConfigError, RunConfig
 from ..jit import compile_notice
 from ..protocol.deposit import deposit
+from .driver import Experiment, RunInterrupted, resume_experiment, run_experiment
 from .progress import COMPILE_MESSAGE, DEPOSITION_TIME, DepositionProgress
 
-__all__ = ["RunInterrupted", "gamma_schedule", "n_done", "resume", "run", "start_state"]
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a run: the archive keeps every finished tap.
-
-    Attributes
-    ----------
-    path : pathlib.Path
-        The archive.
-    done, planned : int
-        Finished and planned taps.
-    """
-
-    def __init__(self, path: Path, done: int, planned: int):
-        super().__init__(f"{path}: interrupted after {done} of {planned} taps")
-        self.path, self.done, self.planned = Path(path), int(done), int(planned)
+__all__ = ["TAPPING", "RunInterrupted", "gamma_schedule", "n_done", "planned_taps", "resume",
+           "run", "start_state"]
 
 
 #: the most taps one run schedules (a plan beyond is a mistake in the config)
@@ -159,31 +144,6 @@ def _measure(sim: Simulation, k: int, gamma: float, branch: str, cycle: int, rep
     return row, arrays
 
 
-def _tap_loop(path: Path, cfg: RunConfig, sim: Simulation,
-              schedule: list[tuple[float, str, int]], first: int, progress: bool) -> Path:
-    bar = tqdm(total=len(schedule), initial=first, unit="tap", disable=not progress,
-               desc=path.name, dynamic_ncols=True)
-    k = first
-    try:
-        for k in range(first, len(schedule)):
-            gamma, branch, cycle = schedule[k]
-            bar.set_postfix_str(f"Γ={gamma:.4g} {branch}")
-            rep = sim.tap(gamma, max_time=cfg.integration.max_settle_time,
-                          law=cfg.protocol.tap_law)
-            row, arrays = _measure(sim, k, gamma, branch, cycle, rep)
-            A.append_tap(path, cfg, row, arrays, sim.state_dict())
-            bar.update(1)
-    except BaseException as exc:
-        if is_interrupt(exc) and not isinstance(exc, RunInterrupted):
-            done = A.n_taps(path)
-            raise RunInterrupted(path, done, len(schedule)) from None
-        raise
-    finally:
-        bar.close()
-    A.pack_archive(path)  # finished: one ordinary HDF5 file
-    return path
-
-
 def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
         overwrite: bool = False) -> Path:
     """Run the protocol of ``cfg`` and archive every tap in ``path`` (HDF5).
@@ -218,6 +178,9 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     """
     if not isinstance(cfg, RunConfig):
         raise TypeError(f"cfg must be a RunConfig, got {type(cfg).__name__}")
+    if cfg.protocol.kind == "silo":
+        raise ValueError("cfg: a silo config (protocol.kind = 'silo'): run it with "
+                         "granarch.run_silo")
     path = Path(path)
     if path.exists() and not overwrite:
         what = "a file"
@@ -231,12 +194,8 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise A.ArchiveError(f"{path}: the folder {parent} does not exist")
-    schedule = gamma_schedule(cfg)
-    with A.writing(path, new=not overwrite):
-        sim = start_state(cfg, progress=progress)
-        A.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim),
-                         sim.state_dict(), version=__version__)
-        return _tap_loop(path, cfg, sim, schedule, 0, progress)
+    gamma_schedule(cfg)  # an impossible schedule is refused before any work
+    return run_experiment(cfg, path, progress=progress, overwrite=overwrite)
 
 
 def n_done(path: str | Path) -> tuple[int, int]:
@@ -257,11 +216,15 @@ def resume(path: str | Path, *, progress: bool = True) -> Path:
     RunInterrupted
         Ctrl-C; the archive keeps the finished taps.
     """
-    path = Path(path)
-    cfg = A.read_config(path)
+    return resume_experiment(path, progress=progress)
+
+
+def _restore(path: Path, cfg: RunConfig) -> tuple[Simulation | None, int]:
+    """The simulation after the last finished tap and the next tap's index (None for a
+    deposit, which plans no taps)."""
     stored = A.read_schedule(path)
     if len(stored["gamma"]) == 0:  # a deposit (granarch deposit -o bed.h5): no taps planned
-        return path
+        return None, 0
     schedule = gamma_schedule(cfg)
     if (len(stored["gamma"]) != len(schedule)
             or not np.array_equal(stored["gamma"], [g for g, _, _ in schedule])
@@ -270,7 +233,61 @@ def resume(path: str | Path, *, progress: bool = True) -> Path:
                              "(written by another granarch version?)")
     state, nxt = A.load_checkpoint(path)
     if nxt >= len(schedule):
-        return path
-    sim = Simulation.from_state(state)
-    with A.writing(path):
-        return _tap_loop(path, cfg, sim, schedule, nxt, progress)
+        return None, nxt
+    return Simulation.from_state(state), nxt
+
+
+def _start(cfg: RunConfig, path: Path, progress: bool) -> Simulation:
+    sim = start_state(cfg, progress=progress)
+    A.create_archive(path, cfg, gamma_schedule(cfg), sim.radii, _initial_arrays(sim),
+                     sim.state_dict(), version=__version__)
+    return sim
+
+
+def _step(sim: Simulation, cfg: RunConfig, k: int) -> tuple[dict, dict, dict]:
+    gamma, branch, cycle = _schedule_of(cfg)[k]
+    rep = sim.tap(gamma, max_time=cfg.integration.max_settle_time, law=cfg.protocol.tap_law)
+    row, arrays = _measure(sim, k, gamma, branch, cycle, rep)
+    return row, arrays, sim.state_dict()
+
+
+_schedules: dict = {}
+
+
+def _schedule_of(cfg: RunConfig) -> list[tuple[float, str, int]]:
+    key = cfg.to_toml()
+    if key not in _schedules:
+        _schedules.clear()  # one run at a time per process
+        _schedules[key] = gamma_schedule(cfg)
+    return _schedules[key]
+
+
+def _label(cfg: RunConfig, k: int, row: dict | None) -> str:
+    gamma, branch, _ = _schedule_of(cfg)[k]
+    return f"Γ={gamma:.4g} {branch}"
+
+
+def _summary(path: Path, index: int, seed: int) -> dict:
+    t = A.read_taps(path)
+    out = {"run": index, "seed": seed, "path": str(path), "n_taps": len(t)}
+    for s in ("z_mean", "z_support_direct", "phi_bulk", "arches_per_disk"):
+        v = t[s].to_numpy(float)  # NaN stays NaN (pandas' mean would skip it)
+        out[f"mean_{s}"] = float(np.mean(v)) if len(v) else float("nan")
+    out["final_step_count"] = int(t["step_count"].iloc[-1]) if len(t) else 0
+    return out
+
+
+def _is_run_archive(path: Path) -> bool:
+    from ..io.silo_archive import is_silo_archive
+
+    return not is_silo_archive(path)
+
+
+#: tapping runs (annealing ramps and fixed Γ) for the driver
+TAPPING = Experiment(
+    name="tapping", unit="taps", is_config=lambda cfg: cfg.protocol.kind != "silo",
+    is_archive=_is_run_archive, read_config=A.read_config, count=A.n_taps,
+    planned=planned_taps, planned_in=lambda path: len(A.read_schedule(path)["gamma"]),
+    start=_start, restore=_restore, step=_step,
+    append=lambda *a: A.append_tap(*a),  # looked up at each call (tests replace it)
+    label=_label, writing=A.writing, pack=A.pack_archive, summary=_summary)

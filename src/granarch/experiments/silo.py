@@ -31,11 +31,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from .. import __version__
 from ..analysis.clog import arch_shape, blocking_arch, clogging_arch
-from ..engine.interrupt import is_interrupt
+from ..analysis.silo_stats import silo_summary
 from ..engine.simulation import SimulationError
 from ..io import silo_archive as S
 from ..io.archive import ArchiveError
@@ -43,10 +42,10 @@ from ..io.config import RunConfig
 from ..jit import compile_notice
 from ..protocol.deposit import deposit
 from ..protocol.silo import Silo, open_outlet
+from .driver import Experiment, resume_experiment, run_experiment
 from .progress import DepositionProgress
-from .runner import RunInterrupted
 
-__all__ = ["fill", "lowest_over_outlet", "resume_silo", "run_silo", "silo_settings"]
+__all__ = ["SILO", "fill", "lowest_over_outlet", "resume_silo", "run_silo", "silo_settings"]
 
 
 def silo_settings(cfg: RunConfig) -> dict:
@@ -156,27 +155,6 @@ def _record(silo: Silo, cfg: RunConfig, k: int) -> tuple[dict, dict]:
     return row, arrays
 
 
-def _loop(path: Path, cfg: RunConfig, silo: Silo, first: int, progress: bool) -> Path:
-    total = cfg.silo.clogs
-    bar = tqdm(total=total, initial=first, unit="clog", disable=not progress,
-               desc=path.name, dynamic_ncols=True)
-    try:
-        for k in range(first, total):
-            row, arrays = _record(silo, cfg, k)
-            S.append_clog(path, cfg, row, arrays, silo.state())
-            bar.set_postfix_str(f"last avalanche {row['size']}"
-                                + ("" if row["clogged"] else " (no clog)"))
-            bar.update(1)
-    except BaseException as exc:
-        if is_interrupt(exc) and not isinstance(exc, RunInterrupted):
-            raise RunInterrupted(path, S.n_clogs(path), total) from None
-        raise
-    finally:
-        bar.close()
-    S.pack_silo_archive(path)  # finished: one ordinary HDF5 file
-    return path
-
-
 def run_silo(cfg: RunConfig, path: str | Path, *, progress: bool = True,
              overwrite: bool = False) -> Path:
     """Fill the silo of ``cfg``, open it and archive ``silo.clogs`` records in ``path``.
@@ -211,28 +189,65 @@ def run_silo(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise ArchiveError(f"{path}: the folder {parent} does not exist")
-    with S.writing(path, new=not overwrite):
-        silo = fill(cfg, progress=progress)
-        sim = silo.sim
-        S.create_silo_archive(path, cfg, sim.radii,
-                              {"positions": sim.positions.copy(), "left": sim.left.copy(),
-                               "right": sim.right.copy()}, silo.state(), version=__version__)
-        return _loop(path, cfg, silo, 0, progress)
+    return run_experiment(cfg, path, progress=progress, overwrite=overwrite)
 
 
 def resume_silo(path: str | Path, *, progress: bool = True) -> Path:
     """Continue a silo run from its last record; a no-op when it is complete. The continued
     run is bit-identical to an uninterrupted one."""
-    path = Path(path)
-    cfg = S.read_silo_config(path)
+    if not S.is_silo_archive(path):
+        S.read_silo_config(path)  # the error that says what the file is
+    return resume_experiment(path, progress=progress)
+
+
+def _start(cfg: RunConfig, path: Path, progress: bool) -> Silo:
+    silo = fill(cfg, progress=progress)
+    sim = silo.sim
+    S.create_silo_archive(path, cfg, sim.radii,
+                          {"positions": sim.positions.copy(), "left": sim.left.copy(),
+                           "right": sim.right.copy()}, silo.state(), version=__version__)
+    return silo
+
+
+def _restore(path: Path, cfg: RunConfig) -> tuple[Silo | None, int]:
     state, nxt = S.load_silo_checkpoint(path)
     if nxt >= cfg.silo.clogs:
-        return path
+        return None, nxt
     try:
-        silo = Silo.from_state(state, **silo_settings(cfg))
+        return Silo.from_state(state, **silo_settings(cfg)), nxt
     except (ValueError, SimulationError) as exc:
         raise ArchiveError(f"{path}: the checkpoint is not a usable silo state: {exc}") from exc
-    if progress and (note := compile_notice()):
-        tqdm.write(f"granarch: {note}")
-    with S.writing(path):
-        return _loop(path, cfg, silo, nxt, progress)
+
+
+def _step(silo: Silo, cfg: RunConfig, k: int) -> tuple[dict, dict, dict]:
+    row, arrays = _record(silo, cfg, k)
+    return row, arrays, silo.state()
+
+
+def _label(cfg: RunConfig, k: int, row: dict | None) -> str:
+    if row is None:
+        return "discharging"
+    return f"last avalanche {row['size']}" + ("" if row["clogged"] else " (no clog)")
+
+
+def _summary(path: Path, index: int, seed: int) -> dict:
+    t = S.read_clogs(path)
+    s = silo_summary(t)
+    r = s.iloc[0] if len(s) else {}
+    nan = float("nan")
+    return {"run": index, "seed": seed, "path": str(path), "n_records": len(t),
+            "n_clogs": int(t["clogged"].sum()), "n_avalanches": int(r.get("clogs", 0)),
+            **{k: float(r.get(k, nan)) for k in ("mean_avalanche", "mean_avalanche_err",
+                                                 "mean_arch_size", "mean_arch_size_err")},
+            "final_step_count": int(t["step_count"].iloc[-1]) if len(t) else 0}
+
+
+#: silo runs for the driver
+SILO = Experiment(
+    name="silo", unit="records", is_config=lambda cfg: cfg.protocol.kind == "silo",
+    is_archive=S.is_silo_archive, read_config=S.read_silo_config, count=S.n_clogs,
+    planned=lambda cfg: cfg.silo.clogs,
+    planned_in=lambda path: S.read_silo_config(path).silo.clogs,
+    start=_start, restore=_restore, step=_step,
+    append=lambda *a: S.append_clog(*a),  # looked up at each call (tests replace it)
+    label=_label, writing=S.writing, pack=S.pack_silo_archive, summary=_summary)
