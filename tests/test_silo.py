@@ -120,3 +120,22 @@ def test_reinsertion_band_ignores_disks_still_falling():
     new = silo._free_positions(np.array([2]))
     top = sim.positions[0, 1] + 0.5
     assert top + 0.5 <= new[0, 1] <= top + 0.5 + silo.insert_band
+
+
+def test_a_full_band_sends_the_disk_to_the_band_above():
+    """The band above the bed is full of disks still falling (a fast discharge): the next
+    disk goes in the lowest band with room, not nowhere and not ever higher."""
+    box = ga.Box(width=10.0, outlet_width=1.5)
+    far = [[0.5 + (k % 10), 40.0 + 2 * (k // 10)] for k in range(20)]
+    pos = np.array([[1.0, 0.5], *far, [5.0, -5.0]])
+    sim = ga.Simulation.from_arrays(pos, box=box, settle_window=2000)
+    sim.run(200)  # disk 0 rests on the base: the bed, its top at y = 1
+    grid = [[0.5 + (k % 10), 2.0 + (k // 10)] for k in range(20)]  # rows at y = 2 and 3
+    sim.place(np.arange(1, 21), grid)  # falling disks: they touch nothing
+    silo = Silo(sim, exit_depth=1.0, seed=4, insert_band=2.0)
+    top = sim.positions[0, 1] + 0.5
+    new = silo._free_positions(np.array([21]))
+    # the first band (centres top + 0.5 .. top + 2.5) has no room; the second has
+    assert top + 0.5 + 2.0 <= new[0, 1] <= top + 0.5 + 4.0
+    d = np.hypot(*(sim.positions[:21] - new[0]).T)
+    assert d.min() >= 1.0 - 1e-12  # no overlap

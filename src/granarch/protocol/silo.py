@@ -131,6 +131,10 @@ class Avalanche:
         return self.last_exit - self.start
 
 
+#: bands tried above the bed for a re-inserted disk before giving up
+MAX_BAND_LEVELS = 50
+
+
 @dataclass(frozen=True)
 class Break:
     """How a clog was broken (:meth:`Silo.remove`, :meth:`Silo.vibrate`).
@@ -257,7 +261,9 @@ class Silo:
         The bed is the disks that touch another disk or a wall: a disk re-inserted earlier
         and still falling does not raise the band (else each disk is put above the last
         one, the band climbs without end and the disks hit the bed ever faster), but no new
-        disk overlaps it."""
+        disk overlaps it. When the band is full of disks still falling (a fast discharge),
+        the next band above it is tried, and so on: a disk goes in at the lowest level with
+        room, so it falls at most a few bands."""
         sim = self.sim
         pos, rad = sim.positions, sim.radii
         stay = np.ones(sim.n, bool)
@@ -269,17 +275,24 @@ class Silo:
         top = float(np.max(pos[bed, 1] + rad[bed])) if bed.any() else sim.box.base_y
         others, orad = pos[stay], rad[stay]
         new = np.empty((out.size, 2))
+        band = self.insert_band
         for k, i in enumerate(out):
             r = rad[i]
-            for _ in range(10_000):
-                x = self._rng.uniform(r, sim.box.width - r)
-                y = self._rng.uniform(top + r, top + r + self.insert_band)
-                d2 = (others[:, 0] - x) ** 2 + (others[:, 1] - y) ** 2
-                if np.all(d2 >= (orad + r) ** 2):
-                    break
+            for level in range(MAX_BAND_LEVELS):
+                lo = top + r + level * band
+                # the first band gets 10 000 draws, a band above 1000
+                for _ in range(10_000 if level == 0 else 1000):
+                    x = self._rng.uniform(r, sim.box.width - r)
+                    y = self._rng.uniform(lo, lo + band)
+                    d2 = (others[:, 0] - x) ** 2 + (others[:, 1] - y) ** 2
+                    if np.all(d2 >= (orad + r) ** 2):
+                        break
+                else:
+                    continue
+                break
             else:
-                raise RuntimeError(f"no free position for disk {int(i)} in the band "
-                                   f"{self.insert_band:g} d above the bed: use a wider band")
+                raise RuntimeError(f"no free position for disk {int(i)} in {MAX_BAND_LEVELS} "
+                                   f"bands of {band:g} d above the bed: use a wider band")
             new[k] = x, y
             others = np.vstack([others, new[k]])
             orad = np.append(orad, r)
