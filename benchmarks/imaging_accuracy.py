@@ -14,6 +14,7 @@ Run: ``python benchmarks/imaging_accuracy.py`` (a few minutes on one core).
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +39,11 @@ def score(pos, rad, box, ppd, lighting, snr, seed=1):
     rb = ga.render_bed(pos, rad, box, px_per_d=ppd, lighting=lighting, snr=snr, seed=seed)
     row = {"px_per_d": ppd, "lighting": lighting, "snr": snr}
     for given in (True, False):
-        df = ga.detect_disks(rb.image, px_per_d=ppd if given else None)
+        try:
+            df = ga.detect_disks(rb.image, px_per_d=ppd if given else None)
+        except ga.ImageError as exc:  # recorded: a failure is a result of the benchmark
+            row["scale_given" if given else "scale_measured"] = {"error": exc.problem}
+            continue
         det = df[["x", "y"]].to_numpy()
         di, ti = match_disks(det, pos, 0.25)
         err = np.hypot(*(det[di] - pos[ti]).T)
@@ -63,6 +68,7 @@ def score(pos, rad, box, ppd, lighting, snr, seed=1):
                                              criterion=crit, contact_tol=tol)
                 *_, tt, _ = positions_arches(pos, rad, box, criterion=crit, contact_tol=tol)
                 ag[crit] = arch_agreement(td["disks"], tt["disks"])
+                ag[f"n_true_arches_{crit}"] = len(tt["disks"])
             row["arch_agreement"] = ag
             row["contact_tol"] = tol
             row["sigma_pos_d"] = float(df.attrs["sigma_pos"])
@@ -84,7 +90,20 @@ def jitter(pos, rad, box, sigmas, tols, reps=8):
     return out
 
 
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or "unknown"
+
+
 def main():
+    t0 = time.perf_counter()
     OUT.mkdir(parents=True, exist_ok=True)
     b = beds()
     rows = []
@@ -94,19 +113,22 @@ def main():
                 r = score(pos, rad, box, ppd, lighting, 10.0)
                 r["bed"] = name
                 rows.append(r)
-                print(name, ppd, lighting, r["scale_given"], r["arch_agreement"])
+                print(name, ppd, lighting, r["scale_given"], r.get("arch_agreement"))
         for snr in (5.0, 20.0):
             r = score(pos, rad, box, 30, "back", snr)
             r["bed"] = name
             rows.append(r)
-            print(name, "snr", snr, r["scale_given"], r["arch_agreement"])
-    sigmas = [0.0, 0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.04, 0.05]
+            print(name, "snr", snr, r["scale_given"], r.get("arch_agreement"))
+    sigmas = [0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.04, 0.05]
     tols = [0.005, 0.02, 0.05]
     jit = {name: jitter(*b[name], sigmas, tols) for name in b}
     (OUT / "accuracy.json").write_text(json.dumps(
-        {"detection": rows, "jitter": {"sigma_d": sigmas, "agreement": jit},
+        {"cpu": _cpu(), "seconds": round(time.perf_counter() - t0, 1),
+         "detection": rows, "jitter": {"sigma_d": sigmas, "agreement": jit},
          "notes": "arch agreement: fraction of the true arches (sets of disks) found; "
-                  "random criterion, seed 0, unless named"}, indent=1))
+                  "random criterion, seed 0, unless named; jitter: mean over 8 draws of "
+                  "Gaussian noise of sigma_d on each coordinate of the true positions"},
+        indent=1))
 
     import matplotlib
 

@@ -103,6 +103,41 @@ def test_arches_from_detected_positions(mono_bed):
     assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.85
 
 
+@pytest.mark.xfail(strict=True, reason="the target 98 % is not reachable by any detector on "
+                   "deposited beds: disks stacked on a wall or on one another have x within "
+                   "1e-4 d of each other, and the static criterion's x_l < x_i < x_r decides "
+                   "on those ties (see test_arches_tie_bound)")
+def test_arches_from_detected_positions_target(mono_bed):
+    """The brief's target, asserted: >= 98 % of the true arches found from detected
+    positions at 30 px per d (same criterion, same seed, contact tolerance 0.02 d)."""
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=3)
+    d = detect_disks(rb.image, px_per_d=30)
+    di, ti = match_disks(d[["x", "y"]].to_numpy(), pos, 0.25)
+    P = pos.copy()
+    P[ti] = d[["x", "y"]].to_numpy()[di]
+    *_, tab_d, _ = positions_arches(P, rad, ga.Box(width=d.attrs["width"]), contact_tol=0.02)
+    *_, tab_t, _ = positions_arches(pos, rad, box, contact_tol=0.02)
+    assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.98
+
+
+def test_arches_tie_bound(mono_bed):
+    """What bounds the agreement: the true positions with a Gaussian jitter of 0.0005 d (a
+    sixth of the detection's error at 30 px per d) already lose more than 2 % of the arches,
+    the contact sets unchanged: the lost arches come from the chord and x-order tests of
+    disks in (near-)vertical stacks, not from the contact tolerance."""
+    pos, rad, box = mono_bed
+    *_, tab_t, st_t = positions_arches(pos, rad, box, contact_tol=0.02)
+    rng = np.random.default_rng(0)
+    ags = []
+    for _ in range(4):
+        Q = pos + rng.normal(0.0, 0.0005, pos.shape)
+        *_, tab_q, st_q = positions_arches(Q, rad, box, contact_tol=0.02)
+        assert st_q["z_mean"] == st_t["z_mean"]  # the same contacts
+        ags.append(arch_agreement(tab_q["disks"], tab_t["disks"]))
+    assert np.mean(ags) < 0.98
+
+
 def test_cli_series_and_static_read_back(mono_bed, tmp_path):
     from skimage import io
 
@@ -132,6 +167,58 @@ def test_cli_series_and_static_read_back(mono_bed, tmp_path):
                                contact_tol=float(summary["contact_tol"][0]))
     assert r["n_arches"] == int(summary["n_arches"][0])
     assert (pd.read_csv(r["arches_csv"]).equals(pd.read_csv(out / "a_arches.csv")))
+
+
+def test_bad_input_named(mono_bed, tmp_path):
+    """Every bad photograph's error names the file and what is wrong."""
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=2)
+    with pytest.raises(ImageError, match=r"missing\.png: file not found"):
+        detect_disks(tmp_path / "missing.png")
+    with pytest.raises(ImageError, match=r"^blank\.png: .*no disks"):
+        detect_disks(np.full((200, 200), 0.7), lighting="back", path="blank.png")
+    with pytest.raises(ImageError, match=r"^a\.png: wrong scale.*px_per_d = 45"):
+        detect_disks(rb.image, px_per_d=45, path="a.png")
+    with pytest.raises(ImageError, match=r"^a\.png: .*nominal radius 0\.7 d: wrong scale"):
+        detect_disks(rb.image, px_per_d=30, radius_classes=(0.7,), path="a.png")
+    for angle in (1.5, 8.0):
+        tilted = ndi.rotate(rb.image, angle, reshape=True, cval=255, order=1)
+        with pytest.raises(ImageError, match=r"^tilted\.png: (no cell found|the .* is "
+                           r"tilted).*rotate"):
+            detect_disks(tilted, lighting="back", path="tilted.png")
+
+
+def test_batch_reports_each_bad_photograph(mono_bed, tmp_path):
+    """In a series, each bad photograph (missing, tilted, no disks, unreadable) is reported
+    with its reason, and the good ones are processed."""
+    from skimage import io
+
+    from granarch.experiments.image_series import analyze_images
+
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=25, lighting="back", seed=1)
+    io.imsave(tmp_path / "good1.png", rb.image, check_contrast=False)
+    tilted = ndi.rotate(rb.image, 3.0, reshape=True, cval=255, order=1)
+    io.imsave(tmp_path / "tilted.png", tilted, check_contrast=False)
+    io.imsave(tmp_path / "blank.png", np.full((300, 200), 180, np.uint8), check_contrast=False)
+    (tmp_path / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n truncated")
+    io.imsave(tmp_path / "good2.png", rb.image, check_contrast=False)
+    names = ["good1", "tilted", "missing", "blank", "broken", "good2"]
+    summary, failed = analyze_images([tmp_path / f"{n}.png" for n in names], tmp_path / "o",
+                                     lighting="back")
+    assert list(summary["status"]) == ["ok", "failed", "failed", "failed", "failed", "ok"]
+    assert [p for p, _ in failed] == [str(tmp_path / f"{n}.png")
+                                      for n in ("tilted", "missing", "blank", "broken")]
+    why = dict(failed)
+    assert "no cell" in why[str(tmp_path / "tilted.png")] or \
+        "tilted" in why[str(tmp_path / "tilted.png")]
+    assert "file not found" in why[str(tmp_path / "missing.png")]
+    assert "no disks" in why[str(tmp_path / "blank.png")]
+    assert "cannot be read" in why[str(tmp_path / "broken.png")]
+    assert summary["n_disks"][0] == summary["n_disks"][5] == len(pos)
+    for n in ("good1", "good2"):
+        assert (tmp_path / "o" / f"{n}_overlay.png").stat().st_size > 0
+    assert not (tmp_path / "o" / "tilted_positions.csv").exists()
 
 
 def test_bad_photographs(mono_bed, tmp_path):

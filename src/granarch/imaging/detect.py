@@ -251,7 +251,7 @@ def _first_crossing(P: np.ndarray, reach: int, level=0.5):
     pos = jm + np.clip(np.where(ok, (a - lev[:, 0]) / d, 0.0), 0.0, 1.0)
     idx = np.minimum(j[:, None] + np.arange(reach)[None, :], S - 1)
     low = P[rows[:, None], idx].min(axis=1) < 0.25
-    return pos, ok & low, a - b
+    return pos, ok & low, a - b, ok & (P[rows[:, None], idx].min(axis=1) < 0.45)
 
 
 def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
@@ -293,7 +293,7 @@ def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
             Y = axis_start + sign * xs[None, :] + 0.0 * X
         P = ndi.map_coordinates(c, [Y.ravel(), X.ravel()], order=1,
                                 mode="nearest").reshape(Y.shape)
-        p, ok, _ = _first_crossing(P, 3)
+        p, ok, _, _ = _first_crossing(P, 3)
         return axis_start + sign * (p - 2.0), ok
 
     xl, okl = edge(ys, float(left - 1), +1, True)
@@ -337,7 +337,7 @@ def _fit_circles(c, cy, cx, r0, n_rays, half_px=_RAY_REACH_PX):
     P = ndi.map_coordinates(c, [Y.ravel(), X.ravel()], order=1, mode="nearest")
     P = P.reshape(N * n_rays, S)
     reach = int(np.maximum(2, np.ceil(4.0 / step)).max())
-    pos, ok, _ = _first_crossing(P, reach)
+    pos, ok, _, dip = _first_crossing(P, reach)
     # the local level of each ray: half the disk's level 3 px inside the crossing (a shading
     # of the face the flat field missed drops out); rays on which the field is not reached
     # (a neighbour or a wall closer than about 2 blur widths) are left out
@@ -348,7 +348,7 @@ def _fit_circles(c, cy, cx, r0, n_rays, half_px=_RAY_REACH_PX):
     c_in = P[rows, k_in]
     c_out = P[rows[:, None], j_out].min(axis=1)
     pos1 = pos
-    pos, ok2, drop = _first_crossing(P, reach, 0.5 * c_in)
+    pos, ok2, drop, _ = _first_crossing(P, reach, 0.5 * c_in)
     strict = ok & ok2 & (c_out < 0.15) & (c_in > 0.7)
     # a disk caged by close neighbours keeps its looser rays (field reached within 4 px)
     few = np.repeat(strict.reshape(N, n_rays).sum(1) < 12, n_rays)
@@ -360,7 +360,13 @@ def _fit_circles(c, cy, cx, r0, n_rays, half_px=_RAY_REACH_PX):
     re = inner[:, None] + pos * step[:, None]  # [px] edge radius on each ray
     ex = re * cos[None, :]  # relative to the seed
     ey = re * sin[None, :]
-    ok_rays = ok
+    # for a caged disk: every ray that crosses the half level into a dip below 0.45 (a
+    # narrow pore: its floor lifted by the blur, the crossing a little outside the edge)
+    ok_rays = np.where(ok.sum(1, keepdims=True) < 2 * _MIN_EDGE_FIXED,
+                       dip.reshape(N, n_rays), ok)
+    re_loose = inner[:, None] + pos1.reshape(N, n_rays) * step[:, None]
+    ex_l = np.where(ok, re, re_loose) * cos[None, :]
+    ey_l = np.where(ok, re, re_loose) * sin[None, :]
     w = ok.astype(np.float64)
     for _ in range(2):
         a, b, r, res = _kasa(ex, ey, w)
@@ -372,7 +378,7 @@ def _fit_circles(c, cy, cx, r0, n_rays, half_px=_RAY_REACH_PX):
     sl = slope[w.ravel() > 0]
     # the edge's width: a Gaussian-blurred step has slope 1 / (sqrt(2 pi) sigma) at its middle
     sigma_edge = float(1.0 / (math.sqrt(2 * math.pi) * np.median(sl))) if sl.size else 0.0
-    return cy + b, cx + a, r, rms, n, sigma_edge, (ex, ey, ok_rays)
+    return cy + b, cx + a, r, rms, n, sigma_edge, (ex_l, ey_l, ok_rays)
 
 
 def _fixed_radius_centres(ex, ey, ok, radius):
@@ -434,8 +440,14 @@ def _classes_auto(r: np.ndarray, sr: np.ndarray, max_classes: int):
     gaps = np.diff(rs)
     med = float(np.median(r))
     cut = np.flatnonzero(gaps > max(0.06 * med, 1.0))
+    # a class holds at least 3 disks and 1 % of them: a lone outlier is no size class
+    m = max(3, int(0.01 * r.size))
+    cut = cut[(cut + 1 >= m) & (r.size - cut - 1 >= m)]
     if cut.size > max_classes - 1:
         cut = np.sort(cut[np.argsort(gaps[cut])[::-1][: max_classes - 1]])
+    while cut.size > 1 and np.min(np.diff(cut)) < m:
+        q = int(np.argmin(np.diff(cut)))
+        cut = np.delete(cut, q if gaps[cut[q]] < gaps[cut[q + 1]] else q + 1)
     lab_sorted = np.zeros(r.size, np.int64)
     for k in cut:
         lab_sorted[k + 1:] += 1
@@ -617,10 +629,17 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     # a disk caged by close neighbours shows too few edge points for a free circle: its
     # centre is fitted with the radius of its class (the free fits' classes; the seed's
     # distance-transform value picks the class), from the first pass's edge points
-    weak = np.setdiff1d(np.arange(seeds.shape[0]), idx1[good])
-    if weak.size and radius_classes is not None and cy.size >= 3:
+    strong = idx1[good]
+    weak = np.setdiff1d(np.arange(seeds.shape[0]), strong)
+    if radius_classes is not None and cy.size >= 3:
         lab_s, _ = _classes_auto(r, rms / np.sqrt(np.maximum(n, 1)), int(max_classes))
         med = np.array([np.median(r[lab_s == q]) for q in range(int(lab_s.max()) + 1)])
+        # a free circle more than 15 % off its class is a bad fit: refitted as caged
+        off = np.abs(r / med[lab_s] - 1.0) > _SCALE_TOL
+        if off.any():
+            weak = np.union1d(weak, strong[off])
+            cy, cx, r, rms, n = cy[~off], cx[~off], r[~off], rms[~off], n[~off]
+    if weak.size and radius_classes is not None and cy.size >= 3:
         Rk = med[np.argmin(np.abs(r0[weak][:, None] - med[None, :]), axis=1)]
         dx, dy, frms, fn = _fixed_radius_centres(
             ex[weak], ey[weak], ok_rays[weak], Rk - sig_edge**2 / (2.0 * np.maximum(Rk, 1.0)))
