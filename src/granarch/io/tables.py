@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["to_jsonable", "write_csv", "write_json"]
+__all__ = ["to_jsonable", "write_csv", "write_json", "write_tables"]
 
 
 def to_jsonable(obj):
@@ -73,3 +73,17 @@ def write_json(path: str | os.PathLike, obj, *, indent: int = 2,
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(to_jsonable(obj), indent=indent, ensure_ascii=ensure_ascii))
     return path
+
+
+def write_tables(outdir: str | os.PathLike, tables: dict) -> list[Path]:
+    """Write each ``{file name: table}`` in ``outdir``, in order: a name ending in ``.json``
+    with :func:`write_json`, any other with :func:`write_csv`.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written, in the order of ``tables``.
+    """
+    out = Path(outdir)
+    return [(write_json if name.endswith(".json") else write_csv)(out / name, table)
+            for name, table in tables.items()]

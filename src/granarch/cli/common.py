@@ -1,0 +1,251 @@
+"""What the ``granarch`` commands share: the usage error, the chatter, the checks of options,
+inputs and outputs, the options several commands have, and running a config into an archive.
+
+A command module (``granarch.cli.<command>``) has ``add(parser)`` and ``run(args) -> int``
+(:mod:`granarch.cli.runs` has a pair for ``anneal`` and one for ``fixed``) and imports its
+helpers from here; :mod:`granarch.cli.main` dispatches to it.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+__all__ = ["PROG", "UsageError"]
+
+PROG = "granarch"
+
+
+class UsageError(ValueError):
+    """Bad command-line input found after parsing (exit status 2)."""
+
+
+def _say(args, *parts) -> None:
+    if not getattr(args, "quiet", False):
+        print(*parts)
+
+
+def _progress(args) -> bool:
+    return not getattr(args, "quiet", False)
+
+
+
+def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
+    """Refuse an output that exists (without ``--overwrite``) or whose folder does not."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{option} {path}: the folder {parent} does not exist")
+    if path.exists() and not overwrite:
+        what = ""
+        if path.suffix == ".h5":
+            from ..experiments.cli_support import archive_progress
+            from ..io.archive import ArchiveError
+
+            try:
+                kind, have, planned, unit = archive_progress(path)
+                what = (f" (a {kind} with {have} of {planned} {unit}; continue it with "
+                        f"`granarch resume {path}`)")
+            except ArchiveError:
+                pass
+        raise FileExistsError(f"{path} already exists{what}: pass --overwrite to replace it")
+
+
+def _refuse_existing(paths, overwrite: bool) -> None:
+    """FileExistsError naming the first of ``paths`` that exists, unless ``overwrite``.
+
+    Parameters
+    ----------
+    paths : iterable of path-like
+        The files (or folders) a command is about to write.
+    overwrite : bool
+        The command's ``--overwrite``: replacing them is allowed.
+    """
+    if overwrite:
+        return
+    there = [Path(p) for p in paths if Path(p).exists()]
+    if there:
+        more = f" (and {len(there) - 1} more of its outputs)" if len(there) > 1 else ""
+        raise FileExistsError(f"{there[0]} already exists{more}: pass --overwrite to "
+                              "replace it")
+
+
+def _add_overwrite_option(p, what: str) -> None:
+    """``--overwrite``: replace the files ``what`` names if they exist."""
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"replace {what} if they exist (default: refuse and exit with 2)")
+
+
+def _not_its_own_start(start: Path, output: str) -> None:
+    """UsageError when the output archive is the archive the run starts from."""
+    out = Path(output)
+    if out.exists() and out.resolve() == start.resolve():
+        raise UsageError(f"-o {output} is the start archive itself: --overwrite would delete "
+                         "the state the run starts from; write to another file, e.g. "
+                         f"-o {out.with_name(out.stem + '-taps.h5')}")
+
+
+def _input_file(path, what: str = "archive") -> Path:
+    """``path`` as a Path, or FileNotFoundError "``what`` ``path`` not found"."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{what} {p} not found")
+    return p
+
+
+def _int_option(name: str, value, lo: int) -> int:
+    if value is None:
+        return value
+    if value < lo:
+        raise UsageError(f"{name} must be >= {lo}, got {value}")
+    return value
+
+
+def _float_option(name: str, value, *, lo: float | None = 0.0, positive: bool = False):
+    if value is None:
+        return value
+    if not math.isfinite(value) or (lo is not None and value < lo) or (positive and value <= 0):
+        want = "> 0" if positive else (f">= {lo:g}" if lo is not None else "finite")
+        raise UsageError(f"{name} must be finite and {want}, got {value}")
+    return value
+
+
+def _add_set_option(p, after: str = "", example: str = "protocol.gamma=4.99") -> None:
+    """``--set KEY=VALUE`` (repeatable): override any config key.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    after : str
+        The command's own options that replace config keys after ``--set`` (e.g.
+        ``"--gamma, --taps, --start"``); empty when it has none.
+    example : str
+        A ``KEY=VALUE`` this command would use.
+    """
+    then = f"; {after} {'are' if ',' in after else 'is'} applied after it" if after else ""
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   dest="set_values",
+                   help=f"override a config key, e.g. --set {example} or "
+                   "--set bed.n=1024; VALUE is read as a TOML value (a bare word is a "
+                   f"string); repeat for several keys{then}")
+
+
+def _add_archive_output(p, what: str = "run archive to write (.h5)") -> None:
+    """``-o FILE``, the archive that ``tap``, ``anneal``, ``fixed`` and ``silo`` write, and
+    ``--overwrite``."""
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help=f"required: {what}")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace OUTPUT if it exists (default: refuse and exit with 2; an "
+                   "interrupted run continues with `granarch resume`)")
+
+
+def _add_force_kind_option(p) -> None:
+    p.add_argument("--force-kind", action="store_true",
+                   help="run a config whose protocol.kind is the other kind as this "
+                   "command's kind (default: refuse it)")
+
+
+def _parse_sets(items) -> dict:
+    """``["a.b=1", ...]`` -> ``{"a.b": 1, ...}``, each value read as TOML."""
+    out = {}
+    for item in items or ():
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. protocol.gamma=4.99")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()  # a bare word: a string (a path, a kind)
+        out[key] = value
+    return out
+
+
+def _apply_sets(cfg, args):
+    from ..io.config import ConfigError
+
+    sets = _parse_sets(getattr(args, "set_values", None))
+    if not sets:
+        return cfg
+    try:
+        return cfg.replace(**sets)
+    except ConfigError as exc:
+        raise ConfigError(f"--set: {exc}") from exc
+
+
+def _load_cfg(path: str):
+    from ..io.config import load_config
+
+    return load_config(_input_file(path, "config file"))
+
+
+def _add_bed(p):
+    """``--n`` and ``--width``: the bed of a new deposition (defaults: the paper's)."""
+    p.add_argument("--n", type=int, default=512, metavar="N",
+                   help="number of disks (default: 512, the paper's bed)")
+    p.add_argument("--width", type=float, default=13.91, metavar="W",
+                   help="box width [d] (default: 13.91, the paper's box)")
+
+
+def _force_kind(cfg, kind: str, args, **over):
+    """``cfg`` with ``protocol.kind = kind``; a config of the other kind is refused unless
+    ``--force-kind`` is given (and then the command says what it runs)."""
+    have = cfg.protocol.kind
+    if have != kind and not getattr(args, "force_kind", False):
+        article = "an" if have[0] in "aeiou" else "a"
+        output = getattr(args, "output", None) or f"{have}.h5"
+        raise UsageError(
+            f"{args.config} is {article} {have} config (protocol.kind is {have!r}), but "
+            f"`granarch {kind}` runs "
+            f"{'annealing ramps' if kind == 'anneal' else 'taps at a fixed Γ'}: run it with "
+            f"`granarch {have} {args.config} -o {output}`, or pass --force-kind to run it "
+            f"as {kind}")
+    cfg = cfg.replace(**{"protocol.kind": kind, **over})
+    if have != kind:
+        from ..experiments.runner import gamma_schedule
+
+        p = cfg.protocol
+        what = (f"{p.taps} taps at Γ = {p.gamma:g}" if kind == "fixed" else
+                f"{len(gamma_schedule(cfg))} taps, ramps of Γ from 0 to {p.gamma_max:g} in "
+                f"steps of {p.dgamma:g}, {p.cycles} cycles")
+        print(f"{PROG}: {args.config} is a {have} config; --force-kind: running it as "
+              f"{kind}: {what}", file=sys.stderr)
+    return cfg
+
+
+def _add_yes_option(p) -> None:
+    p.add_argument("--yes", action="store_true",
+                   help="run a plan estimated to take more than a week of one core "
+                   "(default: refuse it and exit with 2, saying how long it would take)")
+
+
+def _check_plan(cfg, args, runs: int = 1) -> None:
+    """UsageError for a tapping plan longer than a week of one core, without ``--yes``."""
+    from ..experiments.estimate import LONG_PLAN, format_duration, plan_seconds
+    from ..experiments.runner import planned_taps
+
+    if cfg.protocol.kind == "silo" or getattr(args, "yes", False):
+        return
+    t = runs * plan_seconds(cfg)
+    if t > LONG_PLAN:
+        p = cfg.protocol
+        what = (f"protocol.taps = {p.taps}" if p.kind == "fixed" else
+                f"protocol.gamma_max = {p.gamma_max:g}, dgamma = {p.dgamma:g}, cycles = "
+                f"{p.cycles}")
+        raise UsageError(f"{what}: {runs * planned_taps(cfg):.3g} taps of {cfg.bed.n} disks, "
+                         f"about {format_duration(t)} of one core; pass --yes to run it "
+                         "anyway")
+
+
+def _run_to_archive(run, cfg, args) -> int:
+    """Run ``cfg`` into the archive ``args.output`` (anneal and fixed share this)."""
+    out = Path(args.output)
+    _check_plan(cfg, args)
+    _check_output(out, args.overwrite)
+    run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
+    _say(args, f"wrote {out}")
+    return 0
+

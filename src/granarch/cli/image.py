@@ -1,0 +1,76 @@
+"""``granarch image``: the arches of photographs of a packing."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .common import PROG, UsageError, _float_option, _int_option, _progress, _say
+
+
+def add(p) -> None:
+    p.add_argument("photos", metavar="PHOTO", nargs="+",
+                   help="photographs of the cell (PNG, TIFF, JPEG), gravity down the image")
+    p.add_argument("-o", "--output", default="image-output", metavar="DIR",
+                   help="folder for STEM_positions.csv, STEM_arches.csv, STEM_overlay.png per "
+                   "photograph and summary.csv (default: ./image-output)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace output files that exist (default: refuse and exit with 2)")
+    p.add_argument("--px-per-d", type=float, default=None, metavar="PX",
+                   help="pixels per diameter of the largest disks [px] (default: measured)")
+    p.add_argument("--lighting", choices=("auto", "back", "front"), default="auto",
+                   help="back = dark disks on a bright field, front = bright disks on a dark "
+                   "field (default: auto, from the base and the field above the bed)")
+    p.add_argument("--box", type=float, nargs=3, default=None, metavar=("X0", "X1", "YBASE"),
+                   help="inner edges of the left wall, right wall and base [px] (default: "
+                   "detected from the cell's frame)")
+    p.add_argument("--radius-classes", default="auto", metavar="R,R,...|auto|none",
+                   help="nominal radii [d], comma-separated; auto = cluster the measured "
+                   "radii; none = keep them (default: auto)")
+    p.add_argument("--contact-tol", type=float, default=None, metavar="GAP",
+                   help="largest gap counted as a contact [d] (default: max(0.02, "
+                   "3 sqrt(2) sigma_pos) from the detection error)")
+    p.add_argument("--criterion", choices=("random", "lowest"), default="random",
+                   help="static criterion, as in `granarch static` (default: random)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of --criterion random (default: 0)")
+
+
+def run(args) -> int:
+    from ..experiments.image_series import analyze_images
+
+    if args.px_per_d is not None:
+        _float_option("--px-per-d", args.px_per_d, positive=True)
+    if args.contact_tol is not None:
+        _float_option("--contact-tol", args.contact_tol)
+    _int_option("--seed", args.seed, 0)
+    rc = args.radius_classes.strip().lower()
+    if rc == "auto":
+        classes = "auto"
+    elif rc == "none":
+        classes = None
+    else:
+        try:
+            classes = [float(v) for v in rc.split(",")]
+        except ValueError:
+            raise UsageError(f"--radius-classes {args.radius_classes!r}: give auto, none or "
+                             "radii in d separated by commas") from None
+    progress = None
+    if _progress(args):
+        from tqdm import tqdm
+
+        progress = lambda it: tqdm(it, desc="photographs", unit="photo")
+    summary, failed = analyze_images(
+        args.photos, args.output, px_per_d=args.px_per_d, lighting=args.lighting,
+        box=args.box, radius_classes=classes, contact_tol=args.contact_tol,
+        criterion=args.criterion, seed=args.seed, overwrite=args.overwrite,
+        progress=progress)
+    ok = summary[summary["status"] == "ok"]
+    for _, r in ok.iterrows():
+        _say(args, f"{r['image']}: {int(r['n_disks'])} disks, {int(r['n_arches'])} arches, "
+             f"{r['px_per_d']:.2f} px per d, contact tol {r['contact_tol']:.3g} d")
+    _say(args, f"wrote {len(ok)} of {len(summary)} photographs' files and "
+         f"{Path(args.output) / 'summary.csv'}")
+    for path, why in failed:
+        print(f"{PROG}: error: {path}: {why}", file=sys.stderr)
+    return 2 if failed else 0

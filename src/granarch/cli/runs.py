@@ -1,0 +1,76 @@
+"""``granarch anneal`` and ``granarch fixed``: a run config's taps into a run archive (annealing
+ramps of Γ, or taps at a fixed Γ)."""
+
+from __future__ import annotations
+
+from .common import (
+    _add_archive_output,
+    _add_force_kind_option,
+    _add_set_option,
+    _add_yes_option,
+    _apply_sets,
+    _float_option,
+    _force_kind,
+    _input_file,
+    _int_option,
+    _load_cfg,
+    _not_its_own_start,
+    _run_to_archive,
+)
+
+
+def _add_run_options(p, kind: str) -> None:
+    """The options ``anneal`` and ``fixed`` share: a config of ``kind``, the archive."""
+    if kind == "fixed":
+        _add_set_option(p, "--gamma, --taps, --start")
+    else:
+        _add_set_option(p, example="protocol.gamma_max=2.0")
+    _add_force_kind_option(p)
+    _add_yes_option(p)
+    p.add_argument("config", metavar="CONFIG",
+                   help=f"run config (TOML; see examples/paper-{kind}.toml and "
+                   f"docs/experiments.md); its protocol.kind is set to {kind}")
+    _add_archive_output(p)
+
+
+# ---------------------------------------------------------------------------- anneal
+def add_anneal(p) -> None:
+    _add_run_options(p, "anneal")
+
+
+def run_anneal(args) -> int:
+    from ..experiments.runner import run
+
+    cfg = _apply_sets(_load_cfg(args.config), args)
+    cfg = _force_kind(cfg, "anneal", args)
+    return _run_to_archive(run, cfg, args)
+
+
+# ----------------------------------------------------------------------------- fixed
+def add_fixed(p) -> None:
+    _add_run_options(p, "fixed")
+    p.add_argument("--gamma", type=float, metavar="Γ",
+                   help="tapping amplitude [g], replaces protocol.gamma (default: the "
+                   "config's)")
+    p.add_argument("--taps", type=int,
+                   help="number of taps, replaces protocol.taps (default: the config's)")
+    p.add_argument("--start", metavar="ARCHIVE",
+                   help="run archive whose last state is the start, replaces "
+                   "protocol.start (default: the config's, usually a new deposition)")
+
+
+def run_fixed(args) -> int:
+    from ..experiments.runner import run
+
+    over = {}
+    if args.gamma is not None:
+        over["protocol.gamma"] = _float_option("--gamma", args.gamma)
+    if args.taps is not None:
+        over["protocol.taps"] = _int_option("--taps", args.taps, 1)
+    if args.start is not None:
+        start = _input_file(args.start, "--start archive")
+        _not_its_own_start(start, args.output)
+        over["protocol.start"] = str(start.resolve())
+    cfg = _apply_sets(_load_cfg(args.config), args)
+    cfg = _force_kind(cfg, "fixed", args, **over)
+    return _run_to_archive(run, cfg, args)

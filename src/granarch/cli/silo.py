@@ -1,0 +1,61 @@
+"""``granarch silo``: discharge a 2D silo clog after clog."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import (
+    UsageError,
+    _add_archive_output,
+    _add_set_option,
+    _apply_sets,
+    _check_output,
+    _float_option,
+    _int_option,
+    _load_cfg,
+    _progress,
+    _say,
+)
+
+
+def add(p) -> None:
+    _add_set_option(p, "--clogs, --outlet-width, --restart", example="silo.gamma=1.5")
+    p.add_argument("config", metavar="CONFIG",
+                   help="config (TOML) with a [silo] section (see examples/silo.toml and "
+                   "docs/silo.md); the bed section gives the disks and the silo's width; "
+                   "its protocol.kind is set to silo")
+    p.add_argument("--clogs", type=int,
+                   help="records to run, replaces silo.clogs (default: the config's)")
+    p.add_argument("--outlet-width", type=float, metavar="D",
+                   help="outlet width [d], replaces silo.outlet_width (default: the "
+                   "config's)")
+    p.add_argument("--restart", choices=("remove", "vibrate", "ramp"),
+                   help="how a clog is broken, replaces silo.restart: remove the clogging "
+                   "arch's lowest disk, vibrate at silo.gamma, or ramp Γ up (default: the "
+                   "config's)")
+    _add_archive_output(p, "silo archive to write (.h5; its data in FILE.clogs/)")
+
+
+def run(args) -> int:
+    from ..experiments.cli_support import format_silo_run, silo_run_summary
+    from ..experiments.silo import run_silo
+
+    over = {"protocol.kind": "silo"}
+    if args.clogs is not None:
+        over["silo.clogs"] = _int_option("--clogs", args.clogs, 1)
+    if args.outlet_width is not None:
+        over["silo.outlet_width"] = _float_option("--outlet-width", args.outlet_width,
+                                                  positive=True)
+    if args.restart is not None:
+        over["silo.restart"] = args.restart
+    cfg = _apply_sets(_load_cfg(args.config), args).replace(**over)
+    out = Path(args.output)
+    if out.suffix != ".h5":
+        raise UsageError(f"-o {out}: the silo archive must end in .h5")
+    _check_output(out, args.overwrite)
+    run_silo(cfg, out, progress=_progress(args), overwrite=args.overwrite)
+    t, summary = silo_run_summary(out)
+    # the summary is the command's result: printed with --quiet too
+    print(format_silo_run(t, summary))
+    _say(args, f"wrote {out} (tables: `granarch analyze {out} -o DIR`)")
+    return 0
