@@ -367,3 +367,33 @@ def test_the_cli_verifies_truncates_and_packs(taps, tmp_path, capsys):
     assert "packed" in capsys.readouterr().out
     assert main(["archive", "copy", str(p), str(p)]) == 2
     assert main(["archive", "truncate", str(p), "--to", "9"]) == 2
+
+
+def test_a_copied_head_cannot_pack_move_or_truncate_the_original(reference, taps, tmp_path):
+    p = interrupted(tmp_path / "run.h5", taps, 2)
+    cp = tmp_path / "copy.h5"
+    shutil.copyfile(p, cp)
+    for act in (lambda: manage.pack(cp), lambda: manage.move(cp, tmp_path / "m.h5"),
+                lambda: manage.truncate(cp, 1)):
+        with pytest.raises(A.ArchiveError, match="belongs to"):
+            act()
+    resume(p, progress=False)
+    assert_same_archives(p, reference)
+
+
+def test_copy_and_move_refuse_an_existing_data_folder_and_a_folder(taps, tmp_path):
+    p = interrupted(tmp_path / "run.h5", taps, 2)
+    (tmp_path / "z.h5.taps").mkdir()
+    (tmp_path / "z.h5.taps" / "notes.txt").write_text("mine")
+    (tmp_path / "dd").mkdir()
+    for fn in (manage.copy, manage.move):
+        with pytest.raises(A.ArchiveError, match=r"z\.h5: its data folder z\.h5\.taps/ exists"):
+            fn(p, tmp_path / "z.h5")
+        with pytest.raises(A.ArchiveError, match=r"dd: is a folder"):
+            fn(p, tmp_path / "dd", overwrite=True)
+    assert (tmp_path / "z.h5.taps" / "notes.txt").read_text() == "mine"
+    assert A.n_taps(p) == 2
+    # a head renamed by hand moves back beside its folder
+    os.rename(p, tmp_path / "renamed.h5")
+    back = manage.move(tmp_path / "renamed.h5", tmp_path / "run.h5")
+    assert A.n_taps(back) == 2 and not (tmp_path / "renamed.h5").exists()

@@ -765,6 +765,14 @@ def _refuse_shared(reader: Reader) -> None:
             f"`granarch archive copy {other} NEW.h5`")
 
 
+def _refuse_shared_closing(reader: Reader) -> None:
+    try:
+        _refuse_shared(reader)
+    except ArchiveError:
+        reader.close()
+        raise
+
+
 def append(reader: Reader, records: Mapping[str, bytes | np.ndarray], head: Head) -> None:
     """Append one record (``records``: dataset -> its rows or bytes) to the bound archive
     ``reader`` (closed here) and commit ``head`` (the new checkpoint) with it. A packed
@@ -882,6 +890,7 @@ def truncate(reader: Reader, keep: int, groups: tuple[str, ...]) -> None:
     checkpoint stays the one after the last record: a truncated archive reads, but
     resumes only if ``keep`` is all its records."""
     path, lay = reader.path, reader.layout
+    _refuse_shared_closing(reader)
     if not 0 <= keep <= reader.n:
         reader.close()
         raise ArchiveError(f"{path}: cannot keep {keep} records of {reader.n}")
@@ -923,6 +932,7 @@ def pack(reader: Reader, groups: tuple[str, ...]) -> bool:
     from ..engine.interrupt import deferred_sigint
 
     path, lay, folder = reader.path, reader.layout, reader.dir
+    _refuse_shared_closing(reader)
     try:
         if reader.form == "packed":
             return False
@@ -989,8 +999,9 @@ def move(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
     """Move the bound archive ``reader`` (closed here) to ``dst``: its folder becomes
     ``<dst><suffix>``, the new head names it, the old head goes."""
     src, lay = reader.path, reader.layout
+    _refuse_shared_closing(reader)
     try:
-        dst = _check_dst(reader, dst, overwrite)
+        dst = _check_dst(reader, dst, overwrite, moving=True)
     except ArchiveError:
         reader.close()
         raise
@@ -1017,10 +1028,22 @@ def move(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
     return dst
 
 
-def _check_dst(reader: Reader, dst, overwrite: bool) -> Path:
+def _check_dst(reader: Reader, dst, overwrite: bool, *, moving: bool = False) -> Path:
     dst = check_target(dst)
     if dst.exists() and os.path.samefile(reader.path, dst):
         raise ArchiveError(f"{dst}: is the source archive itself")
-    if dst.exists() and not overwrite:
-        raise ArchiveError(f"{dst}: exists (give --overwrite to replace it)")
+    if dst.is_dir():
+        raise ArchiveError(f"{dst}: is a folder; give the new archive's file name (e.g. "
+                           f"{dst / reader.path.name})")
+    folder = dst.with_name(dst.name + reader.layout.suffix)
+    _no_symlink(folder, "data folder")
+    ours = folder.exists() and folder.absolute() == reader.dir.absolute()
+    if ours and not moving:
+        raise ArchiveError(f"{dst}: its data folder {folder.name}/ is the source's")
+    if not overwrite:
+        if dst.exists():
+            raise ArchiveError(f"{dst}: exists (give --overwrite to replace it)")
+        if folder.exists() and not ours:
+            raise ArchiveError(f"{dst}: its data folder {folder.name}/ exists (give "
+                               "--overwrite to replace it)")
     return dst
