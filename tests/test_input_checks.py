@@ -263,3 +263,63 @@ def test_absurd_plans_are_estimated_and_refused_without_yes(tmp_path, capsys, ke
     assert main(["-q", "anneal", str(TINY_TOML), *sets, "--yes", "-o", str(out)]) == 2
     assert "more than granarch schedules" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz", ".h5"])
+def test_no_command_writes_through_a_symlink(tmp_path, capsys, suffix):
+    from granarch.cli.main import main
+
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me")
+    link = tmp_path / f"link{suffix}"
+    link.symlink_to(precious)
+    assert main(["-q", "deposit", "--n", "20", "--width", "5", "-o", str(link),
+                 "--overwrite"]) == 2
+    assert "is a symbolic link" in capsys.readouterr().err
+    assert precious.read_text() == "keep me"
+
+
+def test_a_run_never_replaces_its_own_config(tmp_path, capsys):
+    from granarch.cli.main import main
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY_TOML.read_text())
+    assert main(["-q", "anneal", str(cfg), "-o", str(cfg), "--overwrite"]) == 2
+    assert "is the config the command reads" in capsys.readouterr().err
+    assert cfg.read_text() == TINY_TOML.read_text()
+
+
+def test_empty_configs_are_refused_and_a_byte_order_mark_is_read(tmp_path):
+    empty = tmp_path / "empty.toml"
+    empty.write_text("# nothing here\n\n")
+    with pytest.raises(ConfigError, match=r"empty\.toml: the config is empty"):
+        load_config(empty)
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes("\ufeff".encode() + TINY_TOML.read_bytes())
+    assert load_config(bom) == load_config(TINY_TOML)
+
+
+def test_walls_too_fast_for_the_step_are_refused_by_config_and_api():
+    with pytest.raises(ConfigError, match=r"protocol\.gamma = 1e\+09 moves the base .* at "
+                       r"most 200"):
+        RunConfig().replace(**{"protocol.kind": "fixed", "protocol.gamma": 1e9})
+    with pytest.raises(ConfigError, match=r"silo\.gamma = 1e\+06 moves the base"):
+        RunConfig().replace(**{"protocol.kind": "silo", "silo.restart": "vibrate",
+                               "silo.gamma": 1e6})
+    with pytest.raises(ConfigError, match=r"bed\.width must be <= 100000"):
+        RunConfig().replace(**{"bed.width": 1e300})
+    RunConfig().replace(**{"protocol.kind": "fixed", "protocol.gamma": 6.41})  # the paper's
+    sim = ga.Simulation.from_arrays(np.array([[1.0, 0.5]]), box=ga.Box(width=2.0))
+    with pytest.raises(ValueError, match=r"gamma = 1e\+09 moves the base"):
+        sim.tap(1e9)
+    with pytest.raises(ValueError, match=r"gamma = 1e\+06 moves the base"):
+        sim.vibrate(1e6, 10, frequency=0.5)
+
+
+def test_python_dash_m_granarch_is_the_command_line():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "granarch", "--version"], capture_output=True,
+                         text=True, check=True).stdout
+    assert out.startswith("granarch ")

@@ -28,6 +28,8 @@ LAYERS = ("jit", "supports", "engine", "protocol", "analysis", "io", "plots", "i
 # modules outside the layers that any layer may import: the curated namespaces' lazy
 # loader, which imports nothing of granarch (checked below)
 HELPERS = ("_lazy",)
+# the facade: the package itself and its command-line entry (``python -m granarch``)
+FACADE = ("", "__main__")
 
 # (importing module, enclosing function, imported layer): the convenience methods that draw a
 # Simulation import the drawing layer lazily, inside the method
@@ -134,7 +136,7 @@ def upward_imports(pkg: Path = PKG) -> list[tuple[Import, str, str]]:
     bad = []
     for imp in package_imports(pkg):
         own = layer_of(imp.module)
-        if own == "":  # the package facade (granarch/__init__.py) re-exports every layer
+        if own in FACADE:  # the package facade re-exports every layer
             continue
         to = _imported_layer(imp.target)
         if to is None:
@@ -160,7 +162,7 @@ def test_every_module_is_in_a_layer():
     files = sorted(PKG.rglob("*.py"))
     assert files, "no package sources found"
     unknown = {_module_name(f) for f in files
-               if layer_of(_module_name(f)) not in ("", *LAYERS, *HELPERS)}
+               if layer_of(_module_name(f)) not in (*FACADE, *LAYERS, *HELPERS)}
     assert not unknown, f"modules outside the layers of docs/architecture.md: {sorted(unknown)}"
 
 

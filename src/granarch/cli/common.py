@@ -9,6 +9,7 @@ helpers from here; :mod:`granarch.cli.main` dispatches to it.
 from __future__ import annotations
 
 import math
+import os
 import sys
 import tomllib
 from pathlib import Path
@@ -37,6 +38,11 @@ def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise UsageError(f"{option} {path}: the folder {parent} does not exist")
+    if path.is_symlink():
+        raise UsageError(f"{option} {path}: is a symbolic link; granarch does not write "
+                         "through links (give the real path)")
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder; give a file name")
     if path.exists() and not overwrite:
         what = ""
         if path.suffix == ".h5":
@@ -240,10 +246,19 @@ def _check_plan(cfg, args, runs: int = 1) -> None:
                          "anyway")
 
 
+def _not_an_input(out: Path, source: Path, what: str, option: str = "-o") -> None:
+    """UsageError when the output is one of the command's inputs (never replaced, even
+    with ``--overwrite``)."""
+    if out.exists() and source.exists() and os.path.samefile(out, source):
+        raise UsageError(f"{option} {out} is {what} the command reads: write the archive to "
+                         f"another file, e.g. {option} {out.with_suffix('.h5').name}")
+
+
 def _run_to_archive(run, cfg, args) -> int:
     """Run ``cfg`` into the archive ``args.output`` (anneal and fixed share this)."""
     out = Path(args.output)
     _check_plan(cfg, args)
+    _not_an_input(out, Path(args.config), "the config")
     _check_output(out, args.overwrite)
     run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
     _say(args, f"wrote {out}")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -165,14 +166,21 @@ def _interrupted(args, exc: BaseException) -> int:
     SIGTERM, 129 SIGHUP)."""
     import signal
 
-    from ..engine.interrupt import exit_status, interrupt_signal
+    from ..engine.interrupt import STOP_SIGNALS, exit_status, interrupt_signal
 
     signum = interrupt_signal(exc)
     by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
+    # the command is stopping: a second signal must not cut the line that says what it kept
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        old = {s: signal.signal(s, signal.SIG_IGN) for s in STOP_SIGNALS}
     try:
         print(f"{PROG}: interrupted{by}{_interrupted_note(args, exc)}", file=sys.stderr)
     except OSError:  # SIGHUP: the terminal may be gone
         pass
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
     return exit_status(exc)
 
 
@@ -218,3 +226,7 @@ def entry() -> None:
         print(f"{PROG}: interrupted", file=sys.stderr)
         code = exit_status(e)
     sys.exit(code)
+
+
+if __name__ == "__main__":  # python -m granarch.cli.main
+    entry()

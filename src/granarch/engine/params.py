@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 __all__ = ["DAMPING_BOUND", "DT_PER_CONTACT", "RUN_OVERLAP_BOUND", "STATIC_OVERLAP_BOUND",
+           "WALL_STEP_BOUND", "wall_speed_problem",
            "VIBRATION_STEPS", "Box",
            "ContactParams", "ParameterError", "ParameterTypeError", "Spec", "param", "specs",
            "time_step_problem", "validate"]
@@ -269,6 +270,9 @@ DAMPING_BOUND = 1.0
 STATIC_OVERLAP_BOUND = 0.05
 #: largest overlap [d] of a disk pair or a disk and a wall at a chunk boundary of a run
 RUN_OVERLAP_BOUND = 0.1
+#: the most the base and walls may move in one time step [d]: a faster wall (a huge Γ) runs
+#: through the disks between two steps
+WALL_STEP_BOUND = 0.01
 #: fewest steps in one period of a vibration: a frequency f needs f dt <= 1/VIBRATION_STEPS
 VIBRATION_STEPS = 20.0
 
@@ -469,3 +473,21 @@ class Box:
             d.pop("outlet_width")
             d.pop("outlet_x")
         return d
+
+
+def wall_speed_problem(name: str, gamma: float, speed_per_gamma: float, dt: float,
+                       dt_name: str = "dt") -> str | None:
+    """Why a motion of the walls of peak acceleration ``gamma`` [g] is too fast for the
+    step ``dt``, or None.
+
+    The walls' peak speed is ``gamma * speed_per_gamma`` [sqrt(g d)] (a half-sine lift of
+    angular frequency w: ``1 / w``; a vibration of frequency f: ``1 / (2 pi f)``);
+    in one step they may move at most :data:`WALL_STEP_BOUND`.
+    """
+    step = float(gamma) * float(speed_per_gamma) * float(dt)
+    if step <= WALL_STEP_BOUND:
+        return None
+    most = WALL_STEP_BOUND / (float(speed_per_gamma) * float(dt))
+    return (f"{name} = {gamma:g} moves the base {step:.3g} d in one step of {dt_name} = "
+            f"{dt:g}, more than {WALL_STEP_BOUND:g} d: the walls would run through the disks; "
+            f"{name} must be at most {most:.4g} (or lower {dt_name})")

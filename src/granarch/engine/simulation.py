@@ -27,6 +27,7 @@ from .params import (
     ContactParams,
     ParameterError,
     time_step_problem,
+    wall_speed_problem,
 )
 from .runparams import (
     ISTATE_SIZE,
@@ -685,6 +686,8 @@ class Simulation:
         gamma = _real("gamma", gamma)
         if law not in TAP_LAWS:
             raise ValueError(f"law: unknown tap law {law!r}; allowed: {', '.join(TAP_LAWS)}")
+        if (bad := wall_speed_problem("gamma", abs(gamma), 1.0 / TAP_OMEGA, self.dt)):
+            raise ValueError(bad)
         amp = gamma / TAP_OMEGA**2
         period = math.pi if law == "sine" else 2.0 * math.pi
         nsteps = int(round(period / TAP_OMEGA / self.dt))
@@ -755,6 +758,9 @@ class Simulation:
         gamma = _real("gamma", gamma)
         steps = _count("steps", steps)
         frequency = _real("frequency", frequency, positive=True)
+        if (bad := wall_speed_problem("gamma", abs(gamma), 1.0 / (2.0 * math.pi * frequency),
+                                      self.dt)):
+            raise ValueError(bad)
         if frequency * self.dt > (1.0 + 1e-9) / VIBRATION_STEPS:
             raise ValueError(
                 f"frequency = {frequency:g} is too high for dt = {self.dt:g}: a period must "

@@ -16,6 +16,7 @@ config inside the run archive); ``tomllib`` reads it.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
@@ -33,6 +34,7 @@ from ..engine.params import (
     specs,
     time_step_problem,
     validate,
+    wall_speed_problem,
 )
 from ..engine.runparams import TAP_LAWS
 from ..protocol.deposit import random_radii
@@ -95,7 +97,8 @@ class BedConfig:
     """
 
     n: int = param(512, "1", kind="integer", lo=1)
-    width: float = param(13.91, "d", lo=0, lo_open=True)
+    # wider, the cell grid of the neighbour search would not fit in memory
+    width: float = param(13.91, "d", lo=0, lo_open=True, hi=1.0e5)
     height: float = param(100.0, "d", lo=0, lo_open=True)
     radius: float = param(0.5, "d", lo=0, lo_open=True)
     polydispersity: float = param(0.0, "1", lo=0, hi=1, hi_open=True)
@@ -343,6 +346,22 @@ class RunConfig:
         if bad is not None:
             raise ConfigError(f"bed.radius = {b.radius!r} {bad[1]}" if bad[0] == "mass"
                               else bad[1])
+        from ..engine.runparams import TAP_OMEGA
+
+        p, si = self.protocol, self.silo
+        lifts = ([("protocol.gamma", p.gamma)] if p.kind == "fixed" else
+                 [("protocol.gamma_max", p.gamma_max)] if p.kind == "anneal" else [])
+        for name, g in lifts:
+            bad = wall_speed_problem(name, g, 1.0 / TAP_OMEGA, dt, "integration.dt")
+            if bad:
+                raise ConfigError(bad)
+        if p.kind == "silo" and si.restart != "remove":
+            top = si.gamma_max if si.restart == "ramp" else si.gamma
+            bad = wall_speed_problem("silo.gamma_max" if si.restart == "ramp" else
+                                     "silo.gamma", top, 1.0 / (2 * math.pi * si.frequency), dt,
+                                     "integration.dt")
+            if bad:
+                raise ConfigError(bad)
         if self.silo.frequency * dt * VIBRATION_STEPS >= 1.0:
             raise ConfigError(
                 f"silo.frequency = {self.silo.frequency:g} is too high for integration.dt = "
@@ -481,6 +500,11 @@ def load_config(path: str | Path) -> RunConfig:
         line = exc.object[:exc.start].count(b"\n") + 1
         raise ConfigError(f"{path}:{line}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}); "
                           "TOML files are UTF-8") from None
+    text = text.removeprefix("\ufeff")  # the byte-order mark some editors write
+    if not any(line.split("#", 1)[0].strip() for line in text.splitlines()):
+        raise ConfigError(f"{path}: the config is empty (no key set); start from "
+                          "examples/paper-anneal.toml, or write `granarch.io.config."
+                          "default_config_text()` for the paper's defaults")
     try:
         return RunConfig.from_toml(text)
     except ConfigError as exc:

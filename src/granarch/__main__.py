@@ -1,0 +1,5 @@
+"""``python -m granarch``: the ``granarch`` command line."""
+
+from .cli.main import entry
+
+entry()
