@@ -262,7 +262,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             elif p.track and not use_skip:
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.t0, wall_t0,
-                                                    ncon, left, right, p.width, airv2)
+                                                    ncon, left, right, p.width, airv2, None)
         else:  # forces, second half kick and supports in one pass, block by block
             ncon[:] = 0
             for b in range(nsb):
@@ -280,7 +280,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                     else:
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
                                                nb.full_p, nb.t0, wall_t0, ncon, left, right,
-                                               p.width, sb[b], sb[b + 1], airv2)
+                                               p.width, sb[b], sb[b + 1], airv2, None)
                     changed += c
                     flying = flying or f
         if use_skip:

@@ -292,8 +292,10 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                         rset[m] = i
                         m += 1
         if m * SKIP_HEAVY > n:
+            # the same argument types as the time loop's call (an omitted outlet or a
+            # literal 0 would compile another version of the rules)
             c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                   wall_t0, ncon, left, right, width, 0, n, airv2)
+                                   wall_t0, ncon, left, right, width, n - n, n, airv2, None)
             return c, f, -1
     changed = 0
     flying = False
