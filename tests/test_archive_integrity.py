@@ -222,13 +222,38 @@ def test_one_writer_at_a_time_and_a_dead_writers_lock_is_released(taps, tmp_path
 def test_a_new_archive_is_claimed_atomically(tmp_path):
     p = tmp_path / "x.h5"
     with A.writing(p, new=True):
-        with pytest.raises(A.ArchiveError, match=r"x\.h5: its tap folder x\.h5\.taps/ exists"):
+        with pytest.raises(A.ArchiveError, match=r"x\.h5: its data folder x\.h5\.taps/ "
+                           "exists"):
             with A.writing(p, new=True):
                 pass
-    shutil.rmtree(tmp_path / "x.h5.taps")
     with pytest.raises(RuntimeError), A.writing(p, new=True):
         raise RuntimeError("the deposition failed")
     assert not (tmp_path / "x.h5.taps").exists()  # nothing committed: nothing left behind
+
+
+CLAIMER = """
+import os, sys
+from granarch.io import archive as A
+with A.writing(sys.argv[1], new=True):
+    os._exit(9)  # killed before its first commit
+"""
+
+
+def test_the_claim_of_a_writer_killed_before_its_first_commit_is_taken_over(taps, tmp_path):
+    p = tmp_path / "k.h5"
+    proc = subprocess.run([sys.executable, "-c", CLAIMER, str(p)])
+    assert proc.returncode == 9 and (tmp_path / "k.h5.taps").is_dir() and not p.exists()
+    with A.writing(p, new=True):  # the dead claim is taken over
+        A.create_archive(p, CFG, gamma_schedule(CFG), *taps[0], version="t")
+    assert A.n_taps(p) == 0
+    # a folder with anything else in it is not a dead claim
+    q = tmp_path / "q.h5"
+    (tmp_path / "q.h5.taps").mkdir()
+    (tmp_path / "q.h5.taps" / "mine.txt").write_text("x")
+    with pytest.raises(A.ArchiveError, match="holds data of an old one"):
+        with A.writing(q, new=True):
+            pass
+    assert (tmp_path / "q.h5.taps" / "mine.txt").exists()
 
 
 # ---------------------------------------------------------------------- symlinks

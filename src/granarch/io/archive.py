@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -258,31 +258,11 @@ def archive_paths(path: str | Path) -> list[Path]:
     return [p for p in (path, folder) if p.exists()]
 
 
-@contextlib.contextmanager
-def writing(path: str | Path, *, new: bool = False) -> Iterator[None]:
+def writing(path: str | Path, *, new: bool = False):
     """Hold the one-writer lock of the run archive ``path`` for the block (a whole run);
-    with ``new``, first claim ``path`` atomically as a new archive (an existing one is an
-    error, and of two runs started together one fails)."""
-    path = store.check_target(path)
-    folder = path.with_name(path.name + LAYOUT.suffix)
-    made = False
-    if new:
-        if path.exists():
-            raise ArchiveError(f"{path}: exists (give --overwrite to replace it)")
-        try:
-            folder.mkdir()
-            made = True
-        except FileExistsError:
-            raise ArchiveError(f"{path}: its tap folder {folder.name}/ exists (another run "
-                               "is writing it, or an old one left it: give --overwrite)"
-                               ) from None
-    try:
-        with store.writer(path, LAYOUT):
-            yield
-    except BaseException:
-        if made and not path.exists():  # nothing was committed: leave no folder behind
-            store._remove_folder(folder)
-        raise
+    with ``new``, first claim ``path`` atomically as a new archive
+    (:func:`granarch.io.store.writing`)."""
+    return store.writing(path, LAYOUT, new=new)
 
 
 def _upgraded(path: Path) -> None:

@@ -33,9 +33,8 @@ version 2 on their next append.
 
 from __future__ import annotations
 
-import contextlib
 import json
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -175,31 +174,10 @@ def is_silo_archive(path: str | Path) -> bool:
         return False
 
 
-@contextlib.contextmanager
-def writing(path: str | Path, *, new: bool = False) -> Iterator[None]:
+def writing(path: str | Path, *, new: bool = False):
     """Hold the one-writer lock of the silo archive ``path`` for the block; with ``new``
-    first claim ``path`` atomically as a new archive (as
-    :func:`granarch.io.archive.writing`)."""
-    path = store.check_target(path)
-    folder = path.with_name(path.name + LAYOUT.suffix)
-    made = False
-    if new:
-        if path.exists():
-            raise ArchiveError(f"{path}: exists (give --overwrite to replace it)")
-        try:
-            folder.mkdir()
-            made = True
-        except FileExistsError:
-            raise ArchiveError(f"{path}: its clog folder {folder.name}/ exists (another run "
-                               "is writing it, or an old one left it: give --overwrite)"
-                               ) from None
-    try:
-        with store.writer(path, LAYOUT):
-            yield
-    except BaseException:
-        if made and not path.exists():
-            store._remove_folder(folder)
-        raise
+    first claim ``path`` atomically as a new archive (:func:`granarch.io.store.writing`)."""
+    return store.writing(path, LAYOUT, new=new)
 
 
 def copy_silo_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:

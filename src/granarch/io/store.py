@@ -53,7 +53,7 @@ import h5py
 import numpy as np
 
 __all__ = ["ArchiveError", "Head", "Layout", "Reader", "append", "check_target", "copy",
-           "create", "index_of", "move", "pack", "truncate", "write_all", "writer"]
+           "create", "index_of", "move", "pack", "truncate", "write_all", "writer", "writing"]
 
 INDEX = "_index"
 MARKER = "ARCHIVE"
@@ -281,6 +281,62 @@ def writer(path: str | Path, layout: Layout) -> Iterator[None]:
     folder = _folder_of(path, layout)
     with _locked(folder, path):
         yield
+
+
+@contextlib.contextmanager
+def writing(path: str | Path, layout: Layout, *, new: bool = False) -> Iterator[None]:
+    """Hold the one-writer lock of the archive ``path`` for the block (a whole run); with
+    ``new``, first claim ``path`` atomically as a new archive: an existing head is an
+    error, and so is a data folder that another process is writing or that holds more
+    than a claim (of two runs started together, one fails). A claim left by a process that
+    died before its first commit (a folder of store files and no head) is taken over. If
+    the block fails before anything is committed, the claim is withdrawn."""
+    path = check_target(path)
+    folder = path.with_name(path.name + layout.suffix)
+    made = False
+    if new:
+        if path.exists():
+            raise ArchiveError(f"{path}: exists (give --overwrite to replace it)")
+        _no_symlink(folder, "data folder")
+        try:
+            folder.mkdir()
+            made = True
+        except FileExistsError:
+            if not _stale_claim(folder):
+                raise ArchiveError(
+                    f"{path}: its data folder {folder.name}/ exists (another run is writing "
+                    "it, or it holds data of an old one: give --overwrite)") from None
+            made = True
+    try:
+        with writer(path, layout):
+            yield
+    except BaseException:
+        if made and not path.exists():  # nothing was committed: leave no folder behind
+            _remove_folder(folder)
+        raise
+
+
+def _stale_claim(folder: Path) -> bool:
+    """``folder`` is a claim whose writer died before its first commit: only the store's
+    own files, none of them holding records, and its lock free."""
+    names = {p.name for p in folder.iterdir()}
+    if not names <= {LOCKFILE, MARKER} | {f"{k}.raw" for k in _raw_names(folder)}:
+        return False
+    if any((folder / n).stat().st_size for n in names if n.endswith(".raw")):
+        return False
+    if LOCKFILE in names:
+        fd = os.open(folder / LOCKFILE, os.O_RDWR | os.O_NOFOLLOW)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return False  # a live writer holds it
+        finally:
+            os.close(fd)
+    return True
+
+
+def _raw_names(folder: Path) -> list[str]:
+    return [p.name[:-4] for p in folder.glob("*.raw")]
 
 
 def _folder_of(path: Path, layout: Layout) -> Path:
