@@ -327,3 +327,20 @@ def test_ensemble_of_silos(tmp_path):
 
 def test_open_outlet_is_reexported():
     assert ga.Silo is Silo and open_outlet is ga.open_outlet
+
+
+def test_a_silo_without_reinsertion_that_empties_says_so_and_keeps_its_records(tmp_path):
+    from granarch.protocol.silo import SiloEmptied
+
+    cfg = RunConfig().replace(**{
+        "protocol.kind": "silo", "bed.n": 20, "bed.width": 6.0, "bed.height": 20.0,
+        "silo.outlet_width": 3.5, "silo.clogs": 5, "silo.reinsert": False,
+        "silo.max_flow_time": 30.0, "seed": 2})
+    path = tmp_path / "e.h5"
+    with pytest.raises(SiloEmptied, match=r"e\.h5: the silo emptied: every disk has left .* "
+                       r"keeps its (\d+) finished records"):
+        ES.run_silo(cfg, path, progress=False)
+    kept = S.n_clogs(path)
+    with pytest.raises(SiloEmptied, match="resuming it ends the same way"):
+        ES.resume_silo(path, progress=False)
+    assert S.n_clogs(path) == kept

@@ -21,6 +21,7 @@ from ..engine.interrupt import is_interrupt
 from ..io.config import RunConfig
 from ..io.store import ArchiveError
 from ..jit import compile_notice
+from ..protocol.silo import SiloEmptied
 
 __all__ = ["Experiment", "RunInterrupted", "kind_of", "kind_of_archive", "resume_experiment",
            "run_experiment", "run_or_continue"]
@@ -135,6 +136,11 @@ def _loop(kind: Experiment, path: Path, cfg: RunConfig, state, first: int,
     except BaseException as exc:
         if is_interrupt(exc) and not isinstance(exc, RunInterrupted):
             raise RunInterrupted(path, kind.count(path), total, kind.unit) from None
+        if isinstance(exc, SiloEmptied):
+            have = kind.count(path)
+            raise SiloEmptied(f"{path}: {exc}; the archive keeps its {have} finished "
+                              f"{kind.unit}, all this silo can give (resuming it ends the "
+                              "same way)") from None
         raise
     finally:
         bar.close()

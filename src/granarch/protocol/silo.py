@@ -44,10 +44,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..engine.params import VIBRATION_STEPS, Box
-from ..engine.simulation import Simulation, _count, _real
+from ..engine.simulation import Simulation, SimulationError, _count, _real
 from .deposit import deposit
 
-__all__ = ["RESTARTS", "Avalanche", "Break", "Silo", "open_outlet"]
+__all__ = ["RESTARTS", "Avalanche", "Break", "Silo", "SiloEmptied", "open_outlet"]
 
 #: the ways a clog is broken: take out one disk, or vibrate at a fixed Γ or a rising Γ
 RESTARTS = ("remove", "vibrate", "ramp")
@@ -129,6 +129,10 @@ class Avalanche:
     def duration(self) -> float:
         """``last_exit - start`` [sqrt(d/g)]: how long disks kept leaving."""
         return self.last_exit - self.start
+
+
+class SiloEmptied(SimulationError):
+    """Every disk left a silo without re-insertion: nothing is left to discharge."""
 
 
 #: bands tried above the bed for a re-inserted disk before giving up
@@ -304,6 +308,9 @@ class Silo:
             return 0
         if self.reinsert:
             self.sim.place(out, self._free_positions(out))
+        elif out.size == self.sim.n:
+            raise SiloEmptied("the silo emptied: every disk has left through the outlet "
+                              "(re-insertion off), so no further record can be made")
         else:
             self.sim = self.sim.without(out)
         self.exits += int(out.size)
@@ -358,6 +365,9 @@ class Silo:
         out = np.array([disk])
         if self.reinsert:
             self.sim.place(out, self._free_positions(out))
+        elif out.size == self.sim.n:
+            raise SiloEmptied("the silo emptied: every disk has left through the outlet "
+                              "(re-insertion off), so no further record can be made")
         else:
             self.sim = self.sim.without(out)
         return Break("remove", True, 0.0, math.nan, disk)
