@@ -265,6 +265,10 @@ def valid_configs(draw):
     _step_rule(d)
     bed = d.get("bed", {})
     largest = 2 * bed.get("radius", 0.5) * (1 + bed.get("polydispersity", 0.0))
+    if largest > 1e5:  # a disk wider than the widest box
+        bed["radius"] = 0.5
+        largest = 1 + bed.get("polydispersity", 0.0)
+        _step_rule(d)
     if largest > bed.get("width", 13.91):  # cross-key rule of the bed
         d["bed"]["width"] = largest
     silo = d.get("silo", {})
@@ -299,6 +303,33 @@ def _step_rule(d: dict) -> None:
     silo = d.setdefault("silo", {})
     if silo.get("frequency", 0.5) * dt * 20 >= 1:
         silo["frequency"] = 0.5 / (20 * dt)
+    _wall_speed_rule(d, dt)
+
+
+def _wall_speed_rule(d: dict, dt: float) -> None:
+    """The cross-key rule of the walls' speed (``wall_speed_problem``): the peak speed of a
+    tap (Γ / w) and of a silo vibration (Γ / 2 pi f) moves the base at most
+    ``WALL_STEP_BOUND`` in one step."""
+    from granarch.engine.params import WALL_STEP_BOUND, wall_speed_problem
+    from granarch.engine.runparams import TAP_OMEGA
+
+    prot = d.setdefault("protocol", {})
+    most = 0.5 * WALL_STEP_BOUND * TAP_OMEGA / dt
+    for key in ("gamma", "gamma_max"):
+        if prot.get(key, 0.0) > most:
+            prot[key] = most
+    silo = d.setdefault("silo", {})
+    if prot.get("kind", "anneal") != "silo" or silo.get("restart", "remove") == "remove":
+        return  # the library checks a silo's vibration only when it vibrates
+    top = max(silo.get("gamma", 1.0), silo.get("gamma_max", 10.0))
+    f = silo.get("frequency", 0.5)
+    if wall_speed_problem("g", top, 1 / (2 * math.pi * f), dt) is not None:
+        need = top * dt / (0.5 * WALL_STEP_BOUND * 2 * math.pi)  # the frequency it needs
+        silo["frequency"] = f = min(max(need, f), 0.5 / (20 * dt))
+        most = 0.5 * WALL_STEP_BOUND * 2 * math.pi * f / dt
+        for key in ("gamma", "gamma_max"):
+            if silo.get(key, 1.0) > most:
+                silo[key] = most
 
 
 def _invalid(spec):

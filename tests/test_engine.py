@@ -138,6 +138,7 @@ def _two_frictional_collisions() -> ga.Simulation:
                                      omega=[3.0, 0.0], box=box, gravity=0.0)
 
 
+@pytest.mark.slow
 def test_contact_history_cleared_on_separation():
     sim = _two_frictional_collisions()
     starts, ends, last_zeta = [], [], None

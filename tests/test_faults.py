@@ -289,17 +289,22 @@ def _same(a: dict, b: dict) -> bool:
 def test_a_failed_tap_restores_the_simulation(small_bed):
     import granarch as ga
 
-    sim = small_bed.copy()
+    # the bed under a low ceiling, which a strong tap (Γ = 150, within the walls' speed
+    # bound) throws disks above
+    state = small_bed.state_dict()
+    state["box"] = {**state["box"], "ceiling": 30.0}
+    low = ga.Simulation.from_state(state)
+    sim = low.copy()
     before = _snapshot(sim)
     with pytest.raises(ga.SimulationError, match="left the box") as err:
-        sim.tap(1000.0)
+        sim.tap(150.0)
     msg = str(err.value)
     # where the walls were: the base lifted by the tap, the side walls, the ceiling
     assert "base y = " in msg and "right wall x = 6" in msg and "ceiling y = " in msg
     assert "back at its state before this call" in msg
     assert _same(_snapshot(sim), before)
     # the restored bed taps exactly as one that never failed
-    ref = small_bed.copy()
+    ref = low.copy()
     sim.tap(0.71)
     ref.tap(0.71)
     assert np.array_equal(sim.positions, ref.positions) and np.array_equal(sim.left, ref.left)

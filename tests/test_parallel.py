@@ -25,6 +25,7 @@ def test_two_threads_match_one_thread():
     _same_run_on_two_threads(_bed())
 
 
+@pytest.mark.slow
 def test_blocked_serial_pass_matches_two_threads():
     """More disks than one block of the one-thread force pass (its support rules run block
     by block): the same run as the two-thread path, whose rules run after the whole pass."""

@@ -320,6 +320,7 @@ def test_figure_data_choose_the_records(archives):
     assert len(data["exits"]) == sum([99, 3, 5, 4]) + sum([99, 8, 12])  # every exit
 
 
+@pytest.mark.slow
 def test_make_silo_figures_writes_every_figure(archives, tmp_path):
     written, skipped = make_silo_figures(list(archives), tmp_path / "figs")
     assert skipped == {}
