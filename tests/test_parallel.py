@@ -1,6 +1,7 @@
 """The threaded force loop computes the same physics as the serial one."""
 
 import numpy as np
+import pytest
 
 import granarch as ga
 
