@@ -77,3 +77,14 @@ def test_bars_inside_bars_write_no_cursor_escapes_on_a_log():
     text = log.getvalue()
     assert "\x1b[A" not in text and "run" in text and "ensemble" not in text
     assert P.bar(progress=False, total=1, file=log).disable
+
+
+def test_a_deposition_longer_than_typical_ends_its_bar_without_a_warning(recwarn):
+    from granarch.experiments.progress import DepositionProgress
+
+    d = DepositionProgress(None, True, dt=1.0, typical=5.0)
+    for _ in range(8):
+        d(1)
+    assert d.bar.n == 8 and d.bar.total == 8
+    d.close()
+    assert not [w for w in recwarn if "clamping frac" in str(w.message)]

@@ -175,7 +175,10 @@ class DepositionProgress:
             self.ticker.stop()
             self.bar = deposition_bar(progress=self.progress, dt=self.dt,
                                       typical=self.typical, desc=self.desc)
-        self.bar.update(k * self.dt)
+        t = k * self.dt
+        if self.bar.total and self.bar.n + t > self.bar.total:
+            self.bar.total = self.bar.n + t  # longer than typical: the bar ends at its end
+        self.bar.update(t)
 
     def close(self) -> None:
         """End the ticker and the bar."""
