@@ -323,3 +323,21 @@ def test_python_dash_m_granarch_is_the_command_line():
     out = subprocess.run([sys.executable, "-m", "granarch", "--version"], capture_output=True,
                          text=True, check=True).stdout
     assert out.startswith("granarch ")
+
+
+def test_the_library_writers_refuse_a_symlink_too(tmp_path):
+    from granarch.io.statefile import write_state
+    from granarch.io.store import ArchiveError
+    from granarch.io.tables import write_csv, write_json
+
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me")
+    sim = ga.Simulation.from_arrays(np.array([[1.0, 0.5]]), box=ga.Box(width=2.0))
+    for name, write in (("a.csv", lambda p: write_csv(p, {"x": [1.0]})),
+                        ("a.json", lambda p: write_json(p, {"x": 1})),
+                        ("a.npz", lambda p: write_state(p, sim.state_dict()))):
+        link = tmp_path / name
+        link.symlink_to(precious)
+        with pytest.raises(ArchiveError, match=rf"{name}: the (state )?file is a symbolic link"):
+            write(link)
+    assert precious.read_text() == "keep me"

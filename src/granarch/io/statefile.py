@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..engine.state import DICT_FIELDS, State
-from .store import ArchiveError
+from .store import ArchiveError, check_target
 
 __all__ = ["checked_state", "read_state", "write_state"]
 
@@ -29,7 +29,7 @@ def write_state(path: str | Path, state: State | Mapping) -> Path:
     :meth:`granarch.Simulation.state_dict`) as a NumPy ``.npz`` file (arrays as they are,
     ``settings``/``box``/``params`` as JSON text): a full restartable state,
     ``Simulation.from_state(read_state(path))``."""
-    path = Path(path)
+    path = check_target(path, "state file")  # never through a symbolic link
     d = state.to_dict() if isinstance(state, State) else state
     arrays = {k: (np.array(json.dumps(v)) if k in DICT_FIELDS else np.asarray(v))
               for k, v in d.items()}

@@ -184,16 +184,16 @@ def _no_symlink(path: Path, what: str) -> None:
                            "through links (give the real path)")
 
 
-def check_target(path: str | Path) -> Path:
-    """``path`` checked as the head of an archive to write: its folder exists and is
-    writable, and neither it nor its folder is a symbolic link."""
+def check_target(path: str | Path, what: str = "archive") -> Path:
+    """``path`` checked as a file to write (the head of an archive, or ``what``): its
+    folder exists and is writable, and it is not a symbolic link."""
     path = Path(path)
     parent = _parent(path)
     if not parent.is_dir():
         raise ArchiveError(f"{path}: the folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise ArchiveError(f"{path}: the folder {parent} is not writable")
-    _no_symlink(path, "archive")
+    _no_symlink(path, what)
     return path
 
 

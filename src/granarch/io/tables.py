@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .store import check_target
+
 __all__ = ["to_jsonable", "write_csv", "write_json", "write_tables"]
 
 
@@ -61,6 +63,7 @@ def write_csv(path: str | os.PathLike, table, *, float_format: str | None = None
     path = Path(path)
     df = table if isinstance(table, pd.DataFrame) else pd.DataFrame(dict(table))
     path.parent.mkdir(parents=True, exist_ok=True)
+    check_target(path, "file")  # never through a symbolic link
     df.to_csv(path, index=False, float_format=float_format)
     return path
 
@@ -71,6 +74,7 @@ def write_json(path: str | os.PathLike, obj, *, indent: int = 2,
     Γ, ⟨z⟩ and the like readable (as :func:`json.dumps`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    check_target(path, "file")  # never through a symbolic link
     path.write_text(json.dumps(to_jsonable(obj), indent=indent, ensure_ascii=ensure_ascii))
     return path
 
