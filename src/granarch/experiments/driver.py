@@ -74,8 +74,8 @@ class Experiment:
     append : callable
         ``append(path, cfg, row, arrays, checkpoint)``: the crash-safe commit.
     label : callable
-        ``label(cfg, k, row)``: the progress bar's text after record ``k`` (``row`` None
-        before the first).
+        ``label(state, k, row)``: the progress bar's text for record ``k`` (``row`` None
+        before it runs).
     writing, pack : callable
         The archive's one-writer lock (``writing(path, new=...)``) and its packing into one
         file when the run is complete.
@@ -95,7 +95,7 @@ class Experiment:
     restore: Callable[[Path, RunConfig], tuple[Any, int]]
     step: Callable[[Any, RunConfig, int], tuple[dict, dict, Any]]
     append: Callable[..., None]
-    label: Callable[[RunConfig, int, dict | None], str]
+    label: Callable[[Any, int, dict | None], str]
     writing: Callable[..., Any]
     pack: Callable[[Path], bool]
     summary: Callable[[Path, int, int], dict]
@@ -128,10 +128,10 @@ def _loop(kind: Experiment, path: Path, cfg: RunConfig, state, first: int,
                desc=path.name, dynamic_ncols=True)
     try:
         for k in range(first, total):
-            bar.set_postfix_str(kind.label(cfg, k, None))
+            bar.set_postfix_str(kind.label(state, k, None))
             row, arrays, checkpoint = kind.step(state, cfg, k)
             kind.append(path, cfg, row, arrays, checkpoint)
-            bar.set_postfix_str(kind.label(cfg, k, row))
+            bar.set_postfix_str(kind.label(state, k, row))
             bar.update(1)
     except BaseException as exc:
         if is_interrupt(exc) and not isinstance(exc, RunInterrupted):

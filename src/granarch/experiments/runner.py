@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -219,7 +220,14 @@ def resume(path: str | Path, *, progress: bool = True) -> Path:
     return resume_experiment(path, progress=progress)
 
 
-def _restore(path: Path, cfg: RunConfig) -> tuple[Simulation | None, int]:
+class _Taps(NamedTuple):
+    """The tapping state the driver carries: the simulation and its planned taps."""
+
+    sim: Simulation
+    schedule: list[tuple[float, str, int]]
+
+
+def _restore(path: Path, cfg: RunConfig) -> tuple[_Taps | None, int]:
     """The simulation after the last finished tap and the next tap's index (None for a
     deposit, which plans no taps)."""
     stored = A.read_schedule(path)
@@ -234,36 +242,27 @@ def _restore(path: Path, cfg: RunConfig) -> tuple[Simulation | None, int]:
     state, nxt = A.load_checkpoint(path)
     if nxt >= len(schedule):
         return None, nxt
-    return Simulation.from_state(state), nxt
+    return _Taps(Simulation.from_state(state), schedule), nxt
 
 
-def _start(cfg: RunConfig, path: Path, progress: bool) -> Simulation:
+def _start(cfg: RunConfig, path: Path, progress: bool) -> _Taps:
     sim = start_state(cfg, progress=progress)
-    A.create_archive(path, cfg, gamma_schedule(cfg), sim.radii, _initial_arrays(sim),
-                     sim.state_dict(), version=__version__)
-    return sim
+    schedule = gamma_schedule(cfg)
+    A.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim), sim.state_dict(),
+                     version=__version__)
+    return _Taps(sim, schedule)
 
 
-def _step(sim: Simulation, cfg: RunConfig, k: int) -> tuple[dict, dict, dict]:
-    gamma, branch, cycle = _schedule_of(cfg)[k]
+def _step(state: _Taps, cfg: RunConfig, k: int) -> tuple[dict, dict, dict]:
+    sim = state.sim
+    gamma, branch, cycle = state.schedule[k]
     rep = sim.tap(gamma, max_time=cfg.integration.max_settle_time, law=cfg.protocol.tap_law)
     row, arrays = _measure(sim, k, gamma, branch, cycle, rep)
     return row, arrays, sim.state_dict()
 
 
-_schedules: dict = {}
-
-
-def _schedule_of(cfg: RunConfig) -> list[tuple[float, str, int]]:
-    key = cfg.to_toml()
-    if key not in _schedules:
-        _schedules.clear()  # one run at a time per process
-        _schedules[key] = gamma_schedule(cfg)
-    return _schedules[key]
-
-
-def _label(cfg: RunConfig, k: int, row: dict | None) -> str:
-    gamma, branch, _ = _schedule_of(cfg)[k]
+def _label(state: _Taps, k: int, row: dict | None) -> str:
+    gamma, branch, _ = state.schedule[k]
     return f"Γ={gamma:.4g} {branch}"
 
 

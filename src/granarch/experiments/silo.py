@@ -224,7 +224,7 @@ def _step(silo: Silo, cfg: RunConfig, k: int) -> tuple[dict, dict, dict]:
     return row, arrays, silo.state()
 
 
-def _label(cfg: RunConfig, k: int, row: dict | None) -> str:
+def _label(silo: Silo, k: int, row: dict | None) -> str:
     if row is None:
         return "discharging"
     return f"last avalanche {row['size']}" + ("" if row["clogged"] else " (no clog)")
