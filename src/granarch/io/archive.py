@@ -58,6 +58,7 @@ __all__ = [
     "ArchiveError",
     "append_tap",
     "archive_paths",
+    "check_next",
     "config_diff",
     "copy_archive",
     "create_archive",
@@ -72,6 +73,7 @@ __all__ = [
     "read_spans",
     "read_state",
     "read_taps",
+    "stored_config",
     "truncate_archive",
     "upgrade_archive",
     "verify_archive",
@@ -160,7 +162,7 @@ class _Arc:
         self.r.close()
 
     def config(self) -> RunConfig:
-        return _stored_config(self.r)
+        return stored_config(self.r)
 
     # -- version-independent access
     def tap_array(self, name: str, k: int) -> np.ndarray:
@@ -238,12 +240,25 @@ def _columns(rows: np.ndarray) -> dict[str, np.ndarray]:
                 else rows[k].astype(np.dtype(d))) for k, d in SCALAR_COLUMNS.items()}
 
 
-def _stored_config(r: store.Reader) -> RunConfig:
+def stored_config(r: store.Reader) -> RunConfig:
+    """The :class:`RunConfig` stored in the head of the open archive ``r`` (either kind)."""
     try:
         return RunConfig.from_toml(_text(r.f.attrs["config"]))
     except (KeyError, ConfigError) as exc:
         raise ArchiveError(f"{r.path}: the stored config is missing or invalid "
                            f"({exc})") from exc
+
+
+def check_next(r: store.Reader, cfg: RunConfig, index, what: str, unit: str) -> None:
+    """Refuse to append record ``index`` of ``cfg`` to the open archive ``r`` (either kind)
+    unless ``cfg`` is its config and ``index`` its next record."""
+    stored = stored_config(r)
+    if stored != cfg:
+        raise ArchiveError(f"{r.path}: the archive holds {what} of a different config "
+                           f"({', '.join(config_diff(stored, cfg))}); refusing to append")
+    if int(index) != r.n:
+        raise ArchiveError(f"{r.path}: archive has {r.n} {unit}, cannot append "
+                           f"{unit.rstrip('s')} {index}")
 
 
 # ---------------------------------------------------------------------- files
@@ -458,13 +473,8 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
     path = Path(path)
     r = _bound(path)
     try:
-        stored, have = _stored_config(r), r.n
-        if stored != cfg:
-            raise ArchiveError(f"{path}: the archive holds a run of a different config "
-                               f"({', '.join(config_diff(stored, cfg))}); refusing to append")
-        if int(row["tap"]) != have:
-            raise ArchiveError(f"{path}: archive has {have} taps, cannot append tap "
-                               f"{row['tap']}")
+        check_next(r, cfg, row["tap"], "a run", "taps")
+        have = r.n
         n = len(r.f["bed"]["radii"])
         data: dict[str, bytes] = {"table": _row_bytes(row)}
         for k, (dt, shape) in _PER_DISK.items():

@@ -46,7 +46,8 @@ import pandas as pd
 from ..engine.params import Box
 from ..engine.state import DICT_FIELDS, State
 from . import store
-from .config import ConfigError, RunConfig, config_diff
+from .archive import check_next, stored_config
+from .config import RunConfig
 from .statefile import checked_state
 from .store import ArchiveError
 
@@ -136,11 +137,7 @@ class _Silo:
         self.r.close()
 
     def config(self) -> RunConfig:
-        try:
-            return RunConfig.from_toml(_text(self.f.attrs["config"]))
-        except (KeyError, ConfigError) as exc:
-            raise ArchiveError(f"{self.path}: the stored config is missing or invalid "
-                               f"({exc})") from exc
+        return stored_config(self.r)
 
     def read(self, name: str, records=None) -> np.ndarray:
         return self.r.read(name, records)
@@ -288,14 +285,8 @@ def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
     path = Path(path)
     r = _bound(path)
     try:
-        stored = RunConfig.from_toml(_text(r.f.attrs["config"]))
+        check_next(r, cfg, row["clog"], "a silo", "records")
         have = r.n
-        if stored != cfg:
-            raise ArchiveError(f"{path}: the archive holds a silo of a different config "
-                               f"({', '.join(config_diff(stored, cfg))}); refusing to append")
-        if int(row["clog"]) != have:
-            raise ArchiveError(f"{path}: archive has {have} records, cannot append record "
-                               f"{row['clog']}")
         n = len(np.asarray(arrays["radii"]))
         data: dict[str, bytes] = {"table": _row_bytes(row)}
         for k, (dt, tail, _) in _FLAT.items():
