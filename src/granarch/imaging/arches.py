@@ -115,33 +115,9 @@ def _check_common(criterion, seed, contact_tol):
                              f"{contact_tol!r}")
 
 
-def positions_arches(positions, radii, box: Box, *, criterion: str = "random", seed: int = 0,
-                     contact_tol: float = 0.02):
-    """Supports, labels, arch table and structure of a packing, by the calls of
-    ``granarch static`` (:func:`granarch.experiments.static_file.analyze_positions_file`).
-
-    Parameters
-    ----------
-    positions : array_like, shape (N, 2)
-        [d] Box frame.
-    radii : array_like, shape (N,)
-        [d]
-    box : granarch.Box
-    criterion : {"random", "lowest"}
-    seed : int
-    contact_tol : float
-        [d]
-
-    Returns
-    -------
-    left, right, labels : ndarray of int64, shape (N,)
-    table : pandas.DataFrame
-    st : dict
-        :func:`granarch.analysis.structure.structure`.
-    """
-    _check_common(criterion, seed, contact_tol)
-    return static_arches(positions, radii, box, criterion=criterion, seed=seed,
-                         contact_tol=contact_tol)
+#: the arches of a packing known from positions: the one pipeline that ``granarch static``
+#: and the photographs share, under the name of this package's API
+positions_arches = static_arches
 
 
 def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto", box=None,
