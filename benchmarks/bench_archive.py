@@ -83,7 +83,7 @@ def build(path: Path, cfg, n: int, T: int, row, arrays, state, initial) -> None:
         rows[k] = (np.arange(1, T + 1) * len(arrays[flat])).astype("<i8")
         ends[k] = np.arange(T + 1)
     with store.Reader(path, A.LAYOUT) as r:
-        head = r.bind().head(A._GROUPS)
+        head = r.bind().head()
     head.checkpoint_attrs = {"next_tap": T}
     shutil.rmtree(path.with_name(path.name + ".taps"))
     store.write_all(path, A.LAYOUT.sized(n), head, rows, ends)

@@ -113,8 +113,7 @@ LAYOUT = store.Layout(
               **{k: (dt, tail, 1) for k, (dt, tail) in _PER_DISK.items()},
               **{k: (dt, (), ends) for k, (dt, ends) in _RAGGED.items()},
               **{k: (np.dtype("<i8"), (), 1) for k in _ENDS}},
-    state_attrs=tuple(DICT_FIELDS))
-_GROUPS = ("schedule", "bed", "initial")
+    state_attrs=tuple(DICT_FIELDS), head_groups=("schedule", "bed", "initial"))
 
 
 def _text(v) -> str:
@@ -131,10 +130,6 @@ class _Arc:
         self.f = self.r.f
         self.version = self.r.version
         try:
-            for g in ("taps", "checkpoint", "bed", "schedule"):
-                if g not in self.f:
-                    raise ArchiveError(f"{self.path}: archive is missing the group /{g} "
-                                       "(truncated?)")
             if self.version == 1:
                 self._open_v1()
             else:
@@ -146,6 +141,10 @@ class _Arc:
             raise
 
     def _open_v1(self) -> None:
+        for g in ("taps", "checkpoint", "bed", "schedule"):
+            if g not in self.f:
+                raise ArchiveError(f"{self.path}: archive is missing the group /{g} "
+                                   "(truncated?)")
         t = self.f["taps"]
         self.taps_dir = self.path
         lens = {k: t[k].shape[0] for k in SCALAR_COLUMNS if k in t}
@@ -349,12 +348,12 @@ def copy_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -
     if schema_version(src) == 1:
         raise ArchiveError(f"{src}: a version-1 archive (one file): copy the file, or "
                            "append to it first")
-    return store.copy(_bound(src), dst, _GROUPS, overwrite=overwrite)
+    return store.copy(_bound(src), dst, overwrite=overwrite)
 
 
 def move_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:
     """Move a run archive (head and tap folder) to ``dst``. Returns ``dst``."""
-    return store.move(_bound(Path(src)), dst, _GROUPS, overwrite=overwrite)
+    return store.move(_bound(Path(src)), dst, overwrite=overwrite)
 
 
 def verify_archive(path: str | Path) -> int | None:
@@ -373,13 +372,13 @@ def truncate_archive(path: str | Path, keep: int) -> None:
     """Keep the first ``keep`` taps of a run archive (after :func:`verify_archive` found a
     bad one). The checkpoint is the state after the last tap: a truncated archive is read
     as any other but cannot be resumed."""
-    store.truncate(_bound(Path(path)), int(keep), _GROUPS)
+    store.truncate(_bound(Path(path)), int(keep))
 
 
 def pack_archive(path: str | Path) -> bool:
     """Make a run archive one self-contained HDF5 file (``docs/archive.md``); False if it
     was packed already. It still resumes: the next append unpacks it."""
-    return store.pack(_bound(Path(path)), _GROUPS)
+    return store.pack(_bound(Path(path)))
 
 
 # ---------------------------------------------------------------------- writing
@@ -493,7 +492,7 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
         ends = r.ends("n_s")[-1], r.ends("arch_size")[-1]
         data["n_s_end"] = np.array([ends[0] + len(arrays["n_s"])], "<i8").tobytes()
         data["arch_end"] = np.array([ends[1] + len(arrays["arch_size"])], "<i8").tobytes()
-        head = r.head(_GROUPS, checkpoint=False)
+        head = r.head(checkpoint=False)
     except BaseException:
         r.close()
         raise

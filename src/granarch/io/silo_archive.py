@@ -103,8 +103,7 @@ LAYOUT = store.Layout(
     datasets={"table": (TABLE_DTYPE, (), 1),
               **{k: (np.dtype(dt), tail, ends) for k, (dt, tail, ends) in _FLAT.items()},
               **{k: (np.dtype("<i8"), (), 1) for k in _ENDS}},
-    state_attrs=tuple(DICT_FIELDS))
-_GROUPS = ("bed", "initial")
+    state_attrs=tuple(DICT_FIELDS), head_groups=("bed", "initial"))
 
 
 def _text(v) -> str:
@@ -119,10 +118,6 @@ class _Silo:
         self.r = store.Reader(self.path, LAYOUT, versions=READABLE_VERSIONS)
         self.f = self.r.f
         try:
-            for g in ("bed", "initial"):
-                if g not in self.f:
-                    raise ArchiveError(f"{self.path}: silo archive is missing /{g} "
-                                       "(truncated?)")
             self.r.bind()
         except BaseException:
             self.r.close()
@@ -180,12 +175,12 @@ def writing(path: str | Path, *, new: bool = False):
 def copy_silo_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:
     """Copy a silo archive to ``dst`` as an independent archive (its own id and folder
     ``<dst>.clogs``). Refuses ``dst`` equal to ``src``. Returns ``dst``."""
-    return store.copy(_bound(src), dst, _GROUPS, overwrite=overwrite)
+    return store.copy(_bound(src), dst, overwrite=overwrite)
 
 
 def move_silo_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:
     """Move a silo archive (head and folder) to ``dst``. Returns ``dst``."""
-    return store.move(_bound(src), dst, _GROUPS, overwrite=overwrite)
+    return store.move(_bound(src), dst, overwrite=overwrite)
 
 
 def verify_silo_archive(path: str | Path) -> int | None:
@@ -199,12 +194,12 @@ def verify_silo_archive(path: str | Path) -> int | None:
 
 def truncate_silo_archive(path: str | Path, keep: int) -> None:
     """Keep the first ``keep`` records (readable, no longer resumable)."""
-    store.truncate(_bound(path), int(keep), _GROUPS)
+    store.truncate(_bound(path), int(keep))
 
 
 def pack_silo_archive(path: str | Path) -> bool:
     """Make a silo archive one self-contained HDF5 file; False if packed already."""
-    return store.pack(_bound(path), _GROUPS)
+    return store.pack(_bound(path))
 
 
 # ---------------------------------------------------------------------- writing
@@ -301,7 +296,7 @@ def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
         for k, flat in _ENDS.items():
             data[k] = np.array([r.ends(flat)[-1] + len(np.asarray(arrays[flat]))],
                                "<i8").tobytes()
-        head = r.head(_GROUPS, checkpoint=False)
+        head = r.head(checkpoint=False)
     except BaseException:
         r.close()
         raise

@@ -99,6 +99,9 @@ class Layout:
     state_attrs : tuple of str
         Attributes of ``/checkpoint`` that belong to the stored state (dicts kept as
         JSON); its other attributes are the kind's own (``Head.checkpoint_attrs``).
+    head_groups : tuple of str
+        The kind's groups of the head besides the records and the checkpoint (``bed``,
+        ``initial``, ...): required on reading, carried over when a head is rewritten.
     """
 
     format: str
@@ -110,6 +113,7 @@ class Layout:
     count_attr: str
     datasets: Mapping[str, tuple[np.dtype, tuple, int | str]]
     state_attrs: tuple[str, ...] = ()
+    head_groups: tuple[str, ...] = ()
 
     def sized(self, n: int) -> Layout:
         """The layout with the symbol ``"N"`` of the trailing shapes set to ``n``."""
@@ -572,7 +576,7 @@ class Reader:
         form the folder's marker must carry the head's archive id and every raw file must
         hold the bytes the head records."""
         f, path, lay = self.f, self.path, self.layout
-        for g in (lay.group, "checkpoint"):
+        for g in (lay.group, "checkpoint", *lay.head_groups):
             if g not in f:
                 raise ArchiveError(f"{path}: {lay.what} is missing the group /{g} "
                                    "(truncated?)")
@@ -727,13 +731,12 @@ class Reader:
                 own[k] = v
         return state, own
 
-    def head(self, groups: tuple[str, ...], *, checkpoint: bool = True) -> Head:
-        """The head in memory, to write the next one (``groups``: the kind's head
-        groups besides the checkpoint; without ``checkpoint`` an empty one, for a writer
-        that replaces it)."""
+    def head(self, *, checkpoint: bool = True) -> Head:
+        """The head in memory, to write the next one (without ``checkpoint`` an empty
+        one, for a writer that replaces it)."""
         f = self.f
         out = {}
-        for gname in groups:
+        for gname in self.layout.head_groups:
             out[gname] = {k: (list(v.asstr()[()]) if h5py.check_string_dtype(v.dtype)
                               else v[()]) for k, v in f[gname].items()}
         state, own = self.checkpoint() if checkpoint else ({}, {})
@@ -941,7 +944,7 @@ def write_all(path: str | Path, layout: Layout, head: Head, rows: Mapping[str, n
 
 
 # ---------------------------------------------------------------------- whole archives
-def truncate(reader: Reader, keep: int, groups: tuple[str, ...]) -> None:
+def truncate(reader: Reader, keep: int) -> None:
     """Keep the first ``keep`` records of the bound archive ``reader`` (closed here). The
     checkpoint stays the one after the last record: a truncated archive reads, but
     resumes only if ``keep`` is all its records."""
@@ -950,7 +953,7 @@ def truncate(reader: Reader, keep: int, groups: tuple[str, ...]) -> None:
     if not 0 <= keep <= reader.n:
         reader.close()
         raise ArchiveError(f"{path}: cannot keep {keep} records of {reader.n}")
-    head = reader.head(groups)
+    head = reader.head()
     folder = reader.dir
     with _locked(folder, path):
         index, ext = _indexed_folder(reader)
@@ -980,7 +983,7 @@ def _write_packed(g: h5py.Group, reader: Reader, index: np.ndarray) -> None:
                      maxshape=(None,), fletcher32=True)
 
 
-def pack(reader: Reader, groups: tuple[str, ...]) -> bool:
+def pack(reader: Reader) -> bool:
     """Rewrite the bound head-form archive ``reader`` (closed here) as one self-contained
     HDF5 file: the records as regular chunked datasets (HDF5's Fletcher-32 filter on
     each), the index beside them; the folder is removed after the commit. Returns False
@@ -992,7 +995,7 @@ def pack(reader: Reader, groups: tuple[str, ...]) -> bool:
     try:
         if reader.form == "packed":
             return False
-        head = reader.head(groups)
+        head = reader.head()
         head.archive_id = head.archive_id or _new_id()
         index = reader.index
         if not reader.indexed:
@@ -1016,7 +1019,7 @@ def _remove_folder(folder: Path) -> None:
         shutil.rmtree(folder)
 
 
-def copy(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
+def copy(reader: Reader, dst: str | Path, *,
          overwrite: bool = False) -> Path:
     """Copy the bound archive ``reader`` (closed here) to ``dst``: an independent archive
     with its own id and folder ``<dst><suffix>`` (a packed archive stays packed). Refuses
@@ -1027,7 +1030,7 @@ def copy(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
     except ArchiveError:
         reader.close()
         raise
-    head = reader.head(groups)
+    head = reader.head()
     new_dir = dst.with_name(dst.name + lay.suffix)
     _no_symlink(new_dir, "data folder")
     head.archive_id = _new_id()
@@ -1050,7 +1053,7 @@ def copy(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
     return dst
 
 
-def move(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
+def move(reader: Reader, dst: str | Path, *,
          overwrite: bool = False) -> Path:
     """Move the bound archive ``reader`` (closed here) to ``dst``: its folder becomes
     ``<dst><suffix>``, the new head names it, the old head goes."""
@@ -1065,7 +1068,7 @@ def move(reader: Reader, dst: str | Path, groups: tuple[str, ...], *,
         reader.close()
         os.replace(src, dst)
         return dst
-    head = reader.head(groups)
+    head = reader.head()
     index, ext, folder = reader.index, dict(reader.extents), reader.dir
     if not reader.indexed:
         reader.close()
