@@ -17,6 +17,7 @@ from granarch.engine.params import ParameterError, specs
 from granarch.io.config import (
     _SECTIONS,
     ConfigError,
+    ProtocolConfig,
     RunConfig,
     default_config_text,
     load_config,
@@ -315,8 +316,8 @@ def _wall_speed_rule(d: dict, dt: float) -> None:
 
     prot = d.setdefault("protocol", {})
     most = 0.5 * WALL_STEP_BOUND * TAP_OMEGA / dt
-    for key in ("gamma", "gamma_max"):
-        if prot.get(key, 0.0) > most:
+    for key in ("gamma", "gamma_max"):  # a default too is checked against the step
+        if prot.get(key, getattr(ProtocolConfig(), key)) > most:
             prot[key] = most
     silo = d.setdefault("silo", {})
     if prot.get("kind", "anneal") != "silo" or silo.get("restart", "remove") == "remove":
