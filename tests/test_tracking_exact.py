@@ -325,3 +325,187 @@ def test_switch_survives_a_warm_cache(tmp_path):
         assert r.returncode == 0, f"{mode} run failed ({r.returncode}): {r.stderr[-2000:]}"
         out.append(r.stdout.strip())
     assert out[0] == out[1] == out[2]  # the same supports with the skip and without
+
+
+# ---------------------------------------------------------------- a silo: the outlet's corners
+def test_margins_at_an_outlet_worked_out_by_hand():
+    """The margins of the outlet's tests (box 10 d wide, base at y = 0, outlet [3.75, 6.25],
+    radius 0.5 d, every disk at its reference position, cap 0.05 r = 0.025 d):
+
+    - A = (3.55, 0.49) on the flat part of the left segment, case (a): on the base while it
+      stays above the base (0.49) and left of the corner (0.2): eps = 0.2 (with a closed
+      base: no margin at all);
+    - L = (3.76, 0.4988998) touches the corner a = 3.75 (distance 0.499) and M, 0.999 to its
+      right at the same height, case (d) with the corner on the left: the chord from the
+      corner to the contact point (4.2595, 0.4989) passes 0.4989 * 0.01 / 0.5095 = 0.0098
+      above the corner at x = 3.76, far below L's centre (its slack 0.201, see _chord_slack);
+      the side test of M 0.4995; the corner stays on L's left while L stays right of it:
+      eps = 0.01 (below the cap), pushed into M, the support the test reads;
+    - C = (1, -0.49), fallen through the outlet, touches the underside of the left segment:
+      in the air, touching nothing that counts (the base is the segment seen from above,
+      the corner a support only below the centre): flying, mode 2 (the flight test), and it
+      stays so while it stays below the base: eps = 0.49.
+
+    Each budget is (0.999 eps - 1e-9)²."""
+    from granarch.supports.protocol import recheck_supports
+
+    a, b = 3.75, 6.25
+    yl = np.sqrt(0.499**2 - 0.01**2)
+    pos = np.array([[a - 0.2, 0.49], [a + 0.01, yl], [a + 0.01 + 0.999, yl], [1.0, -0.49]])
+    vel = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, -0.01]])
+    radius = np.full(4, 0.5)
+    # symmetric list: L and M list each other (half-list pair 0, touching since step 0)
+    full_start = np.array([0, 0, 1, 2, 2])
+    full_j = np.array([2, 1])
+    full_p = np.array([0, 0])
+    nb_t0 = np.array([0])
+    wall_t0 = np.full((4, 4), -1)  # base's left segment, left wall, right wall, right segment
+    wall_t0[[0, 1, 3], 0] = 0  # A, L and C touch the left segment
+    ncon = np.array([0, 1, 1, 0], np.int32)
+    left = np.array([-1, -1, 1, -2])
+    right = np.array([-1, 2, -2, -2])
+    idx = np.array([0, 1, 3])
+
+    def recheck(outlet):
+        s = {"budget2": np.full(4, np.inf), "mode": np.zeros(4, np.int8),
+             "touch_any": np.ones(4, np.bool_), "left": left.copy(), "right": right.copy()}
+        c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
+                                ncon, s["left"], s["right"], 10.0, idx, 3, 0.01, pos.copy(),
+                                s["budget2"], s["mode"], s["touch_any"], np.zeros(4), outlet)
+        return c, f, s
+
+    changed, flying, s = recheck((0.0, a, b))
+    assert changed == 0  # every state is already its rule's outcome
+    assert flying  # C touches nothing that counts
+    assert list(s["left"]) == list(left) and list(s["right"]) == list(right)
+    assert list(s["mode"][idx]) == [0, 0, 2]
+    assert not s["touch_any"][3]
+
+    def budget(eps):
+        t = 0.999 * eps - 1e-9
+        return pytest.approx(t * t, rel=1e-9)
+
+    assert s["budget2"][0] == budget(0.2)
+    assert s["budget2"][1] == budget(0.01)
+    assert s["budget2"][2] == s["budget2"][1]  # pushed into M
+    assert s["budget2"][3] == budget(0.49)
+    # A on a closed base has no margin at all
+    _, _, closed = recheck(None)
+    assert closed["budget2"][0] == np.inf
+
+
+def _silo_pair(state):
+    return ga.Silo.from_state(state, seed=0), ga.Silo.from_state(state, seed=0)
+
+
+def _discharge_both(a: ga.Silo, b: ga.Silo, max_time: float = 100.0) -> list[float]:
+    """:meth:`granarch.Silo.run`'s loop on ``a`` and, with the full rules every step, on
+    ``b``, compared after every chunk and every re-insertion; returns the exit times."""
+    for s in (a, b):
+        s.sim.rebuild_neighbours()
+    start = last = a.sim.time
+    times: list[float] = []
+    while a.sim.time - start < max_time:
+        a.sim.run(a.chunk, chunk=a.chunk)
+        _exact(b.sim.run, b.chunk, chunk=b.chunk)
+        _same(a.sim, b.sim, f"at t = {a.sim.time:g}")
+        k = a._handle_exits()
+        assert b._handle_exits() == k
+        _same(a.sim, b.sim, f"after the re-insertion at t = {a.sim.time:g}")
+        if k:
+            last = a.sim.time
+            times.extend([last] * k)
+        elif a.clogged(last):
+            assert b.clogged(last)
+            return times
+        else:
+            assert not b.clogged(last)
+    pytest.fail(f"no clog in {max_time:g} sqrt(d/g)")
+
+
+@pytest.fixture(scope="module")
+def small_silo():
+    """A 150-disk silo, 10 d wide, outlet 3 d, just opened (its first avalanche: about 17
+    disks); the state, to start the compared runs from."""
+    return ga.Silo.fill(150, 10.0, 3.0, seed=0, height=40.0).state()
+
+
+@pytest.mark.slow
+def test_silo_discharge_is_bit_identical(small_silo):
+    """A discharge through the outlet until it clogs (disks over the corners, on the
+    segments, fallen below the base and re-inserted at the top between calls), compared
+    every chunk of 1000 steps; the clog's arch; then, after the arch's lowest disk is
+    taken out, a second avalanche by :meth:`granarch.Silo.run` itself."""
+    from granarch.analysis.clog import blocking_arch
+    from granarch.experiments.silo import lowest_over_outlet
+
+    a, b = _silo_pair(small_silo)
+    times = _discharge_both(a, b)
+    assert len(times) >= 5  # disks left through the outlet: the corners had work to do
+    box = a.sim.box
+    arch = blocking_arch(a.sim.positions, a.sim.radii, box)
+    assert arch.size >= 2
+    assert np.array_equal(arch, blocking_arch(b.sim.positions, b.sim.radii, b.sim.box))
+    disk = lowest_over_outlet(a, arch)
+    a.remove(disk)
+    b.remove(disk)
+    _same(a.sim, b.sim, "after the removal")
+    av = a.run(max_time=100.0)
+    bv = _exact(b.run, max_time=100.0)
+    assert (av.size, av.start, av.last_exit, av.end, av.clogged) == \
+        (bv.size, bv.start, bv.last_exit, bv.end, bv.clogged)
+    assert np.array_equal(av.exit_times, bv.exit_times)
+    _same(a.sim, b.sim, "after the second avalanche")
+
+
+@pytest.mark.slow
+def test_silo_vibration_restart_is_bit_identical(small_silo):
+    """A clog broken by vibration (restart "vibrate": the base and the walls move, the skip
+    is off and starts again from a full check when they stop) and the avalanche after it,
+    compared every chunk."""
+    a, b = _silo_pair(small_silo)
+    _discharge_both(a, b)
+    ba = a.vibrate(2.0, max_time=20.0)
+    bb = _exact(b.vibrate, 2.0, max_time=20.0)
+    assert ba == bb
+    assert ba.broken  # the flow restarted
+    _same(a.sim, b.sim, "after the vibration")
+    times = _discharge_both(a, b)
+    assert times  # disks left after the vibration
+
+
+@pytest.mark.slow
+def test_silo_archive_is_identical_with_the_full_rules(tmp_path):
+    """``granarch silo`` on a tiny config (60 disks, 3 clogs, restart "remove"), once as it
+    runs and once with the full rules every step: the same records, exit times, arches and
+    checkpoint, bit for bit."""
+    import pandas as pd
+
+    from granarch.cli.main import main
+    from granarch.io import silo_archive as S
+    from granarch.io.config import RunConfig
+
+    cfg = RunConfig().replace(**{
+        "protocol.kind": "silo", "bed.n": 60, "bed.width": 6.0, "bed.height": 20.0,
+        "bed.polydispersity": 0.1, "integration.settle_window": 2000,
+        "silo.outlet_width": 2.0, "silo.clog_time": 1.0, "silo.chunk": 500, "silo.clogs": 3,
+        "silo.max_flow_time": 100.0, "seed": 3})
+    toml = tmp_path / "silo.toml"
+    toml.write_text(cfg.to_toml())
+    paths = [tmp_path / "skip.h5", tmp_path / "full.h5"]
+    assert main(["-q", "silo", str(toml), "-o", str(paths[0])]) == 0
+    assert _exact(main, ["-q", "silo", str(toml), "-o", str(paths[1])]) == 0
+
+    def contents(path):
+        state, nxt = S.load_silo_checkpoint(path)
+        return {"clogs": S.read_clogs(path), "angles": S.read_angles(path),
+                "exits": S.read_exit_times(path), "next": nxt, "rng": state["rng"],
+                "positions": state["sim"]["positions"].tobytes(),
+                "clog": [{k: v.tobytes() for k, v in S.load_clog(path, k).items()
+                          if isinstance(v, np.ndarray)} for k in range(S.n_clogs(path))]}
+
+    ca, cb = contents(paths[0]), contents(paths[1])
+    assert len(ca["clogs"]) == 3
+    for k in ("clogs", "angles", "exits"):
+        pd.testing.assert_frame_equal(ca.pop(k), cb.pop(k), check_exact=True)
+    assert ca == cb

@@ -62,12 +62,13 @@ def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_l
 
 @jit(inline="always")
 def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, dt_hist, p,
-                        wall_y, wall_v):
+                        wall_y, wall_v, ev, nd):
     """Force [mg] and torque [mg d] of the walls on disk ``i`` when the base has an outlet:
     the segments ``[0, out_a]`` (history column 0) and ``[out_b, width]`` (column 3),
     touched at their closest point, and the side walls (columns 1, 2). Same law and sign
     conventions as the closed box in :func:`force_rows`: n points into the disk, (tx, ty)
-    is the tangent along which vt is measured."""
+    is the tangent along which vt is measured. A contact that starts or ends is flagged in
+    ``ev`` (None: not flagged) as in :func:`force_rows`, ``nd`` the number of disks."""
     fxi = 0.0
     fyi = 0.0
     ti = 0.0
@@ -118,6 +119,9 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
             if wall_t0[i, uw] < 0:
                 wall_t0[i, uw] = step
                 wall_zeta[i, uw] = 0.0
+                if ev is not None:
+                    ev[i] = step
+                    ev[nd + (i >> EV_SHIFT)] = step
             fn, ft, z = contact_force(ov, vn, vt, wall_zeta[i, uw], dt_hist, p.kn, p.gn, p.ks,
                                       p.gs, p.mu)
             wall_zeta[i, uw] = z
@@ -127,6 +131,9 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
         elif wall_t0[i, uw] >= 0:
             wall_t0[i, uw] = -1
             wall_zeta[i, uw] = 0.0
+            if ev is not None:
+                ev[i] = step
+                ev[nd + (i >> EV_SHIFT)] = step
     return fxi, fyi, ti
 
 
@@ -216,7 +223,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
             ti = 0.0
             if has_outlet:
                 fxi, fyi, ti = _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta,
-                                                   wall_t0, step, dt_hist, p, wall_y, wall_v)
+                                                   wall_t0, step, dt_hist, p, wall_y, wall_v,
+                                                   ev, nd)
             else:  # the closed box: this loop as it always was (same machine code)
                 # infinite mass and diameter, same contact law; normal n points into the disk,
                 # (tx, ty) is the tangent along which vt is measured

@@ -170,7 +170,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     # block of 2**EV_SHIFT disks (after them; see force_rows)
     ev = np.full(ev_size(n), -1, np.int64)
     # the exact skip of the support rules (arrays of length 0 when off)
-    skip = p.track and not exact and not p.has_outlet  # no skip margins for the corners
+    skip = p.track and not exact
     sk = skip_state(n if skip else 0, nthreads)
     set_list_reference(sk, ref_pos)
     dirty = True
@@ -283,10 +283,14 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                                                p.width, sb[b], sb[b + 1], airv2, None)
                     changed += c
                     flying = flying or f
-        if use_skip:
+        if use_skip and p.has_outlet:  # the corners are side supports: see update_supports
             changed, flying, dirty, cool, cool_len, load = tracked_step(
                 pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
-                cool, cool_len, load)
+                cool, cool_len, load, (wall_y, p.out_a, p.out_b))
+        elif use_skip:
+            changed, flying, dirty, cool, cool_len, load = tracked_step(
+                pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
+                cool, cool_len, load, None)
         istate[S_STEP] = step
         done += 1
         if p.track:

@@ -125,13 +125,14 @@ def _part(m, t, nt):
 @jit(parallel=True)
 def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                      right, width, rset, m, airv2, sref, budget2, mode, touch_any, gate2,
-                     push_j, push_t, pout):
+                     push_j, push_t, pout, outlet=None):
     """:func:`~granarch.supports.protocol.recheck_supports` on the disks ``rset[:m]``, split
     in equal parts over the threads of ``push_j`` (one row each): each thread rechecks its
     part and lists its pushes into other disks' budgets
     (:func:`~granarch.supports.protocol.recheck_deferred`), applied here after; the outcome
     is that of one thread, bit for bit. A part whose pushes might not fit in its row is
-    rechecked here after, on one thread. Returns ``(changed, flying)``."""
+    rechecked here after, on one thread. ``outlet``: as in
+    :func:`~granarch.supports.protocol.update_supports`. Returns ``(changed, flying)``."""
     nt, cap = push_j.shape
     for t in numba.prange(nt):
         lo, hi = _part(m, t, nt)
@@ -143,7 +144,7 @@ def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
             c, f, npush = recheck_deferred(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, lo,
                                            hi, airv2, sref, budget2, mode, touch_any, gate2,
-                                           push_j[t], push_t[t])
+                                           push_j[t], push_t[t], outlet)
             pout[t, 0] = c
             pout[t, 1] = 1 if f else 0
             pout[t, 2] = npush
@@ -157,7 +158,7 @@ def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
             lo, hi = _part(m, t, nt)
             c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                     wall_t0, ncon, left, right, width, rset[lo:hi], hi - lo,
-                                    airv2, sref, budget2, mode, touch_any, gate2)
+                                    airv2, sref, budget2, mode, touch_any, gate2, outlet)
             changed += c
             flying = flying or f
             continue
@@ -217,7 +218,7 @@ PAR_RECHECK_MIN = 256
 
 @jit(inline="always")
 def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, stamp,
-                      dirty):
+                      dirty, outlet):
     """The support rules with the exact skip: rechecks only the disks whose outcome may have
     changed (all when ``dirty``; else the disks ``sk.viol[:nv]`` flagged by the drift whose
     budget is used up, with the disks whose tests read them, those in mode 1 and those
@@ -227,7 +228,9 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     :func:`granarch.supports.protocol.recheck_supports`).
     ``sk.sref``: each disk's reference position, moved to the disk when its budget is used
     up (all its dependents are then rechecked) and for all disks when ``dirty``. ``stamp``
-    (the step) marks the disks already in this step's recheck set.
+    (the step) marks the disks already in this step's recheck set. ``outlet``: ``(base_y,
+    a, b)`` with an outlet (its corners are side supports), else None, as in
+    :func:`~granarch.supports.protocol.update_supports`.
 
     Returns ``(changed, flying, rechecked)``; ``rechecked < 0``: too many disks to recheck,
     the plain rules ran instead and the margins are stale (the caller must start again with
@@ -295,7 +298,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
             # the same argument types as the time loop's call (an omitted outlet or a
             # literal 0 would compile another version of the rules)
             c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                   wall_t0, ncon, left, right, width, n - n, n, airv2, None)
+                                   wall_t0, ncon, left, right, width, n - n, n, airv2, outlet)
             return c, f, -1
     changed = 0
     flying = False
@@ -305,11 +308,12 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
         changed, flying = recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                            wall_t0, ncon, left, right, width, rset, m, airv2,
                                            sref, budget2, mode, touch_any, sk.gate2, sk.push_j,
-                                           sk.push_t, sk.pout)
+                                           sk.push_t, sk.pout, outlet)
     elif m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
                                            nb_t0, wall_t0, ncon, left, right, width, rset, m,
-                                           airv2, sref, budget2, mode, touch_any, sk.gate2)
+                                           airv2, sref, budget2, mode, touch_any, sk.gate2,
+                                           outlet)
     _update_air(sk, rset, m)  # nothing to do when m = 0
     if not flying and not dirty:
         # the flight test of the skipped disks in the air (mode 2): one in flight is enough
@@ -360,13 +364,14 @@ def skip_feedback(nre, n, dirty, cool, cool_len, load):
 
 @jit(inline="always")
 def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
-                 cool, cool_len, load):
+                 cool, cool_len, load, outlet):
     """One step of support tracking with the exact skip, and the skip's feedback
-    (:func:`skip_feedback`).
+    (:func:`skip_feedback`); ``outlet``: ``(base_y, a, b)`` [d] with an outlet at rest, else
+    None.
 
     Returns ``(changed, flying, dirty, cool, cool_len, load)``.
     """
     changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left,
-                                             right, p, sk, nv, step, dirty)
+                                             right, p, sk, nv, step, dirty, outlet)
     dirty, cool, cool_len, load = skip_feedback(nre, pos.shape[0], dirty, cool, cool_len, load)
     return changed, flying, dirty, cool, cool_len, load

@@ -267,7 +267,7 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
 @jit
 def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                      right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
-                     gate2=None):
+                     gate2=None, outlet=None):
     """:func:`update_supports` on the disks ``idx[:nidx]``, and for each the margin by which
     its new state's tests passed, for the exact skip of the time loop.
 
@@ -301,6 +301,15 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     allowed, a margin below the rounding slack, or an outcome that depends on the sign of
     the velocity: a disk in the air moving up while it touches a disk below it or the base).
 
+    With an outlet (``outlet``, as in :func:`update_supports`) the base and the corners
+    (:func:`_outlet_walls`) are read through tests on the disk alone, while its contacts
+    with the segments hold: above the base (``y_i > base_y``) and, for a segment touched,
+    on which side of its corner (``x_i > a``, ``x_i < b``). The base is at rest while the
+    skip runs, so each keeps its outcome while the disk moves less than its distance,
+    ``|y_i - base_y|``, ``|x_i - a|``, ``|x_i - b|``, which bound ``eps`` in every case
+    whose rule reads the base or a side support ((a), (c), (d), (e); not (b)). A corner's
+    contact point is fixed: a chord with it moves with the disk's contact point only.
+
     ``gate2`` (optional): the drift's gates (:func:`gate2_of`), set to ``GATE_UNKNOWN`` for
     each disk rechecked and each disk a budget is pushed into: every disk whose budget or
     mode may change (the time loop rechecks a disk whose budget it resets).
@@ -309,14 +318,14 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     """
     changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                       wall_t0, ncon, left, right, width, 0, nidx, airv2, idx,
-                                      ref_pos, budget2, mode, touch_any, None, gate2)
+                                      ref_pos, budget2, mode, touch_any, outlet, gate2)
     return changed, flying
 
 
 @jit
 def recheck_deferred(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
                      right, width, idx, lo, hi, airv2, ref_pos, budget2, mode, touch_any,
-                     gate2, push_j, push_t):
+                     gate2, push_j, push_t, outlet=None):
     """:func:`recheck_supports` on the disks ``idx[lo:hi]``, writing only their own state:
     the pushes into the budgets of other disks are listed, ``push_j[k]`` (the disk) and
     ``push_t[k]`` (the squared budget [d²]) for ``k < npush``, for the caller to apply
@@ -327,12 +336,14 @@ def recheck_deferred(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
     apply their lists after, with the outcome of :func:`recheck_supports` on all of them,
     bit for bit. A disk pushes into at most ``max(2, its listed partners)`` others:
     ``push_j`` and ``push_t`` must hold that many for the disks ``idx[lo:hi]`` together.
+    ``outlet``: as in :func:`recheck_supports` (the corners' margins push into no other
+    disk).
 
     Returns ``(changed, flying, npush)``.
     """
     return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
                         left, right, width, lo, hi, airv2, idx, ref_pos, budget2, mode,
-                        touch_any, None, gate2, push_j, push_t)
+                        touch_any, outlet, gate2, push_j, push_t)
 
 
 # skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
@@ -433,16 +444,17 @@ def _disks_chord_slack(xi, yi, ri, xl, yl, rl, xr, yr, rr, cap, want):
 
 
 @jit(inline="always")
-def _wall_chord_slack(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left, cap, want):
-    """:func:`_chord_slack` of :func:`stable_on_wall_and_disk` (the wall's point moves with
-    the centre's height: ``a = 1``)."""
+def _wall_chord_slack(xi, yi, ri, xj, yj, rj, qx, qy, aq, q_is_left, cap, want):
+    """:func:`_chord_slack` of :func:`stable_on_point_and_disk`: a wall support's point
+    ``(qx, qy)`` that moves less than ``aq eps`` (``aq = 1``: a side wall's point, at the
+    centre's height; ``aq = 0``: an outlet's corner, fixed)."""
     px, py = contact_point(xi, yi, ri, xj, yj, rj)
     a = _point_factor(xi, yi, ri, xj, yj, rj, cap)
     if not (a < np.inf):
         return 0.0
-    if wall_is_left:
-        return _chord_slack(xi, yi, wall_x, yi, px, py, 1.0, a, cap, want)
-    return _chord_slack(xi, yi, px, py, wall_x, yi, a, 1.0, cap, want)
+    if q_is_left:
+        return _chord_slack(xi, yi, qx, qy, px, py, aq, a, cap, want)
+    return _chord_slack(xi, yi, px, py, qx, qy, a, aq, cap, want)
 
 
 @jit
@@ -635,6 +647,27 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
             eps = cap
             newmode = 1
             partners = False  # the tests read the touching partners (cases c, e)
+            # the wall supports' points move with the centre's height (aql, aqr = 1) or, an
+            # outlet's corner, not at all (0); eo: the margin of the outlet's tests (the base
+            # and the corners read through the disk's position alone, see recheck_supports)
+            aql = 1.0
+            aqr = 1.0
+            eo = np.inf
+            if outlet is not None:
+                base_y, oa, ob = outlet
+                sl = wall_t0[i, 0] >= 0
+                sr = wall_t0[i, U(3)] >= 0
+                if sl or sr:  # touching no segment, the outlet's tests read nothing
+                    eo = abs(yi - base_y)
+                    if yi > base_y:
+                        if sl:
+                            eo = min(eo, abs(xi - oa))
+                            if xi > oa:
+                                aql = 0.0
+                        if sr:
+                            eo = min(eo, abs(xi - ob))
+                            if xi < ob:
+                                aqr = 0.0
             xl = yl = rl = xr = yr = rr = 0.0
             if lft >= 0:
                 xl = pos[U(lft), 0]
@@ -657,11 +690,13 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 newmode = 0
             elif lft >= 0 and rgt == WALL:  # (d1): left disk and right wall
                 eps = min(eps, 0.5 * (xi - xl),
-                          _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap, True))
+                          _wall_chord_slack(xi, yi, ri, xl, yl, rl, wpts[2], wpts[3], aqr, False,
+                                            cap, True))
                 newmode = 0
             elif lft == WALL and rgt >= 0:  # (d1) mirrored
                 eps = min(eps, 0.5 * (xr - xi),
-                          _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap, True))
+                          _wall_chord_slack(xi, yi, ri, xr, yr, rr, wpts[0], wpts[1], aql, True,
+                                            cap, True))
                 newmode = 0
             elif (lft == UNDEFINED) != (rgt == UNDEFINED):  # (c): one disk k, (c1) found nothing
                 k_right = rgt >= 0
@@ -669,13 +704,13 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 if k_right:
                     eps = min(eps, 0.5 * (xr - xi))
                     if t_lw:
-                        eps = min(eps, _wall_chord_slack(xi, yi, ri, xr, yr, rr, 0.0, True, cap,
-                                                         False))
+                        eps = min(eps, _wall_chord_slack(xi, yi, ri, xr, yr, rr, wpts[0],
+                                                         wpts[1], aql, True, cap, False))
                 else:
                     eps = min(eps, 0.5 * (xi - xl))
                     if t_rw:
-                        eps = min(eps, _wall_chord_slack(xi, yi, ri, xl, yl, rl, width, False, cap,
-                                                         False))
+                        eps = min(eps, _wall_chord_slack(xi, yi, ri, xl, yl, rl, wpts[2],
+                                                         wpts[3], aqr, False, cap, False))
                 for q in range(full_start[i], full_start[i + one]):
                     j = full_j[q]
                     if j == lft or j == rgt or nb_t0[U(full_p[q])] < 0:
@@ -717,6 +752,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                     touch_any[i] = anyt
                     newmode = 2
                 partners = True
+            if newmode != 1 and not (lft >= 0 and rgt >= 0):
+                eps = min(eps, eo)  # the rule reads the base or a side support; (b) neither
             # what the disks read have moved since the reference, and the rounding slack (an
             # infinite margin, no test: nothing to bound and nothing to push)
             dx = pos[i, 0] - ref_pos[i, 0]
