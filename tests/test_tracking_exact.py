@@ -394,6 +394,31 @@ def test_margins_at_an_outlet_worked_out_by_hand():
     assert closed["budget2"][0] == np.inf
 
 
+@pytest.mark.slow
+def test_a_disk_rolling_over_a_corner_is_bit_identical():
+    """A disk rolls along the left segment of the base (box 10 d wide, outlet [3.75, 6.25],
+    0.4 d/sqrt(d/g) once rolling: slow enough to pivot on the corner, v² < g r) and over
+    its corner, touching it for about 8000 steps: it leaves the base (case (a) becomes (e))
+    with no contact starting or ending, only by crossing x = 3.75; the skip must see that
+    through the corner's margin. Compared at the end of every call of 500 steps (each call
+    starts from a full check), until it has fallen through the outlet."""
+    box = ga.Box(width=10.0, outlet_width=2.5)
+    assert box.outlet_edges == (3.75, 6.25)
+    a0 = ga.Simulation.from_arrays([[2.5, 0.5 - 1e-4], [8.0, 0.5 - 1e-4]], box=box,
+                                   velocities=[[0.6, 0.0], [0.0, 0.0]])
+    a, b = a0.copy(), a0.copy()
+    states = set()
+    for _ in range(100):
+        a.run(500)
+        _exact(b.run, 500)
+        _same(a, b, f"after {a.step_count} steps")
+        states.add((int(a.left[0]), int(a.right[0]), bool(a.positions[0, 0] > 3.75),
+                    bool(a._wall_t0[0, 0] >= 0)))
+    assert (-1, -1, False, True) in states  # on the base
+    assert (-2, -2, True, True) in states  # on the corner, over the outlet: off the base
+    assert a.positions[0, 1] < -0.5  # and fell through
+
+
 def _silo_pair(state):
     return ga.Silo.from_state(state, seed=0), ga.Silo.from_state(state, seed=0)
 
