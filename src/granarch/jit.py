@@ -21,12 +21,14 @@ from __future__ import annotations
 import ast
 import hashlib
 import os
+import types
 from pathlib import Path
 
 import numba
 import numpy as np
 
-__all__ = ["FASTMATH", "JIT_FLAGS", "U", "jit", "compiled_modules", "compile_notice"]
+__all__ = ["FASTMATH", "JIT_FLAGS", "U", "compile_notice", "compiled_modules", "jit",
+           "specialise"]
 
 # fastmath without 'nnan'/'ninf': the time loop must still see a NaN to stop on it
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -133,14 +135,55 @@ def jit(func=None, **extra):
     return numba.njit(**flags)(func)
 
 
-def compile_notice(module: str = "engine.kernel", function: str = "run_steps") -> str | None:
+def specialise(func, name: str, **constants):
+    """A copy of the plain function ``func`` named ``name`` that sees ``constants`` in place
+    of the module globals of the same names.
+
+    Numba freezes globals at compile time and drops a branch on a constant before typing
+    it, so a variant compiled from the copy (``jit(specialise(...))``) compiles neither the
+    callees of the branches its constants rule out nor those of a replaced global. The name
+    keeps the variants apart in the on-disk cache.
+
+    Parameters
+    ----------
+    func : function
+        A plain Python function (``dispatcher.py_func`` for a compiled one).
+    name : str
+        The copy's ``__name__`` and ``__qualname__``.
+    **constants
+        Globals of ``func``'s module to replace, by name; each must exist there.
+
+    Examples
+    --------
+    >>> THREADED = True
+    >>> def loop(x):
+    ...     return 2 * x if THREADED else x
+    >>> jit(specialise(loop, "loop_one_thread", THREADED=False))(3)  # doctest: +SKIP
+    3
+    """
+    unknown = sorted(set(constants) - set(func.__globals__))
+    if unknown:
+        raise NameError(f"{func.__qualname__} has no globals {unknown} to specialise")
+    scope = {**func.__globals__, **constants}
+    copy = types.FunctionType(func.__code__, scope, name, func.__defaults__, func.__closure__)
+    copy.__qualname__ = name
+    copy.__doc__ = func.__doc__
+    copy.__module__ = func.__module__
+    copy.__kwdefaults__ = func.__kwdefaults__
+    return copy
+
+
+def compile_notice(module: str = "engine.kernel",
+                   function: str | tuple[str, ...] = "run_steps") -> str | None:
     """What to tell the user before the first call of a kernel in this process.
 
     Parameters
     ----------
-    module, function : str
-        The kernel (``granarch.<module>.<function>``); by default the time loop, the one
-        every run calls first.
+    module : str
+        The kernels' module (``granarch.<module>``).
+    function : str or tuple of str
+        The kernels' names, as cached; by default the one-thread time loop of a box without
+        an outlet, the one every tapping run calls first (a silo adds ``"run_steps_outlet"``).
 
     Returns
     -------
@@ -155,10 +198,12 @@ def compile_notice(module: str = "engine.kernel", function: str = "run_steps") -
     src = _PKG.joinpath(*module.split(".")).with_suffix(".py")
     root = Path(getattr(numba.config, "CACHE_DIR", "") or src.parent / "__pycache__")
     stem = module.rsplit(".", 1)[-1]
+    names = (function,) if isinstance(function, str) else tuple(function)
     try:
         made = src.stat().st_mtime
         # numba drops an index older than its source, so such an index does not count
-        fresh = any(f.stat().st_mtime >= made for f in root.rglob(f"{stem}.{function}-*.nbi"))
+        fresh = all(any(f.stat().st_mtime >= made for f in root.rglob(f"{stem}.{name}-*.nbi"))
+                    for name in names)
     except OSError:
         fresh = False
     return None if fresh else message

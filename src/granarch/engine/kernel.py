@@ -15,11 +15,12 @@ progress tick); nothing here is called per step from Python. The pieces live by 
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 
 import numpy as np
 
-from ..jit import jit
+from ..jit import jit, specialise
 from ..supports.protocol import update_supports
 from .forces import (
     compute_forces,
@@ -46,6 +47,7 @@ from .tracking import (
     skip_state,
     supports_parallel,
     tracked_step,
+    tracked_step_one_thread,
 )
 
 __all__ = ["ERR_ESCAPED", "ERR_NONE", "ERR_NONFINITE", "SERIAL_BLOCK", "SKIN_K", "SKIN_MIN",
@@ -54,6 +56,12 @@ __all__ = ["ERR_ESCAPED", "ERR_NONE", "ERR_NONFINITE", "SERIAL_BLOCK", "SKIN_K",
            "rebuild_list", "run_steps", "wall_motion"]
 
 ERR_NONE, ERR_NONFINITE, ERR_ESCAPED = 0, 1, 2
+
+# the variant of the time loop being compiled (see _variant): the module's values are never
+# compiled; in each variant they are constants, and the branches they rule out are not compiled
+THREADED = False  # the forces, drift, kick and supports on threads (p.threads > 1)
+OUTLET = False  # the base has an outlet: the rules see its corners (p.has_outlet)
+TRACKED_STEP = tracked_step  # the skip's step (without the threaded rechecks on one thread)
 
 # disks per block of the one-thread force pass (a block's disks, pairs and lists, about
 # 300 kB, stay in a 512 kB L2 cache until their support rules have run)
@@ -94,9 +102,8 @@ def _error(pos, omega, radius, xlo, xhi, ylo, ceiling, acc):
     return ERR_ESCAPED, -1
 
 
-@jit
-def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos, nb,
-              wall_zeta, wall_t0, left, right, istate, fstate, p, nsteps, exact=False):
+def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos, nb,
+               wall_zeta, wall_t0, left, right, istate, fstate, p, nsteps, exact=False):
     """Advance ``nsteps`` velocity-Verlet steps (fewer if settled or on error).
 
     Parameters
@@ -162,7 +169,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     nsb = (n + SERIAL_BLOCK - 1) // SERIAL_BLOCK
     sb = np.minimum(np.arange(nsb + 1) * SERIAL_BLOCK, n)
     swb = np.searchsorted(wall_list, sb)
-    cross = np.zeros((nb.j.shape[0] if nthreads > 1 else 0, 3))  # reactions across blocks
+    cross = np.zeros((nb.j.shape[0] if THREADED else 0, 3))  # reactions across blocks
     db = (n * np.arange(nblk + 1)) // nblk  # equal blocks of disks for the per-disk stages
     out = np.zeros((nblk, 4))
     ncon = np.zeros(n, np.int32)  # disk contacts of each disk, counted by the force pass
@@ -196,7 +203,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             cool -= 1
         flag = use_skip and not dirty  # the drift flags the disks to recheck
         nv = 0
-        if nthreads > 1:
+        if THREADED:
             if flag:
                 maxd, acc, nout, nv = drift_parallel(db, out, pos, vel, omega, force, torque,
                                                      inv_mass, inv_inertia, sk.lref, radius,
@@ -231,7 +238,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
             set_list_reference(sk, ref_pos)
             cur = fstate[0]
             trigger = (0.5 * cur) ** 2
-            if nthreads > 1:
+            if THREADED:
                 bounds, cross_p = partition(nb.start, nb.j, nthreads)
                 cross = np.zeros((nb.j.shape[0], 3))
             wall_list = wall_candidates(pos, radius, wall_t0, base0, p.width, 1.5 * cur,
@@ -248,13 +255,13 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
         use_list = step < p.tap0 or step > p.tap1
         changed = 0
         flying = False
-        if nthreads > 1:
+        if THREADED:
             compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force,
                                     torque, radius, nb.start, nb.j, nb.zeta, nb.t0, wall_zeta,
                                     wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v,
                                     ncon, ev)
             kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
-            if p.track and not use_skip and p.has_outlet:  # the corners: see update_supports
+            if p.track and not use_skip and OUTLET:  # the corners: see update_supports
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.t0, wall_t0,
                                                     ncon, left, right, p.width, airv2,
@@ -272,7 +279,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                             wall_zeta, wall_t0, wall_list, wl0, swb[b + 1], step, dt, g, p,
                             wall_y, wall_v, ncon, ev)
                 if p.track and not use_skip:
-                    if p.has_outlet:  # the corners are side supports: see update_supports
+                    if OUTLET:  # the corners are side supports: see update_supports
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
                                                nb.full_p, nb.t0, wall_t0, ncon, left, right,
                                                p.width, sb[b], sb[b + 1], airv2,
@@ -284,7 +291,7 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
                     changed += c
                     flying = flying or f
         if use_skip:
-            changed, flying, dirty, cool, cool_len, load = tracked_step(
+            changed, flying, dirty, cool, cool_len, load = TRACKED_STEP(
                 pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
                 cool, cool_len, load)
         istate[S_STEP] = step
@@ -304,7 +311,33 @@ def run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref
     return nb, done
 
 
-_exact_loop = None  # the time loop of exact_every_step, compiled at its first use
+@functools.cache
+def _variant(threaded: bool, outlet: bool, exact: bool):
+    """The time loop compiled for one kind of run, at its first use: a run on one thread
+    compiles none of the threaded kernels, a box without an outlet none of the corners'
+    rules (each variant is cached on disk under its own name).
+
+    The ``exact`` variant (:func:`exact_every_step`) is compiled in this process, never
+    taken from the disk cache: a cached copy of it, compiled by a process that had the
+    normal loop's callees from the cache, crashed the process that loaded it
+    (segmentation fault, numba 0.68.1)."""
+    name = "run_steps" + ("_threads" if threaded else "") + ("_outlet" if outlet else "")
+    loop = specialise(_time_loop, name + ("_exact" if exact else ""), THREADED=threaded,
+                      OUTLET=outlet,
+                      TRACKED_STEP=tracked_step if threaded else tracked_step_one_thread)
+    return jit(loop, cache=False) if exact else jit(loop)
+
+
+def _run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos, nb,
+               wall_zeta, wall_t0, left, right, istate, fstate, p, nsteps, exact=False):
+    loop = _variant(p.threads > 1, bool(p.has_outlet), bool(exact))
+    return loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos, nb,
+                wall_zeta, wall_t0, left, right, istate, fstate, p, nsteps, exact)
+
+
+_run_steps.__doc__ = _time_loop.__doc__
+_run_steps.__name__ = _run_steps.__qualname__ = "run_steps"
+run_steps = _run_steps
 
 
 @contextlib.contextmanager
@@ -318,17 +351,11 @@ def exact_every_step():
     >>> with kernel.exact_every_step():  # doctest: +SKIP
     ...     sim.run(1000)
     """
-    global run_steps, _exact_loop
+    global run_steps
     compiled = run_steps
-    if _exact_loop is None:
-        # compiled in this process, never taken from the disk cache: a cached copy of this
-        # variant, compiled by a process that had the normal loop's callees from the cache,
-        # crashed the process that loaded it (segmentation fault, numba 0.68.1)
-        _exact_loop = jit(compiled.py_func, cache=False)
-    full = _exact_loop
 
     def exact(*args):
-        return full(*args, True)
+        return _run_steps(*args, True)
 
     run_steps = exact
     try:

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..jit import U, jit
+from ..jit import U, jit, specialise
 from ..supports.protocol import (
     GATE_UNKNOWN,
     recheck_deferred,
@@ -31,7 +31,7 @@ from ..supports.protocol import (
 from .forces import EV_SHIFT
 
 __all__ = ["SkipState", "recheck_parallel", "set_list_reference", "skip_feedback",
-           "skip_state", "supports_parallel", "tracked_step"]
+           "skip_state", "supports_parallel", "tracked_step", "tracked_step_one_thread"]
 
 
 class SkipState(NamedTuple):
@@ -213,6 +213,9 @@ SKIP_COOL_MAX = 1024
 # region costs (docs/performance.md); not tuned (a bed at rest rechecks far fewer, one that
 # falls more)
 PAR_RECHECK_MIN = 256
+# the rechecks may go to the threads; False in the one-thread loop's copy of the step
+# (tracked_step_one_thread), which then compiles without the threaded rechecks
+THREADED = True
 
 
 @jit(inline="always")
@@ -301,7 +304,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     flying = False
     # a restart (dirty) rechecks all n disks, far more than the lists are sized for (the
     # spike test caps the other steps at n / SKIP_HEAVY, so a part at n / 16): one thread
-    if m >= PAR_RECHECK_MIN and sk.pout.shape[0] > 1 and not dirty:
+    if THREADED and m >= PAR_RECHECK_MIN and sk.pout.shape[0] > 1 and not dirty:
         changed, flying = recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0,
                                            wall_t0, ncon, left, right, width, rset, m, airv2,
                                            sref, budget2, mode, touch_any, sk.gate2, sk.push_j,
@@ -370,3 +373,10 @@ def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv
                                              right, p, sk, nv, step, dirty)
     dirty, cool, cool_len, load = skip_feedback(nre, pos.shape[0], dirty, cool, cool_len, load)
     return changed, flying, dirty, cool, cool_len, load
+
+
+# the step of the one-thread time loop: the same code without the threaded rechecks
+tracked_step_one_thread = jit(inline="always")(specialise(
+    tracked_step.py_func, "tracked_step_one_thread",
+    _tracked_supports=jit(inline="always")(specialise(
+        _tracked_supports.py_func, "_tracked_supports_one_thread", THREADED=False))))

@@ -81,6 +81,9 @@ class Experiment:
         file when the run is complete.
     summary : callable
         ``summary(path, index, seed)``: the ensemble's one-line summary of an archive.
+    loops : tuple of str
+        The variants of the time loop a run of this kind compiles
+        (:func:`granarch.jit.compile_notice`).
     """
 
     name: str
@@ -99,6 +102,7 @@ class Experiment:
     writing: Callable[..., Any]
     pack: Callable[[Path], bool]
     summary: Callable[[Path, int, int], dict]
+    loops: tuple[str, ...] = ("run_steps",)
 
 
 def _kinds() -> tuple[Experiment, ...]:
@@ -172,7 +176,7 @@ def resume_experiment(path: str | Path, *, progress: bool = True) -> Path:
     state, nxt = kind.restore(path, cfg)
     if state is None or nxt >= kind.planned(cfg):
         return path
-    if progress and (note := compile_notice()):
+    if progress and (note := compile_notice(function=kind.loops)):
         tqdm.write(f"granarch: {note}")
     with kind.writing(path):
         return _loop(kind, path, cfg, state, nxt, progress)

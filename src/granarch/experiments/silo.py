@@ -47,6 +47,9 @@ from .progress import DepositionProgress
 
 __all__ = ["SILO", "fill", "lowest_over_outlet", "resume_silo", "run_silo", "silo_settings"]
 
+# the time loops a silo compiles: the filling's (outlet closed) and the discharge's
+LOOPS = ("run_steps", "run_steps_outlet")
+
 
 def silo_settings(cfg: RunConfig) -> dict:
     """The keyword arguments of :class:`granarch.Silo` for ``cfg``."""
@@ -67,7 +70,7 @@ def fill(cfg: RunConfig, *, progress: bool = False) -> Silo:
     """The silo of ``cfg`` filled (deposited with the outlet closed) and opened."""
     _check(cfg)
     b = cfg.bed
-    tick = DepositionProgress(compile_notice(), progress, dt=cfg.integration.dt,
+    tick = DepositionProgress(compile_notice(function=LOOPS), progress, dt=cfg.integration.dt,
                               desc="filling")
     try:
         sim = deposit(b.n, b.width, cfg.seed, height=b.height,
@@ -250,4 +253,4 @@ SILO = Experiment(
     planned_in=lambda path: S.read_silo_config(path).silo.clogs,
     start=_start, restore=_restore, step=_step,
     append=lambda *a: S.append_clog(*a),  # looked up at each call (tests replace it)
-    label=_label, writing=S.writing, pack=S.pack_silo_archive, summary=_summary)
+    label=_label, writing=S.writing, pack=S.pack_silo_archive, summary=_summary, loops=LOOPS)
