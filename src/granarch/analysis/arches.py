@@ -241,7 +241,7 @@ def arch_table(labels, positions, left, right) -> pd.DataFrame:
     table : pandas.DataFrame, K rows
         One row per arch, sorted by label, index ``0..K-1``. Every column is a NumPy array
         underneath (``table["size"].to_numpy()``; dtypes int64, float64 for ``span`` and
-        ``height``, object for ``disks``); :data:`ARCH_TABLE_COLUMNS` lists them with their
+        ``height``, object for ``disks``); :data:`!ARCH_TABLE_COLUMNS` lists them with their
         units. Select like ``table[table["size"] == 3]``, ``table.groupby("size")["span"]``.
 
         - ``label`` : the arch label (dimensionless).

@@ -122,7 +122,7 @@ def blocking_arch(positions, radii, box: Box) -> np.ndarray:
     from below, of the region open under the outlet.
 
     Geometry only: the contacts (overlap > 0) and the base segments of
-    :mod:`granarch.engine.geometry`. A walk starts at the disk that touches the left part of
+    :mod:`!granarch.engine.geometry`. A walk starts at the disk that touches the left part of
     the base (``[0, a]``, its corner included) from above closest to the corner ``a``, and
     goes from disk to touching disk, always taking the first contact counter-clockwise from
     the one it came from (the region below stays on its right), until it reaches a disk
@@ -133,7 +133,7 @@ def blocking_arch(positions, radii, box: Box) -> np.ndarray:
     disk of it does. A walk that finds no way (a lone disk, a closed loop) hands over to
     the next disk along the left part; none left: empty.
 
-    Unlike :func:`clogging_arch` this does not need the support rules. A disk that hangs
+    Unlike :func:`!clogging_arch` this does not need the support rules. A disk that hangs
     below its two neighbours, held by friction (a *defect*: its vertex angle exceeds
     180°), has its centre below its contact chord, so by the paper's chord test it is never
     stable and an arch of the support rules cannot contain it; the blocking chain can.
@@ -293,7 +293,7 @@ def arch_shape(positions, chain) -> ArchShape:
     positions : array_like, shape (N, 2)
         Disk centres [d].
     chain : array_like of int, shape (s,)
-        The arch's disks in chain order, left end first (as :func:`clogging_arch` and the
+        The arch's disks in chain order, left end first (as :func:`!clogging_arch` and the
         ``disks`` column of :func:`~granarch.analysis.arches.arch_table` give them), s >= 2.
 
     Returns

@@ -91,7 +91,7 @@ def find_contacts(positions, radii, box, contact_tol: float = 0.0) -> Contacts:
         [d] Contact when the overlap exceeds ``-contact_tol``: ``r_i + r_j - |r_ij| >
         -contact_tol`` for two disks, ``y_i - r_i < base_y + contact_tol`` for the base,
         ``x_i - r_i < contact_tol`` and ``x_i + r_i > width - contact_tol`` for the left and
-        right walls (the convention of :mod:`granarch.engine.geometry`). 0 (the default) is
+        right walls (the convention of :mod:`!granarch.engine.geometry`). 0 (the default) is
         the protocol's "overlap > 0"; a positive value accepts small gaps in measured
         positions.
 

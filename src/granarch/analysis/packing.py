@@ -60,10 +60,10 @@ def packing_fractions(positions, radii, box, bulk: tuple[float, float] = (2.0, 2
     is ``h_top - base_y``. The whole-bed fraction is ``sum_i pi r_i^2 / (W (h_top - base_y))``
     with ``W = box.width``. The bulk slab spans the box width between ``base_y + bulk[0]``
     and ``h_top - bulk[1]``, away from the base and from the free surface; each disk counts
-    by its exact area inside the slab (:func:`disk_slab_area`). Overlaps between soft disks
+    by its exact area inside the slab (:func:`!disk_slab_area`). Overlaps between soft disks
     (and with the walls, ~1e-3 d) are not subtracted. A slab thinner than the largest disk
     diameter cannot be measured (a 0.1 d slab through the middle of one row reads 0.99):
-    ``phi_bulk`` is then NaN and a :class:`BulkSlabWarning` says why.
+    ``phi_bulk`` is then NaN and a :class:`!BulkSlabWarning` says why.
 
     Parameters
     ----------
@@ -78,7 +78,7 @@ def packing_fractions(positions, radii, box, bulk: tuple[float, float] = (2.0, 2
     Returns
     -------
     dict
-        ``phi_bed``, ``phi_bulk`` (NaN, with a :class:`BulkSlabWarning`, for a slab thinner
+        ``phi_bed``, ``phi_bulk`` (NaN, with a :class:`!BulkSlabWarning`, for a slab thinner
         than the largest disk diameter), ``bed_top``, ``bulk_lo``, ``bulk_hi`` [d].
     """
     pos, r = _as_positions(positions, radii)

@@ -143,7 +143,7 @@ def sample_walks(
 
 def sample_spans(s: int, n_samples: int, seed: int = 0, reject_overlaps: bool = False):
     """Horizontal spans [d] of ``n_samples`` model arches of ``s`` disks,
-    ``sum_k cos theta_k``; shape ``(n_samples,)``. See :func:`sample_walks`."""
+    ``sum_k cos theta_k``; shape ``(n_samples,)``. See :func:`!sample_walks`."""
     return np.cos(sample_walks(s, n_samples, seed, reject_overlaps)).sum(axis=1)
 
 

@@ -81,7 +81,7 @@ def structure(
         - ``N``; ``labels`` (N,); ``n_s`` n(s), index 0 = s 1; ``n_arches``;
           ``arches_per_disk``; ``table`` (:func:`arch_table`).
         - ``z_mean``: mean coordination number ``2 C / N`` over all contacts, with the
-          weights of :mod:`granarch.analysis.coordination` (disk-disk 1, wall 1, base 2);
+          weights of :mod:`!granarch.analysis.coordination` (disk-disk 1, wall 1, base 2);
           ``z_mean_disk_disk``: disk-disk contacts only.
         - ``z_support_direct``: ``2 C_support / N`` from the contacts;
           ``z_support_eq1``: Eq. (1) from ``n_s``; equal when ``n_without_two_supports``
@@ -93,8 +93,8 @@ def structure(
         - ``mean_span_by_size``: dict ``s -> float``.
         - ``ln_ns_quadratic_fit``: ``np.polyfit(s, ln n(s), 2)`` over the ``s`` with
           ``n(s) > 0``, coefficients highest power first; None with fewer than three such
-          ``s`` (:func:`granarch.analysis.stats.ln_ns_lstsq`, one configuration; ensembles
-          use :func:`granarch.analysis.stats.ns_polyfit`).
+          ``s`` (:func:`!granarch.analysis.stats.ln_ns_lstsq`, one configuration; ensembles
+          use :func:`!granarch.analysis.stats.ns_polyfit`).
     """
 
     def pick(name, value):

@@ -261,7 +261,7 @@ class Simulation:
             Contact law; the paper's by default.
         dt : float
             Time step [sqrt(d/g)]. Paper: 1e-4. Checked against ``params`` and the masses
-            by :func:`~granarch.engine.params.time_step_problem`: at most 1/20 of the normal
+            by :func:`!granarch.engine.params.time_step_problem`: at most 1/20 of the normal
             contact time of the smallest mass, both springs' explicit step well inside its
             stability limit, and ``m g / k_n`` at most 0.05 d (docs/engine.md,
             "Stability").
@@ -871,7 +871,7 @@ class Simulation:
         Parameters
         ----------
         order : (N,) int array, optional
-            A permutation; by default :func:`spatial_order` of the positions. Neighbours
+            A permutation; by default :func:`!spatial_order` of the positions. Neighbours
             with nearby numbers keep the force loop in cache: a wide bed in random order (as
             deposited from random positions) runs slower (by how much:
             ``docs/performance.md``).
@@ -980,7 +980,7 @@ class Simulation:
         arches : bool
             Draw the arches found from ``left``/``right``.
         **kwargs
-            ``title``, ``colorbar`` of :func:`granarch.plots.figures.plot_bed`.
+            ``title``, ``colorbar`` of :func:`!granarch.plots.figures.plot_bed`.
 
         Returns
         -------

@@ -101,5 +101,5 @@ def aggregate_tables(tables: Iterable[Mapping], *, decimals: int = 9) -> pd.Data
 
 def aggregate(paths: Iterable[str | Path]) -> pd.DataFrame:
     """Mean and standard error of each tap statistic per Γ and branch, over the finished
-    taps of all the archives in ``paths`` (see :func:`aggregate_tables` for the columns)."""
+    taps of all the archives in ``paths`` (see :func:`!aggregate_tables` for the columns)."""
     return aggregate_tables(read_taps(p) for p in paths)

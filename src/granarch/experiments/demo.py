@@ -250,7 +250,7 @@ def run_demo(outdir: str | os.PathLike = "demo-output", *, n: int = 512, width: 
     dict
         ``rows`` (one per tap: ``gamma`` [g], ``tap``, the statistics, ``n_s`` as an int64
         array with ``n_s[0]`` the disks in no arch), ``table`` (the text the demo prints,
-        :func:`format_report`), ``archives``, ``snapshot`` (PNG path), ``exports`` (paths),
+        :func:`!format_report`), ``archives``, ``snapshot`` (PNG path), ``exports`` (paths),
         ``seconds_per_tap`` (wall-clock seconds per tap of the last Γ), ``wall_seconds``.
     """
     import matplotlib.pyplot as plt

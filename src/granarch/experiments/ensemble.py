@@ -80,7 +80,7 @@ def run_ensemble(cfg: RunConfig, outdir: str | Path, runs: int, *, scheduler: st
     Returns
     -------
     list of dict
-        The members' summaries (see :func:`run_one`), in run order.
+        The members' summaries (see :func:`!run_one`), in run order.
     """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)

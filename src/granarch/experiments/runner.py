@@ -154,7 +154,7 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     cfg : RunConfig
     path : path-like
         The archive to write (one per run): the head file ``path`` and its tap folder
-        ``<path>.taps`` (:mod:`granarch.io.archive`).
+        ``<path>.taps`` (:mod:`!granarch.io.archive`).
     progress : bool
         Show a tqdm bar over taps (taps done, current Γ, time left).
     overwrite : bool

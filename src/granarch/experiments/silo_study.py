@@ -114,9 +114,9 @@ def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 9), *, n: int 
     not clog is a stretch of flow, and the next one continues it. Its stretches of
     uninterrupted flow (a clog, if one happens, cuts them, and the restart begins a new one)
     each lose a start-up ``transient``; their rates
-    (:func:`~granarch.analysis.silo_stats.stretch_rates`) are pooled per width
-    (:func:`~granarch.analysis.silo_stats.pooled_rate`) and fitted
-    (:func:`~granarch.analysis.silo_stats.beverloo_fit`).
+    (:func:`!granarch.analysis.silo_stats.stretch_rates`) are pooled per width
+    (:func:`!granarch.analysis.silo_stats.pooled_rate`) and fitted
+    (:func:`!granarch.analysis.silo_stats.beverloo_fit`).
 
     Parameters
     ----------
@@ -136,13 +136,13 @@ def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 9), *, n: int 
     transient : float
         Start-up left out of each stretch [sqrt(d/g)].
     bin_width : float
-        Bins of the rate's error [sqrt(d/g)] (:func:`~granarch.analysis.silo_stats.discharge_rate`).
+        Bins of the rate's error [sqrt(d/g)] (:func:`!granarch.analysis.silo_stats.discharge_rate`).
     k : float, optional
         Fix Beverloo's k [1]; fitted by default.
     seed : int
-        The study's seed (:func:`width_seed`).
+        The study's seed (:func:`!width_seed`).
     serial, n_workers, progress
-        As :func:`~granarch.experiments.ensemble.apply`: one width after the other in this
+        As :func:`!granarch.experiments.ensemble.apply`: one width after the other in this
         process, or that many Dask workers (one per core by default).
 
     Returns
@@ -151,7 +151,7 @@ def beverloo_study(outdir, widths: Sequence[float] = (5, 6, 7, 8, 9), *, n: int 
         ``rates`` (DataFrame, one row per width: ``outlet_width``, ``rate``, ``rate_err``,
         ``stretches``, ``exits``, ``flow_time`` (the windows' total), ``clogs``, ``g_max``
         (the largest statistical inefficiency of a stretch, in bins)); ``fit``
-        (:class:`~granarch.analysis.silo_stats.BeverlooFit` as a dict without its
+        (:class:`!granarch.analysis.silo_stats.BeverlooFit` as a dict without its
         covariance, plus ``b_pull``; None with too few widths with an error); ``paths``.
         Also written to ``<outdir>/beverloo.json``.
     """
@@ -200,7 +200,7 @@ def avalanche_study(outdir, widths: Sequence[float] = (2.0, 2.5, 3.0), *,
 
     Each width's silo records ``clogs + 1`` records (the first flow, from the filled silo,
     is left out); the clogs are broken by ``restart``. The avalanches are those of
-    :func:`~granarch.analysis.silo_stats.avalanches`: records that ran out of
+    :func:`!granarch.analysis.silo_stats.avalanches`: records that ran out of
     ``silo.max_flow_time`` are joined to the avalanche they are part of, an unfinished
     last flow is counted apart.
 
@@ -218,23 +218,23 @@ def avalanche_study(outdir, widths: Sequence[float] = (2.0, 2.5, 3.0), *,
     restart : {"remove", "vibrate", "ramp"}
         How clogs are broken (``silo.restart``). With a vibration, the breaking times
         are correlated with the arches' largest angles
-        (:func:`~granarch.analysis.silo_stats.angle_breaking_correlation`).
+        (:func:`!granarch.analysis.silo_stats.angle_breaking_correlation`).
     s_min : int
         Smallest size of the fitted geometric tail.
     n_boot : int
         Bootstrap samples of the goodness-of-fit test.
     seed : int
-        The study's seed (:func:`width_seed`).
+        The study's seed (:func:`!width_seed`).
     options : dict, optional
         More dotted config keys (``"silo.gamma"``, ``"silo.max_flow_time"``, ...).
     serial, n_workers, progress
-        As :func:`~granarch.experiments.ensemble.apply`.
+        As :func:`!granarch.experiments.ensemble.apply`.
 
     Returns
     -------
     dict
         ``widths`` (DataFrame, one row per width): the columns of
-        :func:`~granarch.analysis.silo_stats.silo_summary` (``clogs``: the avalanches
+        :func:`!granarch.analysis.silo_stats.silo_summary` (``clogs``: the avalanches
         counted, ``censored``: unfinished ones (0 or 1), ``mean_avalanche`` ±
         ``mean_avalanche_err``, the arches' means and fractions with their ``*_err``,
         ``below_180`` ± ``below_180_err``), the geometric fit (``p``, ``p_err``, ``scale``,

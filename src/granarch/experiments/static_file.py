@@ -63,7 +63,7 @@ def analyze_positions_file(
     Parameters
     ----------
     csv_path : path-like
-        Positions file (see :mod:`granarch.io.positions_csv`).
+        Positions file (see :mod:`!granarch.io.positions_csv`).
     width : float
         [d] Box width (distance between the side walls).
     outdir : path-like

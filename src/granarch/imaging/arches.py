@@ -134,7 +134,7 @@ def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto"
         Passed to :func:`~granarch.imaging.detect.detect_disks` (``px_per_d`` [px], ``box``
         [px]).
     contact_tol : float, optional
-        [d] Largest gap counted as a contact; default :func:`contact_tolerance` of the
+        [d] Largest gap counted as a contact; default :func:`!contact_tolerance` of the
         detection's ``sigma_pos``.
     criterion : {"random", "lowest"}
         Static criterion (:func:`granarch.analysis.static.static_supports`).

@@ -446,13 +446,13 @@ def _row_bytes(row: dict) -> bytes:
 def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
                state: State | Mapping) -> None:
     """Append one finished tap and the checkpoint after it, crash-safely
-    (:mod:`granarch.io.store`); an archive of an older version or a packed one is turned
+    (:mod:`!granarch.io.store`); an archive of an older version or a packed one is turned
     back into a version-3 head and folder first.
 
     Parameters
     ----------
     row : dict
-        One value per :data:`SCALAR_COLUMNS`.
+        One value per :data:`!SCALAR_COLUMNS`.
     arrays : dict
         ``positions (N,2)`` [d], ``omega (N,)`` [sqrt(g/d)], ``left, right (N,)``,
         ``n_s (S,)``, ``arch_size (A,)``, ``arch_span (A,)`` [d].
@@ -534,7 +534,7 @@ def read_taps(path: str | Path) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Columns (:data:`SCALAR_COLUMNS`) and their units:
+        Columns (:data:`!SCALAR_COLUMNS`) and their units:
 
         - ``tap`` (int): 0-based tap index;
         - ``gamma`` [g]: peak acceleration of the tap;
@@ -593,7 +593,7 @@ def load_checkpoint(path: str | Path) -> tuple[dict, int]:
     ------
     ArchiveError
         The checkpoint fails its checksum, or it is not the state after the last tap (an
-        archive cut by :func:`truncate_archive`).
+        archive cut by :func:`~granarch.io.truncate_archive`).
     """
     path = Path(path)
     with _Arc(path) as a:

@@ -407,7 +407,7 @@ class RunConfig:
 
     def to_toml(self) -> str:
         """The config as TOML text (``seed`` first, then the sections). The keys added
-        after the archive layout was fixed (:data:`_WRITTEN_IF_SET`) are written only when
+        after the archive layout was fixed (:data:`!_WRITTEN_IF_SET`) are written only when
         they differ from their default, so that a run which does not use them stores the
         same bytes as before they existed; the ``[silo]`` section only for a silo run or
         when it is not the default."""

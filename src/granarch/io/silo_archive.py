@@ -155,7 +155,7 @@ def _bound(path) -> store.Reader:
 
 
 def is_silo_archive(path: str | Path) -> bool:
-    """``path`` is an HDF5 file written by :func:`create_silo_archive`."""
+    """``path`` is an HDF5 file written by :func:`!create_silo_archive`."""
     path = Path(path)
     if not path.is_file() or not h5py.is_hdf5(path):
         return False
@@ -332,7 +332,7 @@ def read_clogs(path: str | Path) -> pd.DataFrame:
         ``arch_size`` (0: no arch spans the outlet), ``arch_span``, ``arch_height`` [d],
         ``aspect_ratio`` [1], ``max_angle`` [deg], ``n_defects`` (vertex angles above
         180°), ``rules_arch_size`` (the arch over the outlet by the support rules,
-        :func:`granarch.analysis.clog.clogging_arch`; 0: none), ``arch_unsupported``
+        :func:`!granarch.analysis.clog.clogging_arch`; 0: none), ``arch_unsupported``
         (disks of the clogging arch without two supports by the rules); the restart:
         ``restart`` (remove, vibrate, ramp, or ``none`` after an unclogged record),
         ``broken``, ``break_time`` [sqrt(d/g)], ``break_gamma`` [g], ``removed_disk``;

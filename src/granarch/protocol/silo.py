@@ -146,7 +146,7 @@ class Break:
     Attributes
     ----------
     method : str
-        One of :data:`RESTARTS`.
+        One of :data:`!RESTARTS`.
     broken : bool
         The flow restarted (always True for ``"remove"``; False when the vibration reached
         ``max_time`` or ``gamma_max`` first).

@@ -186,12 +186,12 @@ def reproduce(outdir: str | os.PathLike, preset: str | ReproducePlan = "quick", 
     analyse_only : bool
         Run nothing: analyse the archives already in ``outdir`` (they must be finished).
     **overrides
-        Fields of :class:`ReproducePlan` to change (e.g. ``runs=1``).
+        Fields of :class:`!ReproducePlan` to change (e.g. ``runs=1``).
 
     Returns
     -------
     dict
-        ``report`` (Path), ``claims`` (list of :class:`~.claims.Claim`), ``figures``,
+        ``report`` (Path), ``claims`` (list of :class:`!claims.Claim`), ``figures``,
         ``archives``, ``wall_seconds``, ``plan``, ``data``.
     """
     import matplotlib.pyplot as plt
