@@ -37,8 +37,6 @@ extensions = [
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build"]
-# the committed figures of docs/reproduction/, docs/silo/, docs/imaging/ are referenced
-# from the pages and copied by Sphinx; the JSON and CSV files beside them are downloads
 
 # ------------------------------------------------------------------ MyST (the .md pages)
 # GitHub-style anchors for the headings, so that `performance.md#the-numbers` works in
@@ -63,7 +61,7 @@ nitpicky = True
 # names of other packages and of the standard library: without intersphinx (no network at
 # build time) they have no target here
 nitpick_ignore_regex = [
-    (r"py:.*", r"(numpy|np|pandas|pd|h5py|scipy|matplotlib|dask|distributed|json|pathlib)\..*"),
+    (r"py:.*", r"(numpy|pandas|h5py|dask|json|pathlib)\..*"),
 ]
 
 # ------------------------------------------------------------------ HTML
