@@ -72,15 +72,16 @@ html_theme_options = {"description": "tapped 2D granular packings and their arch
 
 # ------------------------------------------------------------------ other names of an object
 def _homes() -> dict[int, tuple[object, str]]:
-    """The documented name of each public object, by the object's id: each object has one
-    entry, on the page of ``granarch`` if it is in ``granarch.__all__``, else on its
-    subpackage's."""
+    """The documented name of each public class and function, by the object's id: each has
+    one entry, on the page of ``granarch`` if it is in ``granarch.__all__``, else on its
+    subpackage's (a constant is left out: its value may be shared)."""
     out: dict[int, tuple[object, str]] = {}
     for package in ("granarch", "granarch.io", "granarch.experiments"):
         mod = importlib.import_module(package)
         for name in mod.__all__:
             obj = getattr(mod, name)
-            out.setdefault(id(obj), (obj, f"{package}.{name}"))
+            if callable(obj):
+                out.setdefault(id(obj), (obj, f"{package}.{name}"))
     return out
 
 
