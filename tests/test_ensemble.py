@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from granarch.experiments.aggregate import aggregate_tables
 from granarch.experiments.ensemble import aggregate, child_seeds, run_ensemble
+from granarch.experiments.pooling import aggregate_tables
 from granarch.io import archive as A
 from scenes import assert_same_archives, tiny_config
 

@@ -72,6 +72,23 @@ def test_every_public_name_resolves_and_is_listed_once(module):
         mod.nope  # noqa: B018
 
 
+@pytest.mark.parametrize("module", ["granarch", "granarch.io", "granarch.experiments"])
+def test_no_public_name_is_shadowed_by_a_submodule(module):
+    """Importing every submodule binds each as an attribute of its package: none may take
+    the place of a public name (a function and a module of one name)."""
+    import pkgutil
+    import types
+
+    mod = importlib.import_module(module)
+    for info in pkgutil.walk_packages(mod.__path__, prefix=f"{module}."):
+        if not info.name.endswith(".__main__"):  # that one runs the command line
+            importlib.import_module(info.name)
+    for name in mod.__all__:
+        value = getattr(mod, name)
+        assert not isinstance(value, types.ModuleType) or name in ("io", "experiments"), (
+            f"{module}.{name} is the module {value.__name__}")
+
+
 def test_a_private_name_in_a_doc_would_be_caught():
     tree = ast.parse("from granarch.io.archive import _Arc")
     (node,) = tree.body

@@ -18,8 +18,8 @@ from tqdm.auto import tqdm
 from ..io import archive as A
 from ..io import silo_archive as S
 from ..io.config import RunConfig
-from .aggregate import aggregate, aggregate_tables
 from .driver import kind_of, run_or_continue
+from .pooling import aggregate, aggregate_tables
 from .progress import bar as progress_bar
 from .runner import gamma_schedule
 

@@ -1,7 +1,7 @@
 """Figure data: everything the paper's figures show, computed from archives.
 
 Each function is a short chain of library calls (:mod:`granarch.io.archive`,
-:func:`granarch.experiments.aggregate.aggregate`, :func:`granarch.arch_labels`,
+:func:`granarch.experiments.pooling.aggregate`, :func:`granarch.arch_labels`,
 :func:`granarch.static_supports`, :mod:`granarch.analysis.stats`) and returns plain dicts of
 arrays; :mod:`granarch.plots` draws them and computes nothing.
 
@@ -27,7 +27,7 @@ from ..analysis.randomwalk import span_histogram
 from ..analysis.static import static_supports
 from ..analysis.stats import mean_err, ns_polyfit, pad_counts
 from ..io.archive import load_tap, read_taps
-from .aggregate import aggregate
+from .pooling import aggregate
 
 __all__ = [
     "PAPER_GAMMAS",

@@ -19,7 +19,7 @@ import pandas as pd
 from ...analysis.arches import arch_labels, arch_table
 from ...analysis.stats import pad_counts
 from ...io.archive import read_taps
-from ..aggregate import tap_frame
+from ..pooling import tap_frame
 from .verdicts import Ramp
 
 __all__ = ["ReproData", "TAP_COLUMNS", "bed_of"]

@@ -177,7 +177,7 @@ def ramp_rate(outdir: Path, data: ReproData) -> dict | None:
     if not extra:
         return None
     from ...io.archive import read_config
-    from ..aggregate import tap_frame
+    from ..pooling import tap_frame
 
     rows = ["| ramps | ΔΓ | cycle | branch | ⟨z⟩_support (Eq. 1), Γ ≤ 0.6 | taps |",
             "|---|---|---|---|---|---|"]
