@@ -110,7 +110,6 @@ __all__ = [
     "image_arches",
     "read_positions_csv",
     "render_bed",
-    # configs, archives, experiments
     # configs and archives (loaded on first use)
     "ArchiveError",
     "ConfigError",
