@@ -13,7 +13,9 @@ from scipy import ndimage as ndi
 
 import granarch as ga
 from granarch.cli.main import main
+from granarch.experiments.image_series import arches_frame
 from granarch.experiments.static_file import analyze_positions_file
+from granarch.io.positions_csv import read_positions_csv
 from granarch.imaging import (
     ImageError,
     arch_agreement,
@@ -84,58 +86,82 @@ def test_bidisperse_classes(bi_bed, lighting):
     assert set(nominal["radius"]) == {0.5, 0.35}
 
 
+def _detected_in_true_numbering(df, pos, rad):
+    """Detected centres and radii renumbered as the truth (undetected disks keep theirs)."""
+    det = df[["x", "y"]].to_numpy()
+    di, ti = match_disks(det, pos, 0.25)
+    P, R = pos.copy(), rad.copy()
+    P[ti] = det[di]
+    R[ti] = df["radius"].to_numpy()[di]
+    return P, R
+
+
 def test_arches_from_detected_positions(mono_bed):
-    """Same criterion, same seed, disks numbered as the truth: arches compared as sets of
-    disks. The random criterion is sensitive to the chord test of nearly horizontal
-    neighbours, so the agreement is bounded by that of true positions with a small jitter."""
+    """``image_arches`` applies the tie tolerance (= the contact tolerance) by default."""
     pos, rad, box = mono_bed
     rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=3)
     res = ga.image_arches(rb.image, px_per_d=30, seed=0)
-    d = res.disks
-    di, ti = match_disks(d[["x", "y"]].to_numpy(), pos, 0.25)
-    P = np.zeros_like(pos)
-    R = np.zeros(len(pos))
-    P[ti] = d[["x", "y"]].to_numpy()[di]
-    R[ti] = d["radius"].to_numpy()[di]
-    assert res.contact_tol == contact_tolerance(d.attrs["sigma_pos"]) == 0.02
-    *_, tab_d, _ = positions_arches(P, R, ga.Box(width=res.box.width), contact_tol=0.02)
-    *_, tab_t, _ = positions_arches(pos, rad, box, contact_tol=0.02)
-    assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.85
+    assert res.contact_tol == res.tie_tol == contact_tolerance(res.disks.attrs["sigma_pos"])
+    assert res.contact_tol == 0.02
+    plain = ga.image_arches(rb.image, px_per_d=30, seed=0, tie_tol=0.0)
+    assert plain.tie_tol == 0.0 and plain.summary()["tie_tol"] == 0.0
+    P, R = res.disks[["x", "y"]].to_numpy(), res.disks["radius"].to_numpy()
+    for tie, got in ((0.02, res), (0.0, plain)):
+        *_, tab, _ = positions_arches(P, R, res.box, contact_tol=0.02, tie_tol=tie)
+        assert list(map(list, tab["disks"])) == list(map(list, got.table["disks"]))
 
 
-@pytest.mark.xfail(strict=True, reason="the target 98 % is not reachable by any detector on "
-                   "deposited beds: disks stacked on a wall or on one another have x within "
-                   "1e-4 d of each other, and the static criterion's x_l < x_i < x_r decides "
-                   "on those ties (see test_arches_tie_bound)")
-def test_arches_from_detected_positions_target(mono_bed):
-    """The brief's target, asserted: >= 98 % of the true arches found from detected
-    positions at 30 px per d (same criterion, same seed, contact tolerance 0.02 d)."""
+@pytest.mark.parametrize("criterion", ["random", "lowest"])
+def test_arches_from_detected_positions_target(mono_bed, criterion):
+    """The target, asserted: >= 98 % of the true arches found from detected positions at
+    30 px per d (same criterion, same seed, contact and tie tolerance 0.02 d). With the
+    plain criterion (tie_tol 0) the same photograph gives 93 % (random) and 89 % (lowest)."""
     pos, rad, box = mono_bed
     rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=3)
     d = detect_disks(rb.image, px_per_d=30)
-    di, ti = match_disks(d[["x", "y"]].to_numpy(), pos, 0.25)
-    P = pos.copy()
-    P[ti] = d[["x", "y"]].to_numpy()[di]
-    *_, tab_d, _ = positions_arches(P, rad, ga.Box(width=d.attrs["width"]), contact_tol=0.02)
-    *_, tab_t, _ = positions_arches(pos, rad, box, contact_tol=0.02)
+    P, R = _detected_in_true_numbering(d, pos, rad)
+    kw = {"criterion": criterion, "contact_tol": 0.02, "tie_tol": 0.02}
+    *_, tab_d, _ = positions_arches(P, R, ga.Box(width=d.attrs["width"]), **kw)
+    *_, tab_t, _ = positions_arches(pos, rad, box, **kw)
+    assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.98
+
+
+@pytest.mark.xfail(strict=True, reason="bidisperse bed at 30 px per d: 5 of its 199 contacts "
+                   "have a true gap within the detection error (0.0045 d rms) of the 0.02 d "
+                   "contact tolerance and flip, and 2 chord margins cross 0.02 d: 85 % "
+                   "(random) and 89 % (lowest) of the arches are found; 40 px per d gives "
+                   "96 / 94 %")
+@pytest.mark.parametrize("criterion", ["random", "lowest"])
+def test_arches_from_detected_positions_target_bidisperse(bi_bed, criterion):
+    """The target on the bidisperse test bed (same rule as the monodisperse one)."""
+    pos, rad, box = bi_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=5)
+    d = detect_disks(rb.image, px_per_d=30)
+    P, R = _detected_in_true_numbering(d, pos, rad)
+    kw = {"criterion": criterion, "contact_tol": 0.02, "tie_tol": 0.02}
+    *_, tab_d, _ = positions_arches(P, R, ga.Box(width=d.attrs["width"]), **kw)
+    *_, tab_t, _ = positions_arches(pos, rad, box, **kw)
     assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.98
 
 
 def test_arches_tie_bound(mono_bed):
-    """What bounds the agreement: the true positions with a Gaussian jitter of 0.0005 d (a
-    sixth of the detection's error at 30 px per d) already lose more than 2 % of the arches,
-    the contact sets unchanged: the lost arches come from the chord and x-order tests of
-    disks in (near-)vertical stacks, not from the contact tolerance."""
+    """Why the tie tolerance: the true positions with a Gaussian jitter of 0.0005 d (a
+    sixth of the detection's error at 30 px per d, the contacts unchanged) lose more than
+    2 % of the arches under the plain criterion, from the side and chord tests of disks in
+    (near-)vertical stacks; with the tie tolerance they keep every arch (a pair can then
+    change only if a margin of 0.02 d is crossed within 0.0005 d)."""
     pos, rad, box = mono_bed
-    *_, tab_t, st_t = positions_arches(pos, rad, box, contact_tol=0.02)
     rng = np.random.default_rng(0)
-    ags = []
+    ags = {0.0: [], 0.02: []}
     for _ in range(4):
         Q = pos + rng.normal(0.0, 0.0005, pos.shape)
-        *_, tab_q, st_q = positions_arches(Q, rad, box, contact_tol=0.02)
-        assert st_q["z_mean"] == st_t["z_mean"]  # the same contacts
-        ags.append(arch_agreement(tab_q["disks"], tab_t["disks"]))
-    assert np.mean(ags) < 0.98
+        for tie in ags:
+            *_, tab_t, st_t = positions_arches(pos, rad, box, contact_tol=0.02, tie_tol=tie)
+            *_, tab_q, st_q = positions_arches(Q, rad, box, contact_tol=0.02, tie_tol=tie)
+            assert st_q["z_mean"] == st_t["z_mean"]  # the same contacts
+            ags[tie].append(arch_agreement(tab_q["disks"], tab_t["disks"]))
+    assert np.mean(ags[0.0]) < 0.98
+    assert min(ags[0.02]) == 1.0
 
 
 def test_cli_series_and_static_read_back(mono_bed, tmp_path):
@@ -160,13 +186,19 @@ def test_cli_series_and_static_read_back(mono_bed, tmp_path):
     assert main(args) == 2  # the outputs exist: refused without --overwrite
     assert main(["-q", "image", str(tmp_path / "a.png"), "-o", str(out)]) == 2
     assert main(["-q", "image", str(tmp_path / "a.png"), "-o", str(out), "--overwrite"]) == 0
-    # granarch static reads the positions file and finds the same arches
+    # the positions file read back gives the same arches, with the photograph's tie
+    # tolerance (= its contact tolerance); granarch static reads it with the plain one
     first = (out / "a_positions.csv").read_text().splitlines()[0]
     width = float(first.split("width = ")[1].split(" d")[0])
+    tol = float(summary["contact_tol"][0])
+    p, rr, bx = read_positions_csv(out / "a_positions.csv", width=width)
+    *_, table, st = positions_arches(p, rr, bx, contact_tol=tol, tie_tol=tol)
+    assert st["n_arches"] == int(summary["n_arches"][0])
+    assert arches_frame(table).equals(pd.read_csv(out / "a_arches.csv", dtype={"disks": str}))
     r = analyze_positions_file(out / "a_positions.csv", width, tmp_path / "static",
-                               contact_tol=float(summary["contact_tol"][0]))
-    assert r["n_arches"] == int(summary["n_arches"][0])
-    assert (pd.read_csv(r["arches_csv"]).equals(pd.read_csv(out / "a_arches.csv")))
+                               contact_tol=tol)
+    *_, plain, _ = positions_arches(p, rr, bx, contact_tol=tol)
+    assert r["n_arches"] == len(plain["disks"])
 
 
 def test_bad_input_named(mono_bed, tmp_path):
@@ -254,5 +286,7 @@ def test_arguments_named():
         contact_tolerance(-1.0)
     with pytest.raises(ValueError, match="criterion"):
         ga.image_arches(img, criterion="best")
+    with pytest.raises(ValueError, match="tie_tol"):
+        ga.image_arches(img, tie_tol=-0.01)
     with pytest.raises(ValueError, match="snr"):
         render_bed([[1.0, 0.5]], 0.5, ga.Box(width=3.0), snr=0)

@@ -19,6 +19,25 @@ Then one pair is chosen per disk:
   has c.m. ``base_y``). Ties go to the first pair in enumeration order (base, left-wall pairs,
   right-wall pairs, disk-disk pairs; disks by increasing index within each).
 
+Tie tolerance (``tie_tol`` [d], default 0: off). Measured positions decide the side and
+chord tests on differences no measurement resolves: a disk stacked on another or on a wall
+has ``x`` equal to its neighbour's within 1e-4 d, and a disk between two nearly level
+neighbours clears their chord by as little. With ``tie_tol > 0`` both tests get a margin:
+
+- sides: ``l`` may be the left disk when ``x_l < x_i + tie_tol``, ``r`` the right one when
+  ``x_r > x_i - tie_tol`` (``l != r``); a side wall pairs with a disk ``j`` when
+  ``x_j > x_i - tie_tol`` (left wall) or ``x_j < x_i + tie_tol`` (right wall). A neighbour
+  within ``tie_tol`` of vertical counts on either side: its contact normal is within
+  ``tie_tol / (r_i + r_j)`` rad of vertical, which any friction holds;
+- chord: the centre must lie above the line through the two contact points by more than
+  ``tie_tol``, measured perpendicular to it, so that no move of the disks smaller than
+  about ``tie_tol`` turns a pair stable or unstable. A stack's lower and upper neighbours
+  never pass it, nor do two level neighbours.
+
+Positions that differ by less than the margins then have the same pairs unless a margin
+itself is crossed. The photographs' path (:func:`granarch.image_arches`) sets ``tie_tol``
+to its contact tolerance; every other caller keeps the plain criterion.
+
 Disks without any stabilizing pair get ``left = right = -2``. The output has the same
 conventions as the dynamic support arrays, so every arch statistic applies unchanged.
 
@@ -28,12 +47,14 @@ The candidate enumeration is a Numba kernel over a CSR neighbour list built from
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import NamedTuple
 
 import numpy as np
 
 from ..jit import jit
-from ..supports.geometry import stable_on_disks, stable_on_wall_and_disk
+from ..supports.geometry import contact_point, stable_on_disks, stable_on_wall_and_disk
 from .contacts import _as_positions, check_box, contact_tolerance, find_contacts
 
 __all__ = ["CRITERIA", "StabilizingPairs", "stabilizing_pairs", "static_supports"]
@@ -60,11 +81,44 @@ class StabilizingPairs(NamedTuple):
     cm: np.ndarray
 
 
+@jit(inline="always")
+def _clear_of_chord(xi, yi, pxl, pyl, pxr, pyr, tol):
+    """True when the centre ``(xi, yi)`` lies above the line through the left contact point
+    ``(pxl, pyl)`` and the right one ``(pxr, pyr)`` by more than ``tol`` [d], measured
+    perpendicular to it (a degenerate chord, right point not to the right of the left one,
+    never stabilises)."""
+    den = pxr - pxl
+    if den <= 0.0:
+        return False
+    cross = (yi - pyl) * den - (pyr - pyl) * (xi - pxl)
+    return cross > tol * np.sqrt(den * den + (pyr - pyl) * (pyr - pyl))
+
+
+@jit(inline="always")
+def _pair_stable(xi, yi, ri, xl, yl, rl, xr, yr, rr, tol):
+    if tol == 0.0:
+        return stable_on_disks(xi, yi, ri, xl, yl, rl, xr, yr, rr)
+    pxl, pyl = contact_point(xi, yi, ri, xl, yl, rl)
+    pxr, pyr = contact_point(xi, yi, ri, xr, yr, rr)
+    return _clear_of_chord(xi, yi, pxl, pyl, pxr, pyr, tol)
+
+
+@jit(inline="always")
+def _wall_pair_stable(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left, tol):
+    if tol == 0.0:
+        return stable_on_wall_and_disk(xi, yi, ri, xj, yj, rj, wall_x, wall_is_left)
+    px, py = contact_point(xi, yi, ri, xj, yj, rj)
+    if wall_is_left:
+        return _clear_of_chord(xi, yi, wall_x, yi, px, py, tol)
+    return _clear_of_chord(xi, yi, px, py, wall_x, yi, tol)
+
+
 @jit
-def _enumerate(x, y, r, nb_off, nb_idx, on_base, on_lw, on_rw, width, base_y, fill,
+def _enumerate(x, y, r, nb_off, nb_idx, on_base, on_lw, on_rw, width, base_y, tol, fill,
                out_l, out_r, out_cm, counts):
     """Count (``fill`` False) or write (``fill`` True, at ``counts`` offsets) the stabilizing
-    pairs of every disk. ``counts`` holds per-disk counts (count pass) or start offsets."""
+    pairs of every disk. ``counts`` holds per-disk counts (count pass) or start offsets.
+    ``tol`` [d] is the tie tolerance (module docstring); 0 is the plain criterion."""
     N = x.shape[0]
     for i in range(N):
         xi = x[i]
@@ -81,8 +135,8 @@ def _enumerate(x, y, r, nb_off, nb_idx, on_base, on_lw, on_rw, width, base_y, fi
         if on_lw[i]:
             for q in range(nb_off[i], nb_off[i + 1]):
                 j = nb_idx[q]
-                if x[j] > xi and stable_on_wall_and_disk(xi, yi, ri, x[j], y[j], r[j], 0.0,
-                                                         True):
+                if x[j] > xi - tol and _wall_pair_stable(xi, yi, ri, x[j], y[j], r[j], 0.0,
+                                                         True, tol):
                     if fill:
                         out_l[k + c] = -1
                         out_r[k + c] = j
@@ -91,8 +145,8 @@ def _enumerate(x, y, r, nb_off, nb_idx, on_base, on_lw, on_rw, width, base_y, fi
         if on_rw[i]:
             for q in range(nb_off[i], nb_off[i + 1]):
                 j = nb_idx[q]
-                if x[j] < xi and stable_on_wall_and_disk(xi, yi, ri, x[j], y[j], r[j], width,
-                                                         False):
+                if x[j] < xi + tol and _wall_pair_stable(xi, yi, ri, x[j], y[j], r[j], width,
+                                                         False, tol):
                     if fill:
                         out_l[k + c] = j
                         out_r[k + c] = -1
@@ -100,13 +154,13 @@ def _enumerate(x, y, r, nb_off, nb_idx, on_base, on_lw, on_rw, width, base_y, fi
                     c += 1
         for q in range(nb_off[i], nb_off[i + 1]):
             jl = nb_idx[q]
-            if not x[jl] < xi:
+            if not x[jl] < xi + tol:
                 continue
             for p in range(nb_off[i], nb_off[i + 1]):
                 jr = nb_idx[p]
-                if not x[jr] > xi:
+                if jr == jl or not x[jr] > xi - tol:
                     continue
-                if stable_on_disks(xi, yi, ri, x[jl], y[jl], r[jl], x[jr], y[jr], r[jr]):
+                if _pair_stable(xi, yi, ri, x[jl], y[jl], r[jl], x[jr], y[jr], r[jr], tol):
                     if fill:
                         out_l[k + c] = jl
                         out_r[k + c] = jr
@@ -143,7 +197,16 @@ def _neighbour_csr(pairs: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
     return off, np.ascontiguousarray(dst, dtype=np.int64)
 
 
-def stabilizing_pairs(positions, radii, box, contact_tol: float = 0.0) -> StabilizingPairs:
+def _tie_tolerance(tie_tol) -> float:
+    """``tie_tol`` [d] as a float, refused by name unless a finite number >= 0."""
+    if isinstance(tie_tol, bool) or not isinstance(tie_tol, numbers.Real) \
+            or not math.isfinite(tie_tol) or tie_tol < 0:
+        raise ValueError(f"tie_tol must be a finite number >= 0 [d], got {tie_tol!r}")
+    return float(tie_tol)
+
+
+def stabilizing_pairs(positions, radii, box, contact_tol: float = 0.0,
+                      tie_tol: float = 0.0) -> StabilizingPairs:
     """Every stabilizing pair of every disk, from positions alone.
 
     Parameters
@@ -155,6 +218,9 @@ def stabilizing_pairs(positions, radii, box, contact_tol: float = 0.0) -> Stabil
     box : granarch.Box
     contact_tol : float
         [d] Contact tolerance (see :func:`granarch.analysis.structure.find_contacts`).
+    tie_tol : float
+        [d] Tie tolerance of the side and chord tests (module docstring); 0, the default,
+        is the plain criterion.
 
     Returns
     -------
@@ -162,6 +228,7 @@ def stabilizing_pairs(positions, radii, box, contact_tol: float = 0.0) -> Stabil
         Pairs of each disk in enumeration order: the base, left-wall pairs, right-wall
         pairs, disk-disk pairs (by left index, then right index).
     """
+    tie_tol = _tie_tolerance(tie_tol)
     pos, r = _as_positions(positions, radii)
     N = pos.shape[0]
     con = find_contacts(pos, r, box, contact_tol)
@@ -172,7 +239,7 @@ def stabilizing_pairs(positions, radii, box, contact_tol: float = 0.0) -> Stabil
     e_i = np.zeros(0, dtype=np.int64)
     e_f = np.zeros(0, dtype=np.float64)
     args = (x, y, r, nb_off, nb_idx, con.base, con.left_wall, con.right_wall,
-            float(box.width), float(box.base_y))
+            float(box.width), float(box.base_y), tie_tol)
     _enumerate(*args, False, e_i, e_i, e_f, counts)
     offsets = np.zeros(N + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
@@ -191,6 +258,7 @@ def static_supports(
     criterion: str = "random",
     seed: int = 0,
     contact_tol: float = 0.0,
+    tie_tol: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Support arrays from a static configuration (paper Sec. V).
 
@@ -207,6 +275,11 @@ def static_supports(
         Seed of the ``numpy.random.Generator`` for ``"random"`` (ignored by ``"lowest"``).
     contact_tol : float
         [d] Contact tolerance.
+    tie_tol : float
+        [d] Tie tolerance of the side and chord tests (module docstring): neighbours whose
+        ``x`` is within ``tie_tol`` of the disk's count on either side, and a pair
+        stabilises only if the centre clears its chord by more than ``tie_tol``. 0, the
+        default, is the plain criterion.
 
     Returns
     -------
@@ -216,15 +289,16 @@ def static_supports(
     Raises
     ------
     ValueError
-        Unknown ``criterion``; ``contact_tol`` not a finite number >= 0; positions or radii
-        not finite, radii <= 0, or two disks with the same centre (each named).
+        Unknown ``criterion``; ``contact_tol`` or ``tie_tol`` not a finite number >= 0;
+        positions or radii not finite, radii <= 0, or two disks with the same centre (each
+        named).
     TypeError
         ``box`` is not a :class:`granarch.Box`.
     """
     contact_tol, box = contact_tolerance(contact_tol), check_box(box)
     if criterion not in CRITERIA:
         raise ValueError(f"unknown criterion {criterion!r}; allowed: {', '.join(CRITERIA)}")
-    sp = stabilizing_pairs(positions, radii, box, contact_tol)
+    sp = stabilizing_pairs(positions, radii, box, contact_tol, tie_tol)
     N = sp.offsets.shape[0] - 1
     left = np.full(N, -2, dtype=np.int64)
     right = np.full(N, -2, dtype=np.int64)

@@ -150,7 +150,7 @@ def structure(
 
 
 def static_arches(positions, radii, box, *, criterion: str = "random", seed: int = 0,
-                  contact_tol: float = 0.02):
+                  contact_tol: float = 0.02, tie_tol: float = 0.0):
     """Arches of a packing known only from its positions: the static supports by
     ``criterion`` (:func:`granarch.static_supports`), their labels and arch table, and the
     :func:`structure` of the packing with those supports. What ``granarch static`` and the
@@ -168,6 +168,9 @@ def static_arches(positions, radii, box, *, criterion: str = "random", seed: int
         Seed of the random criterion.
     contact_tol : float
         [d] Gap below which two bodies touch.
+    tie_tol : float
+        [d] Tie tolerance of the side and chord tests (:func:`granarch.static_supports`);
+        0, the default, is the plain criterion.
 
     Returns
     -------
@@ -179,7 +182,7 @@ def static_arches(positions, radii, box, *, criterion: str = "random", seed: int
     pos = np.asarray(positions, float)
     rad = np.asarray(radii, float)
     left, right = static_supports(pos, rad, box, criterion=criterion, seed=seed,
-                                  contact_tol=contact_tol)
+                                  contact_tol=contact_tol, tie_tol=tie_tol)
     labels = arch_labels(left, right)
     table = arch_table(labels, pos, left, right)
     contacts = find_contacts(pos, rad, box, contact_tol)

@@ -13,6 +13,17 @@ default is::
 
 0.02 d being ``granarch static``'s default for measured positions: at 30 px per d the
 detection error is about 0.001 d and the floor applies. ``contact_tol`` overrides it.
+
+Tie tolerance rule
+------------------
+The same length is the tie tolerance of the static criterion's side and chord tests
+(``tie_tol`` of :func:`granarch.static_supports`): a neighbour whose ``x`` is within
+``tol`` of the disk's counts on either side, and a pair stabilises only if the centre
+clears its chord by more than ``tol``. The contact tolerance already says that the analysis
+does not resolve lengths under ``tol``; without the margins a disk stacked on another, whose
+``x`` the deposition makes equal within 1e-4 d, would be paired by the sign of a difference
+far below the detection error. ``tie_tol=0`` gives the plain criterion of
+``granarch static``; ``tie_tol=`` overrides it.
 """
 
 from __future__ import annotations
@@ -61,7 +72,7 @@ class ImageArches:
     box : granarch.Box
         The cell in d (walls and base, ``base_y = 0``).
     contact_tol : float
-        [d] The tolerance used.
+        [d] The contact tolerance used.
     criterion : str
     seed : int
     table : pandas.DataFrame
@@ -70,6 +81,8 @@ class ImageArches:
         :func:`granarch.analysis.structure.structure` of the packing.
     source : str
         The file, or ``"<array>"``.
+    tie_tol : float
+        [d] The tie tolerance of the side and chord tests used (module docstring).
     """
 
     disks: pd.DataFrame
@@ -80,6 +93,7 @@ class ImageArches:
     table: pd.DataFrame
     structure: dict = field(repr=False)
     source: str = "<array>"
+    tie_tol: float = 0.0
 
     @property
     def px_per_d(self) -> float:
@@ -89,7 +103,7 @@ class ImageArches:
     def summary(self) -> dict:
         """The packing's statistics (:data:`SUMMARY_KEYS`, as ``granarch static`` reports
         them) and the detection's: ``px_per_d`` [px], ``width`` [d], ``sigma_pos`` [d],
-        ``contact_tol`` [d], ``lighting``, ``criterion``, ``seed``."""
+        ``contact_tol`` [d], ``tie_tol`` [d], ``lighting``, ``criterion``, ``seed``."""
         st = self.structure
         out = {"source": self.source}
         for k in SUMMARY_KEYS:
@@ -97,13 +111,13 @@ class ImageArches:
             out[k] = v.tolist() if isinstance(v, np.ndarray) else v
         out.update({"px_per_d": self.px_per_d, "width": float(self.box.width),
                     "sigma_pos": float(self.disks.attrs["sigma_pos"]),
-                    "contact_tol": float(self.contact_tol),
+                    "contact_tol": float(self.contact_tol), "tie_tol": float(self.tie_tol),
                     "lighting": self.disks.attrs["lighting"], "criterion": self.criterion,
                     "seed": int(self.seed)})
         return out
 
 
-def _check_common(criterion, seed, contact_tol):
+def _check_common(criterion, seed, contact_tol, tie_tol=None):
     if criterion not in CRITERIA:
         raise ValueError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
@@ -113,6 +127,10 @@ def _check_common(criterion, seed, contact_tol):
                 or not math.isfinite(contact_tol) or contact_tol < 0:
             raise ValueError(f"contact_tol must be a finite number >= 0 [d], got "
                              f"{contact_tol!r}")
+    if tie_tol is not None:
+        if isinstance(tie_tol, bool) or not isinstance(tie_tol, numbers.Real) \
+                or not math.isfinite(tie_tol) or tie_tol < 0:
+            raise ValueError(f"tie_tol must be a finite number >= 0 [d], got {tie_tol!r}")
 
 
 #: the arches of a packing known from positions: the one pipeline that ``granarch static``
@@ -122,8 +140,8 @@ positions_arches = static_arches
 
 def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto", box=None,
                  radius_classes="auto", contact_tol: float | None = None,
-                 criterion: str = "random", seed: int = 0, path=None,
-                 **detect_kwargs) -> ImageArches:
+                 criterion: str = "random", seed: int = 0, tie_tol: float | None = None,
+                 path=None, **detect_kwargs) -> ImageArches:
     """Arches of a photographed packing.
 
     Parameters
@@ -140,6 +158,9 @@ def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto"
         Static criterion (:func:`granarch.analysis.static.static_supports`).
     seed : int
         Seed of the random criterion (the disks are numbered by height, then x).
+    tie_tol : float, optional
+        [d] Tie tolerance of the criterion's side and chord tests; default the contact
+        tolerance (module docstring); 0 is ``granarch static``'s plain criterion.
 
     Returns
     -------
@@ -152,20 +173,22 @@ def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto"
     ValueError, TypeError
         A bad argument, named in the message.
     """
-    _check_common(criterion, seed, contact_tol)
+    _check_common(criterion, seed, contact_tol, tie_tol)
     disks = detect_disks(image, px_per_d=px_per_d, lighting=lighting, box=box,
                          radius_classes=radius_classes, path=path, **detect_kwargs)
     tol = contact_tolerance(disks.attrs["sigma_pos"]) if contact_tol is None \
         else float(contact_tol)
+    ties = tol if tie_tol is None else float(tie_tol)
     bx = Box(width=float(disks.attrs["width"]), walls=True, base=True, base_y=0.0)
     pos = disks[["x", "y"]].to_numpy()
     rad = disks["radius"].to_numpy()
     left, right, labels, table, st = positions_arches(pos, rad, bx, criterion=criterion,
-                                                      seed=seed, contact_tol=tol)
+                                                      seed=seed, contact_tol=tol,
+                                                      tie_tol=ties)
     disks = disks.copy()
     disks["left"] = left
     disks["right"] = right
     disks["arch"] = np.asarray(labels, np.int64)
     return ImageArches(disks=disks, box=bx, contact_tol=tol, criterion=criterion,
                        seed=int(seed), table=table, structure=st,
-                       source=str(disks.attrs["source"]))
+                       source=str(disks.attrs["source"]), tie_tol=ties)
