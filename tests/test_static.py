@@ -354,3 +354,65 @@ def test_fraction_exact_tells_the_walls_apart():
     c = compare_supports(tl, tr, gl, gr)
     assert c["fraction_exact"] == pytest.approx(2 / 3)
     assert compare_supports(tl, tr, tl, tr)["fraction_exact"] == 1.0
+
+
+def _pairs_of(sp, i):
+    a, b = sp.offsets[i], sp.offsets[i + 1]
+    return set(zip(sp.left[a:b].tolist(), sp.right[a:b].tolist(), strict=True))
+
+
+def test_tie_tolerance_keeps_the_lattice_pairs():
+    """Lattice neighbours are 0.5 d off vertical and every stable lattice pair clears its
+    chord by sin(60 deg) SC / 2 = 0.43 d or more: a tie tolerance of 0.02 d changes none."""
+    pos, box, keys, index = triangular_stack()
+    plain = stabilizing_pairs(pos, 0.5, box)
+    tied = stabilizing_pairs(pos, 0.5, box, tie_tol=0.02)
+    for i in range(len(keys)):
+        assert _pairs_of(tied, i) == _pairs_of(plain, i), (i, keys[i])
+
+
+@pytest.mark.parametrize("dx", [1e-4, 0.0, -1e-4])
+def test_tie_tolerance_stack_on_a_wall(dx):
+    """Three disks stacked against the left wall, 0 on the base, 2 on top; the middle one
+    sits ``dx`` off the others' x = 0.5. The plain criterion pairs disk 1 with the wall and
+    disk 0 only when ``x_0 > x_1`` (dx < 0), and with nothing otherwise. With a tie tolerance
+    of 0.02 d disk 0 counts on either side: (wall, 0) passes the wall chord test by
+    x_1 * 0.4995 / sqrt(0.5^2 + 0.4995^2) = 0.35 d for every dx; (0, 2) and (2, 0), a chord
+    through the contacts below and above, clear the centre by |dx| / 2 at most and fail;
+    (wall, 2) has its contact above the centre and fails."""
+    y0 = 0.4995
+    pos = np.array([[0.5, y0], [0.5 + dx, y0 + SC], [0.5, y0 + 2 * SC]])
+    box = Box(width=5.0)
+    plain = stabilizing_pairs(pos, 0.5, box, contact_tol=0.02)
+    assert _pairs_of(plain, 1) == ({(-1, 0)} if dx < 0 else set())
+    tied = stabilizing_pairs(pos, 0.5, box, contact_tol=0.02, tie_tol=0.02)
+    assert _pairs_of(tied, 1) == {(-1, 0)}
+    assert _pairs_of(tied, 0) == {(-1, -1)}  # the base
+    for criterion in ("random", "lowest"):
+        left, right = static_supports(pos, 0.5, box, criterion, contact_tol=0.02,
+                                      tie_tol=0.02)
+        assert (left[1], right[1]) == (-1, 0)
+
+
+@pytest.mark.parametrize("h", [1e-4, -1e-4, 0.3])
+def test_tie_tolerance_level_neighbours(h):
+    """Disk 1 at (2, 1.4995) touches disk 0 on its left and disk 2 on its right, both
+    ``h`` lower (centre distance SC). Equal disks: the contact points are the midpoints, at
+    h / 2 below the centre on a level chord, which the centre clears by h / 2. Plain
+    criterion: stable exactly when h > 0; with tie tolerance 0.02 d only when h / 2 > 0.02
+    (h = 0.3: 0.15 d)."""
+    dx = math.sqrt(SC**2 - h * h)
+    y = 1.4995
+    pos = np.array([[2.0 - dx, y - h], [2.0, y], [2.0 + dx, y - h]])
+    box = Box(width=5.0)
+    plain = stabilizing_pairs(pos, 0.5, box)
+    assert _pairs_of(plain, 1) == ({(0, 2)} if h > 0 else set())
+    tied = stabilizing_pairs(pos, 0.5, box, tie_tol=0.02)
+    assert _pairs_of(tied, 1) == ({(0, 2)} if h / 2 > 0.02 else set())
+
+
+def test_tie_tolerance_refused_unless_a_number_at_least_zero():
+    pos, box = column(2)
+    for bad in (-0.01, float("nan"), "0.02", True):
+        with pytest.raises(ValueError, match="tie_tol"):
+            static_supports(pos, 0.5, box, tie_tol=bad)

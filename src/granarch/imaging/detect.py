@@ -28,7 +28,11 @@ The pipeline, every image operation from scikit-image or ``scipy.ndimage``:
    reached within 2 px) are left out. A least-squares circle (algebraic fit, one round of
    outlier rejection) through the edge points gives the centre and radius; the fit is done
    twice, the second time from the first fit's centre. The scatter of the edge points gives
-   each centre's standard error ``sigma``.
+   each centre's standard error ``sigma``. A circle whose interior, 1.5 blur widths inside
+   its edge, has a coverage under 0.7 anywhere holds a pore and is not one disk (a circle
+   fitted across two touching disks, or through a neighbour's edge: a risk when few rays
+   see the field, at 20 px per d); like a disk with too few edge points it is refitted with
+   the radius of its class.
 6. **Radii and scale.** The fitted radii are classified (``radius_classes="auto"``: split at
    gaps in the sorted radii; or nearest of given nominal radii; or ``None``: measured radii
    kept). The unit d is the diameter of the largest class: ``px_per_d`` is measured as twice
@@ -66,6 +70,10 @@ _MIN_EDGE_FREE = 10  # edge points for a free circle (centre and radius)
 _MIN_EDGE_FIXED = 5  # edge points for a circle of known radius (a caged disk)
 _COARSE_SEED_R_PX = 12.0  # [px] disk radius from which seeds come from a 2x coarser grid
 _RAY_STEP_PX = 0.45  # [px] about the distance between samples on a ray
+# a disk's own coverage 1.5 blur widths inside its edge is Phi(1.5) = 0.93; 0.7 leaves four
+# standard deviations of the smoothed noise at SNR 5 (0.056): lower is a pore
+_INTERIOR_BLURS = 1.5
+_INTERIOR_MIN = 0.7
 
 
 # ----------------------------------------------------------------------------- reading
@@ -381,6 +389,19 @@ def _fit_circles(c, cy, cx, r0, n_rays, half_px=_RAY_REACH_PX):
     return cy + b, cx + a, r, rms, n, sigma_edge, (ex_l, ey_l, ok_rays)
 
 
+def _interior_min(c, cy, cx, r, n_rays=24, n_rings=4):
+    """The least coverage of each circle's interior [0-1], sampled on ``n_rings`` rings
+    from its centre out to radius ``r`` [px] (bilinear)."""
+    th = 2.0 * np.pi * np.arange(n_rays) / n_rays
+    rho = r[:, None] * (np.arange(1, n_rings + 1) / n_rings)[None, :]  # (N, rings)
+    Y = cy[:, None, None] + rho[:, :, None] * np.sin(th)[None, None, :]
+    X = cx[:, None, None] + rho[:, :, None] * np.cos(th)[None, None, :]
+    v = ndi.map_coordinates(c, [Y.ravel(), X.ravel()], order=1, mode="nearest")
+    return np.minimum(v.reshape(r.shape[0], -1).min(axis=1), c[
+        np.clip(np.rint(cy).astype(int), 0, c.shape[0] - 1),
+        np.clip(np.rint(cx).astype(int), 0, c.shape[1] - 1)])
+
+
 def _fixed_radius_centres(ex, ey, ok, radius):
     """Centres of circles of known radius through edge points (relative to the start):
     for disks caged by close neighbours, whose few visible edge points do not fix a free
@@ -625,6 +646,10 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     # a blurred circle's half-level contour lies sigma^2 / (2 r) inside the circle
     r = r + sig_edge**2 / (2.0 * np.maximum(r, 1.0))
     good = (n >= _MIN_EDGE_FREE) & np.isfinite(r) & (r > 0.25 * r_hint) & (rms < 0.15 * r + 0.5)
+    # a circle whose inside reaches down to a pore is not one disk (a circle fitted across
+    # two touching disks, or through a neighbour's edge): refitted as caged
+    inner_r = np.maximum(r - _INTERIOR_BLURS * max(sig_edge, 0.5), 0.0)
+    good &= _interior_min(c, cy, cx, inner_r) > _INTERIOR_MIN
     cy, cx, r, rms, n = cy[good], cx[good], r[good], rms[good], n[good]
     # a disk caged by close neighbours shows too few edge points for a free circle: its
     # centre is fitted with the radius of its class (the free fits' classes; the seed's
