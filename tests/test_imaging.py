@@ -15,7 +15,6 @@ import granarch as ga
 from granarch.cli.main import main
 from granarch.experiments.image_series import arches_frame
 from granarch.experiments.static_file import analyze_positions_file
-from granarch.io.positions_csv import read_positions_csv
 from granarch.imaging import (
     ImageError,
     arch_agreement,
@@ -25,6 +24,7 @@ from granarch.imaging import (
     positions_arches,
     render_bed,
 )
+from granarch.io.positions_csv import read_positions_csv
 
 
 @pytest.fixture(scope="module")

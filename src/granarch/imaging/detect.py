@@ -435,6 +435,23 @@ def _fixed_radius_centres(ex, ey, ok, radius):
     return dx, dy, rms, n
 
 
+def _caged_fits(sy, sx, ex, ey, ok, Rk, sig_edge, cy, cx, r):
+    """Centres of caged disks of class radius ``Rk`` [px] from their seeds ``(sy, sx)`` and
+    first-pass edge points, kept when the fit is supported (enough points, a small residual,
+    within 0.3 radii of the seed) and does not overlap a fitted disk ``(cy, cx, r)`` (a seed
+    on a neck or a double seed). Returns y, x, radius, rms residual, points [px]."""
+    dx, dy, frms, fn = _fixed_radius_centres(
+        ex, ey, ok, Rk - sig_edge**2 / (2.0 * np.maximum(Rk, 1.0)))
+    wy, wx = sy + dy, sx + dx
+    acc = (fn >= _MIN_EDGE_FIXED) & (np.hypot(dx, dy) < 0.3 * Rk) & (frms < 0.15 * Rk + 0.5)
+    if acc.any():
+        from scipy.spatial import cKDTree
+
+        near = cKDTree(np.c_[cx, cy]).query(np.c_[wx, wy], k=1)[1]
+        acc &= np.hypot(wx - cx[near], wy - cy[near]) > 0.8 * (Rk + r[near])
+    return wy[acc], wx[acc], Rk[acc], frms[acc], fn[acc]
+
+
 def _kasa(x, y, w):
     """Batched weighted algebraic circle fit x^2 + y^2 + D x + E y + F = 0."""
     z = x * x + y * y
@@ -666,23 +683,31 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
             cy, cx, r, rms, n = cy[~off], cx[~off], r[~off], rms[~off], n[~off]
     if weak.size and radius_classes is not None and cy.size >= 3:
         Rk = med[np.argmin(np.abs(r0[weak][:, None] - med[None, :]), axis=1)]
-        dx, dy, frms, fn = _fixed_radius_centres(
-            ex[weak], ey[weak], ok_rays[weak], Rk - sig_edge**2 / (2.0 * np.maximum(Rk, 1.0)))
-        wy, wx = sy[weak] + dy, sx[weak] + dx
-        acc = (fn >= _MIN_EDGE_FIXED) & (np.hypot(dx, dy) < 0.3 * Rk) \
-            & (frms < 0.15 * Rk + 0.5)
-        if acc.any():
-            from scipy.spatial import cKDTree
-
-            # not a disk if it overlaps a fitted one (a seed on a neck or a double seed)
-            near = cKDTree(np.c_[cx, cy]).query(np.c_[wx, wy], k=1)[1]
-            sep = np.hypot(wx - cx[near], wy - cy[near])
-            acc &= sep > 0.8 * (Rk + r[near])
-        cy = np.concatenate([cy, wy[acc]])
-        cx = np.concatenate([cx, wx[acc]])
-        r = np.concatenate([r, Rk[acc]])
-        rms = np.concatenate([rms, frms[acc]])
-        n = np.concatenate([n, fn[acc]])
+        wy, wx, wr, wrms, wn = _caged_fits(sy[weak], sx[weak], ex[weak], ey[weak],
+                                           ok_rays[weak], Rk, sig_edge, cy, cx, r)
+        cy, cx = np.concatenate([cy, wy]), np.concatenate([cx, wx])
+        r, rms, n = np.concatenate([r, wr]), np.concatenate([rms, wrms]), np.concatenate([n, wn])
+        # a disk caged so closely that the distance transform has no maximum on it (a small
+        # disk among large ones at 20 px per d) is left uncovered by the circles found: the
+        # distance transform of what they leave of the mask seeds it
+        rest = mask.copy()
+        for yc, xc, rc in zip(cy, cx, r, strict=True):
+            ya, yb_ = max(int(yc - rc - 2), 0), int(yc + rc + 3)
+            xa, xb = max(int(xc - rc - 2), 0), int(xc + rc + 3)
+            gy, gx = np.ogrid[ya:yb_, xa:xb]
+            rest[ya:yb_, xa:xb] &= (gy - yc) ** 2 + (gx - xc) ** 2 > (rc + 0.5) ** 2
+        dt2 = ndi.distance_transform_edt(rest[::k, ::k]) * float(k)
+        s2 = peak_local_max(dt2, min_distance=max(2, int(0.35 * med.min() / k)),
+                            threshold_abs=max(0.5 * med.min(), 2.0), exclude_border=False)
+        if s2.shape[0]:
+            y2, x2 = k * s2[:, 0].astype(float), k * s2[:, 1].astype(float)
+            d2 = dt2[s2[:, 0], s2[:, 1]]
+            R2 = med[np.argmin(np.abs(d2[:, None] - med[None, :]), axis=1)]
+            *_, (ex2, ey2, ok2) = _fit_circles(c, y2, x2, R2, n_rays)
+            wy, wx, wr, wrms, wn = _caged_fits(y2, x2, ex2, ey2, ok2, R2, sig_edge, cy, cx, r)
+            cy, cx = np.concatenate([cy, wy]), np.concatenate([cx, wx])
+            r, rms = np.concatenate([r, wr]), np.concatenate([rms, wrms])
+            n = np.concatenate([n, wn])
     # one disk, two seeds: both fits land on the same circle; keep the better supported one
     if cy.size > 1:
         from scipy.spatial import cKDTree
