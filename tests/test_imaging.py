@@ -86,6 +86,27 @@ def test_bidisperse_classes(bi_bed, lighting):
     assert set(nominal["radius"]) == {0.5, 0.35}
 
 
+@pytest.mark.parametrize("lighting", ["back", "front"])
+def test_bidisperse_at_20_px_per_d(bi_bed, lighting):
+    """At 20 px per d the small disks are 7 px in radius and caged: free circles fitted
+    across two of them hold a pore and are refitted with their class's radius, and the
+    disks the distance transform gives no seed are seeded from what the circles found leave
+    of the mask. Every disk is found, in its class, none invented."""
+    pos, rad, box = bi_bed
+    rb = render_bed(pos, rad, box, px_per_d=20, lighting=lighting, seed=5)
+    df = detect_disks(rb.image, px_per_d=20)
+    di, ti, rms = _score(df, pos)
+    assert len(di) >= 0.98 * len(pos)
+    assert len(df) == len(di)  # no invented disk
+    assert rms <= 0.02  # [d], 0.4 px
+    big = rad[ti] == 0.5
+    assert np.all(df["radius_class"].to_numpy()[di] == np.where(big, 0, 1))
+    # the scale measured from the disks: within the blur's own correction of a 10 px
+    # radius, sigma^2 / 2r = 1.1 % (sigma 1.5 px), up to 1.03 % off here
+    free = detect_disks(rb.image)
+    assert abs(free.attrs["px_per_d"] / 20 - 1) < 0.02
+
+
 def _detected_in_true_numbering(df, pos, rad):
     """Detected centres and radii renumbered as the truth (undetected disks keep theirs)."""
     det = df[["x", "y"]].to_numpy()
@@ -126,11 +147,10 @@ def test_arches_from_detected_positions_target(mono_bed, criterion):
     assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.98
 
 
-@pytest.mark.xfail(strict=True, reason="bidisperse bed at 30 px per d: 5 of its 199 contacts "
-                   "have a true gap within the detection error (0.0045 d rms) of the 0.02 d "
-                   "contact tolerance and flip, and 2 chord margins cross 0.02 d: 85 % "
-                   "(random) and 89 % (lowest) of the arches are found; 40 px per d gives "
-                   "96 / 94 %")
+@pytest.mark.xfail(strict=True, reason="bidisperse test bed at 30 px per d: 5 of its 199 "
+                   "contacts have a true gap within the detection error (0.0045 d rms) of "
+                   "the 0.02 d contact tolerance and flip: 85 % (random) and 89 % (lowest) "
+                   "of its 27 / 18 arches are found; 40 px per d gives 96 / 94 %")
 @pytest.mark.parametrize("criterion", ["random", "lowest"])
 def test_arches_from_detected_positions_target_bidisperse(bi_bed, criterion):
     """The target on the bidisperse test bed (same rule as the monodisperse one)."""
