@@ -215,10 +215,19 @@ def test_cli_series_and_static_read_back(mono_bed, tmp_path):
     *_, table, st = positions_arches(p, rr, bx, contact_tol=tol, tie_tol=tol)
     assert st["n_arches"] == int(summary["n_arches"][0])
     assert arches_frame(table).equals(pd.read_csv(out / "a_arches.csv", dtype={"disks": str}))
+    assert float(summary["tie_tol"][0]) == tol
     r = analyze_positions_file(out / "a_positions.csv", width, tmp_path / "static",
                                contact_tol=tol)
     *_, plain, _ = positions_arches(p, rr, bx, contact_tol=tol)
     assert r["n_arches"] == len(plain["disks"])
+    # granarch static with the photograph's tolerances finds the photograph's arches
+    assert main(["-q", "static", str(out / "a_positions.csv"), "--width", str(width),
+                 "--contact-tol", str(tol), "--tie-tol", str(tol), "-o",
+                 str(tmp_path / "same")]) == 0
+    same = pd.read_csv(tmp_path / "same" / "arches.csv", dtype={"disks": str})
+    assert list(same["disks"]) == list(arches_frame(table)["disks"])
+    assert main(["-q", "static", str(out / "a_positions.csv"), "--width", str(width),
+                 "--tie-tol", "-1", "-o", str(tmp_path / "bad")]) == 2
 
 
 def test_bad_input_named(mono_bed, tmp_path):

@@ -30,6 +30,9 @@ def add(p) -> None:
     p.add_argument("--contact-tol", type=float, default=None, metavar="GAP",
                    help="largest gap counted as a contact [d] (default: max(0.02, "
                    "3 sqrt(2) sigma_pos) from the detection error)")
+    p.add_argument("--tie-tol", type=float, default=None, metavar="DX",
+                   help="tie tolerance of the static criterion's side and chord tests [d] "
+                   "(default: the contact tolerance; 0: the plain criterion)")
     p.add_argument("--criterion", choices=("random", "lowest"), default="random",
                    help="static criterion, as in `granarch static` (default: random)")
     p.add_argument("--seed", type=int, default=0,
@@ -43,6 +46,8 @@ def run(args) -> int:
         _float_option("--px-per-d", args.px_per_d, positive=True)
     if args.contact_tol is not None:
         _float_option("--contact-tol", args.contact_tol)
+    if args.tie_tol is not None:
+        _float_option("--tie-tol", args.tie_tol)
     _int_option("--seed", args.seed, 0)
     rc = args.radius_classes.strip().lower()
     if rc == "auto":
@@ -63,12 +68,14 @@ def run(args) -> int:
     summary, failed = analyze_images(
         args.photos, args.output, px_per_d=args.px_per_d, lighting=args.lighting,
         box=args.box, radius_classes=classes, contact_tol=args.contact_tol,
-        criterion=args.criterion, seed=args.seed, overwrite=args.overwrite,
+        criterion=args.criterion, seed=args.seed, tie_tol=args.tie_tol,
+        overwrite=args.overwrite,
         progress=progress)
     ok = summary[summary["status"] == "ok"]
     for _, r in ok.iterrows():
         _say(args, f"{r['image']}: {int(r['n_disks'])} disks, {int(r['n_arches'])} arches, "
-             f"{r['px_per_d']:.2f} px per d, contact tol {r['contact_tol']:.3g} d")
+             f"{r['px_per_d']:.2f} px per d, contact tol {r['contact_tol']:.3g} d, "
+             f"tie tol {r['tie_tol']:.3g} d")
     _say(args, f"wrote {len(ok)} of {len(summary)} photographs' files and "
          f"{Path(args.output) / 'summary.csv'}")
     for path, why in failed:

@@ -23,6 +23,11 @@ def add(p) -> None:
     p.add_argument("--contact-tol", type=float, default=0.02, metavar="GAP",
                    help="largest gap between two surfaces that still counts as a contact "
                    "[d] (default: 0.02)")
+    p.add_argument("--tie-tol", type=float, default=0.0, metavar="DX",
+                   help="tie tolerance of the side and chord tests [d]: a neighbour within DX "
+                   "of vertical counts on either side, a centre within DX of a chord fails "
+                   "it; 0 is the paper's plain criterion; `granarch image` uses its contact "
+                   "tolerance, pass it here to find the same arches (default: 0)")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the random choice of --criterion random (default: 0)")
     p.add_argument("--radius", type=float, default=0.5, metavar="R",
@@ -42,6 +47,7 @@ def run(args) -> int:
     src = _input_file(args.positions, "positions file")
     _float_option("--width", args.width, positive=True)
     _float_option("--contact-tol", args.contact_tol)
+    _float_option("--tie-tol", args.tie_tol)
     _float_option("--radius", args.radius, positive=True)
     _float_option("--left-x", args.left_x, lo=None)
     _float_option("--base-y", args.base_y, lo=None)
@@ -49,7 +55,7 @@ def run(args) -> int:
     r = analyze_positions_file(src, args.width, args.output, criterion=args.criterion,
                                contact_tol=args.contact_tol, seed=args.seed,
                                radius=args.radius, left_x=args.left_x, base_y=args.base_y,
-                               overwrite=args.overwrite)
+                               overwrite=args.overwrite, tie_tol=args.tie_tol)
     _say(args, f"{r['n_disks']} disks, {r['n_arches']} arches "
          f"({r['arches_per_disk']:.4f} per disk)")
     top = len(r["n_s"])

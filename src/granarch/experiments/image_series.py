@@ -72,6 +72,7 @@ def analyze_images(
     contact_tol: float | None = None,
     criterion: str = "random",
     seed: int = 0,
+    tie_tol: float | None = None,
     overwrite: bool = False,
     progress: Callable | None = None,
 ) -> tuple[pd.DataFrame, list[tuple[str, str]]]:
@@ -83,9 +84,9 @@ def analyze_images(
         The photographs; their stems must differ.
     outdir : path-like
         Output folder, created if missing.
-    px_per_d, lighting, box, radius_classes, contact_tol, criterion, seed
+    px_per_d, lighting, box, radius_classes, contact_tol, criterion, seed, tie_tol
         As in :func:`granarch.imaging.arches.image_arches` (``px_per_d`` and ``box`` [px],
-        ``contact_tol`` [d]).
+        ``contact_tol`` and ``tie_tol`` [d]).
     overwrite : bool
         Replace output files that exist; without it any of them existing is an error
         raised before anything is written.
@@ -133,7 +134,7 @@ def analyze_images(
             grey, name = read_image(p)
             res = image_arches(grey, px_per_d=px_per_d, lighting=lighting, box=box,
                                radius_classes=radius_classes, contact_tol=contact_tol,
-                               criterion=criterion, seed=seed, path=name)
+                               criterion=criterion, seed=seed, tie_tol=tie_tol, path=name)
         except ImageError as exc:
             failed.append((str(p), exc.problem))
             row.update(status="failed", error=exc.problem)
@@ -149,7 +150,7 @@ def analyze_images(
         row.update(s)
         rows.append(row)
     cols = ["image", "status", "error", *SUMMARY_KEYS, "px_per_d", "width", "sigma_pos",
-            "contact_tol", "lighting", "criterion", "seed"]
+            "contact_tol", "tie_tol", "lighting", "criterion", "seed"]
     summary = pd.DataFrame(rows).reindex(columns=cols)
     for c in ("n_disks", "n_arches", "n_without_two_supports", "seed"):
         summary[c] = summary[c].astype("Int64")  # a failed photograph's row stays empty

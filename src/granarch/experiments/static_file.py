@@ -57,6 +57,7 @@ def analyze_positions_file(
     left_x: float = 0.0,
     base_y: float = 0.0,
     overwrite: bool = True,
+    tie_tol: float = 0.0,
 ) -> dict:
     """Static-criterion arch analysis of a positions file.
 
@@ -81,6 +82,11 @@ def analyze_positions_file(
     overwrite : bool
         Replace output files that exist; without it an existing ``arches.csv``,
         ``disks.csv`` or ``structure.json`` in ``outdir`` is an error.
+    tie_tol : float
+        [d] Tie tolerance of the side and chord tests
+        (:func:`granarch.analysis.static.static_supports`); 0, the default, is the plain
+        criterion. ``granarch image`` uses its contact tolerance: pass the same value to
+        find the same arches from its positions file.
 
     Returns
     -------
@@ -99,6 +105,7 @@ def analyze_positions_file(
     """
     width = _number("width", width, positive=True)
     contact_tol = _number("contact_tol", contact_tol, lo=0.0)
+    tie_tol = _number("tie_tol", tie_tol, lo=0.0)
     radius = _number("radius", radius, positive=True)
     left_x, base_y = _number("left_x", left_x), _number("base_y", base_y)
     if criterion not in ("random", "lowest"):
@@ -118,7 +125,8 @@ def analyze_positions_file(
     )
     outdir.mkdir(parents=True, exist_ok=True)
     left, right, labels, table, st = static_arches(pos, rad, box, criterion=criterion,
-                                                   seed=seed, contact_tol=contact_tol)
+                                                   seed=seed, contact_tol=contact_tol,
+                                                   tie_tol=tie_tol)
 
     ints = ["label", "size", "left_end", "right_end", "left_base", "right_base"]
     arches = pd.DataFrame({c: np.asarray(table[c], np.int64) for c in ints})
@@ -138,6 +146,7 @@ def analyze_positions_file(
         "criterion": criterion,
         "seed": seed,
         "contact_tol": contact_tol,
+        "tie_tol": tie_tol,
         "width": float(box.width),
         "radius_default": radius,
         "left_x": left_x,
