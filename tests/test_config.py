@@ -15,12 +15,17 @@ from hypothesis import strategies as st
 import granarch as ga
 from granarch.engine.params import ParameterError, specs
 from granarch.io.config import (
-    _SECTIONS,
+    _KIND,
+    PROTOCOL_KINDS,
     ConfigError,
-    ProtocolConfig,
     RunConfig,
+    SiloConfig,
+    SiloProtocol,
+    TappingProtocol,
+    config_diff,
     default_config_text,
     load_config,
+    sections,
 )
 from scenes import EXAMPLES
 
@@ -205,6 +210,131 @@ def test_configs_stored_in_existing_archives_still_load(text, settings_):
     assert stored.to_toml() == text
 
 
+# A silo config as archives stored it when every config carried both kinds' keys: the
+# whole tapping section at its defaults (written by the code of the silo archives before the
+# protocol was a union of the two kinds).
+STORED_SILO = STORED_RAMP.replace("seed = 1234567890123", "seed = 7").replace(
+    "n = 512\nwidth = 13.91\nheight = 100.0\nradius = 0.5\n",
+    "n = 400\nwidth = 20.0\nheight = 60.0\nradius = 0.5\npolydispersity = 0.1\n").replace(
+    'kind = "anneal"', 'kind = "silo"') + """
+[silo]
+outlet_width = 3.0
+outlet_offset = 0.0
+clogs = 20
+reinsert = true
+exit_depth = 3.0
+clog_time = 5.0
+chunk = 1000
+insert_band = 2.0
+max_flow_time = 2000.0
+restart = "remove"
+frequency = 0.5
+gamma = 1.0
+dgamma = 0.1
+ramp_periods = 5
+gamma_max = 10.0
+max_break_time = 200.0
+"""
+SILO_SETTINGS = {"seed": 7, "bed.n": 400, "bed.width": 20.0, "bed.height": 60.0,
+                 "bed.polydispersity": 0.1, "protocol.kind": "silo",
+                 "silo.outlet_width": 3.0, "silo.clogs": 20}
+# the [silo] section at its defaults, as tapping configs once carried it
+DEFAULT_SILO_SECTION = "\n[silo]\n" + "".join(
+    f"{k} = {v!r}\n".replace("True", "true") for k, v in SiloConfig().__dict__.items())
+
+
+def test_old_silo_configs_load_without_their_tapping_keys():
+    stored = RunConfig.from_toml(STORED_SILO)
+    built = RunConfig().replace(**SILO_SETTINGS)
+    assert stored == built
+    assert isinstance(stored.protocol, SiloProtocol) and stored.silo.outlet_width == 3.0
+    # written back: the silo's keys, no tapping key
+    text = stored.to_toml()
+    assert '[protocol]\nkind = "silo"\n\n[silo]\n' in text
+    assert tomllib.loads(text)["protocol"] == {"kind": "silo"}
+    assert RunConfig.from_toml(text) == built
+    assert STORED_SILO.replace("taps = 1000", "taps = 999") != STORED_SILO
+    with pytest.raises(ConfigError, match=r"^protocol\.taps is a key of tapping runs"):
+        RunConfig.from_toml(STORED_SILO.replace("taps = 1000", "taps = 999"))
+
+
+@pytest.mark.parametrize(("text", "settings_"), [(STORED_RAMP, RAMP_SETTINGS),
+                                                 (STORED_FIXED, FIXED_SETTINGS)])
+def test_old_tapping_configs_with_a_default_silo_section_load(text, settings_):
+    assert "outlet_width = 4.0\n" in DEFAULT_SILO_SECTION  # the defaults, spelt out
+    stored = RunConfig.from_toml(text + DEFAULT_SILO_SECTION)
+    assert stored == RunConfig().replace(**settings_) and stored.silo is None
+    assert stored.to_toml() == text  # the tapping run's archive text, byte for byte
+    with pytest.raises(ConfigError, match=r"^silo\.clogs is a key of silo runs"):
+        RunConfig.from_toml(text + DEFAULT_SILO_SECTION.replace("clogs = 100", "clogs = 3"))
+
+
+@pytest.mark.parametrize(("d", "message"), [
+    ({"protocol": {"kind": "silo", "gamma": 4.99}},
+     r"^protocol\.gamma is a key of tapping runs \(anneal, fixed\), not of silo runs; "
+     r"a silo's vibration is silo\.gamma$"),
+    ({"protocol": {"kind": "silo", "taps": 3}},
+     r"^protocol\.taps is a key of tapping runs \(anneal, fixed\), not of silo runs$"),
+    ({"protocol": {"kind": "silo", "start": "x.h5"}}, r"^protocol\.start is a key of tapping"),
+    ({"protocol": {"kind": "fixed"}, "silo": {"gamma": 2.0}},
+     r"^silo\.gamma is a key of silo runs \(protocol\.kind = 'silo'\), not of tapping runs "
+     r"\(protocol\.kind = 'fixed'\); a fixed run's Γ is protocol\.gamma$"),
+    ({"silo": {"outlet_width": 3.0}}, r"^silo\.outlet_width is a key of silo runs"),
+    ({"silo": {"outlet": 3.0}}, r"^unknown key 'silo\.outlet'"),
+    ({"protocol": {"kind": "silo", "gama": 1.0}}, r"^unknown key 'protocol\.gama'"),
+    ({"protocol": {"kind": "silo", "gamma": "x"}}, r"^protocol\.gamma is a key of tapping"),
+])
+def test_a_key_of_the_other_kind_is_named_with_its_kind(d, message):
+    with pytest.raises(ConfigError, match=message):
+        RunConfig.from_dict(d)
+
+
+def test_each_kind_has_its_own_sections():
+    tap, silo = RunConfig(), RunConfig().replace(**{"protocol.kind": "silo"})
+    assert tap.silo is None and isinstance(tap.protocol, TappingProtocol)
+    assert silo.silo == SiloConfig() and silo.protocol == SiloProtocol()
+    assert "[silo]" not in tap.to_toml() and "gamma_max = 6.41" not in silo.to_toml()
+    with pytest.raises(AttributeError, match=r"protocol\.gamma is a key of tapping runs"):
+        silo.protocol.gamma  # noqa: B018
+    # built by hand: a silo protocol takes the silo's defaults, a tapping run takes no silo
+    assert RunConfig(protocol=SiloProtocol()) == silo
+    with pytest.raises(ConfigError, match=r"^silo: a tapping run"):
+        RunConfig(silo=SiloConfig())
+    with pytest.raises(ConfigError, match=r"protocol\.kind must be one of"):
+        TappingProtocol(kind="silo")
+    with pytest.raises(ValueError, match="no outlet"):
+        tap.outlet_x()
+
+
+def test_replace_across_kinds():
+    ramp = RunConfig().replace(**{"protocol.gamma_max": 2.0, "bed.n": 40})
+    silo = ramp.replace(**{"protocol.kind": "silo", "silo.clogs": 3})
+    # the tapping keys go with the kind; the common sections stay
+    assert silo.silo.clogs == 3 and silo.bed.n == 40
+    assert silo == RunConfig().replace(**{"bed.n": 40, "protocol.kind": "silo",
+                                          "silo.clogs": 3})
+    back = silo.replace(**{"protocol.kind": "fixed", "protocol.taps": 5})
+    assert back.protocol == TappingProtocol(kind="fixed", taps=5) and back.silo is None
+    # a key of the kind the result is not, even at its default
+    with pytest.raises(ConfigError, match=r"^protocol\.gamma is a key of tapping runs"):
+        silo.replace(**{"protocol.gamma": 0.71})
+    with pytest.raises(ConfigError, match=r"^silo\.clogs is a key of silo runs"):
+        ramp.replace(**{"silo.clogs": 3})
+    with pytest.raises(ConfigError, match=r"^silo\.clogs is a key of silo runs"):
+        silo.replace(**{"protocol.kind": "anneal", "silo.clogs": 3})
+    with pytest.raises(ConfigError, match=r"^protocol\.kind must be one of"):
+        ramp.replace(**{"protocol.kind": "ramp"})
+    with pytest.raises(ConfigError, match=r"^unknown key 'silo\.outlet'"):
+        silo.replace(**{"silo.outlet": 3})
+
+
+def test_config_diff_across_kinds():
+    tap = RunConfig()
+    silo = tap.replace(**{"protocol.kind": "silo", "bed.n": 40})
+    assert config_diff(tap, silo) == ["bed.n: 512 != 40", "protocol.kind: 'anneal' != 'silo'"]
+    assert config_diff(silo, silo.replace(**{"silo.clogs": 3})) == ["silo.clogs: 100 != 3"]
+
+
 # ---------------------------------------------------------------- one declaration per key
 
 _UNIT = re.compile(r"\[([^\]]+)\]")
@@ -218,7 +348,10 @@ def _doc_entry(cls, name: str) -> str:
     return m.group(2)
 
 
-@pytest.mark.parametrize("cls", [*_SECTIONS.values(), RunConfig, ga.Box])
+ALL_SECTIONS = [*sections("anneal").values(), SiloProtocol, SiloConfig]
+
+
+@pytest.mark.parametrize("cls", [*ALL_SECTIONS, RunConfig, ga.Box])
 def test_docstrings_give_the_declared_units(cls):
     for name, spec in specs(cls).items():
         if spec.kind in ("real", "integer"):
@@ -227,13 +360,17 @@ def test_docstrings_give_the_declared_units(cls):
 
 # ---------------------------------------------------------------- random configs
 
-def _keyed_specs():
-    out = [(f"{sec}.{name}", sec, name, spec)
-           for sec, cls in _SECTIONS.items() for name, spec in specs(cls).items()]
+def _keyed_specs(kind: str):
+    """(dotted key, section, key, spec) of every key of a run of ``kind``; ``protocol.kind``
+    with the choices of every kind."""
+    out = [(f"{sec}.{name}", sec, name, _KIND if f"{sec}.{name}" == "protocol.kind" else spec)
+           for sec, cls in sections(kind).items() for name, spec in specs(cls).items()]
     return out + [("seed", None, "seed", specs(RunConfig)["seed"])]
 
 
-KEYS = _keyed_specs()
+KIND_KEYS = {kind: _keyed_specs(kind) for kind in PROTOCOL_KINDS}
+# every key of either kind, once
+KEYS = list({k[0]: k for kind in PROTOCOL_KINDS for k in KIND_KEYS[kind]}.values())
 
 
 def _valid(spec):
@@ -254,10 +391,12 @@ def _valid(spec):
 
 @st.composite
 def valid_configs(draw):
-    """Random valid config tables: every key at random, inside its declared range."""
-    d: dict = {}
-    for _, sec, name, spec in KEYS:
-        if draw(st.booleans()):
+    """Random valid config tables: a kind at random, then every key of that kind at
+    random, inside its declared range."""
+    kind = draw(st.sampled_from(PROTOCOL_KINDS))
+    d: dict = {} if kind == "anneal" and draw(st.booleans()) else {"protocol": {"kind": kind}}
+    for dotted, sec, name, spec in KIND_KEYS[kind]:
+        if dotted == "protocol.kind" or draw(st.booleans()):
             continue  # left out: the default
         if sec is None:
             d[name] = draw(_valid(spec))
@@ -301,10 +440,15 @@ def _step_rule(d: dict) -> None:
     while time_step_problem(law, dt, mass_min=lo, mass_max=hi) is not None:
         dt /= 4
     integ["dt"] = dt
-    silo = d.setdefault("silo", {})
-    if silo.get("frequency", 0.5) * dt * 20 >= 1:
-        silo["frequency"] = 0.5 / (20 * dt)
+    if _kind(d) == "silo":
+        silo = d.setdefault("silo", {})
+        if silo.get("frequency", 0.5) * dt * 20 >= 1:
+            silo["frequency"] = 0.5 / (20 * dt)
     _wall_speed_rule(d, dt)
+
+
+def _kind(d: dict) -> str:
+    return d.get("protocol", {}).get("kind", "anneal")
 
 
 def _wall_speed_rule(d: dict, dt: float) -> None:
@@ -314,13 +458,15 @@ def _wall_speed_rule(d: dict, dt: float) -> None:
     from granarch.engine.params import WALL_STEP_BOUND, wall_speed_problem
     from granarch.engine.runparams import TAP_OMEGA
 
-    prot = d.setdefault("protocol", {})
-    most = 0.5 * WALL_STEP_BOUND * TAP_OMEGA / dt
-    for key in ("gamma", "gamma_max"):  # a default too is checked against the step
-        if prot.get(key, getattr(ProtocolConfig(), key)) > most:
-            prot[key] = most
+    if _kind(d) != "silo":
+        prot = d.setdefault("protocol", {})
+        most = 0.5 * WALL_STEP_BOUND * TAP_OMEGA / dt
+        for key in ("gamma", "gamma_max"):  # a default too is checked against the step
+            if prot.get(key, getattr(TappingProtocol(), key)) > most:
+                prot[key] = most
+        return
     silo = d.setdefault("silo", {})
-    if prot.get("kind", "anneal") != "silo" or silo.get("restart", "remove") == "remove":
+    if silo.get("restart", "remove") == "remove":
         return  # the library checks a silo's vibration only when it vibrates
     top = max(silo.get("gamma", 1.0), silo.get("gamma_max", 10.0))
     f = silo.get("frequency", 0.5)
@@ -385,4 +531,35 @@ def test_valid_random_configs_round_trip(d):
         if isinstance(table, dict):
             for k, v in table.items():
                 assert getattr(getattr(cfg, sec), k) == v
-    assert {f.name for f in fields(RunConfig)} == {*_SECTIONS, "seed"}
+    assert {f.name for f in fields(RunConfig)} == {*sections("silo"), "seed"}
+    assert set(cfg.to_dict()) == {*sections(cfg.protocol.kind), "seed"}
+    assert (cfg.silo is None) == (cfg.protocol.kind != "silo")
+
+
+def _foreign(kind: str):
+    """(dotted, section, key, class) of the keys of the kind other than ``kind``."""
+    other = "anneal" if kind == "silo" else "silo"
+    own = {k[0] for k in KIND_KEYS[kind]}
+    return [(k[0], k[1], k[2], sections(other)[k[1]]) for k in KIND_KEYS[other]
+            if k[0] not in own]
+
+
+@settings(max_examples=100)
+@given(d=valid_configs(), data=st.data())
+def test_keys_of_the_other_kind_at_their_defaults_are_dropped(d, data):
+    cfg = RunConfig.from_dict(d)
+    foreign = _foreign(cfg.protocol.kind)
+    chosen = data.draw(st.lists(st.sampled_from(foreign), min_size=1, unique=True))
+    with_old = {k: dict(v) if isinstance(v, dict) else v for k, v in d.items()}
+    for _, sec, name, cls in chosen:
+        with_old.setdefault(sec, {})[name] = next(f.default for f in fields(cls)
+                                                  if f.name == name)
+    assert RunConfig.from_dict(with_old) == cfg
+    # the same key at any other allowed value is refused, naming it and its kind
+    dotted, sec, name, cls = chosen[0]
+    spec, default = specs(cls)[name], next(f.default for f in fields(cls) if f.name == name)
+    value = data.draw(_valid(spec).filter(lambda v: v != default), label=dotted)
+    with_old[sec][name] = value
+    with pytest.raises(ConfigError) as err:
+        RunConfig.from_dict(with_old)
+    assert str(err.value).startswith(f"{dotted} is a key of "), str(err.value)

@@ -197,9 +197,15 @@ def _add_bed(p):
 
 
 def _force_kind(cfg, kind: str, args, **over):
-    """``cfg`` with ``protocol.kind = kind``; a config of the other kind is refused unless
+    """``cfg`` with the ``--set`` values of ``args``, then ``over``, and ``protocol.kind =
+    kind``; a config of the other kind (after ``--set``) is refused unless
     ``--force-kind`` is given (and then the command says what it runs)."""
-    have = cfg.protocol.kind
+    from ..io.config import PROTOCOL_KINDS
+
+    have = _parse_sets(getattr(args, "set_values", None)).get("protocol.kind",
+                                                              cfg.protocol.kind)
+    if have not in PROTOCOL_KINDS:
+        _apply_sets(cfg, args)  # the error that names the key
     if have != kind and not getattr(args, "force_kind", False):
         article = "an" if have[0] in "aeiou" else "a"
         output = getattr(args, "output", None) or f"{have}.h5"
@@ -209,7 +215,9 @@ def _force_kind(cfg, kind: str, args, **over):
             f"{'annealing ramps' if kind == 'anneal' else 'taps at a fixed Γ'}: run it with "
             f"`granarch {have} {args.config} -o {output}`, or pass --force-kind to run it "
             f"as {kind}")
-    cfg = cfg.replace(**{"protocol.kind": kind, **over})
+    # the --set keys are keys of a run of the command's kind (a silo config has no taps)
+    cfg = _apply_sets(cfg.replace(**{"protocol.kind": kind}), args)
+    cfg = cfg.replace(**{**over, "protocol.kind": kind})
     if have != kind:
         from ..experiments.runner import gamma_schedule
 

@@ -8,7 +8,6 @@ from .common import (
     _add_force_kind_option,
     _add_set_option,
     _add_yes_option,
-    _apply_sets,
     _float_option,
     _force_kind,
     _input_file,
@@ -41,8 +40,7 @@ def add_anneal(p) -> None:
 def run_anneal(args) -> int:
     from ..experiments.runner import run
 
-    cfg = _apply_sets(_load_cfg(args.config), args)
-    cfg = _force_kind(cfg, "anneal", args)
+    cfg = _force_kind(_load_cfg(args.config), "anneal", args)
     return _run_to_archive(run, cfg, args)
 
 
@@ -71,6 +69,5 @@ def run_fixed(args) -> int:
         start = _input_file(args.start, "--start archive")
         _not_its_own_start(start, args.output)
         over["protocol.start"] = str(start.resolve())
-    cfg = _apply_sets(_load_cfg(args.config), args)
-    cfg = _force_kind(cfg, "fixed", args, **over)
+    cfg = _force_kind(_load_cfg(args.config), "fixed", args, **over)
     return _run_to_archive(run, cfg, args)

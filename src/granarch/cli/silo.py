@@ -40,7 +40,7 @@ def run(args) -> int:
     from ..experiments.cli_support import format_silo_run, silo_run_summary
     from ..experiments.silo import run_silo
 
-    over = {"protocol.kind": "silo"}
+    over = {}
     if args.clogs is not None:
         over["silo.clogs"] = _int_option("--clogs", args.clogs, 1)
     if args.outlet_width is not None:
@@ -48,7 +48,9 @@ def run(args) -> int:
                                                   positive=True)
     if args.restart is not None:
         over["silo.restart"] = args.restart
-    cfg = _apply_sets(_load_cfg(args.config), args).replace(**over)
+    # a silo run first: the --set keys are keys of a silo config
+    cfg = _load_cfg(args.config).replace(**{"protocol.kind": "silo"})
+    cfg = _apply_sets(cfg, args).replace(**{**over, "protocol.kind": "silo"})
     out = Path(args.output)
     if out.suffix != ".h5":
         raise UsageError(f"-o {out}: the silo archive must end in .h5")

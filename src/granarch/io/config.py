@@ -4,6 +4,14 @@ A :class:`RunConfig` is a frozen dataclass of frozen sections. It is validated w
 built; every error is a :class:`ConfigError` that names the offending key in dotted form
 (``protocol.dgamma must be > 0, got -1.0``, ``unknown key 'bed.nn'``).
 
+The protocol is a union tagged by ``protocol.kind``: a tapping run (``"anneal"``,
+``"fixed"``) has the ``[protocol]`` keys of :class:`TappingProtocol` and no ``[silo]``
+section; a silo run (``"silo"``) has ``[protocol] kind = "silo"`` (:class:`SiloProtocol`)
+and the ``[silo]`` section (:class:`SiloConfig`), and no tapping keys. A key of the other
+kind is an error naming the kind that takes it, unless it is at its default: the configs
+stored in archives carried both kinds' keys, the other kind's at their defaults, and those
+are dropped.
+
 Each key is declared once, with its default, unit and allowed values, by
 :func:`granarch.engine.params.param`, and checked by the one validator,
 :func:`granarch.engine.params.validate`. The ``contact`` section *is*
@@ -30,6 +38,7 @@ from ..engine.params import (
     Box,
     ContactParams,
     ParameterError,
+    Spec,
     param,
     specs,
     time_step_problem,
@@ -47,6 +56,8 @@ __all__ = [
     "ProtocolConfig",
     "RunConfig",
     "SiloConfig",
+    "SiloProtocol",
+    "TappingProtocol",
     "config_diff",
     "default_config_text",
     "load_config",
@@ -154,19 +165,18 @@ class IntegrationConfig:
         _validated(self, "integration")
 
 
-PROTOCOL_KINDS = ("anneal", "fixed", "silo")
+TAPPING_KINDS = ("anneal", "fixed")
+PROTOCOL_KINDS = (*TAPPING_KINDS, "silo")
 
 
 @dataclass(frozen=True)
-class ProtocolConfig:
-    """The tapping protocol (Sec. IV).
+class TappingProtocol:
+    """The tapping protocol (Sec. IV): the ``[protocol]`` section of an anneal or fixed run.
 
     Parameters
     ----------
-    kind : {"anneal", "fixed", "silo"}
-        ``"anneal"``: ramps of Γ up and down; ``"fixed"``: ``taps`` taps at ``gamma``;
-        ``"silo"``: a silo discharged clog after clog (the ``[silo]`` section; the other
-        keys of this section are not used).
+    kind : {"anneal", "fixed"}
+        ``"anneal"``: ramps of Γ up and down; ``"fixed"``: ``taps`` taps at ``gamma``.
     gamma_max : float
         Top of the annealing ramp [g]. Paper: 6.41.
     dgamma : float
@@ -187,7 +197,7 @@ class ProtocolConfig:
         starts without the velocity jump.
     """
 
-    kind: str = param("anneal", "1", kind="choice", choices=PROTOCOL_KINDS)
+    kind: str = param("anneal", "1", kind="choice", choices=TAPPING_KINDS)
     gamma_max: float = param(6.41, "g", lo=0)
     dgamma: float = param(0.0134, "g", lo=0, lo_open=True)
     cycles: int = param(2, "1", kind="integer", lo=1)
@@ -201,6 +211,33 @@ class ProtocolConfig:
         if self.kind == "anneal" and self.start != "deposit":
             raise ConfigError("protocol.start must be 'deposit' for an anneal run "
                               f"(got {self.start!r}); a given start state is for fixed runs")
+
+
+# the protocol section of a tapping run, by the name granarch.io exports
+ProtocolConfig = TappingProtocol
+
+
+@dataclass(frozen=True)
+class SiloProtocol:
+    """The ``[protocol]`` section of a silo run: its kind only; the silo's keys are the
+    ``[silo]`` section (:class:`SiloConfig`, ``RunConfig.silo``).
+
+    Parameters
+    ----------
+    kind : {"silo"}
+        ``"silo"``: a silo discharged clog after clog.
+    """
+
+    kind: str = param("silo", "1", kind="choice", choices=("silo",))
+
+    def __post_init__(self) -> None:
+        _validated(self, "protocol")
+
+    def __getattr__(self, name: str):
+        # only reached for a missing attribute: say where a tapping key of a silo run is
+        if name in _TAPPING_KEYS:
+            raise AttributeError(_foreign_key("protocol", name, "silo"))
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -280,9 +317,12 @@ class SiloConfig:
 # keys newer than the archive layout, written only when not at their default (to_toml)
 _WRITTEN_IF_SET = {"protocol.tap_law": "sine", "bed.polydispersity": 0.0}
 
-# the sections in TOML order; "contact" is the engine's contact law itself
-_SECTIONS = {"bed": BedConfig, "contact": ContactParams, "integration": IntegrationConfig,
-             "protocol": ProtocolConfig, "silo": SiloConfig}
+# the sections of every run, in TOML order; "contact" is the engine's contact law itself
+_COMMON = {"bed": BedConfig, "contact": ContactParams, "integration": IntegrationConfig}
+_TAPPING_SECTIONS = {**_COMMON, "protocol": TappingProtocol}
+_SILO_SECTIONS = {**_COMMON, "protocol": SiloProtocol, "silo": SiloConfig}
+_SECTION_NAMES = (*_COMMON, "protocol", "silo")
+_KIND = Spec("1", kind="choice", choices=PROTOCOL_KINDS)
 
 
 def _keys(section: type) -> list[str]:
@@ -290,15 +330,81 @@ def _keys(section: type) -> list[str]:
     return [f.name for f in fields(section) if f.init]
 
 
-def _section(name: str, value: dict):
-    """Build section ``name`` from a table; errors name ``name.key``."""
-    cls = _SECTIONS[name]
-    known = _keys(cls)
-    for k in value:
-        if k not in known:
-            raise ConfigError(f"unknown key '{name}.{k}' (known: {', '.join(sorted(known))})")
+_TAPPING_KEYS = frozenset(_keys(TappingProtocol)) - {"kind"}
+_SILO_KEYS = frozenset(_keys(SiloConfig))
+# the keys both kinds have, by meaning in each
+_TAP_MEANING = {"gamma": "a fixed run's Γ", "dgamma": "the annealing ramp's step",
+                "gamma_max": "the annealing ramp's top"}
+_SILO_MEANING = {"gamma": "a silo's vibration", "dgamma": "a silo's ramp step",
+                 "gamma_max": "a silo's ramp top"}
+
+
+def sections(kind: str) -> dict[str, type]:
+    """The sections of a run of ``kind`` (a ``protocol.kind``), by name, in TOML order."""
+    return _SILO_SECTIONS if kind == "silo" else _TAPPING_SECTIONS
+
+
+def _other_kind(name: str, kind: str) -> type | None:
+    """The section class whose keys section ``name`` holds in runs of the other kind than
+    ``kind``: the tapping keys of ``[protocol]`` in a silo run, ``[silo]`` in a tapping
+    run; None when there is none."""
+    if name == "protocol" and kind == "silo":
+        return TappingProtocol
+    if name == "silo" and kind != "silo":
+        return SiloConfig
+    return None
+
+
+def _foreign_key(name: str, key: str, kind: str) -> str:
+    """The error for key ``name.key`` in a run of ``kind``, which does not take it."""
+    if name == "protocol":
+        out = f"protocol.{key} is a key of tapping runs (anneal, fixed), not of silo runs"
+        return out + (f"; {_SILO_MEANING[key]} is silo.{key}" if key in _SILO_MEANING else "")
+    out = (f"silo.{key} is a key of silo runs (protocol.kind = 'silo'), not of tapping runs "
+           f"(protocol.kind = {kind!r})")
+    return out + (f"; {_TAP_MEANING[key]} is protocol.{key}" if key in _TAP_MEANING else "")
+
+
+def _at_default(cls: type, key: str, value: Any) -> bool:
+    """Whether ``value`` is the default of key ``key`` of section ``cls``."""
+    f = next(f for f in fields(cls) if f.name == key)
+    value, error, _ = f.metadata["spec"].check(value)
+    return error is None and value == f.default
+
+
+def _section(name: str, table: dict, kind: str):
+    """Build section ``name`` of a run of ``kind`` from a table; errors name ``name.key``.
+
+    Keys of the other kind at their defaults are dropped (the configs that archives
+    stored carried them); any other of its keys is an error that names the kind taking it.
+    Returns None for a section that the kind has not (``[silo]`` of a tapping run).
+    """
+    cls = sections(kind).get(name)
+    other = _other_kind(name, kind)
+    known = _keys(cls) if cls is not None else []
+    kept = {}
+    for k, v in table.items():
+        if k in known:
+            kept[k] = v
+        elif other is not None and k in _keys(other):
+            if not _at_default(other, k, v):
+                raise ConfigError(_foreign_key(name, k, kind))
+        else:
+            raise ConfigError(f"unknown key '{name}.{k}' (known: "
+                              f"{', '.join(sorted(known or _keys(other)))})")
+    if cls is None:
+        return None
     with _keys_of(name):  # the contact section is validated by the contact law itself
-        return cls(**value)
+        return cls(**kept)
+
+
+def _kind_of(d: dict) -> str:
+    """The ``protocol.kind`` of a config table, checked (``"anneal"`` when left out)."""
+    prot = d.get("protocol", {})
+    value, error, problem = _KIND.check(prot.get("kind", "anneal"))
+    if error is not None:
+        raise ConfigError(f"protocol.kind {problem}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -313,11 +419,12 @@ class RunConfig:
         The contact law (Eqs. 2-6); ``ks`` left out is 2/3 ``kn``.
     integration : IntegrationConfig
         Time integration and the rest criterion.
-    protocol : ProtocolConfig
-        The tapping protocol.
-    silo : SiloConfig
-        The silo (``protocol.kind = "silo"``); written to TOML for a silo run or when it is
-        not the default.
+    protocol : TappingProtocol or SiloProtocol
+        The protocol, by its ``kind``: the tapping protocol (``"anneal"``, ``"fixed"``) or a
+        silo's (``"silo"``, whose keys are ``silo``).
+    silo : SiloConfig or None
+        The silo of a silo run (left out: the defaults); None for a tapping run, which has
+        no ``[silo]`` section.
     seed : int
         Seed of the random initial state [1] (>= 0, < 2**63). The taps draw no random
         numbers.
@@ -326,12 +433,21 @@ class RunConfig:
     bed: BedConfig = field(default_factory=BedConfig)
     contact: ContactParams = field(default_factory=ContactParams)
     integration: IntegrationConfig = field(default_factory=IntegrationConfig)
-    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
-    silo: SiloConfig = field(default_factory=SiloConfig)
+    protocol: TappingProtocol | SiloProtocol = field(default_factory=TappingProtocol)
+    silo: SiloConfig | None = None
     seed: int = param(1, "1", kind="integer", lo=0, hi=2**63, hi_open=True)
 
     def __post_init__(self) -> None:
-        for name, cls in _SECTIONS.items():
+        p = self.protocol
+        if not isinstance(p, TappingProtocol | SiloProtocol):
+            raise ConfigError(f"protocol must be a TappingProtocol or a SiloProtocol, got "
+                              f"{type(p).__name__}")
+        if p.kind == "silo" and self.silo is None:
+            object.__setattr__(self, "silo", SiloConfig())
+        if p.kind != "silo" and self.silo is not None:
+            raise ConfigError(f"silo: a tapping run (protocol.kind = {p.kind!r}) has no silo "
+                              "section; it is the section of protocol.kind = 'silo'")
+        for name, cls in sections(p.kind).items():
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"{name} must be a {cls.__name__}, "
                                   f"got {type(getattr(self, name)).__name__}")
@@ -346,25 +462,30 @@ class RunConfig:
         if bad is not None:
             raise ConfigError(f"bed.radius = {b.radius!r} {bad[1]}" if bad[0] == "mass"
                               else bad[1])
+        if p.kind == "silo":
+            self._check_vibration(dt)
+            return
         from ..engine.runparams import TAP_OMEGA
 
-        p, si = self.protocol, self.silo
-        lifts = ([("protocol.gamma", p.gamma)] if p.kind == "fixed" else
-                 [("protocol.gamma_max", p.gamma_max)] if p.kind == "anneal" else [])
-        for name, g in lifts:
-            bad = wall_speed_problem(name, g, 1.0 / TAP_OMEGA, dt, "integration.dt")
-            if bad:
-                raise ConfigError(bad)
-        if p.kind == "silo" and si.restart != "remove":
+        name, g = (("protocol.gamma", p.gamma) if p.kind == "fixed" else
+                   ("protocol.gamma_max", p.gamma_max))
+        bad = wall_speed_problem(name, g, 1.0 / TAP_OMEGA, dt, "integration.dt")
+        if bad:
+            raise ConfigError(bad)
+
+    def _check_vibration(self, dt: float) -> None:
+        """A silo's vibration against the time step: the base's step and the period."""
+        si = self.silo
+        if si.restart != "remove":
             top = si.gamma_max if si.restart == "ramp" else si.gamma
             bad = wall_speed_problem("silo.gamma_max" if si.restart == "ramp" else
                                      "silo.gamma", top, 1.0 / (2 * math.pi * si.frequency), dt,
                                      "integration.dt")
             if bad:
                 raise ConfigError(bad)
-        if self.silo.frequency * dt * VIBRATION_STEPS >= 1.0:
+        if si.frequency * dt * VIBRATION_STEPS >= 1.0:
             raise ConfigError(
-                f"silo.frequency = {self.silo.frequency:g} is too high for integration.dt = "
+                f"silo.frequency = {si.frequency:g} is too high for integration.dt = "
                 f"{dt:g}: a period of the vibration must last more than {VIBRATION_STEPS:g} "
                 f"steps, silo.frequency < 1 / ({VIBRATION_STEPS:g} dt) = "
                 f"{1.0 / (VIBRATION_STEPS * dt):.4g}")
@@ -374,49 +495,54 @@ class RunConfig:
     def from_dict(cls, d: dict) -> RunConfig:
         """Build from a nested dict (as read from TOML); missing keys take the defaults.
 
+        The sections are those of ``protocol.kind``; keys of the other kind at their
+        defaults are dropped (as archived configs hold them), any other is an error.
+
         Raises
         ------
         ConfigError
-            Unknown keys (``unknown key 'bed.nn'``), a section that is not a table, or a
-            value out of range, naming the key.
+            Unknown keys (``unknown key 'bed.nn'``), a key of the other kind that is not
+            at its default (``protocol.gamma is a key of tapping runs ...``), a section
+            that is not a table, or a value out of range, naming the key.
         """
         if not isinstance(d, dict):
             raise ConfigError(f"a config must be a table, got {type(d).__name__}")
-        kwargs: dict[str, Any] = {}
         for key, value in d.items():
             if key == "seed":
-                kwargs["seed"] = value
                 continue
-            if key not in _SECTIONS:
-                raise ConfigError(f"unknown key {key!r} (sections: {', '.join(_SECTIONS)}; "
-                                  "and seed)")
+            if key not in _SECTION_NAMES:
+                raise ConfigError(f"unknown key {key!r} (sections: "
+                                  f"{', '.join(_SECTION_NAMES)}; and seed)")
             if not isinstance(value, dict):
                 raise ConfigError(f"{key} must be a table, got {value!r}")
-            kwargs[key] = _section(key, value)
+        kind = _kind_of(d)
+        kwargs: dict[str, Any] = {"seed": d["seed"]} if "seed" in d else {}
+        for key, value in d.items():
+            if key != "seed" and (sec := _section(key, value, kind)) is not None:
+                kwargs[key] = sec
+        if kind == "silo" and "protocol" not in kwargs:
+            kwargs["protocol"] = SiloProtocol()
         return cls(**kwargs)
 
     def to_dict(self) -> dict:
-        """Nested plain dict (every key, resolved defaults included: ``contact.ks`` is a
-        number); ``from_dict`` inverts it."""
+        """Nested plain dict of this kind's sections (every key, resolved defaults included:
+        ``contact.ks`` is a number); ``from_dict`` inverts it."""
         out: dict[str, Any] = {}
-        for name in _SECTIONS:
+        for name in sections(self.protocol.kind):
             sec = getattr(self, name)
             out[name] = {k: v for k, v in asdict(sec).items() if k in _keys(type(sec))}
         out["seed"] = self.seed
         return out
 
     def to_toml(self) -> str:
-        """The config as TOML text (``seed`` first, then the sections). The keys added
-        after the archive layout was fixed (:data:`_WRITTEN_IF_SET`) are written only when
-        they differ from their default, so that a run which does not use them stores the
-        same bytes as before they existed; the ``[silo]`` section only for a silo run or
-        when it is not the default."""
+        """The config as TOML text (``seed`` first, then the sections of its kind). The
+        keys added after the archive layout was fixed (:data:`_WRITTEN_IF_SET`) are written
+        only when they differ from their default, so that a run which does not use them
+        stores the same bytes as before they existed."""
         d = self.to_dict()
-        if self.protocol.kind != "silo" and self.silo == SiloConfig():
-            del d["silo"]
         for dotted, default in _WRITTEN_IF_SET.items():
             sec, key = dotted.split(".")
-            if d[sec][key] == default:
+            if key in d[sec] and d[sec][key] == default:
                 del d[sec][key]
         ordered = {"seed": d.pop("seed"), **d}
         return tomli_w.dumps(ordered)
@@ -433,6 +559,11 @@ class RunConfig:
     def replace(self, **dotted: Any) -> RunConfig:
         """A copy with some values changed, by dotted key.
 
+        ``protocol.kind`` changed between a tapping kind and ``"silo"`` gives a config of
+        the new kind: the old kind's keys go and the new kind's take their defaults unless
+        given. A key of the kind the result is not is an error that names the kind taking
+        it.
+
         ``contact.ks`` follows ``contact.kn`` (stays 2/3 kn) when it was left out of this
         config and is not among the changes; a ``ks`` that was given, or read back from an
         archive (which stores every value), stays as it is.
@@ -440,8 +571,15 @@ class RunConfig:
         Examples
         --------
         >>> cfg = RunConfig().replace(**{"protocol.gamma": 4.99, "seed": 3})
+        >>> silo = RunConfig().replace(**{"protocol.kind": "silo", "silo.clogs": 20})
         """
         d = self.to_dict()
+        kind = _kind_of({"protocol": {"kind": dotted.get("protocol.kind",
+                                                         self.protocol.kind)}})
+        if (kind == "silo") != (self.protocol.kind == "silo"):
+            d["protocol"] = {}
+            d.pop("silo", None)
+        own = sections(kind)
         for key, value in dotted.items():
             parts = key.split(".")
             if len(parts) == 1:
@@ -449,12 +587,15 @@ class RunConfig:
                     raise ConfigError(f"unknown key {key!r}")
                 d["seed"] = value
                 continue
-            if len(parts) != 2 or parts[0] not in _SECTIONS:
+            if len(parts) != 2 or parts[0] not in _SECTION_NAMES:
                 raise ConfigError(f"unknown key {key!r}")
             sec, k = parts
-            if k not in d[sec]:
+            if sec in own and k in _keys(own[sec]):
+                d.setdefault(sec, {})[k] = value
+            elif (other := _other_kind(sec, kind)) is not None and k in _keys(other):
+                raise ConfigError(_foreign_key(sec, k, kind))
+            else:
                 raise ConfigError(f"unknown key {key!r}")
-            d[sec][k] = value
         if self.contact.ks_follows_kn and "contact.ks" not in dotted:
             d["contact"]["ks"] = None  # still 2/3 kn, whatever kn now is
         return RunConfig.from_dict(d)
@@ -468,6 +609,9 @@ class RunConfig:
     def outlet_x(self) -> float:
         """The centre of a silo's outlet [d]; checked against the box by
         :class:`granarch.Box`."""
+        if self.silo is None:
+            raise ValueError(f"outlet_x: a {self.protocol.kind} run has no outlet (it is a "
+                             "key of protocol.kind = 'silo')")
         return 0.5 * self.bed.width + self.silo.outlet_offset
 
     def contact_params(self) -> ContactParams:
@@ -517,12 +661,13 @@ def default_config_text() -> str:
 
 
 def config_diff(a: RunConfig, b: RunConfig) -> list[str]:
-    """Dotted keys where two configs differ, as ``key: a != b``."""
-    da, db = a.to_dict(), b.to_dict()
-    out = []
-    for sec, va in da.items():
-        if isinstance(va, dict):
-            out += [f"{sec}.{k}: {va[k]!r} != {db[sec][k]!r}" for k in va if va[k] != db[sec][k]]
-        elif va != db[sec]:
-            out.append(f"{sec}: {va!r} != {db[sec]!r}")
-    return out
+    """Dotted keys where two configs differ, as ``key: a != b``. Configs of different kinds
+    differ in ``protocol.kind`` and in the keys they share; the keys of one kind only are
+    not listed."""
+    def flat(cfg: RunConfig) -> dict:
+        return {f"{sec}.{k}" if isinstance(t, dict) else sec: v
+                for sec, t in cfg.to_dict().items()
+                for k, v in (t.items() if isinstance(t, dict) else [(None, t)])}
+
+    fa, fb = flat(a), flat(b)
+    return [f"{k}: {v!r} != {fb[k]!r}" for k, v in fa.items() if k in fb and v != fb[k]]
