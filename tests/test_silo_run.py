@@ -5,17 +5,22 @@ CLI. Reduced units: lengths [d], time [sqrt(d/g)], accelerations [g]."""
 from __future__ import annotations
 
 import math
+import tomllib
+from dataclasses import asdict
 
+import h5py
 import numpy as np
 import pandas as pd
 import pytest
+import tomli_w
 
 import granarch as ga
 from granarch.cli.main import main
 from granarch.experiments import silo as ES
+from granarch.experiments.driver import run_or_continue
 from granarch.io import silo_archive as S
 from granarch.io.archive import ArchiveError
-from granarch.io.config import ConfigError, RunConfig
+from granarch.io.config import ConfigError, RunConfig, TappingProtocol
 from granarch.protocol.silo import Silo, open_outlet
 
 # a silo that clogs within a few time units: 60 disks, 6 d wide, outlet 2 d
@@ -148,14 +153,17 @@ def test_silo_config_round_trip_and_errors():
     text = cfg.to_toml()
     assert "[silo]" in text and RunConfig.from_toml(text) == cfg
     assert "[silo]" not in RunConfig().to_toml()  # tapping runs keep their bytes
-    with pytest.raises(ConfigError, match="silo.outlet_width"):
-        RunConfig().replace(**{"silo.outlet_width": 0.0})
-    with pytest.raises(ConfigError, match="silo.restart"):
-        RunConfig().replace(**{"silo.restart": "blow"})
-    with pytest.raises(ConfigError, match="silo.gamma"):
-        RunConfig().replace(**{"silo.restart": "ramp", "silo.gamma": 11.0})
-    with pytest.raises(ConfigError, match="unknown key 'silo.nope'"):
-        RunConfig.from_dict({"silo": {"nope": 1}})
+    assert "gamma_max" not in text.split("[silo]")[0]  # and a silo has no tapping key
+    with pytest.raises(ConfigError, match=r"^silo\.outlet_width must be > 0"):
+        cfg.replace(**{"silo.outlet_width": 0.0})
+    with pytest.raises(ConfigError, match=r"^silo\.restart must be one of"):
+        cfg.replace(**{"silo.restart": "blow"})
+    with pytest.raises(ConfigError, match=r"^silo\.gamma must be <= silo\.gamma_max"):
+        cfg.replace(**{"silo.restart": "ramp", "silo.gamma": 11.0})
+    with pytest.raises(ConfigError, match=r"^unknown key 'silo\.nope'"):
+        RunConfig.from_dict({"protocol": {"kind": "silo"}, "silo": {"nope": 1}})
+    with pytest.raises(ConfigError, match=r"^silo\.restart is a key of silo runs"):
+        RunConfig().replace(**{"silo.restart": "ramp"})
     with pytest.raises(ValueError, match="protocol.kind"):
         ES.run_silo(RunConfig(), "x.h5")
 
@@ -229,6 +237,50 @@ def test_resume_after_an_interrupt_is_bit_identical(archive, tmp_path, monkeypat
     assert a == b
     ES.resume_silo(path, progress=False)  # complete: a no-op
     assert S.n_clogs(path) == 3
+
+
+def _old_silo_toml(text: str) -> str:
+    """The TOML that silo archives stored (for a silo config's TOML ``text``) when every
+    config carried the tapping section: its keys at their defaults, in their order,
+    ``tap_law`` (at its default) left out."""
+    d = tomllib.loads(text)
+    tapping = {k: v for k, v in asdict(TappingProtocol()).items() if k not in ("kind", "tap_law")}
+    d["protocol"] = {"kind": "silo", **tapping}
+    return tomli_w.dumps({"seed": d.pop("seed"), **d})
+
+
+def test_an_old_silo_archive_with_tapping_keys_resumes(archive, tmp_path, monkeypatch):
+    """An archive whose head holds a silo config with the whole tapping section (as silo
+    archives were written) reads as the same config and is appended to bit for bit."""
+    path = tmp_path / "old.h5"
+    real_toml, real_append = RunConfig.to_toml, S.append_clog
+    calls = {"n": 0}
+
+    def append_then_stop(*args, **kw):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        real_append(*args, **kw)
+
+    monkeypatch.setattr(RunConfig, "to_toml", lambda self: _old_silo_toml(real_toml(self))
+                        if self.protocol.kind == "silo" else real_toml(self))
+    monkeypatch.setattr(S, "append_clog", append_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        ES.run_silo(tiny(), path, progress=False)
+    monkeypatch.setattr(RunConfig, "to_toml", real_toml)
+    monkeypatch.setattr(S, "append_clog", real_append)
+    with h5py.File(path, "r") as f:
+        stored = f.attrs["config"]
+    stored = stored.decode() if isinstance(stored, bytes) else str(stored)
+    assert 'kind = "silo"\ngamma_max = 6.41\n' in stored and "taps = 1000" in stored
+    assert S.read_silo_config(path) == tiny() and S.n_clogs(path) == 1
+    with pytest.raises(ArchiveError, match=r"another config \(silo\.clogs: 3 != 4\)"):
+        run_or_continue(tiny(**{"silo.clogs": 4}), path)
+    run_or_continue(tiny(), path)  # the same config: the stored one, compared, is appended to
+    a, b = _contents(archive), _contents(path)
+    for k in ("clogs", "angles", "exits"):
+        pd.testing.assert_frame_equal(a.pop(k), b.pop(k), check_exact=True)
+    assert a == b
 
 
 def test_a_torn_tail_is_ignored_and_the_head_does_not_grow(archive, tmp_path):
