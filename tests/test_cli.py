@@ -321,6 +321,39 @@ def test_set_overrides_any_config_key(tmp_path, capsys):
     assert read_taps(tmp_path / "f.h5")["gamma"].tolist() == [4.99]
 
 
+def test_set_takes_the_keys_of_the_commands_kind(tmp_path, capsys):
+    """A silo config has no tapping keys and a tapping config no [silo] section: --set of
+    the other kind's key exits 2 naming the key and its kind (before anything runs)."""
+    from granarch.io.config import RunConfig
+
+    silo = tmp_path / "silo.toml"
+    silo.write_text(RunConfig().replace(**{"protocol.kind": "silo", "bed.n": 40}).to_toml())
+    out = tmp_path / "x.h5"
+    assert main(["silo", str(silo), "-q", "--set", "protocol.gamma=2.0", "-o", str(out)]) == 2
+    assert ("protocol.gamma is a key of tapping runs (anneal, fixed), not of silo runs; "
+            "a silo's vibration is silo.gamma") in _err_line(capsys)
+    assert main(["anneal", _config(tmp_path), "-q", "--set", "silo.clogs=3", "-o",
+                 str(out)]) == 2
+    assert "silo.clogs is a key of silo runs" in _err_line(capsys)
+    assert main(["fixed", str(silo), "-q", "--set", "protocol.taps=1", "-o", str(out)]) == 2
+    assert "is a silo config (protocol.kind is 'silo')" in _err_line(capsys)
+    assert main(["anneal", _config(tmp_path), "-q", "--set", "protocol.kind=silo", "-o",
+                 str(out)]) == 2
+    assert "is a silo config" in _err_line(capsys)
+    assert not out.exists()
+    # forced: the --set keys are the command's kind's (what `fixed --force-kind` runs)
+    from argparse import Namespace
+
+    from granarch.cli.common import _force_kind
+    from granarch.io.config import TappingProtocol, load_config
+
+    args = Namespace(config=str(silo), force_kind=True, set_values=["protocol.taps=1"])
+    cfg = _force_kind(load_config(silo), "fixed", args, **{"protocol.gamma": 2.0})
+    assert cfg.protocol == TappingProtocol(kind="fixed", taps=1, gamma=2.0)
+    assert cfg.silo is None and cfg.bed.n == 40
+    assert "running it as fixed: 1 taps at Γ = 2" in _err_line(capsys)
+
+
 def test_deposit_options_are_checked(tmp_path, capsys):
     for argv, name in ((["--n", "0"], "--n"), (["--width", "0"], "--width"),
                        (["--seed", "-1"], "--seed")):
