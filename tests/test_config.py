@@ -558,7 +558,8 @@ def test_keys_of_the_other_kind_at_their_defaults_are_dropped(d, data):
     # the same key at any other allowed value is refused, naming it and its kind
     dotted, sec, name, cls = chosen[0]
     spec, default = specs(cls)[name], next(f.default for f in fields(cls) if f.name == name)
-    value = data.draw(_valid(spec).filter(lambda v: v != default), label=dotted)
+    values = st.just("runs/ramp.h5") if spec.kind == "text" else _valid(spec)
+    value = data.draw(values.filter(lambda v: v != default), label=dotted)
     with_old[sec][name] = value
     with pytest.raises(ConfigError) as err:
         RunConfig.from_dict(with_old)

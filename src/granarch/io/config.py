@@ -8,9 +8,9 @@ The protocol is a union tagged by ``protocol.kind``: a tapping run (``"anneal"``
 ``"fixed"``) has the ``[protocol]`` keys of :class:`TappingProtocol` and no ``[silo]``
 section; a silo run (``"silo"``) has ``[protocol] kind = "silo"`` (:class:`SiloProtocol`)
 and the ``[silo]`` section (:class:`SiloConfig`), and no tapping keys. A key of the other
-kind is an error naming the kind that takes it, unless it is at its default: the configs
-stored in archives carried both kinds' keys, the other kind's at their defaults, and those
-are dropped.
+kind is an error naming the kind that takes it, unless it is at its default: then it is
+dropped, and a config that spells out both kinds' keys (the other kind's at their defaults,
+as archives may hold) reads as the config of its kind.
 
 Each key is declared once, with its default, unit and allowed values, by
 :func:`granarch.engine.params.param`, and checked by the one validator,
@@ -213,7 +213,7 @@ class TappingProtocol:
                               f"(got {self.start!r}); a given start state is for fixed runs")
 
 
-# the protocol section of a tapping run, by the name granarch.io exports
+# the tapping protocol under its name in __all__ (the section class of anneal and fixed runs)
 ProtocolConfig = TappingProtocol
 
 
@@ -375,8 +375,8 @@ def _at_default(cls: type, key: str, value: Any) -> bool:
 def _section(name: str, table: dict, kind: str):
     """Build section ``name`` of a run of ``kind`` from a table; errors name ``name.key``.
 
-    Keys of the other kind at their defaults are dropped (the configs that archives
-    stored carried them); any other of its keys is an error that names the kind taking it.
+    Keys of the other kind at their defaults are dropped (archived configs may spell them
+    out); any other of its keys is an error that names the kind taking it.
     Returns None for a section that the kind has not (``[silo]`` of a tapping run).
     """
     cls = sections(kind).get(name)
