@@ -131,8 +131,8 @@ def test_paper_bed_runs_without_the_watch_firing(small_bed):
 def test_silo_frequency_against_the_step():
     with pytest.raises(ConfigError, match=r"silo\.frequency = 500 is too high for "
                        r"integration\.dt = 0\.0001"):
-        RunConfig().replace(**{"silo.frequency": 500.0})
-    RunConfig().replace(**{"silo.frequency": 499.0})
+        RunConfig().replace(**{"protocol.kind": "silo", "silo.frequency": 500.0})
+    RunConfig().replace(**{"protocol.kind": "silo", "silo.frequency": 499.0})
     sim = ga.Simulation.from_arrays([[1.0, 0.5]], box=BOX)
     with pytest.raises(ValueError, match=r"^frequency = 600 is too high for dt"):
         sim.vibrate(1.0, 10, frequency=600.0)
