@@ -26,14 +26,14 @@ import numba
 import granarch as ga
 from bench_engine import lammps_wall
 from granarch.engine import kernel
-from granarch.engine.simulation import TAP_OMEGA
+from granarch.engine.simulation import TAP_W
 
 
 def lammps_tap(sim: ga.Simulation, gamma: float, lift_steps: int, settle_steps: int):
     """LAMMPS wall seconds of one tap of ``sim``'s bed: the base lifted along half a sine
     period (``wiggle``), then ``settle_steps`` steps with the base at rest."""
-    amp = gamma / TAP_OMEGA**2
-    timed = (f"fix w2 all {{wall}} yplane 0 NULL wiggle y {amp!r} {2 * math.pi / TAP_OMEGA!r}\n"
+    amp = gamma / TAP_W**2
+    timed = (f"fix w2 all {{wall}} yplane 0 NULL wiggle y {amp!r} {2 * math.pi / TAP_W!r}\n"
              f"run {lift_steps}\nunfix w2\nfix w3 all {{wall}} yplane 0 NULL\n"
              f"run {settle_steps}")
     return lammps_wall(sim, "", timed, warmup=False)

@@ -456,11 +456,11 @@ def _wall_speed_rule(d: dict, dt: float) -> None:
     tap (Γ / w) and of a silo vibration (Γ / 2 pi f) moves the base at most
     ``WALL_STEP_BOUND`` in one step."""
     from granarch.engine.params import WALL_STEP_BOUND, wall_speed_problem
-    from granarch.engine.runparams import TAP_OMEGA
+    from granarch.engine.runparams import TAP_W
 
     if _kind(d) != "silo":
         prot = d.setdefault("protocol", {})
-        most = 0.5 * WALL_STEP_BOUND * TAP_OMEGA / dt
+        most = 0.5 * WALL_STEP_BOUND * TAP_W / dt
         for key in ("gamma", "gamma_max"):  # a default too is checked against the step
             if prot.get(key, getattr(TappingProtocol(), key)) > most:
                 prot[key] = most

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import granarch as ga
-from granarch.engine.simulation import TAP_OMEGA
+from granarch.engine.simulation import TAP_W
 
 NO_DISSIPATION = ga.ContactParams(gamma_n=0.0, gamma_s=0.0, mu=0.0)
 
@@ -208,17 +208,17 @@ def test_moving_base_carries_resting_disk():
     r = 0.5
     sim = ga.Simulation.from_arrays([[1.0, r - 1e-5]], box=ga.Box(width=2.0))
     sim.run(5000)
-    amp = gamma / TAP_OMEGA**2
+    amp = gamma / TAP_W**2
     e = sim.params.restitution(wall=True)
-    gap_max = (e * (1 + e) * amp * TAP_OMEGA) ** 2 / (2 * (1 - gamma)) + 1e-4
-    nsteps = int(round(math.pi / TAP_OMEGA / sim.dt))
+    gap_max = (e * (1 + e) * amp * TAP_W) ** 2 / (2 * (1 - gamma)) + 1e-4
+    nsteps = int(round(math.pi / TAP_W / sim.dt))
     tap0 = sim.step_count
     worst = 0.0
     peak = 0.0
     # the lift in chunks, to watch the disk on the way (what Simulation.lift does in one call)
     for _ in range(nsteps // 50):
         sim._kernel(50, track=True, stop=False, amp=amp, tap0=tap0, tap1=tap0 + nsteps)
-        base = amp * math.sin(TAP_OMEGA * (sim.step_count - tap0) * sim.dt)
+        base = amp * math.sin(TAP_W * (sim.step_count - tap0) * sim.dt)
         worst = max(worst, abs(sim.positions[0, 1] - (base + r)))
         peak = max(peak, sim.positions[0, 1] - r)
     assert worst <= gap_max

@@ -9,7 +9,7 @@ import pytest
 
 import granarch as ga
 from granarch.engine import kernel as K
-from granarch.engine.runparams import TAP_OMEGA
+from granarch.engine.runparams import TAP_W
 from granarch.io.config import ConfigError, RunConfig
 
 
@@ -23,7 +23,7 @@ def test_wall_motion_follows_each_law():
     """Offset and velocity of the base: ``A sin(w t)``, ``A w cos(w t)`` and
     ``A (1 - cos(w t))``, ``A w sin(w t)``; at rest outside the tap."""
     sim = _disk_on_base()
-    amp, w = 0.3, TAP_OMEGA
+    amp, w = 0.3, TAP_W
     for law in ("sine", "cosine"):
         p = sim._run_params(True, False, amp, 100, 400, law=law)
         for step in (100, 150, 333, 400):
@@ -40,8 +40,8 @@ def test_wall_motion_follows_each_law():
 
 def test_cosine_lift_lasts_one_period():
     sim = _disk_on_base()
-    assert sim.lift(0.5, law="cosine") == round(2 * math.pi / TAP_OMEGA / sim.dt)
-    assert sim.lift(0.5) == round(math.pi / TAP_OMEGA / sim.dt)
+    assert sim.lift(0.5, law="cosine") == round(2 * math.pi / TAP_W / sim.dt)
+    assert sim.lift(0.5) == round(math.pi / TAP_W / sim.dt)
 
 
 def test_cosine_law_carries_the_disk_without_a_kick():
@@ -52,12 +52,12 @@ def test_cosine_law_carries_the_disk_without_a_kick():
     ``2 Γ / kn`` of ``base + r - 1 / kn``, and rises by 2 A at mid-tap. The half sine, with
     its velocity jump ``A w``, throws the disk off the base (checked too)."""
     gamma, r = 0.5, 0.5
-    amp = gamma / TAP_OMEGA**2
+    amp = gamma / TAP_W**2
     worst = {}
     for law, period in (("cosine", 2 * math.pi), ("sine", math.pi)):
         sim = _disk_on_base(r)
         kn = sim.params.kn
-        nsteps = int(round(period / TAP_OMEGA / sim.dt))
+        nsteps = int(round(period / TAP_W / sim.dt))
         tap0 = sim.step_count
         dev, peak = 0.0, 0.0
         for _ in range(nsteps // 50):
@@ -78,9 +78,9 @@ def test_cosine_law_throws_the_disk_above_one_g():
     """Γ = 2: the base decelerates faster than g from ``cos(w t) = -1/Γ`` on, so the disk
     leaves it and flies: it is above the base by more than the overlap at some point."""
     gamma, r = 2.0, 0.5
-    amp = gamma / TAP_OMEGA**2
+    amp = gamma / TAP_W**2
     sim = _disk_on_base(r)
-    nsteps = int(round(2 * math.pi / TAP_OMEGA / sim.dt))
+    nsteps = int(round(2 * math.pi / TAP_W / sim.dt))
     tap0 = sim.step_count
     gap = 0.0
     for _ in range(nsteps // 50):

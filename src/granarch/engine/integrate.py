@@ -48,7 +48,7 @@ def wall_motion(step, p):
     if step < p.tap0 or step > p.tap1 or p.amp == 0.0:
         return 0.0, 0.0
     tt = (step - p.tap0) * p.dt
-    w = p.omega
+    w = p.wall_w
     if p.law == 0:  # A sin(w t)
         return p.amp * math.sin(w * tt), p.amp * w * math.cos(w * tt)
     return p.amp * (1.0 - math.cos(w * tt)), p.amp * w * math.sin(w * tt)  # A (1 - cos)

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-__all__ = ["TAP_LAWS", "TAP_OMEGA", "RunParams", "run_params"]
+__all__ = ["TAP_LAWS", "TAP_W", "RunParams", "run_params"]
 
 #: angular frequency of the tap, w = 2 sqrt(g/d) (Sec. IV)
-TAP_OMEGA = 2.0
+TAP_W = 2.0
 
 #: the tap laws: the paper's half sine ``A sin(w t)``, 0 <= t <= pi/w (the base starts with
 #: the velocity A w, a jump), and ``A (1 - cos(w t))``, 0 <= t <= 2 pi/w (no jump in
@@ -51,7 +51,7 @@ class RunParams(NamedTuple):
     ceiling: float  #: a centre above it has left the box
     skin: float  #: Verlet skin (the largest, with ``adapt``)
     amp: float  #: tap amplitude A (0: no tap)
-    omega: float  #: tap angular frequency w [sqrt(g/d)]
+    wall_w: float  #: angular frequency w of the base's motion (a tap, a vibration) [sqrt(g/d)]
     air_speed: float  #: a disk without supports faster than this is still flying [sqrt(g d)]
     has_base: bool
     has_left: bool
@@ -71,7 +71,7 @@ class RunParams(NamedTuple):
 
 
 def run_params(*, dt, g, kn, gn, ks, gs, mu, width, base_y, ceiling, skin, amp=0.0,
-               omega=TAP_OMEGA, air_speed, has_base, has_left, has_right, track, stop,
+               wall_w=TAP_W, air_speed, has_base, has_left, has_right, track, stop,
                rebuild=False, adapt, window, tap0=-1, tap1=-2, threads=1,
                law="sine", has_outlet=False, out_a=0.0, out_b=0.0) -> RunParams:
     """A :class:`RunParams` with every field cast to its declared type (one compiled
@@ -79,7 +79,7 @@ def run_params(*, dt, g, kn, gn, ks, gs, mu, width, base_y, ceiling, skin, amp=0
     :meth:`granarch.Simulation.lift`)."""
     f = float
     return RunParams(f(dt), f(g), f(kn), f(gn), f(ks), f(gs), f(mu), f(width), f(base_y),
-                     f(ceiling), f(skin), f(amp), f(omega), f(air_speed), bool(has_base),
+                     f(ceiling), f(skin), f(amp), f(wall_w), f(air_speed), bool(has_base),
                      bool(has_left), bool(has_right), bool(track), bool(stop), bool(rebuild),
                      bool(adapt), int(window), int(tap0), int(tap1), int(threads),
                      TAP_LAWS.index(law), bool(has_outlet), f(out_a), f(out_b))

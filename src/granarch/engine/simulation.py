@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numba
 import numpy as np
 
-from . import kernel as K
+from . import kernel
 from .geometry import coincident_centres, overlapping_pairs, wall_contacts, wall_overlaps
 from .interrupt import deferred_sigint
 from .neighbours import VerletList
@@ -39,7 +39,7 @@ from .runparams import (
     S_STEP,
     S_STILL,
     TAP_LAWS,
-    TAP_OMEGA,
+    TAP_W,
     RunParams,
     run_params,
 )
@@ -363,17 +363,17 @@ class Simulation:
     def _rebuild(self) -> None:
         """A new Verlet list at the current positions (the pair history carried over)."""
         with deferred_sigint():
-            self._nb = K.rebuild_list(self._pos, self._vel, self._radius, self._ref,
+            self._nb = kernel.rebuild_list(self._pos, self._vel, self._radius, self._ref,
                                       VerletList(*self._nb), self._istate, self._fstate,
                                       self.skin, self.adaptive_skin)
 
     def _run_params(self, track: bool, stop: bool, amp: float = 0.0, tap0: int = -1,
                     tap1: int = -2, rebuild: bool = False, law: str = "sine",
-                    omega: float = TAP_OMEGA) -> RunParams:
+                    wall_w: float = TAP_W) -> RunParams:
         p, b = self.params, self.box
         return run_params(dt=self.dt, g=self.gravity, kn=p.kn, gn=p.gamma_n, ks=p.ks,
                           gs=p.gamma_s, mu=p.mu, width=b.width, base_y=b.base_y,
-                          ceiling=b.ceiling, skin=self.skin, amp=amp, omega=omega,
+                          ceiling=b.ceiling, skin=self.skin, amp=amp, wall_w=wall_w,
                           air_speed=self.air_speed, has_base=b.has_base, has_left=b.has_left,
                           has_right=b.has_right, track=track, stop=stop, rebuild=rebuild,
                           adapt=self.adaptive_skin, window=self.settle_window, tap0=tap0,
@@ -387,7 +387,7 @@ class Simulation:
             self._first_forces_kernel()
 
     def _first_forces_kernel(self) -> None:
-        K.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
+        kernel.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
                          self._radius, *self._nb[:4], self._wall_zeta, self._wall_t0,
                          self._istate[S_STEP], 0.0, self._run_params(self.track_supports, False),
                          self.box.base_y, 0.0)
@@ -493,22 +493,21 @@ class Simulation:
     # ------------------------------------------------------------------ running
     def _kernel(self, nsteps: int, *, track: bool, stop: bool, amp: float = 0.0,
                 tap0: int = -1, tap1: int = -2, rebuild: bool = False,
-                law: str = "sine", omega: float = TAP_OMEGA) -> int:
+                law: str = "sine", wall_w: float = TAP_W) -> int:
         t = self.threads
         if not isinstance(t, numbers.Integral) or isinstance(t, bool) or t < 1:
             raise ValueError(f"threads must be an integer >= 1, got {t!r}")
         if t > 1:
             numba.set_num_threads(min(int(t), numba.config.NUMBA_NUM_THREADS))
-        p = self._run_params(track, stop, amp, tap0, tap1, rebuild, law, omega)
+        p = self._run_params(track, stop, amp, tap0, tap1, rebuild, law, wall_w)
         # Ctrl-C waits for the chunk to end: raised inside the compiled call it would come
         # out as a SystemError with the arrays half updated
         with deferred_sigint():
-            self._nb, done = K.run_steps(self._pos, self._vel, self._omega, self._force,
-                                         self._torque, self._radius, self._inv_mass,
-                                         self._inv_inertia, self._ref, VerletList(*self._nb),
-                                         self._wall_zeta, self._wall_t0, self._left,
-                                         self._right, self._istate, self._fstate, p,
-                                         int(nsteps))
+            self._nb, done = kernel.run_steps(
+                self._pos, self._vel, self._omega, self._force, self._torque, self._radius,
+                self._inv_mass, self._inv_inertia, self._ref, VerletList(*self._nb),
+                self._wall_zeta, self._wall_t0, self._left, self._right, self._istate,
+                self._fstate, p, int(nsteps))
         self._raise_on_error(p)
         # with the walls moving (a tap, a vibration) the base may sit below its rest height:
         # only the disk pairs can be judged from positions alone
@@ -559,20 +558,20 @@ class Simulation:
 
     def _raise_on_error(self, p: RunParams) -> None:
         code, disk, step = (int(self._istate[k]) for k in (S_ERROR, S_ERROR_DISK, S_ERROR_STEP))
-        if code == K.ERR_NONE:
+        if code == kernel.ERR_NONE:
             return
-        self._istate[S_ERROR] = K.ERR_NONE
+        self._istate[S_ERROR] = kernel.ERR_NONE
         x, y = self._pos[disk]
         r = self._radius[disk]
         where = (f"at step {step} (t = {step * self.dt:.6g}), disk {disk} at "
                  f"({x:.6g}, {y:.6g}) with radius {r:.4g}")
-        if code == K.ERR_NONFINITE:
+        if code == kernel.ERR_NONFINITE:
             raise SimulationError(
                 f"the simulation blew up {where}: non-finite position or spin "
                 "(time step too large for the contact law, or bad input)")
         b = self.box
         # where base and walls were at that step (they move together during a lift)
-        lift = K.wall_motion(step, p)[0]
+        lift = kernel.wall_motion(step, p)[0]
         base = b.base_y + lift
         side = []
         if b.has_left:
@@ -686,11 +685,11 @@ class Simulation:
         gamma = _real("gamma", gamma)
         if law not in TAP_LAWS:
             raise ValueError(f"law: unknown tap law {law!r}; allowed: {', '.join(TAP_LAWS)}")
-        if (bad := wall_speed_problem("gamma", abs(gamma), 1.0 / TAP_OMEGA, self.dt)):
+        if (bad := wall_speed_problem("gamma", abs(gamma), 1.0 / TAP_W, self.dt)):
             raise ValueError(bad)
-        amp = gamma / TAP_OMEGA**2
+        amp = gamma / TAP_W**2
         period = math.pi if law == "sine" else 2.0 * math.pi
-        nsteps = int(round(period / TAP_OMEGA / self.dt))
+        nsteps = int(round(period / TAP_W / self.dt))
         tap0 = int(self._istate[S_STEP])
         # a rebuild at every tap makes a resumed run repeat the uninterrupted one bit for bit
         k = self._kernel(nsteps, track=self.track_supports, stop=False, amp=amp, tap0=tap0,
@@ -725,7 +724,7 @@ class Simulation:
             rep = self.settle(max_time, progress=progress)
         else:
             rep = SettleReport(0, 0.0, _time.perf_counter() - t_wall, self.unsupported())
-        return TapReport(float(gamma), gamma / TAP_OMEGA**2, lift_steps, rep)
+        return TapReport(float(gamma), gamma / TAP_W**2, lift_steps, rep)
 
     @_all_or_nothing
     def vibrate(self, gamma: float, steps: int, *, frequency: float, since: int | None = None,
@@ -778,7 +777,7 @@ class Simulation:
         while done < steps:
             done += self._kernel(min(chunk, steps - done), track=self.track_supports,
                                  stop=False, amp=gamma / w**2, tap0=tap0, tap1=end,
-                                 law="cosine", omega=w)
+                                 law="cosine", wall_w=w)
         return done
 
     def rebuild_neighbours(self) -> None:

@@ -82,13 +82,13 @@ def archive_progress(path: PathLike) -> ArchiveProgress:
     granarch.io.archive.ArchiveError
         ``path`` is not an archive granarch can read.
     """
-    from ..io import silo_archive as S
+    from ..io import silo_archive
     from .runner import n_done
 
     path = Path(path)
-    if S.is_silo_archive(path):
-        return ArchiveProgress("silo archive", S.n_clogs(path),
-                               S.read_silo_config(path).silo.clogs, "records")
+    if silo_archive.is_silo_archive(path):
+        return ArchiveProgress("silo archive", silo_archive.n_clogs(path),
+                               silo_archive.read_silo_config(path).silo.clogs, "records")
     have, planned = n_done(path)
     return ArchiveProgress("run archive", have, planned, "taps")
 
@@ -123,12 +123,12 @@ def write_deposit(path: PathLike, sim, cfg: RunConfig) -> Path:
     out = Path(path)
     if out.suffix == ".h5":
         from .. import __version__
-        from ..io import archive as A
+        from ..io import archive
 
         initial = {"positions": sim.positions.copy(), "velocities": sim.velocities.copy(),
                    "omega": sim.omega.copy(), "left": sim.left.copy(),
                    "right": sim.right.copy()}
-        A.create_archive(out, cfg, [], sim.radii, initial, sim.state_dict(),
+        archive.create_archive(out, cfg, [], sim.radii, initial, sim.state_dict(),
                          version=__version__)
     elif out.suffix == ".npz":
         from ..io.archive import write_state
@@ -162,9 +162,9 @@ def silo_run_summary(path: PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``(records, summary)`` of a silo archive: :func:`granarch.io.silo_archive.read_clogs`
     and its :func:`granarch.analysis.silo_stats.silo_summary`."""
     from ..analysis.silo_stats import silo_summary
-    from ..io import silo_archive as S
+    from ..io import silo_archive
 
-    t = S.read_clogs(path)
+    t = silo_archive.read_clogs(path)
     return t, silo_summary(t)
 
 
@@ -193,9 +193,9 @@ def pool_silo_clogs(results: Sequence[dict]) -> pd.DataFrame:
     ``run`` (``results``: :func:`granarch.experiments.ensemble.run_ensemble`'s)."""
     import pandas as pd
 
-    from ..io import silo_archive as S
+    from ..io import silo_archive
 
-    return pd.concat([S.read_clogs(r["path"]).assign(run=r["run"]) for r in results],
+    return pd.concat([silo_archive.read_clogs(r["path"]).assign(run=r["run"]) for r in results],
                      ignore_index=True)
 
 
@@ -264,9 +264,9 @@ def tap_analysis(paths: Sequence[PathLike],
 
 def silo_sizes(paths: Sequence[PathLike]) -> dict:
     """``{path: bed.n}`` of silo archives (``granarch analyze`` pools only one size)."""
-    from ..io import silo_archive as S
+    from ..io import silo_archive
 
-    return {p: S.read_silo_config(p).bed.n for p in paths}
+    return {p: silo_archive.read_silo_config(p).bed.n for p in paths}
 
 
 def silo_analysis(paths: Sequence[PathLike], *,
@@ -279,17 +279,17 @@ def silo_analysis(paths: Sequence[PathLike], *,
     import pandas as pd
 
     from ..analysis.silo_stats import silo_summary
-    from ..io import silo_archive as S
+    from ..io import silo_archive
 
     def joined(read):
         return pd.concat([read(p).assign(archive=str(p)) for p in paths], ignore_index=True)
 
-    clogs = joined(S.read_clogs)
-    angles = joined(S.read_angles)
+    clogs = joined(silo_archive.read_clogs)
+    angles = joined(silo_archive.read_angles)
     summary = silo_summary(clogs, angles)
     out = {"clogs.csv": clogs, "angles.csv": angles}
     if exit_times:
-        out["exit_times.csv"] = joined(S.read_exit_times)
+        out["exit_times.csv"] = joined(silo_archive.read_exit_times)
     out["summary.csv"] = summary
     out["summary.json"] = summary
     return out

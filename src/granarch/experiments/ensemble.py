@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..io import archive as A
-from ..io import silo_archive as S
+from ..io import archive, silo_archive
 from ..io.config import RunConfig
 from .driver import kind_of, run_or_continue
 from .pooling import aggregate, aggregate_tables
@@ -143,9 +142,9 @@ def _kept(cfg: RunConfig, path: Path) -> str:
     """What a member's archive keeps, in words."""
     try:
         if cfg.protocol.kind == "silo":
-            return f"keeps {S.n_clogs(path)} of {cfg.silo.clogs} records"
-        return f"keeps {A.n_taps(path)} of {len(gamma_schedule(cfg))} taps"
-    except (A.ArchiveError, OSError):
+            return f"keeps {silo_archive.n_clogs(path)} of {cfg.silo.clogs} records"
+        return f"keeps {archive.n_taps(path)} of {len(gamma_schedule(cfg))} taps"
+    except (archive.ArchiveError, OSError):
         return "no archive yet"
 
 
@@ -164,8 +163,8 @@ def _taps_done(watch: list[tuple[Path, int]]) -> int:
     done = 0
     for path, planned in watch:
         try:
-            done += min(A.n_taps(path), planned)
-        except (A.ArchiveError, OSError):  # not created yet, or replaced at this instant
+            done += min(archive.n_taps(path), planned)
+        except (archive.ArchiveError, OSError):  # not created yet, or replaced at this instant
             pass
     return done
 

@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 from .. import __version__
 from ..analysis.structure import structure
 from ..engine.simulation import Simulation
-from ..io import archive as A
+from ..io import archive
 from ..io.config import ConfigError, RunConfig
 from ..jit import compile_notice
 from ..protocol.deposit import deposit
@@ -109,13 +109,13 @@ def start_state(cfg: RunConfig, *, progress: bool = False) -> Simulation:
         finally:
             tick.close()
     src = Path(p.start)
-    other = A.read_config(src)
-    diff = [d for d in A.config_diff(other, cfg)
+    other = archive.read_config(src)
+    diff = [d for d in archive.config_diff(other, cfg)
             if d.split(".")[0] in ("bed", "contact", "integration")]
     if diff:
         raise ConfigError(f"protocol.start: {src} was run with a different bed, contact law "
                           f"or integration ({'; '.join(diff)})")
-    state, _ = A.load_checkpoint(src)
+    state, _ = archive.load_checkpoint(src)
     if progress and (note := compile_notice()):
         message = COMPILE_MESSAGE if "once" in note else COMPILE_MESSAGE.replace("once; ", "")
         tqdm.write(f"granarch: {message}, before the first tap")
@@ -188,20 +188,20 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
         try:
             have, planned = n_done(path)
             what = f"a run archive with {have} of {planned} taps"
-        except A.ArchiveError:
+        except archive.ArchiveError:
             pass
-        raise A.ArchiveError(f"{path}: already exists ({what}); continue it with "
+        raise archive.ArchiveError(f"{path}: already exists ({what}); continue it with "
                              "resume(path) or pass overwrite=True")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
-        raise A.ArchiveError(f"{path}: the folder {parent} does not exist")
+        raise archive.ArchiveError(f"{path}: the folder {parent} does not exist")
     gamma_schedule(cfg)  # an impossible schedule is refused before any work
     return run_experiment(cfg, path, progress=progress, overwrite=overwrite)
 
 
 def n_done(path: str | Path) -> tuple[int, int]:
     """``(finished taps, planned taps)`` of an archive."""
-    return A.n_taps(path), len(A.read_schedule(path)["gamma"])
+    return archive.n_taps(path), len(archive.read_schedule(path)["gamma"])
 
 
 def resume(path: str | Path, *, progress: bool = True) -> Path:
@@ -230,16 +230,16 @@ class _Taps(NamedTuple):
 def _restore(path: Path, cfg: RunConfig) -> tuple[_Taps | None, int]:
     """The simulation after the last finished tap and the next tap's index (None for a
     deposit, which plans no taps)."""
-    stored = A.read_schedule(path)
+    stored = archive.read_schedule(path)
     if len(stored["gamma"]) == 0:  # a deposit (granarch deposit -o bed.h5): no taps planned
         return None, 0
     schedule = gamma_schedule(cfg)
     if (len(stored["gamma"]) != len(schedule)
             or not np.array_equal(stored["gamma"], [g for g, _, _ in schedule])
             or list(stored["branch"]) != [b for _, b, _ in schedule]):
-        raise A.ArchiveError(f"{path}: the stored schedule does not match the stored config "
+        raise archive.ArchiveError(f"{path}: the stored schedule does not match the stored config "
                              "(written by another granarch version?)")
-    state, nxt = A.load_checkpoint(path)
+    state, nxt = archive.load_checkpoint(path)
     if nxt >= len(schedule):
         return None, nxt
     return _Taps(Simulation.from_state(state), schedule), nxt
@@ -248,7 +248,7 @@ def _restore(path: Path, cfg: RunConfig) -> tuple[_Taps | None, int]:
 def _start(cfg: RunConfig, path: Path, progress: bool) -> _Taps:
     sim = start_state(cfg, progress=progress)
     schedule = gamma_schedule(cfg)
-    A.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim), sim.state_dict(),
+    archive.create_archive(path, cfg, schedule, sim.radii, _initial_arrays(sim), sim.state_dict(),
                      version=__version__)
     return _Taps(sim, schedule)
 
@@ -267,7 +267,7 @@ def _label(state: _Taps, k: int, row: dict | None) -> str:
 
 
 def _summary(path: Path, index: int, seed: int) -> dict:
-    t = A.read_taps(path)
+    t = archive.read_taps(path)
     out = {"run": index, "seed": seed, "path": str(path), "n_taps": len(t)}
     for s in ("z_mean", "z_support_direct", "phi_bulk", "arches_per_disk"):
         v = t[s].to_numpy(float)  # NaN stays NaN (pandas' mean would skip it)
@@ -285,8 +285,8 @@ def _is_run_archive(path: Path) -> bool:
 #: tapping runs (annealing ramps and fixed Γ) for the driver
 TAPPING = Experiment(
     name="tapping", unit="taps", is_config=lambda cfg: cfg.protocol.kind != "silo",
-    is_archive=_is_run_archive, read_config=A.read_config, count=A.n_taps,
-    planned=planned_taps, planned_in=lambda path: len(A.read_schedule(path)["gamma"]),
+    is_archive=_is_run_archive, read_config=archive.read_config, count=archive.n_taps,
+    planned=planned_taps, planned_in=lambda path: len(archive.read_schedule(path)["gamma"]),
     start=_start, restore=_restore, step=_step,
-    append=lambda *a: A.append_tap(*a),  # looked up at each call (tests replace it)
-    label=_label, writing=A.writing, pack=A.pack_archive, summary=_summary)
+    append=lambda *a: archive.append_tap(*a),  # looked up at each call (tests replace it)
+    label=_label, writing=archive.writing, pack=archive.pack_archive, summary=_summary)

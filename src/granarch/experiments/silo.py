@@ -36,7 +36,7 @@ from .. import __version__
 from ..analysis.clog import arch_shape, blocking_arch, clogging_arch
 from ..analysis.silo_stats import silo_summary
 from ..engine.simulation import SimulationError
-from ..io import silo_archive as S
+from ..io import silo_archive
 from ..io.archive import ArchiveError
 from ..io.config import RunConfig
 from ..jit import compile_notice
@@ -198,22 +198,22 @@ def run_silo(cfg: RunConfig, path: str | Path, *, progress: bool = True,
 def resume_silo(path: str | Path, *, progress: bool = True) -> Path:
     """Continue a silo run from its last record; a no-op when it is complete. The continued
     run is bit-identical to an uninterrupted one."""
-    if not S.is_silo_archive(path):
-        S.read_silo_config(path)  # the error that says what the file is
+    if not silo_archive.is_silo_archive(path):
+        silo_archive.read_silo_config(path)  # the error that says what the file is
     return resume_experiment(path, progress=progress)
 
 
 def _start(cfg: RunConfig, path: Path, progress: bool) -> Silo:
     silo = fill(cfg, progress=progress)
     sim = silo.sim
-    S.create_silo_archive(path, cfg, sim.radii,
+    silo_archive.create_silo_archive(path, cfg, sim.radii,
                           {"positions": sim.positions.copy(), "left": sim.left.copy(),
                            "right": sim.right.copy()}, silo.state(), version=__version__)
     return silo
 
 
 def _restore(path: Path, cfg: RunConfig) -> tuple[Silo | None, int]:
-    state, nxt = S.load_silo_checkpoint(path)
+    state, nxt = silo_archive.load_silo_checkpoint(path)
     if nxt >= cfg.silo.clogs:
         return None, nxt
     try:
@@ -234,7 +234,7 @@ def _label(silo: Silo, k: int, row: dict | None) -> str:
 
 
 def _summary(path: Path, index: int, seed: int) -> dict:
-    t = S.read_clogs(path)
+    t = silo_archive.read_clogs(path)
     s = silo_summary(t)
     r = s.iloc[0] if len(s) else {}
     nan = float("nan")
@@ -248,9 +248,11 @@ def _summary(path: Path, index: int, seed: int) -> dict:
 #: silo runs for the driver
 SILO = Experiment(
     name="silo", unit="records", is_config=lambda cfg: cfg.protocol.kind == "silo",
-    is_archive=S.is_silo_archive, read_config=S.read_silo_config, count=S.n_clogs,
+    is_archive=silo_archive.is_silo_archive, read_config=silo_archive.read_silo_config,
+    count=silo_archive.n_clogs,
     planned=lambda cfg: cfg.silo.clogs,
-    planned_in=lambda path: S.read_silo_config(path).silo.clogs,
+    planned_in=lambda path: silo_archive.read_silo_config(path).silo.clogs,
     start=_start, restore=_restore, step=_step,
-    append=lambda *a: S.append_clog(*a),  # looked up at each call (tests replace it)
-    label=_label, writing=S.writing, pack=S.pack_silo_archive, summary=_summary, loops=LOOPS)
+    append=lambda *a: silo_archive.append_clog(*a),  # looked up at each call (tests replace it)
+    label=_label, writing=silo_archive.writing, pack=silo_archive.pack_silo_archive,
+    summary=_summary, loops=LOOPS)

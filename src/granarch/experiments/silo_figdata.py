@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ..analysis.silo_stats import avalanches, counted_clogs, silo_summary
-from ..io import silo_archive as S
+from ..io import silo_archive
 
 __all__ = ["SILO_FIGURES", "clog_window", "make_silo_figures", "silo_figure_data"]
 
@@ -84,9 +84,9 @@ def silo_figure_data(paths: Sequence[PathLike]) -> dict:
     paths = [Path(p) for p in paths]
     if not paths:
         raise ValueError("silo_figure_data: no archive given")
-    clogs = _joined(S.read_clogs, paths)
-    angles = _joined(S.read_angles, paths)
-    exits = _joined(S.read_exit_times, paths)
+    clogs = _joined(silo_archive.read_clogs, paths)
+    angles = _joined(silo_archive.read_angles, paths)
+    exits = _joined(silo_archive.read_exit_times, paths)
     # the outlet width of each angle's record, to group the angles as the records
     angles = angles.merge(clogs[["archive", "clog", "outlet_width"]], on=["archive", "clog"],
                           how="left")
@@ -98,7 +98,7 @@ def silo_figure_data(paths: Sequence[PathLike]) -> dict:
     with_arch = clogs[clogs["clogged"].astype(bool) & (clogs["arch_size"] > 0)]
     if len(with_arch):
         row = with_arch.iloc[-1]
-        clog = S.load_clog(row["archive"], int(row["clog"]))
+        clog = silo_archive.load_clog(row["archive"], int(row["clog"]))
         clog["archive"] = row["archive"]
         clog["title"] = (f"{Path(row['archive']).name}, record {int(row['clog'])}: "
                          f"D = {float(row['outlet_width']):g} d, arch of "

@@ -38,7 +38,7 @@ from ..analysis.silo_stats import (
     silo_summary,
     stretch_rates,
 )
-from ..io import silo_archive as S
+from ..io import silo_archive
 from ..io.config import RunConfig
 from ..io.tables import write_json
 from .ensemble import apply, run_one
@@ -171,11 +171,11 @@ def beverloo_summary(paths, *, transient: float = 10.0, bin_width: float = 1.0,
     running anything; the arguments are :func:`beverloo_study`'s."""
     rows = []
     for path in paths:
-        clogs, exits = S.read_clogs(path), S.read_exit_times(path)
+        clogs, exits = silo_archive.read_clogs(path), silo_archive.read_exit_times(path)
         rates = stretch_rates(clogs, exits, transient=transient, bin_width=bin_width)
         q, e = pooled_rate(rates)
         rows.append({"outlet_width": float(clogs["outlet_width"].iloc[0]) if len(clogs)
-                     else S.read_silo_config(path).silo.outlet_width,
+                     else silo_archive.read_silo_config(path).silo.outlet_width,
                      "rate": q, "rate_err": e, "stretches": len(rates),
                      "exits": sum(r.exits for r in rates),
                      "flow_time": sum(r.t1 - r.t0 for r in rates),
@@ -261,9 +261,9 @@ def avalanche_summary(paths, *, s_min: int = 0, n_boot: int = 999, seed: int = 1
     breaking columns appear for the archives whose clogs were vibrated."""
     rows = []
     for path in paths:
-        rec = S.read_clogs(path)
-        cfg = S.read_silo_config(path)
-        summ = silo_summary(rec, S.read_angles(path))
+        rec = silo_archive.read_clogs(path)
+        cfg = silo_archive.read_silo_config(path)
+        summ = silo_summary(rec, silo_archive.read_angles(path))
         row: dict = ({"outlet_width": cfg.silo.outlet_width} if not len(summ)
                      else summ.iloc[0].to_dict())
         sizes = avalanches(rec)["size"]

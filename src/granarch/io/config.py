@@ -465,11 +465,11 @@ class RunConfig:
         if p.kind == "silo":
             self._check_vibration(dt)
             return
-        from ..engine.runparams import TAP_OMEGA
+        from ..engine.runparams import TAP_W
 
         name, g = (("protocol.gamma", p.gamma) if p.kind == "fixed" else
                    ("protocol.gamma_max", p.gamma_max))
-        bad = wall_speed_problem(name, g, 1.0 / TAP_OMEGA, dt, "integration.dt")
+        bad = wall_speed_problem(name, g, 1.0 / TAP_W, dt, "integration.dt")
         if bad:
             raise ConfigError(bad)
 

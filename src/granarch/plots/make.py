@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import matplotlib
 
-from . import figures as F
+from . import figures
 from .style import RC, new_figure
 
 __all__ = ["build_figures"]
@@ -35,27 +35,27 @@ def build_figures(collected: dict) -> dict:
             # one shared colour scale: its bar beside the last panel only
             last = len(states) - 1
             for k, (ax, st) in enumerate(zip(axes[0], states.values(), strict=True)):
-                F.plot_snapshot({**st["snapshot"], "size_max": smax}, ax=ax,
+                figures.plot_snapshot({**st["snapshot"], "size_max": smax}, ax=ax,
                               colorbar=k == last)
             figs["fig2_snapshots"] = fig
         curves = collected["curves"]
         rev = curves.get("reversible")
         if rev is not None and rev["gamma"].size:
             fig, axes = new_figure(1, 3, width=3.2, height=2.7)
-            F.plot_coordination({**rev, "title": "(a) reversible branch"}, ax=axes[0, 0])
-            F.plot_packing_fraction({**rev, "title": "(b) reversible branch"}, ax=axes[0, 1])
+            figures.plot_coordination({**rev, "title": "(a) reversible branch"}, ax=axes[0, 0])
+            figures.plot_packing_fraction({**rev, "title": "(b) reversible branch"}, ax=axes[0, 1])
             branches = {b: curves[b] for b in ("irreversible", "reversible") if b in curves}
-            ax = F.plot_branches(branches, ax=axes[0, 2], key="phi_bulk")
+            ax = figures.plot_branches(branches, ax=axes[0, 2], key="phi_bulk")
             ax.set_title("(c) irreversible vs reversible")
             fig.tight_layout()
             figs["fig3_structure"] = fig
             fig, axes = new_figure()
-            F.plot_arches_per_disk(rev, ax=axes[0, 0])
+            figures.plot_arches_per_disk(rev, ax=axes[0, 0])
             fig.tight_layout()
             figs["fig4_arches_per_disk"] = fig
         if states:
             fig, axes = new_figure()
-            F.plot_size_distribution({st["label"]: st["sizes"] for st in states.values()},
+            figures.plot_size_distribution({st["label"]: st["sizes"] for st in states.values()},
                                    ax=axes[0, 0])
             fig.tight_layout()
             figs["fig5_size_distribution"] = fig
@@ -63,13 +63,13 @@ def build_figures(collected: dict) -> dict:
             sp = collected["spans"]
             fig, axes = new_figure(1, len(sp), width=2.9, height=2.5)
             for ax, d in zip(axes[0], sp.values(), strict=True):
-                F.plot_spans(d, ax=ax)
+                figures.plot_spans(d, ax=ax)
             fig.tight_layout()
             figs["fig6_spans"] = fig
         if states:
             fig, axes = new_figure(1, len(states), width=3.2, height=2.7)
             for ax, st in zip(axes[0], states.values(), strict=True):
-                F.plot_static_comparison(st["static"], ax=ax)
+                figures.plot_static_comparison(st["static"], ax=ax)
             fig.tight_layout()
             figs["fig7_static_criteria"] = fig
     return figs
