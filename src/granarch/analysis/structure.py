@@ -81,7 +81,7 @@ def structure(
         - ``N``; ``labels`` (N,); ``n_s`` n(s), index 0 = s 1; ``n_arches``;
           ``arches_per_disk``; ``table`` (:func:`arch_table`).
         - ``z_mean``: mean coordination number ``2 C / N`` over all contacts, with the
-          weights of :mod:`granarch.analysis.coordination` (disk-disk 1, wall 1, base 2);
+          weights of :mod:`!granarch.analysis.coordination` (disk-disk 1, wall 1, base 2);
           ``z_mean_disk_disk``: disk-disk contacts only.
         - ``z_support_direct``: ``2 C_support / N`` from the contacts;
           ``z_support_eq1``: Eq. (1) from ``n_s``; equal when ``n_without_two_supports``
@@ -93,8 +93,8 @@ def structure(
         - ``mean_span_by_size``: dict ``s -> float``.
         - ``ln_ns_quadratic_fit``: ``np.polyfit(s, ln n(s), 2)`` over the ``s`` with
           ``n(s) > 0``, coefficients highest power first; None with fewer than three such
-          ``s`` (:func:`granarch.analysis.stats.ln_ns_lstsq`, one configuration; ensembles
-          use :func:`granarch.analysis.stats.ns_polyfit`).
+          ``s`` (:func:`!granarch.analysis.stats.ln_ns_lstsq`, one configuration; ensembles
+          use :func:`!granarch.analysis.stats.ns_polyfit`).
     """
 
     def pick(name, value):
@@ -150,7 +150,7 @@ def structure(
 
 
 def static_arches(positions, radii, box, *, criterion: str = "random", seed: int = 0,
-                  contact_tol: float = 0.02):
+                  contact_tol: float = 0.02, tie_tol: float = 0.0):
     """Arches of a packing known only from its positions: the static supports by
     ``criterion`` (:func:`granarch.static_supports`), their labels and arch table, and the
     :func:`structure` of the packing with those supports. What ``granarch static`` and the
@@ -168,6 +168,9 @@ def static_arches(positions, radii, box, *, criterion: str = "random", seed: int
         Seed of the random criterion.
     contact_tol : float
         [d] Gap below which two bodies touch.
+    tie_tol : float
+        [d] Tie tolerance of the side and chord tests (:func:`granarch.static_supports`);
+        0, the default, is the plain criterion.
 
     Returns
     -------
@@ -179,7 +182,7 @@ def static_arches(positions, radii, box, *, criterion: str = "random", seed: int
     pos = np.asarray(positions, float)
     rad = np.asarray(radii, float)
     left, right = static_supports(pos, rad, box, criterion=criterion, seed=seed,
-                                  contact_tol=contact_tol)
+                                  contact_tol=contact_tol, tie_tol=tie_tol)
     labels = arch_labels(left, right)
     table = arch_table(labels, pos, left, right)
     contacts = find_contacts(pos, rad, box, contact_tol)
