@@ -487,8 +487,10 @@ def test_silo_discharge_is_bit_identical(small_silo):
 def test_silo_vibration_restart_is_bit_identical(small_silo):
     """A clog broken by vibration (restart "vibrate": the base and the walls move, the skip
     is off and starts again from a full check when they stop) and the avalanche after it,
-    compared every chunk."""
+    compared every chunk; on two threads (the parallel force pass flags the contact events
+    of the outlet's segments too)."""
     a, b = _silo_pair(small_silo)
+    a.sim.threads = b.sim.threads = 2
     _discharge_both(a, b)
     ba = a.vibrate(2.0, max_time=20.0)
     bb = _exact(b.vibrate, 2.0, max_time=20.0)
