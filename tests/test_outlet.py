@@ -77,7 +77,7 @@ def test_force_on_a_disk_resting_on_a_corner_passes_through_the_corner(side):
     f = sim.forces[0]
     assert abs(f[0] * (-off[1]) - f[1] * (-off[0])) < 1e-9 * np.linalg.norm(f)
     col = 0 if side == "left" else 3
-    assert [int(k) for k in np.flatnonzero(sim._wall_t0[0] >= 0)] == [col]
+    assert [int(k) for k in np.flatnonzero(sim._wall_since[0] >= 0)] == [col]
     c = sim.contacts()
     assert c["wall"].tolist() == [col] and np.isclose(c["wall_overlap"][0], 0.5 - rho)
 
@@ -89,8 +89,8 @@ def test_flat_part_of_each_segment_is_the_closed_base():
     sim = _sim([[2.0, 0.995 - 0.5], [8.0, 0.497]], box)
     closed = _sim([[2.0, 0.995 - 0.5], [8.0, 0.497]], ga.Box(width=10.0))
     assert np.array_equal(sim.forces, closed.forces)
-    assert sim._wall_t0[0].tolist() == [0, -1, -1, -1]
-    assert sim._wall_t0[1].tolist() == [-1, -1, -1, 0]
+    assert sim._wall_since[0].tolist() == [0, -1, -1, -1]
+    assert sim._wall_since[1].tolist() == [-1, -1, -1, 0]
 
 
 def test_underside_of_a_segment_pushes_down():
@@ -121,7 +121,7 @@ def test_disk_falls_through_an_outlet_wider_than_it():
     t = sim.time
     assert np.isclose(sim.positions[0, 1], 1.0 - 0.5 * t * t, atol=1e-3)
     assert sim.positions[0, 1] < -2.0
-    assert sim.positions[0, 0] == 5.0 and np.all(sim._wall_t0 < 0)
+    assert sim.positions[0, 0] == 5.0 and np.all(sim._wall_since < 0)
 
 
 def test_disk_across_a_narrow_outlet_rests_on_both_corners():
@@ -147,7 +147,7 @@ def test_disk_across_a_narrow_outlet_rests_on_both_corners():
     assert np.isclose(sim.positions[0, 1], h, atol=1e-7)
     assert abs(sim.positions[0, 0] - 3.0) < 1e-12
     assert np.allclose(sim.forces[0], [0.0, 1.0], atol=1e-6)
-    assert sorted(np.flatnonzero(sim._wall_t0[0] >= 0).tolist()) == [0, 3]
+    assert sorted(np.flatnonzero(sim._wall_since[0] >= 0).tolist()) == [0, 3]
 
 
 def test_outlet_state_round_trip_is_exact():

@@ -64,7 +64,7 @@ def test_a_segment_touched_from_below_is_no_support():
     air, (-2, -2)."""
     box = ga.Box(width=10.0, outlet_width=2.5)
     sim = ga.Simulation.from_arrays([[3.6, -0.495]], [[0.0, -0.1]], box=box, gravity=0.0)
-    assert sim._wall_t0[0, 0] >= 0
+    assert sim._wall_since[0, 0] >= 0
     sim.run(50)
     assert (sim.left[0], sim.right[0]) == (-2, -2)
 
@@ -79,7 +79,7 @@ def test_disk_on_a_corner_alone_is_not_supported_and_falls_through():
     touched = False
     for _ in range(100):  # 5 time units
         sim.run(500)
-        touched = touched or sim._wall_t0[0, 0] >= 0
+        touched = touched or sim._wall_since[0, 0] >= 0
         assert (sim.left[0], sim.right[0]) == (-2, -2)
     assert touched and sim.positions[0, 1] < -2.0 and sim.positions[0, 0] > a + 0.2
 
@@ -92,5 +92,5 @@ def test_disk_on_the_flat_base_beside_the_outlet_is_on_the_base():
     sim = ga.Simulation.from_arrays([[b + 0.3, 1.0]], box=box)
     sim.run(20_000)
     assert (sim.left[0], sim.right[0]) == (-1, -1)
-    assert sim._wall_t0[0].tolist()[:3] == [-1, -1, -1] and sim._wall_t0[0, 3] >= 0
+    assert sim._wall_since[0].tolist()[:3] == [-1, -1, -1] and sim._wall_since[0, 3] >= 0
     assert np.isclose(sim.positions[0, 1], 0.5 - 1.0 / 1.0e5, atol=1e-6)

@@ -21,11 +21,11 @@ def test_open_outlet_moves_the_base_history_to_the_segments():
     column 3 (the right segment), the middle one's lid contact is gone and it falls."""
     sim = _bed([[1.0, 0.5], [5.0, 0.5], [9.0, 0.5]])
     sim.run(200)
-    since = sim._wall_t0[:, 0].copy()
+    since = sim._wall_since[:, 0].copy()
     assert np.all(since >= 0)
     opened = open_outlet(sim, 2.0)
     assert opened.box.outlet_edges == (4.0, 6.0)
-    assert opened._wall_t0[:, [0, 3]].tolist() == [[since[0], -1], [-1, -1], [-1, since[2]]]
+    assert opened._wall_since[:, [0, 3]].tolist() == [[since[0], -1], [-1, -1], [-1, since[2]]]
     assert opened.forces[1, 1] == 0.0  # nothing holds the middle disk up any more
     assert opened.stable_steps == 0
     opened.run(20_000)

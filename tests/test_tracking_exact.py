@@ -172,9 +172,9 @@ def test_margins_worked_out_by_hand():
     full_start = np.array([0, 0, 0, 1, 2])
     full_j = np.array([3, 2])
     full_p = np.array([0, 0])
-    nb_t0 = np.array([0])
-    wall_t0 = np.full((4, 3), -1)
-    wall_t0[1, 0] = 0  # disk 1 touches the base
+    pair_since = np.array([0])
+    wall_since = np.full((4, 3), -1)
+    wall_since[1, 0] = 0  # disk 1 touches the base
     ncon = np.array([0, 0, 1, 1], np.int32)
     left = np.array([-2, -1, -2, -2])
     right = np.array([-2, -1, -2, -2])
@@ -183,8 +183,8 @@ def test_margins_worked_out_by_hand():
     mode = np.zeros(4, np.int8)
     touch_any = np.zeros(4, np.bool_)
     gate2 = np.full(4, 7.0)
-    changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                       wall_t0, ncon, left, right, 10.0, idx, 3, 0.01,
+    changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                       wall_since, ncon, left, right, 10.0, idx, 3, 0.01,
                                        pos.copy(), budget2, mode, touch_any, gate2)
     assert changed == 0  # every state is already its rule's outcome
     assert flying  # disk 0 touches nothing
@@ -217,7 +217,7 @@ def test_rechecks_on_threads_match_one_thread():
     pos = sim.positions + rng.normal(0.0, 2e-3, (n, 2))  # moved: some supports change
     vel = rng.normal(0.0, 0.05, (n, 2))
     ref = pos + rng.normal(0.0, 1e-4, (n, 2))
-    touching = nb.t0[nb.full_p] >= 0
+    touching = nb.since[nb.full_p] >= 0
     rows = np.repeat(np.arange(n), np.diff(nb.full_start))
     ncon = np.bincount(rows, weights=touching, minlength=n).astype(np.int32)
     rset = np.sort(rng.choice(n, n // 2, replace=False)).astype(np.int64)
@@ -231,8 +231,8 @@ def test_rechecks_on_threads_match_one_thread():
         return {k: v.copy() for k, v in start.items()}
 
     def args(s):
-        return (pos, vel, sim._radius, nb.full_start, nb.full_j, nb.full_p, nb.t0,
-                sim._wall_t0, ncon, s["left"], s["right"], sim.box.width)
+        return (pos, vel, sim._radius, nb.full_start, nb.full_j, nb.full_p, nb.since,
+                sim._wall_since, ncon, s["left"], s["right"], sim.box.width)
 
     def own(s):
         return (ref, s["budget2"], s["mode"], s["touch_any"], s["gate2"])
@@ -358,9 +358,9 @@ def test_margins_at_an_outlet_worked_out_by_hand():
     full_start = np.array([0, 0, 1, 2, 2])
     full_j = np.array([2, 1])
     full_p = np.array([0, 0])
-    nb_t0 = np.array([0])
-    wall_t0 = np.full((4, 4), -1)  # base's left segment, left wall, right wall, right segment
-    wall_t0[[0, 1, 3], 0] = 0  # A, L and C touch the left segment
+    pair_since = np.array([0])
+    wall_since = np.full((4, 4), -1)  # base's left segment, left wall, right wall, right segment
+    wall_since[[0, 1, 3], 0] = 0  # A, L and C touch the left segment
     ncon = np.array([0, 1, 1, 0], np.int32)
     left = np.array([-1, -1, 1, -2])
     right = np.array([-1, 2, -2, -2])
@@ -369,9 +369,10 @@ def test_margins_at_an_outlet_worked_out_by_hand():
     def recheck(outlet):
         s = {"budget2": np.full(4, np.inf), "mode": np.zeros(4, np.int8),
              "touch_any": np.ones(4, np.bool_), "left": left.copy(), "right": right.copy()}
-        c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
-                                ncon, s["left"], s["right"], 10.0, idx, 3, 0.01, pos.copy(),
-                                s["budget2"], s["mode"], s["touch_any"], np.zeros(4), outlet)
+        c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                wall_since, ncon, s["left"], s["right"], 10.0, idx, 3, 0.01,
+                                pos.copy(), s["budget2"], s["mode"], s["touch_any"], np.zeros(4),
+                                outlet)
         return c, f, s
 
     changed, flying, s = recheck((0.0, a, b))
@@ -413,7 +414,7 @@ def test_a_disk_rolling_over_a_corner_is_bit_identical():
         _exact(b.run, 500)
         _same(a, b, f"after {a.step_count} steps")
         states.add((int(a.left[0]), int(a.right[0]), bool(a.positions[0, 0] > 3.75),
-                    bool(a._wall_t0[0, 0] >= 0)))
+                    bool(a._wall_since[0, 0] >= 0)))
     assert (-1, -1, False, True) in states  # on the base
     assert (-2, -2, True, True) in states  # on the corner, over the outlet: off the base
     assert a.positions[0, 1] < -0.5  # and fell through

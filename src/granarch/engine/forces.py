@@ -2,7 +2,7 @@
 summed over the pairs of the half Verlet list and the walls, on one thread or several.
 
 Every function here reads positions and velocities and writes forces, torques and the
-contact history (shear displacement ``zeta`` and start step ``t0`` of each pair and of each
+contact history (shear displacement ``zeta`` and start step ``since`` of each pair and of each
 disk's wall contacts); the time loop (:mod:`granarch.engine.kernel`) calls them once per
 step. The walls are the base (at ``wall_y``, moving with velocity ``wall_v`` during a tap)
 and the two side walls at x = 0 and x = width, all of infinite mass and diameter.
@@ -40,13 +40,13 @@ def ev_size(n):
 
 
 @jit
-def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_left,
+def wall_candidates(pos, radius, wall_since, base_y, width, margin, has_base, has_left,
                     has_right):
     """Disks within ``margin`` [d] of a present wall (base at rest at ``base_y``), or with
     wall history to clear, in increasing order: the only disks the wall loop must visit
     until the disks have moved ``margin`` (the caller rebuilds the list before that)."""
     n = pos.shape[0]
-    last = U(wall_t0.shape[1] - 1)  # column 3 with an outlet, else column 2 again
+    last = U(wall_since.shape[1] - 1)  # column 3 with an outlet, else column 2 again
     keep = np.empty(n, np.int64)
     m = 0
     for i in range(U(0), U(n)):
@@ -54,14 +54,15 @@ def wall_candidates(pos, radius, wall_t0, base_y, width, margin, has_base, has_l
         ri = radius[i]
         if ((has_base and pos[i, 1] - ri - base_y < margin) or (has_left and x - ri < margin)
                 or (has_right and width - x - ri < margin)
-                or ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2] & wall_t0[i, last]) >= 0)):
+                or ((wall_since[i, 0] & wall_since[i, 1] & wall_since[i, 2]
+                     & wall_since[i, last]) >= 0)):
             keep[m] = i
             m += 1
     return keep[:m].copy()
 
 
 @jit(inline="always")
-def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, dt_hist, p,
+def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_since, step, dt_hist, p,
                         wall_y, wall_v, ev, nd):
     """Force [mg] and torque [mg d] of the walls on disk ``i`` when the base has an outlet:
     the segments ``[0, out_a]`` (history column 0) and ``[out_b, width]`` (column 3),
@@ -116,8 +117,8 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
             nx, ny, tx, ty = -1.0, 0.0, 0.0, -1.0
         uw = U(w)
         if ov > 0.0:
-            if wall_t0[i, uw] < 0:
-                wall_t0[i, uw] = step
+            if wall_since[i, uw] < 0:
+                wall_since[i, uw] = step
                 wall_zeta[i, uw] = 0.0
                 if ev is not None:
                     ev[i] = step
@@ -128,8 +129,8 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
             fxi += fn * nx + ft * tx
             fyi += fn * ny + ft * ty
             ti -= ri * ft
-        elif wall_t0[i, uw] >= 0:
-            wall_t0[i, uw] = -1
+        elif wall_since[i, uw] >= 0:
+            wall_since[i, uw] = -1
             wall_zeta[i, uw] = 0.0
             if ev is not None:
                 ev[i] = step
@@ -139,7 +140,7 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_t0, step, d
 
 @jit
 def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
-                inv_inertia, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, wall_list,
+                inv_inertia, nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since, wall_list,
                 wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v, ncon=None, ev=None):
     """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
     in rows ``lo:hi`` of the half Verlet list (gravity excluded).
@@ -184,7 +185,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     has_left = p.has_left
     has_right = p.has_right
     has_outlet = p.has_outlet
-    last = U(wall_t0.shape[1] - 1)  # column 3 with an outlet, else column 2 again
+    last = U(wall_since.shape[1] - 1)  # column 3 with an outlet, else column 2 again
     one = U(1)
     ulo = U(lo)
     uhi = U(hi)
@@ -212,8 +213,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
             ri = radius[i]
             # one branch: in contact now or in the last step (history to drop)
             if not ((yi - ri < ylo) | (xi - ri < xlo) | (xi + ri > xhi)
-                    | ((wall_t0[i, 0] & wall_t0[i, 1] & wall_t0[i, 2] & wall_t0[i, last])
-                       >= 0)):
+                    | ((wall_since[i, 0] & wall_since[i, 1] & wall_since[i, 2]
+                        & wall_since[i, last]) >= 0)):
                 continue
             vxi = vel[i, 0]
             vyi = vel[i, 1]
@@ -223,7 +224,7 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
             ti = 0.0
             if has_outlet:
                 fxi, fyi, ti = _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta,
-                                                   wall_t0, step, dt_hist, p, wall_y, wall_v,
+                                                   wall_since, step, dt_hist, p, wall_y, wall_v,
                                                    ev, nd)
             else:  # the closed box: this loop as it always was (same machine code)
                 # infinite mass and diameter, same contact law; normal n points into the disk,
@@ -252,8 +253,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                         nx, ny, tx, ty = -1.0, 0.0, 0.0, -1.0
                     uw = U(w)
                     if ov > 0.0:
-                        if wall_t0[i, uw] < 0:
-                            wall_t0[i, uw] = step
+                        if wall_since[i, uw] < 0:
+                            wall_since[i, uw] = step
                             wall_zeta[i, uw] = 0.0
                             if ev is not None:
                                 ev[i] = step
@@ -264,8 +265,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                         fxi += fn * nx + ft * tx
                         fyi += fn * ny + ft * ty
                         ti -= ri * ft
-                    elif wall_t0[i, uw] >= 0:
-                        wall_t0[i, uw] = -1
+                    elif wall_since[i, uw] >= 0:
+                        wall_since[i, uw] = -1
                         wall_zeta[i, uw] = 0.0
                         if ev is not None:
                             ev[i] = step
@@ -299,8 +300,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                 dvy = vyi - vel[j, 1]
                 vn = dvx * nx + dvy * ny
                 vt = -dvx * ny + dvy * nx - (ri * wi + rj * omega[j])
-                if nb_t0[p] < 0:
-                    nb_t0[p] = step
+                if pair_since[p] < 0:
+                    pair_since[p] = step
                     nb_zeta[p] = 0.0
                     if ev is not None:
                         ev[i] = step
@@ -331,8 +332,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
                     cross[p, 1] = fy
                     cross[p, 2] = rj * ft
             else:
-                if nb_t0[p] >= 0:
-                    nb_t0[p] = -1
+                if pair_since[p] >= 0:
+                    pair_since[p] = -1
                     nb_zeta[p] = 0.0
                     if ev is not None:
                         ev[i] = step
@@ -357,8 +358,8 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
 
 
 @jit
-def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta, nb_t0,
-                   wall_zeta, wall_t0, step, dt_hist, p, wall_y, wall_v):
+def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_zeta, pair_since,
+                   wall_zeta, wall_since, step, dt_hist, p, wall_y, wall_v):
     """All contact forces [mg] and torques [mg d] at the current positions, one thread,
     walls checked on every disk.
 
@@ -366,7 +367,7 @@ def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_ze
     loop, 0 for the first evaluation of a new state).
     """
     force_rows(0, pos.shape[0], True, None, pos, vel, omega, force, torque, radius, None, None,
-                nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0, nb_j, -1, -1, step,
+                nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since, nb_j, -1, -1, step,
                 dt_hist, 0.0, p, wall_y, wall_v)
 
 
@@ -404,7 +405,7 @@ def partition(nb_start, nb_j, nthreads):
 
 @jit(parallel=True)
 def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force, torque,
-                            radius, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                            radius, nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since,
                             wall_list, use_list, step, dt_hist, p, wall_y, wall_v, ncon, ev):
     """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
     floating-point sums); block ``t`` owns rows ``bounds[t]:bounds[t+1]`` and, when
@@ -414,7 +415,7 @@ def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, fo
     for t in numba.prange(nt):
         wl0 = wbounds[t] if use_list else -1
         force_rows(bounds[t], bounds[t + 1], True, cross, pos, vel, omega, force, torque,
-                    radius, None, None, nb_start, nb_j, nb_zeta, nb_t0, wall_zeta, wall_t0,
+                    radius, None, None, nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since,
                     wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, p, wall_y, wall_v,
                     ncon, ev)
     for k in range(cross_p.shape[0]):
@@ -423,5 +424,5 @@ def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, fo
         force[j, 0] -= cross[p, 0]
         force[j, 1] -= cross[p, 1]
         torque[j] -= cross[p, 2]
-        if nb_t0[p] >= 0:
+        if pair_since[p] >= 0:
             ncon[j] += 1

@@ -74,7 +74,7 @@ def rebuild_list(pos, vel, radius, ref_pos, nb, istate, fstate, skin, adapt):
     :func:`~granarch.engine.integrate.choose_skin` (kept in ``fstate[0]``), the pair history
     carried over, the displacement reference reset and the rebuild counted."""
     cur = choose_skin(vel, skin, adapt)
-    nb = build_verlet(pos, radius, cur, nb.start, nb.j, nb.zeta, nb.t0)
+    nb = build_verlet(pos, radius, cur, nb.start, nb.j, nb.zeta, nb.since)
     ref_pos[:, :] = pos
     istate[S_REBUILDS] += 1
     fstate[0] = cur
@@ -103,7 +103,7 @@ def _error(pos, omega, radius, xlo, xhi, ylo, ceiling, acc):
 
 
 def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos, nb,
-               wall_zeta, wall_t0, left, right, istate, fstate, p, nsteps, exact=False):
+               wall_zeta, wall_since, left, right, istate, fstate, p, nsteps, exact=False):
     """Advance ``nsteps`` velocity-Verlet steps (fewer if settled or on error).
 
     Parameters
@@ -117,7 +117,7 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
         Positions at the last list rebuild (the displacement trigger).
     nb : VerletList
         The list in hand, with the pair history.
-    wall_zeta, wall_t0 : (N, 3) arrays
+    wall_zeta, wall_since : (N, 3) arrays
         Shear displacement and start step of each disk's base, left and right wall contact.
     left, right : (N,) int64
         The supports, updated in place when ``p.track``.
@@ -160,7 +160,7 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
     # wall candidates: valid while the base rests at base0 and until the disks have moved
     # 1.5 skin (rebuilt at every Verlet rebuild, i.e. before they move skin / 2 from the
     # reference, at each call and when a tap ends: at most skin / 2 + skin / 2 < 1.5 skin)
-    wall_list = wall_candidates(pos, radius, wall_t0, base0, p.width, 1.5 * cur, p.has_base,
+    wall_list = wall_candidates(pos, radius, wall_since, base0, p.width, 1.5 * cur, p.has_base,
                                 p.has_left, p.has_right)
     wbounds = np.searchsorted(wall_list, bounds)
     # one thread: the force pass runs in blocks of rows, each followed by the support rules
@@ -241,13 +241,13 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
             if THREADED:
                 bounds, cross_p = partition(nb.start, nb.j, nthreads)
                 cross = np.zeros((nb.j.shape[0], 3))
-            wall_list = wall_candidates(pos, radius, wall_t0, base0, p.width, 1.5 * cur,
+            wall_list = wall_candidates(pos, radius, wall_since, base0, p.width, 1.5 * cur,
                                         p.has_base, p.has_left, p.has_right)
             wbounds = np.searchsorted(wall_list, bounds)
             swb = np.searchsorted(wall_list, sb)
         elif step == p.tap1 + 1:  # the tap has ended: the base is back at base0
             dirty = True
-            wall_list = wall_candidates(pos, radius, wall_t0, base0, p.width, 1.5 * cur,
+            wall_list = wall_candidates(pos, radius, wall_since, base0, p.width, 1.5 * cur,
                                         p.has_base, p.has_left, p.has_right)
             wbounds = np.searchsorted(wall_list, bounds)
             swb = np.searchsorted(wall_list, sb)
@@ -257,47 +257,47 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
         flying = False
         if THREADED:
             compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force,
-                                    torque, radius, nb.start, nb.j, nb.zeta, nb.t0, wall_zeta,
-                                    wall_t0, wall_list, use_list, step, dt, p, wall_y, wall_v,
+                                    torque, radius, nb.start, nb.j, nb.zeta, nb.since, wall_zeta,
+                                    wall_since, wall_list, use_list, step, dt, p, wall_y, wall_v,
                                     ncon, ev)
             kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
             if p.track and not use_skip and OUTLET:  # the corners: see update_supports
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
-                                                    nb.full_j, nb.full_p, nb.t0, wall_t0,
+                                                    nb.full_j, nb.full_p, nb.since, wall_since,
                                                     ncon, left, right, p.width, airv2,
                                                     (wall_y, p.out_a, p.out_b))
             elif p.track and not use_skip:
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
-                                                    nb.full_j, nb.full_p, nb.t0, wall_t0,
+                                                    nb.full_j, nb.full_p, nb.since, wall_since,
                                                     ncon, left, right, p.width, airv2, None)
         else:  # forces, second half kick and supports in one pass, block by block
             ncon[:] = 0
             for b in range(nsb):
                 wl0 = swb[b] if use_list else -1
                 force_rows(sb[b], sb[b + 1], False, None, pos, vel, omega, force, torque,
-                            radius, inv_mass, inv_inertia, nb.start, nb.j, nb.zeta, nb.t0,
-                            wall_zeta, wall_t0, wall_list, wl0, swb[b + 1], step, dt, g, p,
+                            radius, inv_mass, inv_inertia, nb.start, nb.j, nb.zeta, nb.since,
+                            wall_zeta, wall_since, wall_list, wl0, swb[b + 1], step, dt, g, p,
                             wall_y, wall_v, ncon, ev)
                 if p.track and not use_skip:
                     if OUTLET:  # the corners are side supports: see update_supports
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
-                                               nb.full_p, nb.t0, wall_t0, ncon, left, right,
+                                               nb.full_p, nb.since, wall_since, ncon, left, right,
                                                p.width, sb[b], sb[b + 1], airv2,
                                                (wall_y, p.out_a, p.out_b))
                     else:
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
-                                               nb.full_p, nb.t0, wall_t0, ncon, left, right,
+                                               nb.full_p, nb.since, wall_since, ncon, left, right,
                                                p.width, sb[b], sb[b + 1], airv2, None)
                     changed += c
                     flying = flying or f
         if use_skip:
             if OUTLET:  # the corners are side supports: see update_supports
                 changed, flying, dirty, cool, cool_len, load = TRACKED_STEP(
-                    pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step,
+                    pos, vel, radius, nb, wall_since, ncon, ev, left, right, p, sk, nv, step,
                     dirty, cool, cool_len, load, (wall_y, p.out_a, p.out_b))
             else:
                 changed, flying, dirty, cool, cool_len, load = TRACKED_STEP(
-                    pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step,
+                    pos, vel, radius, nb, wall_since, ncon, ev, left, right, p, sk, nv, step,
                     dirty, cool, cool_len, load, None)
         istate[S_STEP] = step
         done += 1
@@ -334,10 +334,10 @@ def _variant(threaded: bool, outlet: bool, exact: bool):
 
 
 def _run_steps(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos, nb,
-               wall_zeta, wall_t0, left, right, istate, fstate, p, nsteps, exact=False):
+               wall_zeta, wall_since, left, right, istate, fstate, p, nsteps, exact=False):
     loop = _variant(p.threads > 1, bool(p.has_outlet), bool(exact))
     return loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, ref_pos, nb,
-                wall_zeta, wall_t0, left, right, istate, fstate, p, nsteps, exact)
+                wall_zeta, wall_since, left, right, istate, fstate, p, nsteps, exact)
 
 
 _run_steps.__doc__ = _time_loop.__doc__

@@ -4,7 +4,7 @@ The Verlet list is stored in CSR form, one row per disk ``i`` holding the partne
 ``j > i`` whose centres are closer than ``r_i + r_j + skin``. It is rebuilt only when some
 disk has moved more than ``skin / 2`` since the last build (the displacement trigger lives in
 the time loop). The tangential history of every pair (shear displacement ``zeta`` and the
-step at which the contact began, ``t0``; ``-1`` when not in contact) is carried over from the
+step at which the contact began, ``since``; ``-1`` when not in contact) is carried over from the
 old list to the new one, so contact history survives rebuilds.
 """
 
@@ -25,14 +25,14 @@ class VerletList(NamedTuple):
     start: np.ndarray  #: (N+1,) int64: row starts of the half list
     j: np.ndarray  #: (M,) int64: partner ``j > i`` of each pair
     zeta: np.ndarray  #: (M,) float: shear displacement of each pair [d]
-    t0: np.ndarray  #: (M,) int64: step at which the contact began (-1: not in contact)
+    since: np.ndarray  #: (M,) int64: step at which the contact began (-1: not in contact)
     full_start: np.ndarray  #: (N+1,) int32: row starts of the symmetric list
     full_j: np.ndarray  #: (2M,) int32: every partner of ``i``, both ways
     full_p: np.ndarray  #: (2M,) int32: the pair of each entry in the half list
 
 
 @jit
-def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
+def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_since):
     """Build the Verlet list with a cell list and transfer the pair history.
 
     Parameters
@@ -43,14 +43,14 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
         Radii [d].
     skin : float
         Verlet skin [d].
-    old_start, old_j, old_zeta, old_t0 : arrays
+    old_start, old_j, old_zeta, old_since : arrays
         The previous list (CSR row starts (N+1,), partners, shear displacement, contact start
         step). Pass a list with ``old_start`` all zero for none.
 
     Returns
     -------
     VerletList
-        The half list (``start``, ``j``, ``zeta``, ``t0``) and the same pairs as a symmetric
+        The half list (``start``, ``j``, ``zeta``, ``since``) and the same pairs as a symmetric
         list (``full_*``: every partner of ``i``, both ways), each entry pointing to its pair
         ``p`` in the half list: the support protocol searches the contacts of one disk there
         (32-bit: only the few disks that search read it, each from a cold cache line; the
@@ -135,7 +135,7 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
     start[n] = m
     nbr = nbr[:m].copy()
     zeta = np.zeros(m, np.float64)
-    t0 = np.full(m, -1, np.int64)
+    since = np.full(m, -1, np.int64)
     # history transfer: rows are short, a linear search of the old row is cheapest
     for i in range(n):
         a = old_start[i]
@@ -146,9 +146,9 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
             j = nbr[p]
             for q in range(a, b):
                 if old_j[q] == j:
-                    if old_t0[q] >= 0:
+                    if old_since[q] >= 0:
                         zeta[p] = old_zeta[q]
-                        t0[p] = old_t0[q]
+                        since[p] = old_since[q]
                     break
     full_start = np.zeros(n + 1, np.int32)
     for i in range(n):
@@ -169,4 +169,4 @@ def build_verlet(pos, radius, skin, old_start, old_j, old_zeta, old_t0):
             full_j[fill[j]] = i
             full_p[fill[j]] = p
             fill[j] += 1
-    return VerletList(start, nbr, zeta, t0, full_start, full_j, full_p)
+    return VerletList(start, nbr, zeta, since, full_start, full_j, full_p)

@@ -350,7 +350,7 @@ class Simulation:
         self._torque = np.zeros(n)
         self._ref = self._pos.copy()
         self._wall_zeta = np.zeros((n, self.box.wall_slots))
-        self._wall_t0 = np.full((n, self.box.wall_slots), -1, np.int64)
+        self._wall_since = np.full((n, self.box.wall_slots), -1, np.int64)
         self._left = np.full(n, -2, np.int64)
         self._right = np.full(n, -2, np.int64)
         self._istate = np.zeros(ISTATE_SIZE, np.int64)
@@ -388,7 +388,7 @@ class Simulation:
 
     def _first_forces_kernel(self) -> None:
         kernel.compute_forces(self._pos, self._vel, self._omega, self._force, self._torque,
-                         self._radius, *self._nb[:4], self._wall_zeta, self._wall_t0,
+                         self._radius, *self._nb[:4], self._wall_zeta, self._wall_since,
                          self._istate[S_STEP], 0.0, self._run_params(self.track_supports, False),
                          self.box.base_y, 0.0)
 
@@ -485,7 +485,7 @@ class Simulation:
         d = np.linalg.norm(self._pos[rows] - self._pos[nbr], axis=1)
         ov = self._radius[rows] + self._radius[nbr] - d
         m = ov > 0
-        wd, wk = np.nonzero(self._wall_t0 >= 0)
+        wd, wk = np.nonzero(self._wall_since >= 0)
         wov = wall_overlaps(self._pos[wd], self._radius[wd], self.box)[np.arange(len(wd)), wk]
         return {"i": rows[m], "j": nbr[m], "overlap": ov[m], "zeta": zeta[m], "since": t0[m],
                 "wall_disk": wd, "wall": wk, "wall_overlap": wov}
@@ -506,7 +506,7 @@ class Simulation:
             self._nb, done = kernel.run_steps(
                 self._pos, self._vel, self._omega, self._force, self._torque, self._radius,
                 self._inv_mass, self._inv_inertia, self._ref, VerletList(*self._nb),
-                self._wall_zeta, self._wall_t0, self._left, self._right, self._istate,
+                self._wall_zeta, self._wall_since, self._left, self._right, self._istate,
                 self._fstate, p, int(nsteps))
         self._raise_on_error(p)
         # with the walls moving (a tap, a vibration) the base may sit below its rest height:
@@ -799,7 +799,7 @@ class Simulation:
             radii=self._radius.copy(), masses=self._mass.copy(), force=self._force.copy(),
             torque=self._torque.copy(), pair_i=c["i"], pair_j=c["j"], pair_zeta=c["zeta"],
             pair_since=c["since"], wall_zeta=self._wall_zeta.copy(),
-            wall_since=self._wall_t0.copy(), left=self._left.copy(), right=self._right.copy(),
+            wall_since=self._wall_since.copy(), left=self._left.copy(), right=self._right.copy(),
             istate=self._istate.copy(), box=self.box, params=self.params,
             **{k: getattr(self, k) for k in SETTINGS})
 
@@ -841,7 +841,7 @@ class Simulation:
                               st.pair_since[order], np.zeros(st.n + 1, np.int32), none, none)
         self._rebuild()
         self._wall_zeta[:] = st.wall_zeta
-        self._wall_t0[:] = st.wall_since
+        self._wall_since[:] = st.wall_since
         self._left[:] = st.left
         self._right[:] = st.right
         self._istate[:] = st.istate
@@ -915,7 +915,7 @@ class Simulation:
         self._pos[idx] = pos
         for a in (self._vel, self._omega, self._force, self._torque, self._wall_zeta):
             a[idx] = 0.0
-        self._wall_t0[idx] = -1
+        self._wall_since[idx] = -1
         self._left[idx] = -2
         self._right[idx] = -2
         # their pair history goes (a new disk), then the list is rebuilt around them

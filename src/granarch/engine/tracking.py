@@ -123,8 +123,8 @@ def _part(m, t, nt):
 
 
 @jit(parallel=True)
-def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
-                     right, width, rset, m, airv2, sref, budget2, mode, touch_any, gate2,
+def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
+                     left, right, width, rset, m, airv2, sref, budget2, mode, touch_any, gate2,
                      push_j, push_t, pout, outlet=None):
     """:func:`~granarch.supports.protocol.recheck_supports` on the disks ``rset[:m]``, split
     in equal parts over the threads of ``push_j`` (one row each): each thread rechecks its
@@ -142,8 +142,8 @@ def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
             room += max(2, full_start[i + 1] - full_start[i])
         if room <= cap:
             c, f, npush = recheck_deferred(pos, vel, radius, full_start, full_j, full_p,
-                                           nb_t0, wall_t0, ncon, left, right, width, rset, lo,
-                                           hi, airv2, sref, budget2, mode, touch_any, gate2,
+                                           pair_since, wall_since, ncon, left, right, width, rset,
+                                           lo, hi, airv2, sref, budget2, mode, touch_any, gate2,
                                            push_j[t], push_t[t], outlet)
             pout[t, 0] = c
             pout[t, 1] = 1 if f else 0
@@ -156,8 +156,8 @@ def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
         npush = pout[t, 2]
         if npush < 0:
             lo, hi = _part(m, t, nt)
-            c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                    wall_t0, ncon, left, right, width, rset[lo:hi], hi - lo,
+            c, f = recheck_supports(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                    wall_since, ncon, left, right, width, rset[lo:hi], hi - lo,
                                     airv2, sref, budget2, mode, touch_any, gate2, outlet)
             changed += c
             flying = flying or f
@@ -174,14 +174,15 @@ def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
 
 
 @jit(parallel=True)
-def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
+def supports_parallel(db, out, pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since,
                        ncon, left, right, width, airv2, outlet=None):
     """Support update of each block of disks on its own thread (a disk's rules write only its
     own supports). Returns (changed disks, some unsupported disk still flies)."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
-        c, fl = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0,
-                                ncon, left, right, width, db[t], db[t + 1], airv2, outlet)
+        c, fl = update_supports(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                wall_since, ncon, left, right, width, db[t], db[t + 1], airv2,
+                                outlet)
         out[t, 0] = c
         out[t, 1] = 1.0 if fl else 0.0
     changed = 0
@@ -220,7 +221,7 @@ THREADED = True
 
 
 @jit(inline="always")
-def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, stamp,
+def _tracked_supports(pos, vel, radius, nb, wall_since, ncon, ev, left, right, p, sk, nv, stamp,
                       dirty, outlet):
     """The support rules with the exact skip: rechecks only the disks whose outcome may have
     changed (all when ``dirty``; else the disks ``sk.viol[:nv]`` flagged by the drift whose
@@ -239,7 +240,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
     the plain rules ran instead and the margins are stale (the caller must start again with
     ``dirty``).
     """
-    full_start, full_j, full_p, nb_t0 = nb.full_start, nb.full_j, nb.full_p, nb.t0
+    full_start, full_j, full_p, pair_since = nb.full_start, nb.full_j, nb.full_p, nb.since
     width = p.width
     airv2 = p.air_speed**2
     sref, budget2, mode, touch_any = sk.sref, sk.budget2, sk.mode, sk.touch_any
@@ -278,7 +279,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
                 for q in range(full_start[i], full_start[i + one]):
                     j = full_j[q]
                     if mark[j] != stamp and (left[j] == si or right[j] == si
-                                             or (mode[j] != 0 and nb_t0[U(full_p[q])] >= 0)):
+                                             or (mode[j] != 0 and pair_since[U(full_p[q])] >= 0)):
                         mark[j] = stamp
                         rset[m] = j
                         m += 1
@@ -300,22 +301,22 @@ def _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, s
         if m * SKIP_HEAVY > n:
             # the same argument types as the time loop's call (an omitted outlet or a
             # literal 0 would compile another version of the rules)
-            c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                   wall_t0, ncon, left, right, width, n - n, n, airv2, outlet)
+            c, f = update_supports(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                   wall_since, ncon, left, right, width, n - n, n, airv2, outlet)
             return c, f, -1
     changed = 0
     flying = False
     # a restart (dirty) rechecks all n disks, far more than the lists are sized for (the
     # spike test caps the other steps at n / SKIP_HEAVY, so a part at n / 16): one thread
     if THREADED and m >= PAR_RECHECK_MIN and sk.pout.shape[0] > 1 and not dirty:
-        changed, flying = recheck_parallel(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                           wall_t0, ncon, left, right, width, rset, m, airv2,
+        changed, flying = recheck_parallel(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                           wall_since, ncon, left, right, width, rset, m, airv2,
                                            sref, budget2, mode, touch_any, sk.gate2, sk.push_j,
                                            sk.push_t, sk.pout, outlet)
     elif m > 0:
         changed, flying = recheck_supports(pos, vel, radius, full_start, full_j, full_p,
-                                           nb_t0, wall_t0, ncon, left, right, width, rset, m,
-                                           airv2, sref, budget2, mode, touch_any, sk.gate2,
+                                           pair_since, wall_since, ncon, left, right, width, rset,
+                                           m, airv2, sref, budget2, mode, touch_any, sk.gate2,
                                            outlet)
     _update_air(sk, rset, m)  # nothing to do when m = 0
     if not flying and not dirty:
@@ -366,7 +367,7 @@ def skip_feedback(nre, n, dirty, cool, cool_len, load):
 
 
 @jit(inline="always")
-def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv, step, dirty,
+def tracked_step(pos, vel, radius, nb, wall_since, ncon, ev, left, right, p, sk, nv, step, dirty,
                  cool, cool_len, load, outlet):
     """One step of support tracking with the exact skip, and the skip's feedback
     (:func:`skip_feedback`); ``outlet``: ``(base_y, a, b)`` [d] with an outlet at rest, else
@@ -374,7 +375,7 @@ def tracked_step(pos, vel, radius, nb, wall_t0, ncon, ev, left, right, p, sk, nv
 
     Returns ``(changed, flying, dirty, cool, cool_len, load)``.
     """
-    changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_t0, ncon, ev, left,
+    changed, flying, nre = _tracked_supports(pos, vel, radius, nb, wall_since, ncon, ev, left,
                                              right, p, sk, nv, step, dirty, outlet)
     dirty, cool, cool_len, load = skip_feedback(nre, pos.shape[0], dirty, cool, cool_len, load)
     return changed, flying, dirty, cool, cool_len, load

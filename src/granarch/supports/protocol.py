@@ -66,7 +66,7 @@ def _chord_ok(xi, yi, ri, lft, rgt, xl, yl, rl, xr, yr, rr, wpts):
 
 
 @jit(inline="always")
-def _outlet_walls(i, xi, yi, wall_t0, t_lw, t_rw, age_lw, age_rw, wpts, outlet):
+def _outlet_walls(i, xi, yi, wall_since, t_lw, t_rw, age_lw, age_rw, wpts, outlet):
     """The base and the side supports of disk ``i`` with an outlet, ``outlet = (base_y, a,
     b)`` (history column 0: the segment ``[0, a]``, column 3: ``[b, width]``).
 
@@ -80,18 +80,18 @@ def _outlet_walls(i, xi, yi, wall_t0, t_lw, t_rw, age_lw, age_rw, wpts, outlet):
     """
     base_y, a, b = outlet
     above = yi > base_y
-    seg_l = wall_t0[i, 0] >= 0
-    seg_r = wall_t0[i, 3] >= 0
+    seg_l = wall_since[i, 0] >= 0
+    seg_r = wall_since[i, 3] >= 0
     on_base = above and ((seg_l and not xi > a) or (seg_r and not xi < b))
     wlx, wly, wrx, wry = wpts
     if above and seg_l and xi > a:
         t_lw = True
-        age_lw = wall_t0[i, 0]
+        age_lw = wall_since[i, 0]
         wlx = a
         wly = base_y
     if above and seg_r and xi < b:
         t_rw = True
-        age_rw = wall_t0[i, 3]
+        age_rw = wall_since[i, 3]
         wrx = b
         wry = base_y
     return on_base, t_lw, t_rw, age_lw, age_rw, (wlx, wly, wrx, wry)
@@ -210,8 +210,8 @@ def _touch(xi, yi, ri, xj, yj, rj):
 
 
 @jit
-def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
-                    right, width, lo, hi, airv2, outlet=None):
+def update_supports(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
+                    left, right, width, lo, hi, airv2, outlet=None):
     """Apply the protocol to every disk until each disk's state is a fixed point.
 
     Parameters
@@ -222,9 +222,9 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     full_start, full_j, full_p : arrays
         Symmetric neighbour list (CSR) with, per entry, the index of the pair in the half
         list (see :func:`granarch.engine.neighbours.build_verlet`).
-    nb_t0 : (M,) int array
+    pair_since : (M,) int array
         Step at which each pair's contact began (-1 not in contact); the age of a contact.
-    wall_t0 : (N, 3) int array
+    wall_since : (N, 3) int array
         Start step of the contact with the base, left wall, right wall (-1: not touching).
     ncon : (N,) int32 array
         Number of disks each disk touches (the force pass counts them at these positions,
@@ -240,7 +240,7 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
         Square of the air speed [g d]: see ``flying``.
     outlet : tuple of float, optional
         ``(base_y, a, b)`` for a base with an outlet between ``x = a`` and ``x = b``
-        [d] (``wall_t0`` then has a fourth column, the right segment): its corners are
+        [d] (``wall_since`` then has a fourth column, the right segment): its corners are
         side supports (:func:`_outlet_walls`).
 
     Returns
@@ -255,18 +255,18 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0
     -----
     "Touching" a support is tested from the positions with the force loop's own overlap
     test (the pair's index is not at hand); the searches (c1, e2), which walk the neighbour
-    list, read the pair's contact start ``nb_t0`` that the force loop has just set with that
+    list, read the pair's contact start ``pair_since`` that the force loop has just set with that
     test at these positions, and ``ncon`` lets a disk with no further contact skip them.
     """
-    changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                      wall_t0, ncon, left, right, width, lo, hi, airv2, None,
+    changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                      wall_since, ncon, left, right, width, lo, hi, airv2, None,
                                       None, None, None, None, outlet)
     return changed, flying
 
 
 @jit
-def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
-                     right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
+def recheck_supports(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
+                     left, right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
                      gate2=None, outlet=None):
     """:func:`update_supports` on the disks ``idx[:nidx]``, and for each the margin by which
     its new state's tests passed, for the exact skip of the time loop.
@@ -316,15 +316,15 @@ def recheck_supports(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
 
     Returns ``(changed, flying)`` as :func:`update_supports`, over these disks.
     """
-    changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0,
-                                      wall_t0, ncon, left, right, width, 0, nidx, airv2, idx,
+    changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since,
+                                      wall_since, ncon, left, right, width, 0, nidx, airv2, idx,
                                       ref_pos, budget2, mode, touch_any, outlet, gate2)
     return changed, flying
 
 
 @jit
-def recheck_deferred(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
-                     right, width, idx, lo, hi, airv2, ref_pos, budget2, mode, touch_any,
+def recheck_deferred(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
+                     left, right, width, idx, lo, hi, airv2, ref_pos, budget2, mode, touch_any,
                      gate2, push_j, push_t, outlet=None):
     """:func:`recheck_supports` on the disks ``idx[lo:hi]``, writing only their own state:
     the pushes into the budgets of other disks are listed, ``push_j[k]`` (the disk) and
@@ -341,7 +341,7 @@ def recheck_deferred(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t
 
     Returns ``(changed, flying, npush)``.
     """
-    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon,
+    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
                         left, right, width, lo, hi, airv2, idx, ref_pos, budget2, mode,
                         touch_any, outlet, gate2, push_j, push_t)
 
@@ -458,7 +458,7 @@ def _wall_chord_slack(xi, yi, ri, xj, yj, rj, qx, qy, aq, q_is_left, cap, want):
 
 
 @jit
-def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, ncon, left,
+def _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon, left,
                  right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any,
                  outlet=None, gate2=None, push_j=None, push_t=None):
     """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
@@ -479,12 +479,12 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
         lft = l0
         rgt = r0
         if (idx is None and outlet is None and lft == UNDEFINED and rgt == UNDEFINED
-                and ncon[i] == 0 and wall_t0[i, 0] < 0):
+                and ncon[i] == 0 and wall_since[i, 0] < 0):
             # fast path (e) in the air touching no disk nor the base (most disks of a bed in
             # flight): nothing to find, only the flight test
             if not flying:
                 flying = (vel[i, 0] ** 2 + vel[i, 1] ** 2 > airv2
-                          or not (wall_t0[i, 1] >= 0 or wall_t0[i, 2] >= 0))
+                          or not (wall_since[i, 1] >= 0 or wall_since[i, 2] >= 0))
             continue
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -507,15 +507,15 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                         continue
                     fast = True
         vy = vel[i, 1]
-        on_base = wall_t0[i, 0] >= 0
-        t_lw = wall_t0[i, 1] >= 0
-        t_rw = wall_t0[i, 2] >= 0
-        age_lw = wall_t0[i, 1]
-        age_rw = wall_t0[i, 2]
+        on_base = wall_since[i, 0] >= 0
+        t_lw = wall_since[i, 1] >= 0
+        t_rw = wall_since[i, 2] >= 0
+        age_lw = wall_since[i, 1]
+        age_rw = wall_since[i, 2]
         wpts = (0.0, yi, width, yi)  # a side wall's contact point: at the centre's height
         if outlet is not None:
             on_base, t_lw, t_rw, age_lw, age_rw, wpts = _outlet_walls(
-                i, xi, yi, wall_t0, t_lw, t_rw, age_lw, age_rw, wpts, outlet)
+                i, xi, yi, wall_since, t_lw, t_rw, age_lw, age_rw, wpts, outlet)
         if lft == WALL and rgt == WALL and on_base:  # fast path (a1)
             if idx is None:
                 continue
@@ -574,7 +574,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                     for q in range(full_start[i], q1):
                         # touching: the force pass's contact start at these positions, the
                         # same overlap test as _touch
-                        if nb_t0[U(full_p[q])] < 0:
+                        if pair_since[U(full_p[q])] < 0:
                             continue
                         j = full_j[q]
                         xj = pos[U(j), 0]
@@ -590,7 +590,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                             continue
                         # the age only for a candidate that passes: a disk stuck in (c)
                         # repeats this search every step, mostly in vain
-                        age = nb_t0[U(full_p[q])]
+                        age = pair_since[U(full_p[q])]
                         if best == UNDEFINED or age < best_age or (age == best_age and j < best):
                             best = j
                             best_age = age
@@ -604,13 +604,13 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                     best_age = -1
                     q1 = full_start[i + one] if ncon[i] > 0 else full_start[i]
                     for q in range(full_start[i], q1):
-                        if nb_t0[U(full_p[q])] < 0:  # not touching (as in the c1 search)
+                        if pair_since[U(full_p[q])] < 0:  # not touching (as in the c1 search)
                             continue
                         j = full_j[q]
                         uj = U(j)
                         if not (pos[uj, 1] < yi):
                             continue
-                        age = nb_t0[U(full_p[q])]
+                        age = pair_since[U(full_p[q])]
                         if best == UNDEFINED or age < best_age or (age == best_age and j < best):
                             best = j
                             best_age = age
@@ -637,7 +637,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
             # the margin of i at its new state, and its pushes (see recheck_supports).
             # Touching or not (disks, base, walls) is not a margin: the force pass flags both
             # disks of a contact that starts or ends and the time loop rechecks them; a
-            # partner touches i when its pair's nb_t0 is set (the force pass's overlap test at
+            # partner touches i when its pair's pair_since is set (the force pass's overlap test at
             # these positions, as in the searches above). What is left are sides, heights and
             # chords, of the supports and (cases c, e) of the touching partners. Written out
             # here, not in a helper: a function, inlined or not, that takes arrays counts a
@@ -655,8 +655,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
             eo = np.inf
             if outlet is not None:
                 base_y, oa, ob = outlet
-                sl = wall_t0[i, 0] >= 0
-                sr = wall_t0[i, U(3)] >= 0
+                sl = wall_since[i, 0] >= 0
+                sr = wall_since[i, U(3)] >= 0
                 if sl or sr:  # touching no segment, the outlet's tests read nothing
                     eo = abs(yi - base_y)
                     if yi > base_y:
@@ -713,7 +713,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                                                          wpts[3], aqr, False, cap, False))
                 for q in range(full_start[i], full_start[i + one]):
                     j = full_j[q]
-                    if j == lft or j == rgt or nb_t0[U(full_p[q])] < 0:
+                    if j == lft or j == rgt or pair_since[U(full_p[q])] < 0:
                         continue
                     uj = U(j)
                     xj = pos[uj, 0]
@@ -742,7 +742,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 anyt = t_lw or t_rw
                 below = on_base
                 for q in range(full_start[i], full_start[i + one]):
-                    if nb_t0[U(full_p[q])] >= 0:
+                    if pair_since[U(full_p[q])] >= 0:
                         yj = pos[U(full_j[q]), 1]
                         anyt = True
                         if yj < yi:
@@ -763,7 +763,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 if partners:
                     for q in range(full_start[i], full_start[i + one]):
                         uj = U(full_j[q])
-                        if nb_t0[U(full_p[q])] >= 0:
+                        if pair_since[U(full_p[q])] >= 0:
                             dx = pos[uj, 0] - ref_pos[uj, 0]
                             dy = pos[uj, 1] - ref_pos[uj, 1]
                             e2 = max(e2, dx * dx + dy * dy)
@@ -798,7 +798,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, nb_t0, wall_t0, n
                 for r in range(full_start[i + one] - q0 if partners else 2):
                     if partners:  # the touching partners
                         q = q0 + r
-                        if nb_t0[U(full_p[q])] < 0:
+                        if pair_since[U(full_p[q])] < 0:
                             continue
                         kp = full_j[q]
                     else:  # the supports
