@@ -59,13 +59,13 @@ def test_variant_names_are_those_the_notice_looks_for():
 
 _CHILD = """
 import json, granarch as ga
-from granarch.engine import forces, integrate, tracking
+from granarch.engine import forces, integrate, skip, tracking
 from granarch.supports import protocol
 sim = ga.deposit(40, 6.0, seed=2, height=20.0)
 sim.tap(0.71)
 print(json.dumps({f.__name__: len(f.signatures) for f in (
     forces.compute_forces_parallel, integrate.drift_parallel, integrate.kick_parallel,
-    tracking.supports_parallel, tracking.recheck_parallel, protocol.recheck_deferred,
+    tracking.supports_parallel, tracking.recheck_parallel, skip.recheck_deferred,
     protocol._apply_rules)}))
 """
 

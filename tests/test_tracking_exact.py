@@ -14,7 +14,7 @@ import pytest
 
 import granarch as ga
 from granarch.engine import kernel as K
-from granarch.supports.protocol import GATE_UNKNOWN
+from granarch.supports.margins import GATE_UNKNOWN
 
 
 def _same(a: ga.Simulation, b: ga.Simulation, what: str) -> None:
@@ -163,7 +163,7 @@ def test_margins_worked_out_by_hand():
     that starts or ends does); a disk in the air that touches a disk 0.99 d above it keeps
     its state while that disk stays above it: the height difference may shrink by less than
     2 eps, eps = 0.99 / 2, and both disks get the budget (0.999 eps - 1e-9)²."""
-    from granarch.supports.protocol import recheck_supports
+    from granarch.engine.skip import recheck_supports
 
     pos = np.array([[2.0, 5.0], [5.0, 0.49], [8.0, 3.0], [8.0, 3.99]])
     vel = np.array([[0.0, -1.0], [0.0, 0.0], [0.0, -1.0], [0.0, -1.0]])
@@ -206,8 +206,8 @@ def test_rechecks_on_threads_match_one_thread():
     a bed that has just landed, every other disk rechecked, with lists that hold all the
     pushes, with lists too short for either part (both rechecked on one thread after) and
     with a list that holds one part's pushes only."""
+    from granarch.engine.skip import recheck_supports
     from granarch.engine.tracking import recheck_parallel
-    from granarch.supports.protocol import recheck_supports
 
     sim = ga.random_initial(300, 10.0, 80.0, seed=11)
     sim.run(100_000)  # half landed, half still falling
@@ -260,12 +260,12 @@ def test_rechecks_on_threads_match_one_thread():
 
 
 def test_gate_never_hides_a_used_up_budget():
-    """A disk under its gate (:func:`granarch.supports.protocol.gate2_of`) has not used up its
+    """A disk under its gate (:func:`granarch.supports.margins.gate2_of`) has not used up its
     budget: at points where the drift's budget test fires, the squared distance from the
     list reference is at least the gate, down to the case where the bound is tight
     (``x - r = r - s``, ``|r - s| = b / 2``: gate ``B / 4`` and distance ``B / 4``), with
     budgets from 1e-14 to 1 d² and coordinates up to 1e4 d."""
-    from granarch.supports.protocol import GATE_ALWAYS, gate2_of
+    from granarch.supports.margins import GATE_ALWAYS, gate2_of
 
     rng = np.random.default_rng(5)
     fired = 0
@@ -347,7 +347,7 @@ def test_margins_at_an_outlet_worked_out_by_hand():
       stays so while it stays below the base: eps = 0.49.
 
     Each budget is (0.999 eps - 1e-9)²."""
-    from granarch.supports.protocol import recheck_supports
+    from granarch.engine.skip import recheck_supports
 
     a, b = 3.75, 6.25
     yl = np.sqrt(0.499**2 - 0.01**2)

@@ -15,7 +15,7 @@ import math
 import numba
 
 from ..jit import U, jit
-from ..supports.protocol import GATE_UNKNOWN, gate2_of
+from ..supports.margins import GATE_UNKNOWN, gate2_of
 
 __all__ = ["SKIN_K", "SKIN_MIN", "choose_skin", "drift", "drift_parallel", "kick",
            "kick_parallel", "wall_motion"]
@@ -63,10 +63,10 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
     box-limit violations, and (with ``budget2`` given; None compiles a version without) the
     number of disks written to ``viol[lo:]``: those whose squared displacement from
     ``sref`` reached their skip budget ``budget2`` or whose ``mode`` asks for a recheck
-    every step (1; see :func:`granarch.supports.protocol.recheck_supports`). With
+    every step (1; see :func:`granarch.engine.skip.recheck_supports`). With
     ``budget2`` given, ``ref_pos`` is the skip's ``lref``, (N, 3): column 2 holds the
     gates, the squared displacements from the reference below which the test is skipped
-    (:func:`granarch.supports.protocol.gate2_of`)."""
+    (:func:`granarch.supports.margins.gate2_of`)."""
     half = 0.5 * dt
     maxd = 0.0
     acc = 0.0

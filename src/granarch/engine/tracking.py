@@ -1,6 +1,6 @@
 """Support tracking inside the time loop: the paper's rules
 (:mod:`granarch.supports.protocol`) on every disk, on threads, or with the exact skip of the
-disks whose outcome cannot have changed.
+disks whose outcome cannot have changed (its rechecks: :mod:`granarch.engine.skip`).
 
 The skip keeps, per disk, the margin by which the geometric tests of its rules passed (as a
 squared displacement budget from a reference position, ``SkipState.budget2``/``sref``). The
@@ -22,13 +22,10 @@ import numba
 import numpy as np
 
 from ..jit import U, jit, specialise
-from ..supports.protocol import (
-    GATE_UNKNOWN,
-    recheck_deferred,
-    recheck_supports,
-    update_supports,
-)
+from ..supports.margins import GATE_UNKNOWN
+from ..supports.protocol import update_supports
 from .forces import EV_SHIFT
+from .skip import recheck_deferred, recheck_supports
 
 __all__ = ["SkipState", "recheck_parallel", "set_list_reference", "skip_feedback",
            "skip_state", "supports_parallel", "tracked_step", "tracked_step_one_thread"]
@@ -51,7 +48,7 @@ class SkipState(NamedTuple):
     air_at: np.ndarray  #: (N,) int64: position of each disk in ``air`` (-1: not in mode 2)
     #: (N, 3) float: the list reference (columns 0, 1, a copy of the time loop's
     #: ``ref_pos`` [d]) and the drift's gate (column 2, [d²], see
-    #: :func:`granarch.supports.protocol.gate2_of`; ``GATE_UNKNOWN`` or ``GATE_ALWAYS``: the
+    #: :func:`granarch.supports.margins.gate2_of`; ``GATE_UNKNOWN`` or ``GATE_ALWAYS``: the
     #: budget is tested every step). One array: the drift reads both for every disk, one
     #: stream instead of two (the gain: the table of docs/performance.md)
     lref: np.ndarray
@@ -126,10 +123,10 @@ def _part(m, t, nt):
 def recheck_parallel(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
                      left, right, width, rset, m, airv2, sref, budget2, mode, touch_any, gate2,
                      push_j, push_t, pout, outlet=None):
-    """:func:`~granarch.supports.protocol.recheck_supports` on the disks ``rset[:m]``, split
+    """:func:`~granarch.engine.skip.recheck_supports` on the disks ``rset[:m]``, split
     in equal parts over the threads of ``push_j`` (one row each): each thread rechecks its
     part and lists its pushes into other disks' budgets
-    (:func:`~granarch.supports.protocol.recheck_deferred`), applied here after; the outcome
+    (:func:`~granarch.engine.skip.recheck_deferred`), applied here after; the outcome
     is that of one thread, bit for bit. A part whose pushes might not fit in its row is
     rechecked here after, on one thread. ``outlet``: as in
     :func:`~granarch.supports.protocol.update_supports`. Returns ``(changed, flying)``."""
@@ -229,7 +226,7 @@ def _tracked_supports(pos, vel, radius, nb, wall_since, ncon, ev, left, right, p
     with a contact that started or ended in this step's force pass, ``ev[:n] == stamp``,
     looked for in the blocks whose flag ``ev[n + b]`` is ``stamp``), and runs the flight
     test of the other disks in mode 2 until one flies (see
-    :func:`granarch.supports.protocol.recheck_supports`).
+    :func:`granarch.engine.skip.recheck_supports`).
     ``sk.sref``: each disk's reference position, moved to the disk when its budget is used
     up (all its dependents are then rechecked) and for all disks when ``dirty``. ``stamp``
     (the step) marks the disks already in this step's recheck set. ``outlet``: ``(base_y,

@@ -29,6 +29,11 @@ Choices where the paper is silent (stated with the rules in ``docs/supports.md``
   ``docs/performance.md``).
 - A disk whose rules do not reach a fixed point in 8 rounds keeps its last state (never seen;
   guards against an endless loop on degenerate geometry).
+
+The exact skip of the time loop rechecks chosen disks with the same loop, which then also
+computes each disk's margin (:mod:`granarch.engine.skip`, with the bounds of
+:mod:`granarch.supports.margins`): that half is written out in the loop, after the rules,
+and compiled only for the rechecks.
 """
 
 from __future__ import annotations
@@ -38,10 +43,15 @@ import math
 import numpy as np
 
 from ..jit import U, jit
-from .geometry import (
-    contact_point,
-    stable_on_disks,
-    stable_on_point_and_disk,
+from .geometry import stable_on_disks, stable_on_point_and_disk
+from .margins import (
+    EPS_CAP,
+    GATE_UNKNOWN,
+    RESET,
+    SAFE,
+    SLACK,
+    _disks_chord_slack,
+    _wall_chord_slack,
 )
 
 ONE = U(1)  # unsigned indices in the hot loop (see granarch.jit.U)
@@ -265,206 +275,15 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, pair_since, wa
 
 
 @jit
-def recheck_supports(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
-                     left, right, width, idx, nidx, airv2, ref_pos, budget2, mode, touch_any,
-                     gate2=None, outlet=None):
-    """:func:`update_supports` on the disks ``idx[:nidx]``, and for each the margin by which
-    its new state's tests passed, for the exact skip of the time loop.
-
-    The outcome of a disk's rules at its fixed point ``(l, r)`` is that of one application of
-    the rule of its case, which reads a few tests on the disk itself, its supports and (cases
-    (c) and (e)) its touching partners: contacts (touching or not), sides, heights, chords.
-    Contacts are not margins: the force pass flags the two disks of every contact that
-    starts or ends (disk or wall), and the time loop rechecks them in that step. Each other
-    test keeps its outcome while every disk it reads stays within a distance ``eps`` [d] of
-    where it is now (bounds below); so, while no contact of the disk starts or ends, its
-    state cannot change while those disks stay within ``eps`` of their present positions.
-    With ``e_k = |pos_k - ref_pos_k|`` (``ref_pos``: each disk's reference position, which
-    the time loop moves only while it rechecks every disk whose tests read it) that holds
-    while every disk ``k`` read keeps ``e_k < T = eps - max e_k(now)`` (triangle
-    inequality); ``T**2`` is pushed into ``budget2[k]`` (minimum of the pushes) for each such
-    ``k``, and the time loop rechecks a disk and the disks whose tests read it (those it
-    supports and those in cases (c) and (e) that touch it: all listed partners of it) as
-    soon as its ``e_k**2`` reaches ``budget2[k]``. When the disks read have already moved
-    more than ``eps`` from their references, a zero budget is pushed instead (they start
-    again from where they are at the next step).
-
-    Bounds (each disk moves less than ``eps``): a difference of ``x`` or ``y`` (side and
-    height tests) changes by less than ``2 eps``; a contact point moves by less than ``a eps``
-    (``a = 1`` for equal disks and walls, see :func:`_point_factor`), and the chord test's
-    cross product by less than ``eps K`` (:func:`_chord_slack`).
-
-    ``mode[i]`` is set to 0 (skip until a budget is used up; the tests read only the disk's
-    supports), 3 (the same, for tests that read the touching partners: case (c)), 2 (skip;
-    state (-2, -2): only the flight test, from ``touch_any[i]``, runs every step; the tests
-    read the touching partners) or 1 (recheck every step: no fixed point in the rounds
-    allowed, a margin below the rounding slack, or an outcome that depends on the sign of
-    the velocity: a disk in the air moving up while it touches a disk below it or the base).
-
-    With an outlet (``outlet``, as in :func:`update_supports`) the base and the corners
-    (:func:`_outlet_walls`) are read through tests on the disk alone, while its contacts
-    with the segments hold: above the base (``y_i > base_y``) and, for a segment touched,
-    on which side of its corner (``x_i > a``, ``x_i < b``). The base is at rest while the
-    skip runs, so each keeps its outcome while the disk moves less than its distance,
-    ``|y_i - base_y|``, ``|x_i - a|``, ``|x_i - b|``, which bound ``eps`` in every case
-    whose rule reads the base or a side support ((a), (c), (d), (e); not (b)). A corner's
-    contact point is fixed: a chord with it moves with the disk's contact point only.
-
-    ``gate2`` (optional): the drift's gates (:func:`gate2_of`), set to ``GATE_UNKNOWN`` for
-    each disk rechecked and each disk a budget is pushed into: every disk whose budget or
-    mode may change (the time loop rechecks a disk whose budget it resets).
-
-    Returns ``(changed, flying)`` as :func:`update_supports`, over these disks.
-    """
-    changed, flying, _ = _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since,
-                                      wall_since, ncon, left, right, width, 0, nidx, airv2, idx,
-                                      ref_pos, budget2, mode, touch_any, outlet, gate2)
-    return changed, flying
-
-
-@jit
-def recheck_deferred(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
-                     left, right, width, idx, lo, hi, airv2, ref_pos, budget2, mode, touch_any,
-                     gate2, push_j, push_t, outlet=None):
-    """:func:`recheck_supports` on the disks ``idx[lo:hi]``, writing only their own state:
-    the pushes into the budgets of other disks are listed, ``push_j[k]`` (the disk) and
-    ``push_t[k]`` (the squared budget [d²]) for ``k < npush``, for the caller to apply
-    (``budget2[j] = min(budget2[j], t)`` and ``gate2[j] = GATE_UNKNOWN``).
-
-    The rules of a disk read no other disk's supports, mode or budget, and the budgets are
-    minima of the pushes, in any order: so threads may recheck disjoint sets at once and
-    apply their lists after, with the outcome of :func:`recheck_supports` on all of them,
-    bit for bit. A disk pushes into at most ``max(2, its listed partners)`` others:
-    ``push_j`` and ``push_t`` must hold that many for the disks ``idx[lo:hi]`` together.
-    ``outlet``: as in :func:`recheck_supports` (the corners' margins push into no other
-    disk).
-
-    Returns ``(changed, flying, npush)``.
-    """
-    return _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon,
-                        left, right, width, lo, hi, airv2, idx, ref_pos, budget2, mode,
-                        touch_any, outlet, gate2, push_j, push_t)
-
-
-# skip margins: a test within SLACK [d] of flipping is never trusted (rounding of the
-# positions and of the tests is below 1e-12 d for coordinates up to 1e4 d); the margin of a
-# disk with a chord or a side test (cases b, c, d) is at most EPS_CAP r_i, which keeps the
-# contact points' bound linear
-SLACK = 1e-9
-EPS_CAP = 0.05
-SAFE = 0.999
-RESET = 100.0
-
-# the gate (gate2_of) of a disk whose budget, mode or reference moved since the drift last
-# set it, and of one whose budget test must run every step (no room for a gate)
-GATE_UNKNOWN = -1.0
-GATE_ALWAYS = -2.0
-
-
-@jit(inline="always")
-def gate2_of(budget2, rx, ry, sx, sy):
-    """The squared displacement [d²] from the list reference ``(rx, ry)`` [d] below which a
-    disk cannot have used up its budget ``budget2`` [d²] from its skip reference ``(sx, sy)``
-    [d] (see :func:`recheck_supports`; the time loop's drift keeps the gates).
-
-    From ``|x - s| <= |x - r| + |r - s|`` and ``(a + e)**2 <= 2 a**2 + 2 e**2``: while
-    ``|x - r|**2 < budget2 / 2 - |r - s|**2``, ``|x - s|**2 < budget2``. The drift computes
-    ``|x - r|**2`` anyway (the rebuild trigger), so a disk under its gate skips the budget
-    test (three loads and its arithmetic) exactly, without a square root here. Every
-    rounding in both tests is relative (below 1e-15 of the numbers): the gate is lowered by
-    ``SLACK`` times them, so the test in floating point never fires for a disk under its
-    gate. ``GATE_ALWAYS`` when there is no room.
-    """
-    if budget2 == np.inf:  # nothing to use up
-        return np.inf
-    ex = rx - sx
-    ey = ry - sy
-    e2 = ex * ex + ey * ey
-    gate = 0.5 * budget2 - e2 - SLACK * (budget2 + e2)
-    return gate if gate > 0.0 else GATE_ALWAYS
-
-
-@jit(inline="always")
-def _point_factor(xi, yi, ri, xj, yj, rj, cap):
-    """A bound ``a`` on how far the contact point of ``i`` with ``j`` moves, ``< a eps``,
-    when both centres move less than ``eps <= cap`` [d]; ``inf`` when not bounded.
-
-    ``p = (1 - f) x_i + f x_j``, ``f = 1/2 + (r_i^2 - r_j^2) / (2 D^2)``: ``|dp| <=
-    (|1 - f| + |f| + 2 |df|) eps + D |df|`` and ``|df| <= |r_i^2 - r_j^2| 2 eps / D_min^3``,
-    ``D_min = D - 2 cap``.
-    """
-    if ri == rj:
-        return 1.0
-    dx = xj - xi
-    dy = yj - yi
-    dd = math.sqrt(dx * dx + dy * dy)
-    dmin = dd - 2.0 * cap
-    if dmin <= 0.5 * dd:
-        return np.inf
-    f = 0.5 + (ri * ri - rj * rj) / (2.0 * dd * dd)
-    c = 2.0 * abs(ri * ri - rj * rj) / (dmin * dmin * dmin)  # |df| / eps
-    return abs(1.0 - f) + abs(f) + 2.0 * c * cap + c * dd
-
-
-@jit(inline="always")
-def _chord_slack(xi, yi, pxl, pyl, pxr, pyr, al, ar, cap, want):
-    """Distance [d] every disk may move (below ``cap``) while :func:`above_chord` keeps the
-    outcome ``want``; 0 when it may not.
-
-    With ``u = p_r - p_l``, ``w = c - p_l`` the test is ``u_x > 0`` and ``u x w > 0``; the
-    contact points move less than ``al eps``, ``ar eps`` and the centre less than ``eps``, so
-    ``|du| < (al + ar) eps``, ``|dw| < (1 + al) eps`` and ``|d(u x w)| < eps K`` with
-    ``K = (al + ar) |w| + (1 + al) |u| + (al + ar) (1 + al) cap``.
-    """
-    ux = pxr - pxl
-    uy = pyr - pyl
-    wx = xi - pxl
-    wy = yi - pyl
-    cross = wy * ux - uy * wx
-    s = al + ar
-    kk = s * math.sqrt(wx * wx + wy * wy) + (1.0 + al) * math.sqrt(ux * ux + uy * uy) \
-        + s * (1.0 + al) * cap
-    m_den = ux / s
-    m_cross = cross / kk
-    if want:
-        return max(0.0, min(m_den, m_cross))
-    return max(0.0, -m_den, -m_cross)
-
-
-@jit(inline="always")
-def _disks_chord_slack(xi, yi, ri, xl, yl, rl, xr, yr, rr, cap, want):
-    """:func:`_chord_slack` of :func:`stable_on_disks`."""
-    pxl, pyl = contact_point(xi, yi, ri, xl, yl, rl)
-    pxr, pyr = contact_point(xi, yi, ri, xr, yr, rr)
-    al = _point_factor(xi, yi, ri, xl, yl, rl, cap)
-    ar = _point_factor(xi, yi, ri, xr, yr, rr, cap)
-    if not (al < np.inf and ar < np.inf):
-        return 0.0
-    return _chord_slack(xi, yi, pxl, pyl, pxr, pyr, al, ar, cap, want)
-
-
-@jit(inline="always")
-def _wall_chord_slack(xi, yi, ri, xj, yj, rj, qx, qy, aq, q_is_left, cap, want):
-    """:func:`_chord_slack` of :func:`stable_on_point_and_disk`: a wall support's point
-    ``(qx, qy)`` that moves less than ``aq eps`` (``aq = 1``: a side wall's point, at the
-    centre's height; ``aq = 0``: an outlet's corner, fixed)."""
-    px, py = contact_point(xi, yi, ri, xj, yj, rj)
-    a = _point_factor(xi, yi, ri, xj, yj, rj, cap)
-    if not (a < np.inf):
-        return 0.0
-    if q_is_left:
-        return _chord_slack(xi, yi, qx, qy, px, py, aq, a, cap, want)
-    return _chord_slack(xi, yi, px, py, qx, qy, a, aq, cap, want)
-
-
-@jit
 def _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_since, ncon, left,
                  right, width, lo, hi, airv2, idx, ref_pos, budget2, mode, touch_any,
                  outlet=None, gate2=None, push_j=None, push_t=None):
     """The rules of :func:`update_supports` on disks ``lo:hi`` (``idx`` None) or on the disks
-    ``idx[lo:hi]``, then with the margins of :func:`recheck_supports` (``idx`` given; the
-    version without is compiled without that code). Returns ``(changed, flying, pushes
-    listed in push_j)``."""
+    ``idx[lo:hi]``, then with the margins of :func:`granarch.engine.skip.recheck_supports`
+    (``idx`` given; the version without is compiled without that code). The margin half is
+    the exact skip's, written out here with the bounds of :mod:`granarch.supports.margins`
+    (see the comment that opens it). Returns ``(changed, flying, pushes listed in
+    push_j)``."""
     changed = 0
     flying = False
     npush = 0
@@ -634,7 +453,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_
                 flying = vel[i, 0] ** 2 + vy * vy > airv2 or not (on_base or t_lw or t_rw
                                                                   or ncon[i] > 0)
         if idx is not None:
-            # the margin of i at its new state, and its pushes (see recheck_supports).
+            # the margin of i at its new state, and its pushes (see the exact skip's
+            # recheck_supports, granarch.engine.skip; the bounds: supports/margins.py).
             # Touching or not (disks, base, walls) is not a margin: the force pass flags both
             # disks of a contact that starts or ends and the time loop rechecks them; a
             # partner touches i when its pair's pair_since is set (the force pass's overlap test at
@@ -649,7 +469,8 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_
             partners = False  # the tests read the touching partners (cases c, e)
             # the wall supports' points move with the centre's height (aql, aqr = 1) or, an
             # outlet's corner, not at all (0); eo: the margin of the outlet's tests (the base
-            # and the corners read through the disk's position alone, see recheck_supports)
+            # and the corners read through the disk's position alone, see
+            # granarch.engine.skip.recheck_supports)
             aql = 1.0
             aqr = 1.0
             eo = np.inf
@@ -791,7 +612,7 @@ def _apply_rules(pos, vel, radius, full_start, full_j, full_p, pair_since, wall_
                 mode[i] = newmode
             if push and t < np.inf:
                 # a budget pushed into unknowns the disk's gate; with push_j the pushes into
-                # other disks are listed for the caller instead (see recheck_deferred)
+                # other disks are listed for the caller instead (see engine.skip.recheck_deferred)
                 t2 = t * t
                 budget2[i] = min(budget2[i], t2)
                 q0 = full_start[i]
