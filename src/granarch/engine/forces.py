@@ -22,6 +22,8 @@ import numpy as np
 
 from ..jit import U, jit
 from .contact import contact_force
+from .neighbours import VerletList
+from .records import Disks, WallContacts
 
 __all__ = ["EV_SHIFT", "compute_forces", "compute_forces_parallel", "ev_size", "force_rows",
            "partition", "wall_candidates"]
@@ -139,11 +141,15 @@ def _outlet_wall_forces(i, xi, yi, ri, vxi, vyi, wi, wall_zeta, wall_since, step
 
 
 @jit
-def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_mass,
-                inv_inertia, nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since, wall_list,
-                wl_lo, wl_hi, step, dt_hist, g, p, wall_y, wall_v, ncon=None, ev=None):
+def force_rows(lo, hi, zero, cross, disks, nb, walls, wall_list, wl_lo, wl_hi, step, dt_hist,
+               kick_g, p, wall_y, wall_v, ncon=None, ev=None):
     """Contact forces [mg] and torques [mg d] of the walls on disks ``lo:hi`` and of the pairs
     in rows ``lo:hi`` of the half Verlet list (gravity excluded).
+
+    ``disks`` (:class:`~granarch.engine.records.Disks`): their forces and torques are written
+    here; ``nb`` (:class:`~granarch.engine.neighbours.VerletList`): the half list and the
+    pairs' history, ``walls`` (:class:`~granarch.engine.records.WallContacts`) the walls',
+    both updated in place.
 
     The walls act on the disks ``wall_list[wl_lo:wl_hi]`` (which must hold every disk of
     ``lo:hi`` that may touch a wall), or on every disk of ``lo:hi`` when ``wl_lo < 0``.
@@ -152,11 +158,12 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     instead of ``force[j]``, so threads never write the same disk; ``cross=None`` (one
     thread) compiles a version without that test.
 
-    With ``inv_mass`` given (one thread only) the second half kick of velocity-Verlet is done
-    here too, row by row: partners are later rows (``j > i``), so when row ``i`` ends no other
-    contact can add to ``force[i]`` and nothing later reads disk ``i``; the result is the same
-    as a separate kick, bit for bit, without a second pass over the disks (which at large N
-    comes from main memory). ``inv_mass=None`` compiles a version without it.
+    With ``kick_g`` given (gravity [g]; one thread only) the second half kick of
+    velocity-Verlet is done here too, row by row: partners are later rows (``j > i``), so
+    when row ``i`` ends no other contact can add to ``force[i]`` and nothing later reads
+    disk ``i``; the result is the same as a separate kick, bit for bit, without a second pass
+    over the disks (which at large N comes from main memory). ``kick_g=None`` compiles a
+    version without it.
 
     With ``zero`` the forces of disks ``lo:hi`` are set to zero first; without, the caller
     has zeroed every disk (blocks of rows run one after the other add to later blocks).
@@ -174,6 +181,11 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
     (the skip looks for them only in the blocks flagged; the other threads' disks and
     blocks may be written too, always with the same value).
     """
+    pos, vel, omega, radius = disks.pos, disks.vel, disks.omega, disks.radius
+    force, torque = disks.force, disks.torque
+    inv_mass, inv_inertia = disks.inv_mass, disks.inv_inertia
+    nb_start, nb_j, nb_zeta, pair_since = nb.start, nb.j, nb.zeta, nb.since
+    wall_zeta, wall_since = walls.zeta, walls.since
     kn = p.kn
     gn = p.gn
     ks = p.ks
@@ -351,9 +363,9 @@ def force_rows(lo, hi, zero, cross, pos, vel, omega, force, torque, radius, inv_
         force[i, 0] = fxi
         force[i, 1] = fyi
         torque[i] = ti
-        if inv_mass is not None:  # the fused second half kick (pruned at compile time)
+        if kick_g is not None:  # the fused second half kick (pruned at compile time)
             vel[i, 0] = vxi + half * fxi * inv_mass[i]
-            vel[i, 1] = vyi + half * (fyi * inv_mass[i] - g)
+            vel[i, 1] = vyi + half * (fyi * inv_mass[i] - kick_g)
             omega[i] = wi + half * ti * inv_inertia[i]
 
 
@@ -364,11 +376,13 @@ def compute_forces(pos, vel, omega, force, torque, radius, nb_start, nb_j, nb_ze
     walls checked on every disk.
 
     ``dt_hist`` is the time over which shear displacements are integrated (``dt`` in the
-    loop, 0 for the first evaluation of a new state).
+    loop, 0 for the first evaluation of a new state). Takes the arrays a ``Simulation``
+    holds (the half list's four) and builds the records of :func:`force_rows` from them.
     """
-    force_rows(0, pos.shape[0], True, None, pos, vel, omega, force, torque, radius, None, None,
-                nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since, nb_j, -1, -1, step,
-                dt_hist, 0.0, p, wall_y, wall_v)
+    disks = Disks(pos, vel, omega, force, torque, radius, None, None)  # no kick: no masses
+    nb = VerletList(nb_start, nb_j, nb_zeta, pair_since, None, None, None)  # the half list
+    force_rows(0, pos.shape[0], True, None, disks, nb, WallContacts(wall_zeta, wall_since),
+               nb_j, -1, -1, step, dt_hist, None, p, wall_y, wall_v)
 
 
 @jit
@@ -404,20 +418,19 @@ def partition(nb_start, nb_j, nthreads):
 
 
 @jit(parallel=True)
-def compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force, torque,
-                            radius, nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since,
-                            wall_list, use_list, step, dt_hist, p, wall_y, wall_v, ncon, ev):
+def compute_forces_parallel(bounds, wbounds, cross_p, cross, disks, nb, walls, wall_list,
+                            use_list, step, dt_hist, p, wall_y, wall_v, ncon, ev):
     """:func:`compute_forces` on ``len(bounds) - 1`` threads (same result up to the order of
     floating-point sums); block ``t`` owns rows ``bounds[t]:bounds[t+1]`` and, when
-    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``; contact counts
-    ``ncon`` and events ``ev`` as in :func:`force_rows`."""
+    ``use_list``, the wall candidates ``wall_list[wbounds[t]:wbounds[t+1]]``; the records
+    ``disks``, ``nb``, ``walls``, contact counts ``ncon`` and events ``ev`` as in
+    :func:`force_rows`."""
     nt = bounds.shape[0] - 1
     for t in numba.prange(nt):
         wl0 = wbounds[t] if use_list else -1
-        force_rows(bounds[t], bounds[t + 1], True, cross, pos, vel, omega, force, torque,
-                    radius, None, None, nb_start, nb_j, nb_zeta, pair_since, wall_zeta, wall_since,
-                    wall_list, wl0, wbounds[t + 1], step, dt_hist, 0.0, p, wall_y, wall_v,
-                    ncon, ev)
+        force_rows(bounds[t], bounds[t + 1], True, cross, disks, nb, walls, wall_list, wl0,
+                   wbounds[t + 1], step, dt_hist, None, p, wall_y, wall_v, ncon, ev)
+    force, torque, nb_j, pair_since = disks.force, disks.torque, nb.j, nb.since
     for k in range(cross_p.shape[0]):
         p = U(cross_p[k])
         j = U(nb_j[p])

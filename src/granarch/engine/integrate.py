@@ -55,10 +55,11 @@ def wall_motion(step, p):
 
 
 @jit
-def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos, radius,
-           dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero, budget2, mode, viol, sref):
-    """Half kick and drift of disks ``lo:hi`` (then, with ``zero``, their forces are set to
-    zero for the next force pass). Returns the largest squared displacement since the last
+def drift(lo, hi, disks, ref_pos, dt, g, xlo_w, xhi_w, ylo_w, ceiling, zero, budget2, mode, viol,
+          sref):
+    """Half kick and drift of disks ``lo:hi`` of ``disks`` (:class:`~granarch.engine.records.Disks`,
+    updated in place; then, with ``zero``, their forces are set to zero for the next force
+    pass). Returns the largest squared displacement since the last
     rebuild (from ``ref_pos``), the sum of them (non-finite if any value is), the number of
     box-limit violations, and (with ``budget2`` given; None compiles a version without) the
     number of disks written to ``viol[lo:]``: those whose squared displacement from
@@ -67,6 +68,9 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
     ``budget2`` given, ``ref_pos`` is the skip's ``lref``, (N, 3): column 2 holds the
     gates, the squared displacements from the reference below which the test is skipped
     (:func:`granarch.supports.margins.gate2_of`)."""
+    pos, vel, omega, radius = disks.pos, disks.vel, disks.omega, disks.radius
+    force, torque = disks.force, disks.torque
+    inv_mass, inv_inertia = disks.inv_mass, disks.inv_inertia
     half = 0.5 * dt
     maxd = 0.0
     acc = 0.0
@@ -111,8 +115,11 @@ def drift(lo, hi, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos
 
 
 @jit
-def kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
-    """Second half kick of disks ``lo:hi``."""
+def kick(lo, hi, disks, dt, g):
+    """Second half kick of disks ``lo:hi`` of ``disks`` (a
+    :class:`~granarch.engine.records.Disks`)."""
+    vel, omega, force, torque = disks.vel, disks.omega, disks.force, disks.torque
+    inv_mass, inv_inertia = disks.inv_mass, disks.inv_inertia
     half = 0.5 * dt
     for i in range(U(lo), U(hi)):
         vel[i, 0] += half * force[i, 0] * inv_mass[i]
@@ -121,14 +128,13 @@ def kick(lo, hi, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
 
 
 @jit(parallel=True)
-def drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inertia, ref_pos,
-                    radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling, budget2, mode, viol, sref):
+def drift_parallel(db, out, disks, ref_pos, dt, g, xlo_w, xhi_w, ylo_w, ceiling, budget2, mode,
+                   viol, sref):
     """:func:`drift` on blocks of disks; the disks to recheck end up in ``viol[:nv]``."""
     nt = db.shape[0] - 1
     for t in numba.prange(nt):
-        a, b, c, d = drift(db[t], db[t + 1], pos, vel, omega, force, torque, inv_mass,
-                            inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w, ylo_w, ceiling,
-                            False, budget2, mode, viol, sref)
+        a, b, c, d = drift(db[t], db[t + 1], disks, ref_pos, dt, g, xlo_w, xhi_w, ylo_w,
+                           ceiling, False, budget2, mode, viol, sref)
         out[t, 0] = a
         out[t, 1] = b
         out[t, 2] = c
@@ -150,7 +156,7 @@ def drift_parallel(db, out, pos, vel, omega, force, torque, inv_mass, inv_inerti
 
 
 @jit(parallel=True)
-def kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g):
+def kick_parallel(db, disks, dt, g):
     """:func:`kick` on blocks of disks ``db[t]:db[t+1]``, one thread each."""
     for t in numba.prange(db.shape[0] - 1):
-        kick(db[t], db[t + 1], vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+        kick(db[t], db[t + 1], disks, dt, g)

@@ -8,6 +8,9 @@ progress tick); nothing here is called per step from Python. The pieces live by 
 - :mod:`granarch.engine.integrate`: half kicks, drifts, wall motion, the skin;
 - :mod:`granarch.engine.tracking`: the support rules in the loop (with the exact skip);
 - :mod:`granarch.engine.neighbours`: the Verlet list (:class:`VerletList`);
+- :mod:`granarch.engine.records`: the disks' and the walls' arrays as the named records the
+  force pass, the drift and the kick take (:class:`~granarch.engine.records.Disks`,
+  :class:`~granarch.engine.records.WallContacts`), built here from the loop's arguments;
 - :mod:`granarch.engine.runparams`: the loop's parameters (:class:`RunParams`) and the
   indices ``S_*`` of the integer state ``istate`` it updates in place.
 """
@@ -40,6 +43,7 @@ from .integrate import (
     wall_motion,
 )
 from .neighbours import VerletList, build_verlet
+from .records import Disks, WallContacts
 from .runparams import S_CHANGED, S_ERROR, S_ERROR_DISK, S_ERROR_STEP, S_REBUILDS, S_STEP, S_STILL
 from .tracking import (
     SKIP_COOL,
@@ -146,6 +150,8 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
     at each call and when a tap ends; a contact that starts or ends rechecks its disks.
     """
     n = pos.shape[0]
+    disks = Disks(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia)
+    walls = WallContacts(wall_zeta, wall_since)
     dt = p.dt
     g = p.g
     base0 = p.base_y
@@ -205,24 +211,19 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
         nv = 0
         if THREADED:
             if flag:
-                maxd, acc, nout, nv = drift_parallel(db, out, pos, vel, omega, force, torque,
-                                                     inv_mass, inv_inertia, sk.lref, radius,
-                                                     dt, g, xlo_w, xhi_w, ylo_w, p.ceiling,
-                                                     sk.budget2, sk.mode, sk.viol, sk.sref)
+                maxd, acc, nout, nv = drift_parallel(db, out, disks, sk.lref, dt, g, xlo_w,
+                                                     xhi_w, ylo_w, p.ceiling, sk.budget2,
+                                                     sk.mode, sk.viol, sk.sref)
             else:
-                maxd, acc, nout, nv = drift_parallel(db, out, pos, vel, omega, force, torque,
-                                                     inv_mass, inv_inertia, ref_pos, radius,
-                                                     dt, g, xlo_w, xhi_w, ylo_w, p.ceiling,
-                                                     None, None, None, None)
+                maxd, acc, nout, nv = drift_parallel(db, out, disks, ref_pos, dt, g, xlo_w,
+                                                     xhi_w, ylo_w, p.ceiling, None, None, None,
+                                                     None)
         elif flag:
-            maxd, acc, nout, nv = drift(0, n, pos, vel, omega, force, torque, inv_mass,
-                                        inv_inertia, sk.lref, radius, dt, g, xlo_w, xhi_w,
-                                        ylo_w, p.ceiling, True, sk.budget2, sk.mode, sk.viol,
-                                        sk.sref)
+            maxd, acc, nout, nv = drift(0, n, disks, sk.lref, dt, g, xlo_w, xhi_w, ylo_w,
+                                        p.ceiling, True, sk.budget2, sk.mode, sk.viol, sk.sref)
         else:
-            maxd, acc, nout, nv = drift(0, n, pos, vel, omega, force, torque, inv_mass,
-                                        inv_inertia, ref_pos, radius, dt, g, xlo_w, xhi_w,
-                                        ylo_w, p.ceiling, True, None, None, None, None)
+            maxd, acc, nout, nv = drift(0, n, disks, ref_pos, dt, g, xlo_w, xhi_w, ylo_w,
+                                        p.ceiling, True, None, None, None, None)
         code, bad = ERR_NONE, -1
         if not (acc < np.inf) or nout > 0:
             code, bad = _error(pos, omega, radius, xlo_w, xhi_w, ylo_w, p.ceiling, acc)
@@ -256,11 +257,9 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
         changed = 0
         flying = False
         if THREADED:
-            compute_forces_parallel(bounds, wbounds, cross_p, cross, pos, vel, omega, force,
-                                    torque, radius, nb.start, nb.j, nb.zeta, nb.since, wall_zeta,
-                                    wall_since, wall_list, use_list, step, dt, p, wall_y, wall_v,
-                                    ncon, ev)
-            kick_parallel(db, vel, omega, force, torque, inv_mass, inv_inertia, dt, g)
+            compute_forces_parallel(bounds, wbounds, cross_p, cross, disks, nb, walls, wall_list,
+                                    use_list, step, dt, p, wall_y, wall_v, ncon, ev)
+            kick_parallel(db, disks, dt, g)
             if p.track and not use_skip and OUTLET:  # the corners: see update_supports
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.since, wall_since,
@@ -274,10 +273,8 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
             ncon[:] = 0
             for b in range(nsb):
                 wl0 = swb[b] if use_list else -1
-                force_rows(sb[b], sb[b + 1], False, None, pos, vel, omega, force, torque,
-                            radius, inv_mass, inv_inertia, nb.start, nb.j, nb.zeta, nb.since,
-                            wall_zeta, wall_since, wall_list, wl0, swb[b + 1], step, dt, g, p,
-                            wall_y, wall_v, ncon, ev)
+                force_rows(sb[b], sb[b + 1], False, None, disks, nb, walls, wall_list, wl0,
+                           swb[b + 1], step, dt, g, p, wall_y, wall_v, ncon, ev)
                 if p.track and not use_skip:
                     if OUTLET:  # the corners are side supports: see update_supports
                         c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
