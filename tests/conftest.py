@@ -8,6 +8,7 @@ Reduced units throughout: lengths [d], masses [m], time [sqrt(d/g)].
 from __future__ import annotations
 
 import math
+import signal
 import sys
 
 import matplotlib
@@ -24,6 +25,12 @@ import granarch as ga  # noqa: E402
 # input generation says anything about the code
 settings.register_profile("granarch", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("granarch")
+
+# a suite started in the background (``&`` in a script, nohup) inherits an ignored SIGINT,
+# which granarch rightly leaves ignored; the tests of Ctrl-C need Python's own handler (and
+# the commands they start inherit the default disposition from it)
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # a small bed, deposited once per session: 100 monodisperse disks in a box 6 d wide,
 # dropped from at most 30 d (the paper's 512 disks are in the slow tests)

@@ -17,6 +17,16 @@ def test_license_is_mit_with_the_copyright_line():
     assert 'THE SOFTWARE IS PROVIDED "AS IS"' in text
 
 
+def test_the_package_declares_its_licence_as_an_spdx_expression():
+    """``license = "MIT"`` with the file named, the form the build backend takes without a
+    deprecation notice in the middle of a new user's install."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["license"] == "MIT" and project["license-files"] == ["LICENSE"]
+    from importlib.metadata import metadata
+
+    assert metadata("granarch")["License-Expression"] == "MIT"
+
+
 def test_citation_cites_the_software_and_the_paper():
     yaml = pytest.importorskip("yaml")
     cff = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))

@@ -34,7 +34,6 @@ def run(args) -> int:
     from ..experiments.cli_support import format_tap_statistics, tap_analysis
     from ..io.archive import read_taps
     from ..io.silo_archive import is_silo_archive
-    from ..io.tables import write_tables
 
     paths = [_input_file(a) for a in args.archives]
     silo = [is_silo_archive(p) for p in paths]
@@ -51,9 +50,15 @@ def run(args) -> int:
     if not args.quiet:
         print(format_tap_statistics(result["aggregate.csv"]))
     if args.output:
-        written = write_tables(out, result)
-        _say(args, f"wrote {', '.join(map(str, written))}")
+        _write(args, out, result)
     return 0
+
+
+def _write(args, out: Path, result) -> None:
+    from ..io.tables import write_tables
+
+    written = write_tables(out, result)
+    _say(args, f"wrote {', '.join(map(str, written))}")
 
 
 def _output_folder(args, *, silo: bool) -> Path:
@@ -83,7 +88,6 @@ def _check_silo_sizes(paths, args) -> None:
 def _analyze_silos(args, paths) -> int:
     """``granarch analyze`` of silo archives: the avalanche and clogging-arch tables."""
     from ..experiments.cli_support import format_silo_summary, silo_analysis
-    from ..io.tables import write_tables
 
     _check_silo_sizes(paths, args)
     if args.output:
@@ -92,6 +96,5 @@ def _analyze_silos(args, paths) -> int:
     if not args.quiet:
         print(format_silo_summary(result["summary.csv"]))
     if args.output:
-        written = write_tables(out, result)
-        _say(args, f"wrote {', '.join(map(str, written))}")
+        _write(args, out, result)
     return 0

@@ -83,6 +83,18 @@ def _add_overwrite_option(p, what: str) -> None:
                    help=f"replace {what} if they exist (default: refuse and exit with 2)")
 
 
+def _add_dask_options(p, runs: str, serial_help: str) -> None:
+    """``--scheduler``, ``--workers`` and ``--serial``: where the independent runs go
+    (``runs`` names how many there are, for the default of ``--workers``)."""
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address tcp://host:port of a running Dask scheduler (default: a "
+                   "LocalCluster on this machine)")
+    p.add_argument("--workers", type=int,
+                   help="worker processes of the LocalCluster (default: the smaller of "
+                   f"{runs} and the number of cores)")
+    p.add_argument("--serial", action="store_true", help=serial_help)
+
+
 def _not_its_own_start(start: Path, output: str) -> None:
     """UsageError when the output archive is the archive the run starts from."""
     out = Path(output)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .common import (
+    _add_dask_options,
     _add_overwrite_option,
     _add_set_option,
     _add_yes_option,
@@ -25,15 +26,8 @@ def add(p) -> None:
                    "of the config's seed")
     p.add_argument("--runs", type=int, default=8,
                    help="number of independent runs (default: 8)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="address tcp://host:port of a running Dask scheduler (default: a "
-                   "LocalCluster on this machine)")
-    p.add_argument("--workers", type=int,
-                   help="worker processes of the LocalCluster (default: the smaller of "
-                   "--runs and the number of cores)")
-    p.add_argument("--serial", action="store_true",
-                   help="no Dask: the runs one after the other in this process (default: "
-                   "off)")
+    _add_dask_options(p, "--runs", "no Dask: the runs one after the other in this process "
+                      "(default: off)")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="required: folder for run-XXX.h5, aggregate.csv (clogs.csv for a "
                    "silo config), summaries.json")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import _int_option, _progress, _say
+from .common import _add_dask_options, _int_option, _progress, _say
 
 
 def add(p) -> None:
@@ -27,13 +27,7 @@ def add(p) -> None:
                    "archives already in the output folder (of the --standard preset)")
     g.add_argument("--toy", dest="preset", action="store_const", const="toy",
                    help=argparse.SUPPRESS)
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="address tcp://host:port of a running Dask scheduler (default: a "
-                   "LocalCluster on this machine)")
-    p.add_argument("--workers", type=int,
-                   help="worker processes of the LocalCluster (default: the smaller of the "
-                   "number of runs and the number of cores)")
-    p.add_argument("--serial", action="store_true", help=argparse.SUPPRESS)
+    _add_dask_options(p, "the number of runs", argparse.SUPPRESS)
     p.add_argument("--beds", type=int, metavar="B",
                    help="independent beds (depositions), each with its ramp and its fixed-Γ "
                    "runs (default: the preset's, 4 for --standard)")

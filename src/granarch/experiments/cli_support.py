@@ -82,15 +82,9 @@ def archive_progress(path: PathLike) -> ArchiveProgress:
     granarch.io.archive.ArchiveError
         ``path`` is not an archive granarch can read.
     """
-    from ..io import silo_archive
-    from .runner import n_done
+    from .driver import describe_archive
 
-    path = Path(path)
-    if silo_archive.is_silo_archive(path):
-        return ArchiveProgress("silo archive", silo_archive.n_clogs(path),
-                               silo_archive.read_silo_config(path).silo.clogs, "records")
-    have, planned = n_done(path)
-    return ArchiveProgress("run archive", have, planned, "taps")
+    return ArchiveProgress(*describe_archive(path))
 
 
 # --------------------------------------------------------------------------- deposit

@@ -53,6 +53,8 @@ class Experiment:
         ``"tapping"`` or ``"silo"``.
     unit : str
         What a record is, plural (``"taps"``, ``"records"``).
+    archive : str
+        What its archive is called in messages (``"run archive"``, ``"silo archive"``).
     is_config : callable
         ``is_config(cfg)``: ``cfg`` is a config of this kind.
     is_archive : callable
@@ -88,6 +90,7 @@ class Experiment:
 
     name: str
     unit: str
+    archive: str
     is_config: Callable[[RunConfig], bool]
     is_archive: Callable[[Path], bool]
     read_config: Callable[[Path], RunConfig]
@@ -123,6 +126,35 @@ def kind_of_archive(path: str | Path) -> Experiment:
     """The kind of experiment whose archive is at ``path`` (a run archive unless it is a
     silo's; the archive is checked when it is read)."""
     return next((k for k in _kinds() if k.is_archive(Path(path))), _kinds()[-1])
+
+
+def describe_archive(path: str | Path) -> tuple[str, int, int, str]:
+    """``(archive, have, planned, unit)`` of the archive at ``path``: what it is called
+    (:attr:`Experiment.archive`) and how many of its planned records it holds.
+
+    Raises
+    ------
+    granarch.io.store.ArchiveError
+        ``path`` is not an archive granarch can read.
+    """
+    kind = kind_of_archive(path)
+    return kind.archive, kind.count(Path(path)), kind.planned_in(Path(path)), kind.unit
+
+
+def _check_new(path: Path) -> None:
+    """Refuse a ``path`` that exists (naming what it holds) or whose folder does not."""
+    if path.exists():
+        what = "a file"
+        try:
+            archive, have, planned, unit = describe_archive(path)
+            what = f"{archive} with {have} of {planned} {unit}"
+        except ArchiveError:
+            pass
+        raise ArchiveError(f"{path}: already exists ({what}); continue it with "
+                           "granarch.resume(path) (granarch resume) or pass overwrite=True")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ArchiveError(f"{path}: the folder {parent} does not exist")
 
 
 def _loop(kind: Experiment, path: Path, cfg: RunConfig, state, first: int,
@@ -162,6 +194,8 @@ def run_experiment(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     """
     kind = kind_of(cfg)
     path = Path(path)
+    if not overwrite:
+        _check_new(path)
     with kind.writing(path, new=not overwrite):
         state = kind.start(cfg, path, progress)
         return _loop(kind, path, cfg, state, 0, progress)

@@ -182,19 +182,6 @@ def run(cfg: RunConfig, path: str | Path, *, progress: bool = True,
     if cfg.protocol.kind == "silo":
         raise ValueError("cfg: a silo config (protocol.kind = 'silo'): run it with "
                          "granarch.run_silo")
-    path = Path(path)
-    if path.exists() and not overwrite:
-        what = "a file"
-        try:
-            have, planned = n_done(path)
-            what = f"a run archive with {have} of {planned} taps"
-        except archive.ArchiveError:
-            pass
-        raise archive.ArchiveError(f"{path}: already exists ({what}); continue it with "
-                             "resume(path) or pass overwrite=True")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise archive.ArchiveError(f"{path}: the folder {parent} does not exist")
     gamma_schedule(cfg)  # an impossible schedule is refused before any work
     return run_experiment(cfg, path, progress=progress, overwrite=overwrite)
 
@@ -284,7 +271,8 @@ def _is_run_archive(path: Path) -> bool:
 
 #: tapping runs (annealing ramps and fixed Γ) for the driver
 TAPPING = Experiment(
-    name="tapping", unit="taps", is_config=lambda cfg: cfg.protocol.kind != "silo",
+    name="tapping", unit="taps", archive="run archive",
+    is_config=lambda cfg: cfg.protocol.kind != "silo",
     is_archive=_is_run_archive, read_config=archive.read_config, count=archive.n_taps,
     planned=planned_taps, planned_in=lambda path: len(archive.read_schedule(path)["gamma"]),
     start=_start, restore=_restore, step=_step,

@@ -185,13 +185,6 @@ def run_silo(cfg: RunConfig, path: str | Path, *, progress: bool = True,
         finished record and resumes from there).
     """
     _check(cfg)
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise ArchiveError(f"{path}: already exists; continue it with resume_silo(path) "
-                           "(granarch resume) or pass overwrite=True")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise ArchiveError(f"{path}: the folder {parent} does not exist")
     return run_experiment(cfg, path, progress=progress, overwrite=overwrite)
 
 
@@ -247,7 +240,8 @@ def _summary(path: Path, index: int, seed: int) -> dict:
 
 #: silo runs for the driver
 SILO = Experiment(
-    name="silo", unit="records", is_config=lambda cfg: cfg.protocol.kind == "silo",
+    name="silo", unit="records", archive="silo archive",
+    is_config=lambda cfg: cfg.protocol.kind == "silo",
     is_archive=silo_archive.is_silo_archive, read_config=silo_archive.read_silo_config,
     count=silo_archive.n_clogs,
     planned=lambda cfg: cfg.silo.clogs,

@@ -116,10 +116,6 @@ LAYOUT = store.Layout(
     state_attrs=tuple(DICT_FIELDS), head_groups=("schedule", "bed", "initial"))
 
 
-def _text(v) -> str:
-    return v.decode() if isinstance(v, bytes) else str(v)
-
-
 # ---------------------------------------------------------------------- opening
 class _Arc:
     """An open, checked run archive of any readable version (a context manager)."""
@@ -211,7 +207,7 @@ class _Arc:
             for k in DICT_FIELDS:
                 if k not in c.attrs:
                     raise ArchiveError(f"{self.path}: checkpoint lacks {k!r} (truncated?)")
-                state[k] = json.loads(_text(c.attrs[k]))
+                state[k] = json.loads(store.text(c.attrs[k]))
             return state, int(c.attrs["next_tap"])
         state, own = self.r.checkpoint()
         missing = [k for k in DICT_FIELDS if k not in state]
@@ -242,7 +238,7 @@ def _columns(rows: np.ndarray) -> dict[str, np.ndarray]:
 def stored_config(r: store.Reader) -> RunConfig:
     """The :class:`RunConfig` stored in the head of the open archive ``r`` (either kind)."""
     try:
-        return RunConfig.from_toml(_text(r.f.attrs["config"]))
+        return RunConfig.from_toml(store.text(r.f.attrs["config"]))
     except (KeyError, ConfigError) as exc:
         raise ArchiveError(f"{r.path}: the stored config is missing or invalid "
                            f"({exc})") from exc
@@ -268,7 +264,7 @@ def archive_paths(path: str | Path) -> list[Path]:
     folder = path.with_name(path.name + LAYOUT.suffix)
     if path.is_file():
         with contextlib.suppress(OSError, KeyError), h5py.File(path, "r") as f:
-            folder = path.with_name(_text(f.attrs.get("taps_dir", folder.name)))
+            folder = path.with_name(store.text(f.attrs.get("taps_dir", folder.name)))
     return [p for p in (path, folder) if p.exists()]
 
 
@@ -328,16 +324,11 @@ def upgrade_archive(path: str | Path) -> bool:
 
 def _bound(path: Path) -> store.Reader:
     """The store's reader of a version-2 or -3 archive (a version-1 one is upgraded)."""
-    r = store.Reader(path, LAYOUT, versions=READABLE_VERSIONS)
-    if r.version == 1:
-        r.close()
+    with store.Reader(path, LAYOUT, versions=READABLE_VERSIONS) as r:
+        old = r.version == 1
+    if old:
         _upgraded(path)
-        r = store.Reader(path, LAYOUT, versions=READABLE_VERSIONS)
-    try:
-        return r.bind()
-    except BaseException:
-        r.close()
-        raise
+    return store.bound(path, LAYOUT, versions=READABLE_VERSIONS)
 
 
 def copy_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:
@@ -469,11 +460,8 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
     ValueError
         ``arrays`` do not fit the bed.
     """
-    path = Path(path)
-    r = _bound(path)
-    try:
+    def encode(r: store.Reader) -> dict[str, bytes]:
         check_next(r, cfg, row["tap"], "a run", "taps")
-        have = r.n
         n = len(r.f["bed"]["radii"])
         data: dict[str, bytes] = {"table": _row_bytes(row)}
         for k, (dt, shape) in _PER_DISK.items():
@@ -492,13 +480,11 @@ def append_tap(path: str | Path, cfg: RunConfig, row: dict, arrays: dict,
         ends = r.ends("n_s")[-1], r.ends("arch_size")[-1]
         data["n_s_end"] = np.array([ends[0] + len(arrays["n_s"])], "<i8").tobytes()
         data["arch_end"] = np.array([ends[1] + len(arrays["arch_size"])], "<i8").tobytes()
-        head = r.head(checkpoint=False)
-    except BaseException:
-        r.close()
-        raise
-    head.checkpoint = state.to_dict() if isinstance(state, State) else dict(state)
-    head.checkpoint_attrs = {"next_tap": have + 1}
-    store.append(r, data, head)
+        return data
+
+    checkpoint = state.to_dict() if isinstance(state, State) else dict(state)
+    store.append_next(_bound(Path(path)), encode, checkpoint,
+                      {"next_tap": int(row["tap"]) + 1})
 
 
 # ---------------------------------------------------------------------- reading

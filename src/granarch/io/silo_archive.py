@@ -106,22 +106,13 @@ LAYOUT = store.Layout(
     state_attrs=tuple(DICT_FIELDS), head_groups=("bed", "initial"))
 
 
-def _text(v) -> str:
-    return v.decode() if isinstance(v, bytes) else str(v)
-
-
 class _Silo:
     """An open, checked silo archive (a context manager)."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.r = store.Reader(self.path, LAYOUT, versions=READABLE_VERSIONS)
+        self.r = _bound(self.path)
         self.f = self.r.f
-        try:
-            self.r.bind()
-        except BaseException:
-            self.r.close()
-            raise
         self.C = self.r.n
         self.dir = self.r.dir
 
@@ -146,12 +137,7 @@ class _Silo:
 
 
 def _bound(path) -> store.Reader:
-    r = store.Reader(Path(path), LAYOUT, versions=READABLE_VERSIONS)
-    try:
-        return r.bind()
-    except BaseException:
-        r.close()
-        raise
+    return store.bound(Path(path), LAYOUT, versions=READABLE_VERSIONS)
 
 
 def is_silo_archive(path: str | Path) -> bool:
@@ -161,7 +147,7 @@ def is_silo_archive(path: str | Path) -> bool:
         return False
     try:
         with h5py.File(path, "r") as f:
-            return _text(f.attrs.get("format", "")) == FORMAT
+            return store.text(f.attrs.get("format", "")) == FORMAT
     except OSError:
         return False
 
@@ -277,11 +263,8 @@ def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
     ValueError
         ``arrays`` of inconsistent shapes.
     """
-    path = Path(path)
-    r = _bound(path)
-    try:
+    def encode(r: store.Reader) -> dict[str, bytes]:
         check_next(r, cfg, row["clog"], "a silo", "records")
-        have = r.n
         n = len(np.asarray(arrays["radii"]))
         data: dict[str, bytes] = {"table": _row_bytes(row)}
         for k, (dt, tail, _) in _FLAT.items():
@@ -296,14 +279,11 @@ def append_clog(path: str | Path, cfg: RunConfig, row: Mapping, arrays: Mapping,
         for k, flat in _ENDS.items():
             data[k] = np.array([r.ends(flat)[-1] + len(np.asarray(arrays[flat]))],
                                "<i8").tobytes()
-        head = r.head(checkpoint=False)
-    except BaseException:
-        r.close()
-        raise
-    head.checkpoint = _state_dict(state["sim"])
-    head.checkpoint_attrs = {"rng": json.dumps(state["rng"]), "exits": int(state["exits"]),
-                             "next_clog": have + 1}
-    store.append(r, data, head)
+        return data
+
+    attrs = {"rng": json.dumps(state["rng"]), "exits": int(state["exits"]),
+             "next_clog": int(row["clog"]) + 1}
+    store.append_next(_bound(path), encode, _state_dict(state["sim"]), attrs)
 
 
 # ---------------------------------------------------------------------- reading
@@ -402,7 +382,7 @@ def load_silo_checkpoint(path: str | Path) -> tuple[dict, int]:
     with _Silo(path) as a:
         sim, own = a.r.checkpoint()
         state = {"sim": checked_state(sim, f"{path}: checkpoint"),
-                 "rng": json.loads(_text(own["rng"])), "exits": int(own["exits"])}
+                 "rng": json.loads(store.text(own["rng"])), "exits": int(own["exits"])}
         nxt = int(own["next_clog"])
         if nxt != a.C:
             raise ArchiveError(f"{path}: checkpoint is for record {nxt} but the archive "

@@ -52,8 +52,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-__all__ = ["ArchiveError", "Head", "Layout", "Reader", "append", "check_target", "copy",
-           "create", "index_of", "move", "pack", "truncate", "write_all", "writer", "writing"]
+__all__ = ["ArchiveError", "Head", "Layout", "Reader", "append", "append_next", "bound",
+           "check_target", "copy", "create", "index_of", "move", "pack", "text", "truncate",
+           "write_all", "writer", "writing"]
 
 INDEX = "_index"
 MARKER = "ARCHIVE"
@@ -350,15 +351,16 @@ def _folder_of(path: Path, layout: Layout) -> Path:
     if path.is_file() and h5py.is_hdf5(path):
         try:
             with h5py.File(path, "r") as f:
-                if _text(f.attrs.get("form", "head")) == "head":
-                    name = _text(f.attrs.get(layout.dir_attr, name))
+                if text(f.attrs.get("form", "head")) == "head":
+                    name = text(f.attrs.get(layout.dir_attr, name))
         except OSError:
             pass
     return path.with_name(name)
 
 
 # ---------------------------------------------------------------------- CRCs
-def _text(v) -> str:
+def text(v) -> str:
+    """An HDF5 string attribute (``bytes`` or ``str``) as ``str``."""
     return v.decode() if isinstance(v, bytes) else str(v)
 
 
@@ -547,7 +549,7 @@ class Reader:
 
     def _open(self, versions) -> None:
         f, path, lay = self.f, self.path, self.layout
-        fmt = _text(f.attrs.get("format", ""))
+        fmt = text(f.attrs.get("format", ""))
         if fmt != lay.format:
             raise ArchiveError(f"{path}: HDF5 file without the granarch {lay.what} "
                                f"attributes (format = {fmt!r}, expected {lay.format!r})")
@@ -564,11 +566,11 @@ class Reader:
             raise ArchiveError(
                 f"{path}: the head does not match its checksum (its stored config or metadata "
                 "changed or is corrupt); the archive cannot be trusted")
-        self.form = _text(f.attrs.get("form", "head"))
-        self.archive_id = _text(f.attrs.get("archive_id", ""))
+        self.form = text(f.attrs.get("form", "head"))
+        self.archive_id = text(f.attrs.get("archive_id", ""))
         # a packed file owns no folder: when it is unpacked, its data go beside its own name
         self.dir = path.with_name(path.name + lay.suffix if self.form == "packed" else
-                                  _text(f.attrs.get(lay.dir_attr, path.name + lay.suffix)))
+                                  text(f.attrs.get(lay.dir_attr, path.name + lay.suffix)))
         self.marker_head = path.name
 
     def bind(self) -> Reader:
@@ -726,7 +728,7 @@ class Reader:
         own = {}
         for k, v in c.attrs.items():
             if k in self.layout.state_attrs:
-                state[k] = json.loads(_text(v))
+                state[k] = json.loads(text(v))
             else:
                 own[k] = v
         return state, own
@@ -814,7 +816,7 @@ def _refuse_shared(reader: Reader) -> None:
     other = path.with_name(owner)
     try:
         with h5py.File(other, "r") as f:
-            shared = _text(f.attrs.get("archive_id", "")) == reader.archive_id
+            shared = text(f.attrs.get("archive_id", "")) == reader.archive_id
     except OSError:
         shared = False
     if shared:
@@ -832,6 +834,42 @@ def _refuse_shared_closing(reader: Reader) -> None:
         raise
 
 
+def bound(path: str | Path, layout: Layout, *, versions: tuple[int, ...] = ()) -> Reader:
+    """An open :class:`Reader` of ``path`` bound to its data (:meth:`Reader.bind`); the
+    file is closed again when the binding fails."""
+    r = Reader(path, layout, versions=versions)
+    try:
+        return r.bind()
+    except BaseException:
+        r.close()
+        raise
+
+
+def append_next(reader: Reader, encode: Callable[[Reader], Mapping[str, bytes | np.ndarray]],
+                checkpoint: Mapping, checkpoint_attrs: Mapping) -> None:
+    """Append the record ``encode(reader)`` builds (checks included) to the bound archive
+    ``reader`` with a new checkpoint, as :func:`append`; ``reader`` is closed in any case.
+
+    Parameters
+    ----------
+    reader : Reader
+        Bound (:func:`bound`).
+    encode : callable
+        ``encode(reader)``: the record's datasets -> their rows or bytes; may raise (a
+        record that does not fit the archive) before anything is written.
+    checkpoint, checkpoint_attrs : mapping
+        The state after the record and its attributes (the next record's index).
+    """
+    try:
+        records = encode(reader)
+        head = reader.head(checkpoint=False)
+    except BaseException:
+        reader.close()
+        raise
+    head.checkpoint, head.checkpoint_attrs = dict(checkpoint), dict(checkpoint_attrs)
+    append(reader, records, head)
+
+
 def append(reader: Reader, records: Mapping[str, bytes | np.ndarray], head: Head) -> None:
     """Append one record (``records``: dataset -> its rows or bytes) to the bound archive
     ``reader`` (closed here) and commit ``head`` (the new checkpoint) with it. A packed
@@ -841,6 +879,7 @@ def append(reader: Reader, records: Mapping[str, bytes | np.ndarray], head: Head
     path, lay = reader.path, reader.layout
     missing = [k for k in lay.names if k not in records]
     if missing:
+        reader.close()
         raise ValueError(f"record lacks the datasets {missing}")
     data = {k: (np.ascontiguousarray(v).tobytes() if isinstance(v, np.ndarray) else bytes(v))
             for k, v in records.items()}
