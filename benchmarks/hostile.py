@@ -58,6 +58,8 @@ RIGHT, UNCLEAR, LOST = "right", "unclear", "lost"
 #: a 5-tap anneal of 20 disks (Γ = 0, 0.5, 1, 0.5, 0), a second or two
 RUN = [str(TINY), "--set", "bed.n=20", "--set", "protocol.gamma_max=1.0",
        "--set", "protocol.dgamma=0.5"]
+#: one tap at Γ = 1 of a new 20-disk bed
+FIXED = [*RUN, "--set", "protocol.kind=fixed", "--taps", "1", "--gamma", "1.0"]
 #: a 41-tap anneal of 20 disks (a few seconds): long enough to be signalled or shared
 LONG = [str(TINY), "--set", "bed.n=20", "--set", "protocol.dgamma=0.1"]
 #: a silo of 60 disks that clogs within a few time units, 3 clogs
@@ -552,6 +554,9 @@ def _corrupt(d: Path, what: str) -> tuple[Path, str]:
     if what == "data":
         flip(d / "run.h5.taps" / "positions.raw", 100)
         return p, "positions.raw"
+    if what == "table":
+        flip(d / "run.h5.taps" / "table.raw", 10)  # the Γ of tap 0
+        return p, "table.raw"
     if what == "checkpoint":
         flip(p, _checkpoint_offset(p))
         return p, "run.h5"
@@ -584,8 +589,15 @@ def _integrity(what: str, action: str):
         if action == "analyze":
             r = gx(["analyze", "run.h5", "-o", "out"], d)
             if r.rc == 0:
+                (d / "intact").mkdir()
+                interrupted(d / "intact", "run.h5", 2)
+                gx(["analyze", "run.h5", "-o", "out"], d / "intact")
+                if (d / "out" / "taps.csv").read_bytes() != \
+                        (d / "intact" / "out" / "taps.csv").read_bytes():
+                    return LOST, f"analyze exit 0 with wrong tables on a flipped {what}"
                 if what == "data":
-                    return LOST, "analyze exit 0 on a flipped data byte"
+                    return UNCLEAR, ("analyze exit 0 without noticing the corrupt positions.raw "
+                                     "(its tables are right: it reads only the tap table)")
                 return RIGHT, f"analyze exit 0 (the taps are intact, the {what} is not read)"
             return refusal(r, *names)
         if action == "resume":
@@ -598,12 +610,12 @@ def _integrity(what: str, action: str):
             r = gx(["archive", "verify", "run.h5"], d)
             if r.rc == 0:
                 return LOST, f"verify exit 0 on a flipped {what}: {r.out.strip()[-100:]}"
-            return refusal(r, *names)
+            return refusal(Proc(r.rc, "", r.err + r.out, r.wall), *names)
         raise ValueError(action)
     return fn
 
 
-for _w in ("data", "checkpoint", "config"):
+for _w in ("data", "table", "checkpoint", "config"):
     for _a in ("read", "analyze", "resume", "verify"):
         case(f"bitflip-{_w}-{_a}", "integrity")(_integrity(_w, _a))
 
@@ -614,12 +626,21 @@ def _packed_flip(action: str):
 
         shutil.copyfile(refs.get("run"), d / "p.h5")
         with h5py.File(d / "p.h5", "r") as f:
-            off = f["taps/positions"].id.get_offset()
+            ds = f["taps/positions"]
+            off = ds.id.get_offset()
+            if off is None:  # chunked: the first chunk
+                off = ds.id.get_chunk_info(0).byte_offset
         flip(d / "p.h5", off + 40)
-        r = gx(["analyze", "p.h5"] if action == "analyze" else ["archive", "verify", "p.h5"], d)
+        if action == "analyze":
+            r = gx(["analyze", "p.h5"], d)
+            if r.rc == 0:
+                return UNCLEAR, ("analyze exit 0 without noticing the flipped position byte "
+                                 "(it reads only the tap table)")
+            return refusal(r, "p.h5")
+        r = gx(["archive", "verify", "p.h5"], d)
         if r.rc == 0:
-            return LOST, f"{action} exit 0 on a flipped byte of the packed archive"
-        return refusal(r, "p.h5")
+            return LOST, "verify exit 0 on a flipped byte of the packed archive"
+        return refusal(Proc(r.rc, "", r.err + r.out, r.wall), "p.h5")
     return fn
 
 
@@ -858,7 +879,7 @@ def _existing(args: list[str], out: str, archive: bool = False):
 
 case("exists-anneal-archive", "existing output")(_existing(["anneal", *RUN], "a.h5", True))
 case("exists-fixed-file", "existing output")(
-    _existing(["fixed", *RUN, "--taps", "1", "--gamma", "1.0"], "a.h5"))
+    _existing(["fixed", *FIXED], "a.h5"))
 case("exists-silo-file", "existing output")(_existing(["silo", *SILO_RUN], "s.h5"))
 case("exists-deposit-npz", "existing output")(
     _existing(["deposit", "--n", "20", "--width", "5"], "bed.npz"))
@@ -867,7 +888,7 @@ case("exists-deposit-npz", "existing output")(
 @case("read-only-output-folder", "unwritable output")
 def _read_only(d, refs):
     if os.geteuid() == 0:  # root writes anywhere chmod allows: use a folder no one can write
-        out = "/proc/granarch-hostile/x.h5"
+        out = "/sys/x.h5"
     else:
         (d / "ro").mkdir()
         os.chmod(d / "ro", 0o555)
@@ -886,8 +907,7 @@ def _read_only(d, refs):
 def _fixed_self(d, refs):
     shutil.copyfile(refs.get("run"), d / "a.h5")
     before = digests(d / "a.h5")
-    r = gx(["fixed", *RUN, "--taps", "1", "--gamma", "1.0", "--start", "a.h5", "-o", "a.h5",
-            "--overwrite"], d)
+    r = gx(["fixed", *FIXED, "--start", "a.h5", "-o", "a.h5", "--overwrite"], d)
     if digests(d / "a.h5") != before:
         return LOST, f"a.h5 (the start) replaced by its own continuation (exit {r.rc})"
     return refusal(r, "a.h5", "--start")
