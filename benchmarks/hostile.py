@@ -595,10 +595,9 @@ def _integrity(what: str, action: str):
                 if (d / "out" / "taps.csv").read_bytes() != \
                         (d / "intact" / "out" / "taps.csv").read_bytes():
                     return LOST, f"analyze exit 0 with wrong tables on a flipped {what}"
-                if what == "data":
-                    return UNCLEAR, ("analyze exit 0 without noticing the corrupt positions.raw "
-                                     "(its tables are right: it reads only the tap table)")
-                return RIGHT, f"analyze exit 0 (the taps are intact, the {what} is not read)"
+                # every read is checked: a flip in bytes analyze does not read (positions,
+                # the checkpoint) leaves its tables right; load_tap, resume and verify name it
+                return RIGHT, f"analyze exit 0 with the right tables (the {what} is not read)"
             return refusal(r, *names)
         if action == "resume":
             r = gx(["resume", "run.h5"], d)
@@ -632,10 +631,15 @@ def _packed_flip(action: str):
                 off = ds.id.get_chunk_info(0).byte_offset
         flip(d / "p.h5", off + 40)
         if action == "analyze":
-            r = gx(["analyze", "p.h5"], d)
+            r = gx(["analyze", "p.h5", "-o", "out"], d)
             if r.rc == 0:
-                return UNCLEAR, ("analyze exit 0 without noticing the flipped position byte "
-                                 "(it reads only the tap table)")
+                (d / "intact").mkdir()
+                shutil.copyfile(refs.get("run"), d / "intact" / "p.h5")
+                gx(["analyze", "p.h5", "-o", "out"], d / "intact")
+                if (d / "out" / "taps.csv").read_bytes() != \
+                        (d / "intact" / "out" / "taps.csv").read_bytes():
+                    return LOST, "analyze exit 0 with wrong tables on a flipped packed byte"
+                return RIGHT, "analyze exit 0 with the right tables (the positions are not read)"
             return refusal(r, "p.h5")
         r = gx(["archive", "verify", "p.h5"], d)
         if r.rc == 0:

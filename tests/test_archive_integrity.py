@@ -306,6 +306,54 @@ def test_a_packed_interrupted_run_still_resumes_bit_identically(reference, taps,
     assert_same_archives(p, reference)
 
 
+def test_a_corrupt_chunk_of_a_packed_archive_is_named_by_reading_and_verify(reference, tmp_path,
+                                                                         capsys):
+    from granarch.cli.main import main
+
+    p = tmp_path / "pk.h5"
+    shutil.copyfile(reference, p)
+    with h5py.File(p, "r") as f:
+        off = f["taps/positions"].id.get_chunk_info(0).byte_offset
+    _flip(p, off + 40)
+    with pytest.raises(A.ArchiveError, match=r"pk.h5: rows .* of /taps/positions cannot be "
+                       r"read \(corrupt"):
+        A.load_tap(p, 0)
+    assert manage.verify(p) == 0
+    assert main(["archive", "verify", str(p)]) == 1
+    assert "record 0 does not match its checksum; no record before it" in capsys.readouterr().out
+
+
+def test_a_head_with_garbage_in_its_metadata_is_named_by_every_command(taps, tmp_path, capsys):
+    from granarch.cli.main import main
+    from granarch.io.silo_archive import is_silo_archive
+
+    p = interrupted(tmp_path / "g.h5", taps, 2)
+    raw = p.read_bytes()
+    p.write_bytes(raw[:512] + bytes(b ^ 0x5A for b in raw[512:2560]) + raw[2560:])
+    assert not is_silo_archive(p)
+    for argv in (["analyze", str(p)], ["resume", str(p)],
+                 ["figures", str(p), "-o", str(tmp_path / "figs")],
+                 ["archive", "verify", str(p)]):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        cmd = argv[0]
+        assert f"{p}: corrupt" in err and "Traceback" not in err, (cmd, err)
+    with pytest.raises(A.ArchiveError, match="g.h5: corrupt"):
+        A.read_taps(p)
+
+
+def test_figures_of_an_archive_without_taps_say_so(taps, tmp_path, capsys):
+    from granarch.cli.main import main
+    from granarch.experiments.pooling import aggregate
+
+    p = interrupted(tmp_path / "z.h5", taps, 0)
+    agg = aggregate([p])
+    assert agg.empty and {"gamma", "branch", "n_taps", "z_mean_mean"} <= set(agg.columns)
+    assert main(["figures", str(p), "-o", str(tmp_path / "figs")]) == 2
+    assert f"no finished taps in {p}" in capsys.readouterr().err
+    assert not (tmp_path / "figs").exists()
+
+
 # ---------------------------------------------------------------------- properties
 OPS = st.lists(st.sampled_from(["append", "torn", "pack", "copy", "move"]), min_size=1,
                max_size=12)
@@ -355,8 +403,8 @@ def test_any_single_corrupted_byte_is_detected_or_harmless(taps, tmp_path_factor
     _flip(target, int(where * target.stat().st_size))
     try:
         got = _everything(p)
-    except (A.ArchiveError, OSError, KeyError, IndexError):
-        return  # detected
+    except A.ArchiveError:
+        return  # detected, and named
     # an undetected flip may only hit bytes no value is read from (HDF5 padding)
     assert set(got) == set(good)
     for k in good:

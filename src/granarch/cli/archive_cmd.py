@@ -53,8 +53,10 @@ def run(args) -> int:
             say(f"{path}: all {info['records']} records, the head and the checkpoint match "
                 "their checksums")
             return 0
-        print(f"{path}: record {bad} does not match its checksum; records 0..{bad - 1} do: "
-              f"keep them with `granarch archive truncate {path} --to {bad}`")
+        kept = (f"records 0..{bad - 1} do: keep them" if bad else
+                "no record before it: keep the head and the start")
+        print(f"{path}: record {bad} does not match its checksum; {kept} with `granarch "
+              f"archive truncate {path} --to {bad}`")
         return 1
     if action in ("copy", "move"):
         fn = manage.copy if action == "copy" else manage.move

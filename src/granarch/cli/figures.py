@@ -33,7 +33,10 @@ def run(args) -> int:
         nothing = "no figure could be made: the silo archives hold no record"
     else:
         from ..experiments.figdata import make_figures
+        from ..io.archive import n_taps
 
+        if not any(n_taps(p) for p in paths):
+            raise UsageError("no finished taps in " + ", ".join(map(str, paths)))
         _refuse_existing(figure_files(args.output, PAPER_FIGURES), args.overwrite)
         written, skipped = make_figures(paths, args.output)
         nothing = ("no figure could be made: the archives hold no ramp and no "

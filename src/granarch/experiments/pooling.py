@@ -96,7 +96,9 @@ def aggregate_tables(tables: Iterable[Mapping], *, decimals: int = 9) -> pd.Data
                 m, e = pooled_mean([series_mean(r[s].to_numpy(float)) for r in runs])
             row[f"{s}_mean"], row[f"{s}_err"] = float(m), float(e)
         rows.append(row)
-    return pd.DataFrame(rows)
+    columns = ["gamma", "branch", "n_taps", "n_runs",
+               *(f"{s}_{part}" for s in stats for part in ("mean", "err"))]
+    return pd.DataFrame(rows, columns=columns)  # the columns also when no tap is finished
 
 
 def aggregate(paths: Iterable[str | Path]) -> pd.DataFrame:

@@ -148,7 +148,7 @@ def is_silo_archive(path: str | Path) -> bool:
     try:
         with h5py.File(path, "r") as f:
             return store.text(f.attrs.get("format", "")) == FORMAT
-    except OSError:
+    except (OSError, KeyError, RuntimeError):  # a corrupt head: its reader names the damage
         return False
 
 

@@ -653,7 +653,13 @@ class Reader:
         if hi <= lo:
             return np.zeros((0,) + tail, dt)
         if self.form == "packed":
-            return self.f[self.layout.group][name][lo:hi]
+            try:
+                return self.f[self.layout.group][name][lo:hi]
+            except (OSError, KeyError, RuntimeError) as exc:  # HDF5's chunk checks failed
+                raise ArchiveError(
+                    f"{self.path}: rows {lo}..{hi - 1} of /{self.layout.group}/{name} cannot "
+                    f"be read (corrupt: {exc}); find the first whole records with `granarch "
+                    f"archive verify {self.path}`") from exc
         size = self.row_size(name)
         raw = self.dir / f"{name}.raw"
         with open(raw, "rb") as fh:
