@@ -63,7 +63,11 @@ def make_v1(src, dst):
 # ---------------------------------------------------------------------- contents
 def test_header_and_contract_columns(archive):
     with h5py.File(archive, "r") as f:
-        assert f.attrs["format"] == "granarch-run"
+        assert f.attrs["format"] == b"granarch-run"
+        # strings fixed-length (no global heap, whose bytes HDF5 does not checksum), UTF-8
+        for obj in (f, f["schedule"]["branch"]):
+            t = (f.attrs.get_id("config").get_type() if obj is f else obj.id.get_type())
+            assert not t.is_variable_str() and t.get_cset() == h5py.h5t.CSET_UTF8
         assert f.attrs["schema_version"] == A.SCHEMA_VERSION == 3
         assert f.attrs["seed"] == TINY["seed"] and f.attrs["n_taps"] == 3
         assert "created" in f.attrs and "granarch_version" in f.attrs

@@ -61,7 +61,6 @@ MARKER = "ARCHIVE"
 LOCKFILE = "LOCK"
 CRC_ATTR = "content_crc32"
 CHECKPOINT_CRC_ATTR = "checkpoint_crc32"
-_STR = h5py.string_dtype("utf-8")
 #: compute and check the CRCs (switched off only by ``benchmarks/bench_archive.py``, to
 #: measure what they cost; such archives fail their checks once it is on again)
 CHECKSUMS = True
@@ -405,16 +404,30 @@ def _content_crc(f: h5py.File, records: str, part: str = "head") -> int:
 
 
 # ---------------------------------------------------------------------- writing a head
+# Strings are written fixed-length (UTF-8): HDF5 keeps variable-length strings in its global
+# heap, the one structure of a v110 file without a checksum, where a flipped byte can make
+# the library (h5dump too) loop forever instead of reporting the damage.
+def _fixed_strings(values: list[str]) -> np.ndarray:
+    """``values`` as an array of fixed-length UTF-8 strings (at least 1 byte long)."""
+    raw = [v.encode("utf-8") for v in values]
+    return np.array(raw, dtype=h5py.string_dtype("utf-8", max([1, *map(len, raw)])))
+
+
 def _write_group_items(g: h5py.Group, items: Mapping) -> None:
     for k, v in items.items():
-        if isinstance(v, (list, tuple)) and (not v or isinstance(v[0], str)):
-            g.create_dataset(k, data=list(v), dtype=_STR)
+        if isinstance(v, (list, tuple)) and (not v or isinstance(v[0], (str, bytes))):
+            g.create_dataset(k, data=_fixed_strings([text(x) for x in v]))
         else:
             g.create_dataset(k, data=np.asarray(v))
 
 
 def _attr_value(v):
-    return json.dumps(v) if isinstance(v, (dict, list)) else v
+    """An attribute as written: a dict or list as JSON, a string fixed-length."""
+    if isinstance(v, (dict, list)):
+        v = json.dumps(v)
+    if isinstance(v, (str, bytes)):
+        return _fixed_strings([text(v)]).reshape(())  # 0-d: the dtype keeps its UTF-8 tag
+    return v
 
 
 def _write_head_file(target: Path, layout: Layout, head: Head, ext: dict[str, int],
@@ -430,19 +443,19 @@ def _write_head_file(target: Path, layout: Layout, head: Head, ext: dict[str, in
     try:
         with h5py.File(tmp, "w", libver=("v110", "latest")) as f:
             for k, v in head.attrs.items():
-                f.attrs[k] = v
+                f.attrs[k] = _attr_value(v)
             f.attrs["schema_version"] = layout.version
             f.attrs[layout.count_attr] = int(ext[INDEX])
-            f.attrs[layout.dir_attr] = head.dir
-            f.attrs["archive_id"] = head.archive_id
-            f.attrs["form"] = "packed" if packed_from else "head"
+            f.attrs[layout.dir_attr] = _attr_value(head.dir)
+            f.attrs["archive_id"] = _attr_value(head.archive_id)
+            f.attrs["form"] = _attr_value("packed" if packed_from else "head")
             f.attrs["index_crc32"] = np.uint32(index_crc)
             for gname, items in head.groups.items():
                 _write_group_items(f.create_group(gname), items)
             c = f.create_group("checkpoint")
             for k, v in head.checkpoint.items():
                 if isinstance(v, dict):
-                    c.attrs[k] = json.dumps(v)
+                    c.attrs[k] = _attr_value(v)
                 else:
                     c.create_dataset(k, data=np.asarray(v))
             for k, v in head.checkpoint_attrs.items():
