@@ -342,6 +342,33 @@ def test_a_head_with_garbage_in_its_metadata_is_named_by_every_command(taps, tmp
         A.read_taps(p)
 
 
+def _variable_strings(path: Path) -> list[str]:
+    """The attributes and datasets of an HDF5 file stored as variable-length strings."""
+    found = []
+
+    def check(name, obj):
+        for k in obj.attrs:
+            t = obj.attrs.get_id(k).get_type()
+            if isinstance(t, h5py.h5t.TypeStringID) and t.is_variable_str():
+                found.append(f"{name}@{k}")
+        if isinstance(obj, h5py.Dataset) and h5py.check_string_dtype(obj.dtype) is not None \
+                and h5py.check_string_dtype(obj.dtype).length is None:
+            found.append(name)
+
+    with h5py.File(path, "r") as f:
+        check("/", f)
+        f.visititems(check)
+    return found
+
+
+def test_no_string_of_a_head_lives_in_hdf5s_unchecksummed_global_heap(reference, taps,
+                                                                      tmp_path):
+    p = interrupted(tmp_path / "h.h5", taps, 2)
+    assert _variable_strings(p) == [] and _variable_strings(reference) == []
+    resume(p, progress=False)  # rewritten heads, then the packed file
+    assert _variable_strings(p) == []
+
+
 def test_figures_of_an_archive_without_taps_say_so(taps, tmp_path, capsys):
     from granarch.cli.main import main
     from granarch.experiments.pooling import aggregate
