@@ -344,11 +344,11 @@ def test_set_takes_the_keys_of_the_commands_kind(tmp_path, capsys):
     # forced: the --set keys are the command's kind's (what `fixed --force-kind` runs)
     from argparse import Namespace
 
-    from granarch.cli.common import _force_kind
+    from granarch.cli.common import force_kind
     from granarch.io.config import TappingProtocol, load_config
 
     args = Namespace(config=str(silo), force_kind=True, set_values=["protocol.taps=1"])
-    cfg = _force_kind(load_config(silo), "fixed", args, **{"protocol.gamma": 2.0})
+    cfg = force_kind(load_config(silo), "fixed", args, **{"protocol.gamma": 2.0})
     assert cfg.protocol == TappingProtocol(kind="fixed", taps=1, gamma=2.0)
     assert cfg.silo is None and cfg.bed.n == 40
     assert "running it as fixed: 1 taps at Γ = 2" in _err_line(capsys)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import UsageError, _add_overwrite_option, _input_file, _refuse_existing, _say
+from .common import UsageError, add_overwrite_option, input_file, refuse_existing, say
 
 
 def add(p) -> None:
@@ -23,7 +23,7 @@ def add(p) -> None:
                    help="folder for taps.csv, aggregate.csv, aggregate.json (silo archives: "
                    "clogs.csv, angles.csv, exit_times.csv, summary.csv, summary.json) "
                    "(default: print the table only, write nothing)")
-    _add_overwrite_option(p, "the tables already in OUTPUT")
+    add_overwrite_option(p, "the tables already in OUTPUT")
     p.add_argument("--pool", action="store_true",
                    help="silo archives: pool the records of silos of different sizes "
                    "(bed.n disks) at the same outlet width (default: refuse, since the "
@@ -35,7 +35,7 @@ def run(args) -> int:
     from ..io.archive import read_taps
     from ..io.silo_archive import is_silo_archive
 
-    paths = [_input_file(a) for a in args.archives]
+    paths = [input_file(a) for a in args.archives]
     silo = [is_silo_archive(p) for p in paths]
     if any(silo):
         if not all(silo):
@@ -58,7 +58,7 @@ def _write(args, out: Path, result) -> None:
     from ..io.tables import write_tables
 
     written = write_tables(out, result)
-    _say(args, f"wrote {', '.join(map(str, written))}")
+    say(args, f"wrote {', '.join(map(str, written))}")
 
 
 def _output_folder(args, *, silo: bool) -> Path:
@@ -68,7 +68,7 @@ def _output_folder(args, *, silo: bool) -> Path:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"-o {out}: exists and is not a folder")
-    _refuse_existing(analyze_outputs(out, silo), args.overwrite)
+    refuse_existing(analyze_outputs(out, silo), args.overwrite)
     return out
 
 

@@ -23,17 +23,17 @@ class UsageError(ValueError):
     """Bad command-line input found after parsing (exit status 2)."""
 
 
-def _say(args, *parts) -> None:
+def say(args, *parts) -> None:
     if not getattr(args, "quiet", False):
         print(*parts)
 
 
-def _progress(args) -> bool:
+def show_progress(args) -> bool:
     return not getattr(args, "quiet", False)
 
 
 
-def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
+def check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
     """Refuse an output that exists (without ``--overwrite``) or whose folder does not."""
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
@@ -58,7 +58,7 @@ def _check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
         raise FileExistsError(f"{path} already exists{what}: pass --overwrite to replace it")
 
 
-def _refuse_existing(paths, overwrite: bool) -> None:
+def refuse_existing(paths, overwrite: bool) -> None:
     """FileExistsError naming the first of ``paths`` that exists, unless ``overwrite``.
 
     Parameters
@@ -77,13 +77,13 @@ def _refuse_existing(paths, overwrite: bool) -> None:
                               "replace it")
 
 
-def _add_overwrite_option(p, what: str) -> None:
+def add_overwrite_option(p, what: str) -> None:
     """``--overwrite``: replace the files ``what`` names if they exist."""
     p.add_argument("--overwrite", action="store_true",
                    help=f"replace {what} if they exist (default: refuse and exit with 2)")
 
 
-def _add_dask_options(p, runs: str, serial_help: str) -> None:
+def add_dask_options(p, runs: str, serial_help: str) -> None:
     """``--scheduler``, ``--workers`` and ``--serial``: where the independent runs go
     (``runs`` names how many there are, for the default of ``--workers``)."""
     p.add_argument("--scheduler", metavar="ADDRESS",
@@ -95,7 +95,7 @@ def _add_dask_options(p, runs: str, serial_help: str) -> None:
     p.add_argument("--serial", action="store_true", help=serial_help)
 
 
-def _not_its_own_start(start: Path, output: str) -> None:
+def not_its_own_start(start: Path, output: str) -> None:
     """UsageError when the output archive is the archive the run starts from."""
     out = Path(output)
     if out.exists() and out.resolve() == start.resolve():
@@ -104,7 +104,7 @@ def _not_its_own_start(start: Path, output: str) -> None:
                          f"-o {out.with_name(out.stem + '-taps.h5')}")
 
 
-def _input_file(path, what: str = "archive") -> Path:
+def input_file(path, what: str = "archive") -> Path:
     """``path`` as a Path, or FileNotFoundError "``what`` ``path`` not found"."""
     p = Path(path)
     if not p.is_file():
@@ -112,7 +112,7 @@ def _input_file(path, what: str = "archive") -> Path:
     return p
 
 
-def _int_option(name: str, value, lo: int) -> int:
+def int_option(name: str, value, lo: int) -> int:
     if value is None:
         return value
     if value < lo:
@@ -120,7 +120,7 @@ def _int_option(name: str, value, lo: int) -> int:
     return value
 
 
-def _float_option(name: str, value, *, lo: float | None = 0.0, positive: bool = False):
+def float_option(name: str, value, *, lo: float | None = 0.0, positive: bool = False):
     if value is None:
         return value
     if not math.isfinite(value) or (lo is not None and value < lo) or (positive and value <= 0):
@@ -129,7 +129,7 @@ def _float_option(name: str, value, *, lo: float | None = 0.0, positive: bool = 
     return value
 
 
-def _add_set_option(p, after: str = "", example: str = "protocol.gamma=4.99") -> None:
+def add_set_option(p, after: str = "", example: str = "protocol.gamma=4.99") -> None:
     """``--set KEY=VALUE`` (repeatable): override any config key.
 
     Parameters
@@ -150,7 +150,7 @@ def _add_set_option(p, after: str = "", example: str = "protocol.gamma=4.99") ->
                    f"string); repeat for several keys{then}")
 
 
-def _add_archive_output(p, what: str = "run archive to write (.h5)") -> None:
+def add_archive_output(p, what: str = "run archive to write (.h5)") -> None:
     """``-o FILE``, the archive that ``tap``, ``anneal``, ``fixed`` and ``silo`` write, and
     ``--overwrite``."""
     p.add_argument("-o", "--output", required=True, metavar="FILE",
@@ -160,7 +160,7 @@ def _add_archive_output(p, what: str = "run archive to write (.h5)") -> None:
                    "interrupted run continues with `granarch resume`)")
 
 
-def _add_force_kind_option(p) -> None:
+def add_force_kind_option(p) -> None:
     p.add_argument("--force-kind", action="store_true",
                    help="run a config whose protocol.kind is the other kind as this "
                    "command's kind (default: refuse it)")
@@ -182,7 +182,7 @@ def _parse_sets(items) -> dict:
     return out
 
 
-def _apply_sets(cfg, args):
+def apply_sets(cfg, args):
     from ..io.config import ConfigError
 
     sets = _parse_sets(getattr(args, "set_values", None))
@@ -194,13 +194,13 @@ def _apply_sets(cfg, args):
         raise ConfigError(f"--set: {exc}") from exc
 
 
-def _load_cfg(path: str):
+def load_cfg(path: str):
     from ..io.config import load_config
 
-    return load_config(_input_file(path, "config file"))
+    return load_config(input_file(path, "config file"))
 
 
-def _add_bed(p):
+def add_bed(p):
     """``--n`` and ``--width``: the bed of a new deposition (defaults: the paper's)."""
     p.add_argument("--n", type=int, default=512, metavar="N",
                    help="number of disks (default: 512, the paper's bed)")
@@ -208,7 +208,7 @@ def _add_bed(p):
                    help="box width [d] (default: 13.91, the paper's box)")
 
 
-def _force_kind(cfg, kind: str, args, **over):
+def force_kind(cfg, kind: str, args, **over):
     """``cfg`` with the ``--set`` values of ``args``, then ``over``, and ``protocol.kind =
     kind``; a config of the other kind (after ``--set``) is refused unless
     ``--force-kind`` is given (and then the command says what it runs)."""
@@ -217,7 +217,7 @@ def _force_kind(cfg, kind: str, args, **over):
     have = _parse_sets(getattr(args, "set_values", None)).get("protocol.kind",
                                                               cfg.protocol.kind)
     if have not in PROTOCOL_KINDS:
-        _apply_sets(cfg, args)  # the error that names the key
+        apply_sets(cfg, args)  # the error that names the key
     if have != kind and not getattr(args, "force_kind", False):
         article = "an" if have[0] in "aeiou" else "a"
         output = getattr(args, "output", None) or f"{have}.h5"
@@ -228,7 +228,7 @@ def _force_kind(cfg, kind: str, args, **over):
             f"`granarch {have} {args.config} -o {output}`, or pass --force-kind to run it "
             f"as {kind}")
     # the --set keys are keys of a run of the command's kind (a silo config has no taps)
-    cfg = _apply_sets(cfg.replace(**{"protocol.kind": kind}), args)
+    cfg = apply_sets(cfg.replace(**{"protocol.kind": kind}), args)
     cfg = cfg.replace(**{**over, "protocol.kind": kind})
     if have != kind:
         from ..experiments.runner import gamma_schedule
@@ -242,13 +242,13 @@ def _force_kind(cfg, kind: str, args, **over):
     return cfg
 
 
-def _add_yes_option(p) -> None:
+def add_yes_option(p) -> None:
     p.add_argument("--yes", action="store_true",
                    help="run a plan estimated to take more than a week of one core "
                    "(default: refuse it and exit with 2, saying how long it would take)")
 
 
-def _check_plan(cfg, args, runs: int = 1) -> None:
+def check_plan(cfg, args, runs: int = 1) -> None:
     """UsageError for a tapping plan longer than a week of one core, without ``--yes``."""
     from ..experiments.estimate import LONG_PLAN, format_duration, plan_seconds
     from ..experiments.runner import planned_taps
@@ -274,13 +274,13 @@ def _not_an_input(out: Path, source: Path, what: str, option: str = "-o") -> Non
                          f"another file, e.g. {option} {out.with_suffix('.h5').name}")
 
 
-def _run_to_archive(run, cfg, args) -> int:
+def run_to_archive(run, cfg, args) -> int:
     """Run ``cfg`` into the archive ``args.output`` (anneal and fixed share this)."""
     out = Path(args.output)
-    _check_plan(cfg, args)
+    check_plan(cfg, args)
     _not_an_input(out, Path(args.config), "the config")
-    _check_output(out, args.overwrite)
-    run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
-    _say(args, f"wrote {out}")
+    check_output(out, args.overwrite)
+    run(cfg, out, progress=show_progress(args), overwrite=args.overwrite)
+    say(args, f"wrote {out}")
     return 0
 

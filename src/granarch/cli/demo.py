@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import UsageError, _add_bed, _add_overwrite_option, _progress, _refuse_existing, _say
+from .common import UsageError, add_bed, add_overwrite_option, refuse_existing, say, show_progress
 
 
 def add(p) -> None:
     p.add_argument("-o", "--output", default="demo-output", metavar="DIR",
                    help="folder for the archives, the snapshot PNG and the OVITO/ParaView "
                    "files, created if missing (default: ./demo-output)")
-    _add_bed(p)
+    add_bed(p)
     p.add_argument("--seed", type=int, default=1,
                    help="seed of the random initial state; the same seed gives the same "
                    "bed and taps (default: 1)")
@@ -21,7 +21,7 @@ def add(p) -> None:
     p.add_argument("--gammas", type=float, nargs="+", default=[0.71, 4.99], metavar="Γ",
                    help="tapping amplitudes Γ, the peak acceleration of the lift [g], "
                    "applied in this order to the same bed (default: 0.71 4.99)")
-    _add_overwrite_option(p, "the archives, exports and snapshot in OUTPUT")
+    add_overwrite_option(p, "the archives, exports and snapshot in OUTPUT")
 
 
 def run(args) -> int:
@@ -31,15 +31,15 @@ def run(args) -> int:
         raise UsageError("--n must be >= 2 and --taps >= 1")
     from ..experiments.demo import demo_outputs
 
-    _refuse_existing(demo_outputs(args.output, args.gammas), args.overwrite)
-    _say(args, f"granarch demo: depositing {args.n} disks in a {args.width:g} d wide box, "
+    refuse_existing(demo_outputs(args.output, args.gammas), args.overwrite)
+    say(args, f"granarch demo: depositing {args.n} disks in a {args.width:g} d wide box, "
          f"then {args.taps} taps at Γ = {', '.join(f'{g:g}' for g in args.gammas)}")
     r = run_demo(args.output, n=args.n, width=args.width, seed=args.seed, taps=args.taps,
-                 gammas=args.gammas, progress=_progress(args), overwrite=True)
+                 gammas=args.gammas, progress=show_progress(args), overwrite=True)
     print(r["table"])
-    _say(args, f"\nsnapshot with the arches drawn: {r['snapshot']}")
-    _say(args, f"archives: {', '.join(str(p) for p in r['archives'])}")
+    say(args, f"\nsnapshot with the arches drawn: {r['snapshot']}")
+    say(args, f"archives: {', '.join(str(p) for p in r['archives'])}")
     where = Path(r["exports"][0]).parent.parent
-    _say(args, f"OVITO and ParaView files (LAMMPS dump + bonds, VTU): {where}")
-    _say(args, f"done in {r['wall_seconds']:.0f} s")
+    say(args, f"OVITO and ParaView files (LAMMPS dump + bonds, VTU): {where}")
+    say(args, f"done in {r['wall_seconds']:.0f} s")
     return 0

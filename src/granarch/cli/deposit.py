@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import UsageError, _add_bed, _check_output, _float_option, _int_option, _progress, _say
+from .common import UsageError, add_bed, check_output, float_option, int_option, say, show_progress
 
 
 def add(p) -> None:
@@ -12,7 +12,7 @@ def add(p) -> None:
                    help="required: out.h5 (a run archive with the deposit as its start "
                    "state, usable as `tap START` or `fixed --start`), out.npz (all state "
                    "arrays) or out.csv (x, y, radius [d])")
-    _add_bed(p)
+    add_bed(p)
     p.add_argument("--seed", type=int, default=1,
                    help="seed of the random initial positions and velocities (default: 1)")
     p.add_argument("--overwrite", action="store_true",
@@ -26,15 +26,15 @@ def run(args) -> int:
     out = Path(args.output)
     if out.suffix not in (".h5", ".npz", ".csv"):
         raise UsageError(f"-o {out}: the output must end in .h5, .npz or .csv")
-    _int_option("--n", args.n, 1)
-    _float_option("--width", args.width, positive=True)
-    _int_option("--seed", args.seed, 0)
-    _check_output(out, args.overwrite)
+    int_option("--n", args.n, 1)
+    float_option("--width", args.width, positive=True)
+    int_option("--seed", args.seed, 0)
+    check_output(out, args.overwrite)
     cfg = deposit_config(args.n, args.width, args.seed)
-    sim = start_state(cfg, progress=_progress(args))
+    sim = start_state(cfg, progress=show_progress(args))
     rep = sim.last_settle
     write_deposit(out, sim, cfg)
-    _say(args, f"deposited {sim.n} disks: {rep.steps} steps, {rep.sim_time:.1f} sqrt(d/g), "
+    say(args, f"deposited {sim.n} disks: {rep.steps} steps, {rep.sim_time:.1f} sqrt(d/g), "
          f"{rep.wall_seconds:.1f} s wall; {len(rep.unsupported)} disks without two supports")
-    _say(args, f"wrote {out}")
+    say(args, f"wrote {out}")
     return 0

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import UsageError, _add_overwrite_option, _input_file, _refuse_existing, _say
+from .common import UsageError, add_overwrite_option, input_file, refuse_existing, say
 
 
 def add(p) -> None:
@@ -18,7 +18,7 @@ def add(p) -> None:
     p.add_argument("-o", "--output", default="export", metavar="DIR",
                    help="folder for tap-XXXXX.dump and .bonds (OVITO) and .vtu (ParaView) "
                    "(default: ./export)")
-    _add_overwrite_option(p, "the .dump, .bonds and .vtu files of this tap or clog in OUTPUT")
+    add_overwrite_option(p, "the .dump, .bonds and .vtu files of this tap or clog in OUTPUT")
 
 
 def run(args) -> int:
@@ -27,7 +27,7 @@ def run(args) -> int:
     from ..io.export import export_clog, export_tap
     from ..io.silo_archive import is_silo_archive, n_clogs
 
-    path = _input_file(args.archive)
+    path = input_file(args.archive)
     if is_silo_archive(path):
         option, k, n, what, export = "--clog", args.clog, n_clogs(path), "records", export_clog
     else:
@@ -35,7 +35,7 @@ def run(args) -> int:
     if not -n <= k < n:
         raise UsageError(f"{option} {k}: {path} has {n} {what} "
                          f"(valid: 0..{n - 1} or -{n}..-1)")
-    _refuse_existing(export_targets(args.output, k, n, option == "--clog"), args.overwrite)
+    refuse_existing(export_targets(args.output, k, n, option == "--clog"), args.overwrite)
     for p in export(path, k, args.output):
-        _say(args, f"wrote {p}")
+        say(args, f"wrote {p}")
     return 0

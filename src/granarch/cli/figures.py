@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import UsageError, _add_overwrite_option, _input_file, _refuse_existing, _say
+from .common import UsageError, add_overwrite_option, input_file, refuse_existing, say
 
 
 def add(p) -> None:
@@ -14,21 +14,21 @@ def add(p) -> None:
                    "breaking by vibration, the discharge curve (docs/silo.md)")
     p.add_argument("-o", "--output", default="figures", metavar="DIR",
                    help="folder for the PNG (200 dpi) and PDF files (default: ./figures)")
-    _add_overwrite_option(p, "figures already in OUTPUT")
+    add_overwrite_option(p, "figures already in OUTPUT")
 
 
 def run(args) -> int:
     from ..experiments.cli_support import PAPER_FIGURES, figure_files
     from ..io.silo_archive import is_silo_archive
 
-    paths = [_input_file(a) for a in args.archives]
+    paths = [input_file(a) for a in args.archives]
     silo = [is_silo_archive(p) for p in paths]
     if any(silo):
         if not all(silo):
             raise UsageError("figures: give either run archives or silo archives, not both")
         from ..experiments.silo_figdata import SILO_FIGURES, make_silo_figures
 
-        _refuse_existing(figure_files(args.output, SILO_FIGURES), args.overwrite)
+        refuse_existing(figure_files(args.output, SILO_FIGURES), args.overwrite)
         written, skipped = make_silo_figures(paths, args.output)
         nothing = "no figure could be made: the silo archives hold no record"
     else:
@@ -37,14 +37,14 @@ def run(args) -> int:
 
         if not any(n_taps(p) for p in paths):
             raise UsageError("no finished taps in " + ", ".join(map(str, paths)))
-        _refuse_existing(figure_files(args.output, PAPER_FIGURES), args.overwrite)
+        refuse_existing(figure_files(args.output, PAPER_FIGURES), args.overwrite)
         written, skipped = make_figures(paths, args.output)
         nothing = ("no figure could be made: the archives hold no ramp and no "
                    "configuration at Γ = 0.71 or 4.99")
     for name, why in skipped.items():
-        _say(args, f"skipped {name}: {why}")
+        say(args, f"skipped {name}: {why}")
     if not written:
         raise UsageError(nothing)
     for p in written:
-        _say(args, f"wrote {p}")
+        say(args, f"wrote {p}")
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import PROG, UsageError, _float_option, _int_option, _progress, _say
+from .common import PROG, UsageError, float_option, int_option, say, show_progress
 
 
 def add(p) -> None:
@@ -43,12 +43,12 @@ def run(args) -> int:
     from ..experiments.image_series import analyze_images
 
     if args.px_per_d is not None:
-        _float_option("--px-per-d", args.px_per_d, positive=True)
+        float_option("--px-per-d", args.px_per_d, positive=True)
     if args.contact_tol is not None:
-        _float_option("--contact-tol", args.contact_tol)
+        float_option("--contact-tol", args.contact_tol)
     if args.tie_tol is not None:
-        _float_option("--tie-tol", args.tie_tol)
-    _int_option("--seed", args.seed, 0)
+        float_option("--tie-tol", args.tie_tol)
+    int_option("--seed", args.seed, 0)
     rc = args.radius_classes.strip().lower()
     if rc == "auto":
         classes = "auto"
@@ -61,7 +61,7 @@ def run(args) -> int:
             raise UsageError(f"--radius-classes {args.radius_classes!r}: give auto, none or "
                              "radii in d separated by commas") from None
     progress = None
-    if _progress(args):
+    if show_progress(args):
         from tqdm import tqdm
 
         progress = lambda it: tqdm(it, desc="photographs", unit="photo")
@@ -73,10 +73,10 @@ def run(args) -> int:
         progress=progress)
     ok = summary[summary["status"] == "ok"]
     for _, r in ok.iterrows():
-        _say(args, f"{r['image']}: {int(r['n_disks'])} disks, {int(r['n_arches'])} arches, "
+        say(args, f"{r['image']}: {int(r['n_disks'])} disks, {int(r['n_arches'])} arches, "
              f"{r['px_per_d']:.2f} px per d, contact tol {r['contact_tol']:.3g} d, "
              f"tie tol {r['tie_tol']:.3g} d")
-    _say(args, f"wrote {len(ok)} of {len(summary)} photographs' files and "
+    say(args, f"wrote {len(ok)} of {len(summary)} photographs' files and "
          f"{Path(args.output) / 'summary.csv'}")
     for path, why in failed:
         print(f"{PROG}: error: {path}: {why}", file=sys.stderr)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import _add_dask_options, _int_option, _progress, _say
+from .common import add_dask_options, int_option, say, show_progress
 
 
 def add(p) -> None:
@@ -27,7 +27,7 @@ def add(p) -> None:
                    "archives already in the output folder (of the --standard preset)")
     g.add_argument("--toy", dest="preset", action="store_const", const="toy",
                    help=argparse.SUPPRESS)
-    _add_dask_options(p, "the number of runs", argparse.SUPPRESS)
+    add_dask_options(p, "the number of runs", argparse.SUPPRESS)
     p.add_argument("--beds", type=int, metavar="B",
                    help="independent beds (depositions), each with its ramp and its fixed-Γ "
                    "runs (default: the preset's, 4 for --standard)")
@@ -44,7 +44,7 @@ def run(args) -> int:
 
     over = {}
     if args.beds is not None:
-        _int_option("--beds", args.beds, 2)
+        int_option("--beds", args.beds, 2)
         over["runs"] = over["fixed_runs"] = args.beds
     if args.runs is not None:
         over["runs"] = args.runs
@@ -55,10 +55,10 @@ def run(args) -> int:
     if args.preset != "analyse":
         from dataclasses import replace
 
-        _say(args, reproduce_estimate(preset, replace(plan, **over) if over else plan,
+        say(args, reproduce_estimate(preset, replace(plan, **over) if over else plan,
                                       args.workers))
     r = reproduce(args.output, preset, scheduler=args.scheduler, n_workers=args.workers,
-                  serial=args.serial, progress=_progress(args),
+                  serial=args.serial, progress=show_progress(args),
                   analyse_only=args.preset == "analyse", **over)
     if not args.quiet:
         for c in r["claims"]:

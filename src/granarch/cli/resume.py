@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import _input_file, _progress, _say
+from .common import input_file, say, show_progress
 
 
 def add(p) -> None:
@@ -14,13 +14,13 @@ def add(p) -> None:
 def run(args) -> int:
     from ..experiments.driver import kind_of_archive, resume_experiment
 
-    path = _input_file(args.archive)
+    path = input_file(args.archive)
     kind = kind_of_archive(path)
     before, planned = kind.count(path), kind.planned_in(path)
     if planned == 0:
-        _say(args, f"{path} holds a deposit and plans no taps: nothing to resume (tap it "
+        say(args, f"{path} holds a deposit and plans no taps: nothing to resume (tap it "
              f"with `granarch tap {path} --gamma G`)")
         return 0
-    resume_experiment(path, progress=_progress(args))
-    _say(args, f"{path}: {before} -> {kind.count(path)} of {planned} {kind.unit}")
+    resume_experiment(path, progress=show_progress(args))
+    say(args, f"{path}: {before} -> {kind.count(path)} of {planned} {kind.unit}")
     return 0

@@ -4,32 +4,32 @@ ramps of Γ, or taps at a fixed Γ)."""
 from __future__ import annotations
 
 from .common import (
-    _add_archive_output,
-    _add_force_kind_option,
-    _add_set_option,
-    _add_yes_option,
-    _float_option,
-    _force_kind,
-    _input_file,
-    _int_option,
-    _load_cfg,
-    _not_its_own_start,
-    _run_to_archive,
+    add_archive_output,
+    add_force_kind_option,
+    add_set_option,
+    add_yes_option,
+    float_option,
+    force_kind,
+    input_file,
+    int_option,
+    load_cfg,
+    not_its_own_start,
+    run_to_archive,
 )
 
 
 def _add_run_options(p, kind: str) -> None:
     """The options ``anneal`` and ``fixed`` share: a config of ``kind``, the archive."""
     if kind == "fixed":
-        _add_set_option(p, "--gamma, --taps, --start")
+        add_set_option(p, "--gamma, --taps, --start")
     else:
-        _add_set_option(p, example="protocol.gamma_max=2.0")
-    _add_force_kind_option(p)
-    _add_yes_option(p)
+        add_set_option(p, example="protocol.gamma_max=2.0")
+    add_force_kind_option(p)
+    add_yes_option(p)
     p.add_argument("config", metavar="CONFIG",
                    help=f"run config (TOML; see examples/paper-{kind}.toml and "
                    f"docs/experiments.md); its protocol.kind is set to {kind}")
-    _add_archive_output(p)
+    add_archive_output(p)
 
 
 # ---------------------------------------------------------------------------- anneal
@@ -40,8 +40,8 @@ def add_anneal(p) -> None:
 def run_anneal(args) -> int:
     from ..experiments.runner import run
 
-    cfg = _force_kind(_load_cfg(args.config), "anneal", args)
-    return _run_to_archive(run, cfg, args)
+    cfg = force_kind(load_cfg(args.config), "anneal", args)
+    return run_to_archive(run, cfg, args)
 
 
 # ----------------------------------------------------------------------------- fixed
@@ -62,12 +62,12 @@ def run_fixed(args) -> int:
 
     over = {}
     if args.gamma is not None:
-        over["protocol.gamma"] = _float_option("--gamma", args.gamma)
+        over["protocol.gamma"] = float_option("--gamma", args.gamma)
     if args.taps is not None:
-        over["protocol.taps"] = _int_option("--taps", args.taps, 1)
+        over["protocol.taps"] = int_option("--taps", args.taps, 1)
     if args.start is not None:
-        start = _input_file(args.start, "--start archive")
-        _not_its_own_start(start, args.output)
+        start = input_file(args.start, "--start archive")
+        not_its_own_start(start, args.output)
         over["protocol.start"] = str(start.resolve())
-    cfg = _force_kind(_load_cfg(args.config), "fixed", args, **over)
-    return _run_to_archive(run, cfg, args)
+    cfg = force_kind(load_cfg(args.config), "fixed", args, **over)
+    return run_to_archive(run, cfg, args)

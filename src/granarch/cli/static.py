@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .common import _float_option, _input_file, _int_option, _say
+from .common import float_option, input_file, int_option, say
 
 
 def add(p) -> None:
@@ -44,28 +44,28 @@ def add(p) -> None:
 def run(args) -> int:
     from ..experiments.static_file import analyze_positions_file
 
-    src = _input_file(args.positions, "positions file")
-    _float_option("--width", args.width, positive=True)
-    _float_option("--contact-tol", args.contact_tol)
-    _float_option("--tie-tol", args.tie_tol)
-    _float_option("--radius", args.radius, positive=True)
-    _float_option("--left-x", args.left_x, lo=None)
-    _float_option("--base-y", args.base_y, lo=None)
-    _int_option("--seed", args.seed, 0)
+    src = input_file(args.positions, "positions file")
+    float_option("--width", args.width, positive=True)
+    float_option("--contact-tol", args.contact_tol)
+    float_option("--tie-tol", args.tie_tol)
+    float_option("--radius", args.radius, positive=True)
+    float_option("--left-x", args.left_x, lo=None)
+    float_option("--base-y", args.base_y, lo=None)
+    int_option("--seed", args.seed, 0)
     r = analyze_positions_file(src, args.width, args.output, criterion=args.criterion,
                                contact_tol=args.contact_tol, seed=args.seed,
                                radius=args.radius, left_x=args.left_x, base_y=args.base_y,
                                overwrite=args.overwrite, tie_tol=args.tie_tol)
-    _say(args, f"{r['n_disks']} disks, {r['n_arches']} arches "
+    say(args, f"{r['n_disks']} disks, {r['n_arches']} arches "
          f"({r['arches_per_disk']:.4f} per disk)")
     top = len(r["n_s"])
     sizes = ", ".join(map(str, range(1, top + 1))) if top <= 3 else f"1, 2, ..., {top}"
-    _say(args, f"n(s) for s = {sizes} (s = 1: disks in no arch; s >= 2: arches of s "
+    say(args, f"n(s) for s = {sizes} (s = 1: disks in no arch; s >= 2: arches of s "
          f"disks): {r['n_s']}")
     phi = r["phi_bulk"]
     phi = (f"{phi:.4f}" if math.isfinite(phi) else
            "not measured (the bed is too thin for a bulk slab away from base and surface)")
-    _say(args, f"⟨z⟩_support: {r['z_support_direct']:.3f} (contacts), "
+    say(args, f"⟨z⟩_support: {r['z_support_direct']:.3f} (contacts), "
          f"{r['z_support_eq1']:.3f} (Eq. 1); φ bulk {phi}")
-    _say(args, f"wrote {r['arches_csv']}, {r['disks_csv']}, {r['structure_json']}")
+    say(args, f"wrote {r['arches_csv']}, {r['disks_csv']}, {r['structure_json']}")
     return 0

@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from .common import (
-    _add_archive_output,
-    _check_output,
-    _float_option,
-    _input_file,
-    _int_option,
-    _not_its_own_start,
-    _progress,
+    add_archive_output,
+    check_output,
+    float_option,
+    input_file,
+    int_option,
+    not_its_own_start,
+    show_progress,
 )
 
 
@@ -23,23 +23,23 @@ def add(p) -> None:
                    help="required: peak acceleration Γ of the half-sine lift [g]")
     p.add_argument("--taps", type=int, default=1,
                    help="number of taps, each a lift then settling (default: 1)")
-    _add_archive_output(p)
+    add_archive_output(p)
 
 
 def run(args) -> int:
     from ..experiments.runner import run
     from ..io.archive import read_config
 
-    start = _input_file(args.start)
-    _float_option("--gamma", args.gamma)
-    _int_option("--taps", args.taps, 1)
+    start = input_file(args.start)
+    float_option("--gamma", args.gamma)
+    int_option("--taps", args.taps, 1)
     out = Path(args.output)
-    _not_its_own_start(start, args.output)
-    _check_output(out, args.overwrite)
+    not_its_own_start(start, args.output)
+    check_output(out, args.overwrite)
     cfg = read_config(start).replace(**{"protocol.kind": "fixed", "protocol.gamma": args.gamma,
                                         "protocol.taps": args.taps,
                                         "protocol.start": str(start.resolve())})
-    run(cfg, out, progress=_progress(args), overwrite=args.overwrite)
+    run(cfg, out, progress=show_progress(args), overwrite=args.overwrite)
     return _print_taps(args, out)
 
 
