@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .common import say
+
 ACTIONS = {
     "info": "say what an archive is: kind, form (head + folder, or packed), records, id",
     "verify": "check every stored byte against its checksum; exit 1 naming the first bad "
@@ -37,7 +39,6 @@ def run(args) -> int:
     if not path.is_file():
         raise FileNotFoundError(f"archive {path} not found")
     action = args.action
-    say = (lambda *a: None) if getattr(args, "quiet", False) else print
     if action == "info":
         row = manage.archive_info(path).iloc[0]
         for k, v in row.items():
@@ -47,10 +48,10 @@ def run(args) -> int:
         bad = manage.verify(path)
         info = manage.archive_info(path).iloc[0]
         if not info["checksums"]:
-            say(f"{path}: written before archives had checksums: nothing to verify")
+            say(args, f"{path}: written before archives had checksums: nothing to verify")
             return 0
         if bad is None:
-            say(f"{path}: all {info['records']} records, the head and the checkpoint match "
+            say(args, f"{path}: all {info['records']} records, the head and the checkpoint match "
                 "their checksums")
             return 0
         kept = (f"records 0..{bad - 1} do: keep them" if bad else
@@ -61,14 +62,14 @@ def run(args) -> int:
     if action in ("copy", "move"):
         fn = manage.copy if action == "copy" else manage.move
         dst = fn(path, args.destination, overwrite=args.overwrite)
-        say(f"{'copied' if action == 'copy' else 'moved'} {path} -> {dst}")
+        say(args, f"{'copied' if action == 'copy' else 'moved'} {path} -> {dst}")
         return 0
     if action == "truncate":
         manage.truncate(path, args.to)
-        say(f"{path}: kept the first {args.to} records (it can be read, not resumed)")
+        say(args, f"{path}: kept the first {args.to} records (it can be read, not resumed)")
         return 0
     if manage.pack(path):
-        say(f"{path}: packed into one HDF5 file")
+        say(args, f"{path}: packed into one HDF5 file")
     else:
-        say(f"{path}: already packed")
+        say(args, f"{path}: already packed")
     return 0

@@ -24,11 +24,13 @@ class UsageError(ValueError):
 
 
 def say(args, *parts) -> None:
+    """Print ``parts`` on stdout unless ``-q``."""
     if not getattr(args, "quiet", False):
         print(*parts)
 
 
 def show_progress(args) -> bool:
+    """Progress bars are shown unless ``-q``."""
     return not getattr(args, "quiet", False)
 
 
