@@ -48,7 +48,7 @@ def check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
     if path.exists() and not overwrite:
         what = ""
         if path.suffix == ".h5":
-            from ..experiments.cli_support import archive_progress
+            from ..experiments.driver import archive_progress
             from ..io.archive import ArchiveError
 
             try:

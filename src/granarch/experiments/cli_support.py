@@ -16,7 +16,7 @@ the CLI computes or writes is unavailable here:
 - ``granarch export``: :func:`export_targets`;
 - ``granarch figures``: :data:`PAPER_FIGURES`, :func:`figure_files`;
 - ``granarch reproduce``: :func:`reproduce_estimate`, :data:`QUICK_NOTE`;
-- an output that exists: :func:`archive_progress`.
+- an output that exists: :func:`granarch.experiments.driver.archive_progress`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the imports are lazy: `granarch --help` imports none of them
     import pandas as pd
@@ -39,9 +39,7 @@ __all__ = [
     "QUICK_NOTE",
     "SILO_COLUMNS",
     "TAP_COLUMNS",
-    "ArchiveProgress",
     "analyze_outputs",
-    "archive_progress",
     "deposit_config",
     "ensemble_outputs",
     "ensemble_tables",
@@ -65,28 +63,6 @@ PathLike = str | os.PathLike
 
 
 # -------------------------------------------------------------------------- archives
-class ArchiveProgress(NamedTuple):
-    """How far an archive is: ``have`` of ``planned`` ``unit`` of a ``kind``."""
-
-    kind: str  # "run archive" or "silo archive"
-    have: int
-    planned: int
-    unit: str  # "taps" or "records"
-
-
-def archive_progress(path: PathLike) -> ArchiveProgress:
-    """What the archive at ``path`` is and how many of its planned records it holds.
-
-    Raises
-    ------
-    granarch.io.archive.ArchiveError
-        ``path`` is not an archive granarch can read.
-    """
-    from .driver import describe_archive
-
-    return ArchiveProgress(*describe_archive(path))
-
-
 # --------------------------------------------------------------------------- deposit
 def deposit_config(n: int = 512, width: float = 13.91, seed: int = 1) -> RunConfig:
     """The config of ``granarch deposit``: a bed of ``n`` disks in a box ``width`` [d] wide,

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from tqdm.auto import tqdm
 
@@ -23,8 +23,8 @@ from ..io.store import ArchiveError
 from ..jit import compile_notice
 from ..protocol.silo import SiloEmptied
 
-__all__ = ["Experiment", "RunInterrupted", "kind_of", "kind_of_archive", "resume_experiment",
-           "run_experiment", "run_or_continue"]
+__all__ = ["ArchiveProgress", "Experiment", "RunInterrupted", "archive_progress", "kind_of",
+           "kind_of_archive", "resume_experiment", "run_experiment", "run_or_continue"]
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -128,17 +128,25 @@ def kind_of_archive(path: str | Path) -> Experiment:
     return next((k for k in _kinds() if k.is_archive(Path(path))), _kinds()[-1])
 
 
-def describe_archive(path: str | Path) -> tuple[str, int, int, str]:
-    """``(archive, have, planned, unit)`` of the archive at ``path``: what it is called
-    (:attr:`Experiment.archive`) and how many of its planned records it holds.
+class ArchiveProgress(NamedTuple):
+    """How far an archive is: ``have`` of ``planned`` ``unit`` of a ``kind``."""
+
+    kind: str  # Experiment.archive: "run archive" or "silo archive"
+    have: int
+    planned: int
+    unit: str  # "taps" or "records"
+
+
+def archive_progress(path: str | Path) -> ArchiveProgress:
+    """What the archive at ``path`` is and how many of its planned records it holds.
 
     Raises
     ------
     granarch.io.store.ArchiveError
         ``path`` is not an archive granarch can read.
     """
-    kind = kind_of_archive(path)
-    return kind.archive, kind.count(Path(path)), kind.planned_in(Path(path)), kind.unit
+    kind, path = kind_of_archive(path), Path(path)
+    return ArchiveProgress(kind.archive, kind.count(path), kind.planned_in(path), kind.unit)
 
 
 def _check_new(path: Path) -> None:
@@ -146,8 +154,8 @@ def _check_new(path: Path) -> None:
     if path.exists():
         what = "a file"
         try:
-            archive, have, planned, unit = describe_archive(path)
-            what = f"{archive} with {have} of {planned} {unit}"
+            p = archive_progress(path)
+            what = f"{p.kind} with {p.have} of {p.planned} {p.unit}"
         except ArchiveError:
             pass
         raise ArchiveError(f"{path}: already exists ({what}); continue it with "

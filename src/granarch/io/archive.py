@@ -324,11 +324,12 @@ def upgrade_archive(path: str | Path) -> bool:
 
 def _bound(path: Path) -> store.Reader:
     """The store's reader of a version-2 or -3 archive (a version-1 one is upgraded)."""
-    with store.Reader(path, LAYOUT, versions=READABLE_VERSIONS) as r:
-        old = r.version == 1
-    if old:
+    r = store.Reader(path, LAYOUT, versions=READABLE_VERSIONS)
+    if r.version == 1:
+        r.close()
         _upgraded(path)
-    return store.bound(path, LAYOUT, versions=READABLE_VERSIONS)
+        r = store.Reader(path, LAYOUT, versions=READABLE_VERSIONS)
+    return r.bind()
 
 
 def copy_archive(src: str | Path, dst: str | Path, *, overwrite: bool = False) -> Path:

@@ -589,7 +589,14 @@ class Reader:
     def bind(self) -> Reader:
         """Tie the head to its data and load the index (returns ``self``): in the head
         form the folder's marker must carry the head's archive id and every raw file must
-        hold the bytes the head records."""
+        hold the bytes the head records. A reader that fails to bind is closed."""
+        try:
+            return self._bind()
+        except BaseException:
+            self.close()
+            raise
+
+    def _bind(self) -> Reader:
         f, path, lay = self.f, self.path, self.layout
         for g in (lay.group, "checkpoint", *lay.head_groups):
             if g not in f:
@@ -854,14 +861,8 @@ def _refuse_shared_closing(reader: Reader) -> None:
 
 
 def bound(path: str | Path, layout: Layout, *, versions: tuple[int, ...] = ()) -> Reader:
-    """An open :class:`Reader` of ``path`` bound to its data (:meth:`Reader.bind`); the
-    file is closed again when the binding fails."""
-    r = Reader(path, layout, versions=versions)
-    try:
-        return r.bind()
-    except BaseException:
-        r.close()
-        raise
+    """An open :class:`Reader` of ``path`` bound to its data (:meth:`Reader.bind`)."""
+    return Reader(path, layout, versions=versions).bind()
 
 
 def append_next(reader: Reader, encode: Callable[[Reader], Mapping[str, bytes | np.ndarray]],
