@@ -8,6 +8,7 @@ helpers from here; :mod:`granarch.cli.main` dispatches to it.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -51,12 +52,8 @@ def check_output(path: Path, overwrite: bool, *, option: str = "-o") -> None:
             from ..experiments.driver import archive_progress
             from ..io.archive import ArchiveError
 
-            try:
-                kind, have, planned, unit = archive_progress(path)
-                what = (f" (a {kind} with {have} of {planned} {unit}; continue it with "
-                        f"`granarch resume {path}`)")
-            except ArchiveError:
-                pass
+            with contextlib.suppress(ArchiveError):
+                what = f" ({archive_progress(path)}; continue it with `granarch resume {path}`)"
         raise FileExistsError(f"{path} already exists{what}: pass --overwrite to replace it")
 
 

@@ -10,6 +10,7 @@ dispatch on the kind once (the ensemble and the command line use them).
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -136,6 +137,9 @@ class ArchiveProgress(NamedTuple):
     planned: int
     unit: str  # "taps" or "records"
 
+    def __str__(self) -> str:
+        return f"a {self.kind} with {self.have} of {self.planned} {self.unit}"
+
 
 def archive_progress(path: str | Path) -> ArchiveProgress:
     """What the archive at ``path`` is and how many of its planned records it holds.
@@ -153,11 +157,8 @@ def _check_new(path: Path) -> None:
     """Refuse a ``path`` that exists (naming what it holds) or whose folder does not."""
     if path.exists():
         what = "a file"
-        try:
-            p = archive_progress(path)
-            what = f"{p.kind} with {p.have} of {p.planned} {p.unit}"
-        except ArchiveError:
-            pass
+        with contextlib.suppress(ArchiveError):
+            what = str(archive_progress(path))
         raise ArchiveError(f"{path}: already exists ({what}); continue it with "
                            "granarch.resume(path) (granarch resume) or pass overwrite=True")
     parent = path.parent if str(path.parent) else Path(".")
