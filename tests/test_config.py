@@ -293,7 +293,8 @@ def test_each_kind_has_its_own_sections():
     tap, silo = RunConfig(), RunConfig().replace(**{"protocol.kind": "silo"})
     assert tap.silo is None and isinstance(tap.protocol, TappingProtocol)
     assert silo.silo == SiloConfig() and silo.protocol == SiloProtocol()
-    assert "[silo]" not in tap.to_toml() and "gamma_max = 6.41" not in silo.to_toml()
+    assert "[silo]" not in tap.to_toml()
+    assert tomllib.loads(silo.to_toml())["protocol"] == {"kind": "silo"}  # no tapping key
     with pytest.raises(AttributeError, match=r"protocol\.gamma is a key of tapping runs"):
         silo.protocol.gamma  # noqa: B018
     # built by hand: a silo protocol takes the silo's defaults, a tapping run takes no silo

@@ -96,7 +96,7 @@ def test_bidisperse_at_20_px_per_d(bi_bed, lighting):
     rb = render_bed(pos, rad, box, px_per_d=20, lighting=lighting, seed=5)
     df = detect_disks(rb.image, px_per_d=20)
     di, ti, rms = _score(df, pos)
-    assert len(di) >= 0.98 * len(pos)
+    assert len(di) == len(pos)  # every disk found
     assert len(df) == len(di)  # no invented disk
     assert rms <= 0.02  # [d], 0.4 px
     big = rad[ti] == 0.5

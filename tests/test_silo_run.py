@@ -153,7 +153,7 @@ def test_silo_config_round_trip_and_errors():
     text = cfg.to_toml()
     assert "[silo]" in text and RunConfig.from_toml(text) == cfg
     assert "[silo]" not in RunConfig().to_toml()  # tapping runs keep their bytes
-    assert "gamma_max" not in text.split("[silo]")[0]  # and a silo has no tapping key
+    assert tomllib.loads(text)["protocol"] == {"kind": "silo"}  # and a silo has no tapping key
     with pytest.raises(ConfigError, match=r"^silo\.outlet_width must be > 0"):
         cfg.replace(**{"silo.outlet_width": 0.0})
     with pytest.raises(ConfigError, match=r"^silo\.restart must be one of"):

@@ -54,14 +54,17 @@ def lattice_pairs_by_hand(keys, index, n):
     return out
 
 
+def _pairs_of(sp, i):
+    a, b = sp.offsets[i], sp.offsets[i + 1]
+    return set(zip(sp.left[a:b].tolist(), sp.right[a:b].tolist(), strict=True))
+
+
 def test_triangular_stack_stabilizing_pairs_match_geometry():
     pos, box, keys, index = triangular_stack()
     sp = stabilizing_pairs(pos, 0.5, box)
     expect = lattice_pairs_by_hand(keys, index, 10)
     for i in range(len(keys)):
-        a, b = sp.offsets[i], sp.offsets[i + 1]
-        got = set(zip(sp.left[a:b].tolist(), sp.right[a:b].tolist(), strict=True))
-        assert got == expect[i], (i, keys[i])
+        assert _pairs_of(sp, i) == expect[i], (i, keys[i])
 
 
 def test_triangular_stack_has_no_arches_with_lowest_pair():
@@ -356,19 +359,15 @@ def test_fraction_exact_tells_the_walls_apart():
     assert compare_supports(tl, tr, tl, tr)["fraction_exact"] == 1.0
 
 
-def _pairs_of(sp, i):
-    a, b = sp.offsets[i], sp.offsets[i + 1]
-    return set(zip(sp.left[a:b].tolist(), sp.right[a:b].tolist(), strict=True))
-
-
 def test_tie_tolerance_keeps_the_lattice_pairs():
     """Lattice neighbours are 0.5 d off vertical and every stable lattice pair clears its
     chord by sin(60 deg) SC / 2 = 0.43 d or more: a tie tolerance of 0.02 d changes none."""
     pos, box, keys, index = triangular_stack()
     plain = stabilizing_pairs(pos, 0.5, box)
     tied = stabilizing_pairs(pos, 0.5, box, tie_tol=0.02)
+    expect = lattice_pairs_by_hand(keys, index, 10)
     for i in range(len(keys)):
-        assert _pairs_of(tied, i) == _pairs_of(plain, i), (i, keys[i])
+        assert _pairs_of(tied, i) == _pairs_of(plain, i) == expect[i], (i, keys[i])
 
 
 @pytest.mark.parametrize("dx", [1e-4, 0.0, -1e-4])
