@@ -65,7 +65,6 @@ ERR_NONE, ERR_NONFINITE, ERR_ESCAPED = 0, 1, 2
 # compiled; in each variant they are constants, and the branches they rule out are not compiled
 THREADED = False  # the forces, drift, kick and supports on threads (p.threads > 1)
 OUTLET = False  # the base has an outlet: the rules see its corners (p.has_outlet)
-TRACKED_STEP = tracked_step  # the skip's step (without the threaded rechecks on one thread)
 
 # disks per block of the one-thread force pass (a block's disks, pairs and lists, about
 # 300 kB, stay in a 512 kB L2 cache until their support rules have run)
@@ -161,23 +160,26 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
         nb = rebuild_list(pos, vel, radius, ref_pos, nb, istate, fstate, p.skin, p.adapt)
     cur = fstate[0]  # the skin of the list in hand
     trigger = (0.5 * cur) ** 2
-    nblk = max(nthreads, 1)
-    bounds, cross_p = partition(nb.start, nb.j, nblk)
     # wall candidates: valid while the base rests at base0 and until the disks have moved
     # 1.5 skin (rebuilt at every Verlet rebuild, i.e. before they move skin / 2 from the
     # reference, at each call and when a tap ends: at most skin / 2 + skin / 2 < 1.5 skin)
     wall_list = wall_candidates(pos, radius, wall_since, base0, p.width, 1.5 * cur, p.has_base,
                                 p.has_left, p.has_right)
-    wbounds = np.searchsorted(wall_list, bounds)
-    # one thread: the force pass runs in blocks of rows, each followed by the support rules
-    # of its disks while their data are still in cache (after block k every contact of its
-    # disks has been computed and they have been kicked: the rules read nothing else)
-    nsb = (n + SERIAL_BLOCK - 1) // SERIAL_BLOCK
-    sb = np.minimum(np.arange(nsb + 1) * SERIAL_BLOCK, n)
-    swb = np.searchsorted(wall_list, sb)
-    cross = np.zeros((nb.j.shape[0] if THREADED else 0, 3))  # reactions across blocks
-    db = (n * np.arange(nblk + 1)) // nblk  # equal blocks of disks for the per-disk stages
-    out = np.zeros((nblk, 4))
+    if THREADED:  # rows in one block per thread, the disks in equal blocks
+        bounds, cross_p = partition(nb.start, nb.j, nthreads)
+        cross = np.zeros((nb.j.shape[0], 3))  # reactions across blocks
+        db = (n * np.arange(nthreads + 1)) // nthreads
+        out = np.zeros((nthreads, 4))
+        wb = bounds
+    else:
+        # one thread: the force pass runs in blocks of rows, each followed by the support
+        # rules of its disks while their data are still in cache (after block k every
+        # contact of its disks has been computed and they have been kicked: the rules read
+        # nothing else)
+        nsb = (n + SERIAL_BLOCK - 1) // SERIAL_BLOCK
+        sb = np.minimum(np.arange(nsb + 1) * SERIAL_BLOCK, n)
+        wb = sb
+    wbounds = np.searchsorted(wall_list, wb)  # each block's first wall candidate
     ncon = np.zeros(n, np.int32)  # disk contacts of each disk, counted by the force pass
     # last step at which a contact of each disk started or ended, and of any disk of each
     # block of 2**EV_SHIFT disks (after them; see force_rows)
@@ -193,13 +195,17 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
     # box limits of the centres: infinite where a wall is absent
     xlo_w = 0.0 if p.has_left else -np.inf
     xhi_w = p.width if p.has_right else np.inf
+    base_limit = p.has_base and not OUTLET  # with an outlet a disk may fall through the base
     done = 0
     for _ in range(nsteps):
         step = istate[S_STEP] + 1
         wall_y, wall_v = wall_motion(step, p)
         wall_y += base0
-        # with an outlet a disk below the base has fallen through it: not an error
-        ylo_w = wall_y if p.has_base and not p.has_outlet else -np.inf
+        ylo_w = wall_y if base_limit else -np.inf
+        if OUTLET:  # the outlet's corners, side supports of the rules (see update_supports)
+            corners = (wall_y, p.out_a, p.out_b)
+        else:
+            corners = None
         # this step skips (the walls at rest, margins not stale) or runs the full rules
         moving = step >= p.tap0 and step <= p.tap1
         if moving or cool > 0:
@@ -242,60 +248,49 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
             if THREADED:
                 bounds, cross_p = partition(nb.start, nb.j, nthreads)
                 cross = np.zeros((nb.j.shape[0], 3))
+                wb = bounds
             wall_list = wall_candidates(pos, radius, wall_since, base0, p.width, 1.5 * cur,
                                         p.has_base, p.has_left, p.has_right)
-            wbounds = np.searchsorted(wall_list, bounds)
-            swb = np.searchsorted(wall_list, sb)
+            wbounds = np.searchsorted(wall_list, wb)
         elif step == p.tap1 + 1:  # the tap has ended: the base is back at base0
             dirty = True
             wall_list = wall_candidates(pos, radius, wall_since, base0, p.width, 1.5 * cur,
                                         p.has_base, p.has_left, p.has_right)
-            wbounds = np.searchsorted(wall_list, bounds)
-            swb = np.searchsorted(wall_list, sb)
+            wbounds = np.searchsorted(wall_list, wb)
         # during a tap the base moves: the walls are checked against every disk
         use_list = step < p.tap0 or step > p.tap1
         changed = 0
         flying = False
+        full = p.track and not use_skip  # the full rules on every disk this step
         if THREADED:
             compute_forces_parallel(bounds, wbounds, cross_p, cross, disks, nb, walls, wall_list,
                                     use_list, step, dt, p, wall_y, wall_v, ncon, ev)
             kick_parallel(db, disks, dt, g)
-            if p.track and not use_skip and OUTLET:  # the corners: see update_supports
+            if full:
                 changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
                                                     nb.full_j, nb.full_p, nb.since, wall_since,
-                                                    ncon, left, right, p.width, airv2,
-                                                    (wall_y, p.out_a, p.out_b))
-            elif p.track and not use_skip:
-                changed, flying = supports_parallel(db, out, pos, vel, radius, nb.full_start,
-                                                    nb.full_j, nb.full_p, nb.since, wall_since,
-                                                    ncon, left, right, p.width, airv2, None)
+                                                    ncon, left, right, p.width, airv2, corners)
         else:  # forces, second half kick and supports in one pass, block by block
             ncon[:] = 0
             for b in range(nsb):
-                wl0 = swb[b] if use_list else -1
+                wl0 = wbounds[b] if use_list else -1
                 force_rows(sb[b], sb[b + 1], False, None, disks, nb, walls, wall_list, wl0,
-                           swb[b + 1], step, dt, g, p, wall_y, wall_v, ncon, ev)
-                if p.track and not use_skip:
-                    if OUTLET:  # the corners are side supports: see update_supports
-                        c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
-                                               nb.full_p, nb.since, wall_since, ncon, left, right,
-                                               p.width, sb[b], sb[b + 1], airv2,
-                                               (wall_y, p.out_a, p.out_b))
-                    else:
-                        c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
-                                               nb.full_p, nb.since, wall_since, ncon, left, right,
-                                               p.width, sb[b], sb[b + 1], airv2, None)
+                           wbounds[b + 1], step, dt, g, p, wall_y, wall_v, ncon, ev)
+                if full:
+                    c, f = update_supports(pos, vel, radius, nb.full_start, nb.full_j,
+                                           nb.full_p, nb.since, wall_since, ncon, left, right,
+                                           p.width, sb[b], sb[b + 1], airv2, corners)
                     changed += c
                     flying = flying or f
         if use_skip:
-            if OUTLET:  # the corners are side supports: see update_supports
-                changed, flying, dirty, cool, cool_len, load = TRACKED_STEP(
+            if THREADED:  # with the rechecks on threads
+                changed, flying, dirty, cool, cool_len, load = tracked_step(
                     pos, vel, radius, nb, wall_since, ncon, ev, left, right, p, sk, nv, step,
-                    dirty, cool, cool_len, load, (wall_y, p.out_a, p.out_b))
+                    dirty, cool, cool_len, load, corners)
             else:
-                changed, flying, dirty, cool, cool_len, load = TRACKED_STEP(
+                changed, flying, dirty, cool, cool_len, load = tracked_step_one_thread(
                     pos, vel, radius, nb, wall_since, ncon, ev, left, right, p, sk, nv, step,
-                    dirty, cool, cool_len, load, None)
+                    dirty, cool, cool_len, load, corners)
         istate[S_STEP] = step
         done += 1
         if p.track:
@@ -325,8 +320,7 @@ def _variant(threaded: bool, outlet: bool, exact: bool):
     (segmentation fault, numba 0.68.1)."""
     name = "run_steps" + ("_threads" if threaded else "") + ("_outlet" if outlet else "")
     loop = specialise(_time_loop, name + ("_exact" if exact else ""), THREADED=threaded,
-                      OUTLET=outlet,
-                      TRACKED_STEP=tracked_step if threaded else tracked_step_one_thread)
+                      OUTLET=outlet)
     return jit(loop, cache=False) if exact else jit(loop)
 
 
