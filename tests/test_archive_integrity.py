@@ -351,14 +351,29 @@ def _variable_strings(path: Path) -> list[str]:
             t = obj.attrs.get_id(k).get_type()
             if isinstance(t, h5py.h5t.TypeStringID) and t.is_variable_str():
                 found.append(f"{name}@{k}")
-        if isinstance(obj, h5py.Dataset) and h5py.check_string_dtype(obj.dtype) is not None \
-                and h5py.check_string_dtype(obj.dtype).length is None:
-            found.append(name)
+        if isinstance(obj, h5py.Dataset):
+            fields = obj.dtype.fields or {"": (obj.dtype,)}  # a compound's fields, or itself
+            for field, (dt, *_) in fields.items():
+                info = h5py.check_string_dtype(dt)
+                if info is not None and info.length is None:
+                    found.append(f"{name}.{field}" if field else name)
 
     with h5py.File(path, "r") as f:
         check("/", f)
         f.visititems(check)
     return found
+
+
+def test_the_variable_string_finder_finds_each_kind(tmp_path):
+    p = tmp_path / "v.h5"
+    vlen = h5py.string_dtype()
+    with h5py.File(p, "w") as f:
+        f.attrs["a"] = "variable"
+        f.attrs["b"] = np.bytes_(b"fixed")
+        f.create_dataset("d", data=["x", "y"], dtype=vlen)
+        f.create_dataset("e", data=np.array([b"x"], "S1"))
+        f.create_dataset("c", shape=(1,), dtype=np.dtype([("s", vlen), ("t", "S4")]))
+    assert sorted(_variable_strings(p)) == ["/@a", "c.s", "d"]
 
 
 def test_no_string_of_a_head_lives_in_hdf5s_unchecksummed_global_heap(reference, taps,

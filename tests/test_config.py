@@ -238,9 +238,27 @@ max_break_time = 200.0
 SILO_SETTINGS = {"seed": 7, "bed.n": 400, "bed.width": 20.0, "bed.height": 60.0,
                  "bed.polydispersity": 0.1, "protocol.kind": "silo",
                  "silo.outlet_width": 3.0, "silo.clogs": 20}
-# the [silo] section at its defaults, as tapping configs once carried it
-DEFAULT_SILO_SECTION = "\n[silo]\n" + "".join(
-    f"{k} = {v!r}\n".replace("True", "true") for k, v in SiloConfig().__dict__.items())
+# the [silo] section at its defaults, as tapping configs once carried it (written out: the
+# text old archives hold, not today's defaults)
+DEFAULT_SILO_SECTION = """
+[silo]
+outlet_width = 4.0
+outlet_offset = 0.0
+clogs = 100
+reinsert = true
+exit_depth = 3.0
+clog_time = 5.0
+chunk = 1000
+insert_band = 2.0
+max_flow_time = 2000.0
+restart = 'remove'
+frequency = 0.5
+gamma = 1.0
+dgamma = 0.1
+ramp_periods = 5
+gamma_max = 10.0
+max_break_time = 200.0
+"""
 
 
 def test_old_silo_configs_load_without_their_tapping_keys():

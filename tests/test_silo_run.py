@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import asdict
 
 import h5py
 import numpy as np
@@ -20,7 +19,7 @@ from granarch.experiments import silo as ES
 from granarch.experiments.driver import run_or_continue
 from granarch.io import silo_archive as S
 from granarch.io.archive import ArchiveError
-from granarch.io.config import ConfigError, RunConfig, TappingProtocol
+from granarch.io.config import ConfigError, RunConfig
 from granarch.protocol.silo import Silo, open_outlet
 
 # a silo that clogs within a few time units: 60 disks, 6 d wide, outlet 2 d
@@ -244,8 +243,8 @@ def _old_silo_toml(text: str) -> str:
     config carried the tapping section: its keys at their defaults, in their order,
     ``tap_law`` (at its default) left out."""
     d = tomllib.loads(text)
-    tapping = {k: v for k, v in asdict(TappingProtocol()).items() if k not in ("kind", "tap_law")}
-    d["protocol"] = {"kind": "silo", **tapping}
+    d["protocol"] = {"kind": "silo", "gamma_max": 6.41, "dgamma": 0.0134, "cycles": 2,
+                     "gamma": 0.71, "taps": 1000, "start": "deposit"}
     return tomli_w.dumps({"seed": d.pop("seed"), **d})
 
 

@@ -414,9 +414,10 @@ def test_a_disk_rolling_over_a_corner_is_bit_identical():
         _exact(b.run, 500)
         _same(a, b, f"after {a.step_count} steps")
         states.add((int(a.left[0]), int(a.right[0]), bool(a.positions[0, 0] > 3.75),
-                    bool(a._wall_since[0, 0] >= 0)))
-    assert (-1, -1, False, True) in states  # on the base
-    assert (-2, -2, True, True) in states  # on the corner, over the outlet: off the base
+                    int(a._wall_since[0, 0])))
+    on_base = {s[3] for s in states if s[:3] == (-1, -1, False)}
+    on_corner = {s[3] for s in states if s[:3] == (-2, -2, True) and s[3] >= 0}
+    assert len(on_base) == 1 and on_base == on_corner  # one contact, the base's, throughout
     assert a.positions[0, 1] < -0.5  # and fell through
 
 
