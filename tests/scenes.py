@@ -215,6 +215,17 @@ def _flat(cfg: RunConfig) -> dict:
 
 TINY = _flat(tiny_config())  # its settings by dotted key ("bed.n", "seed", ...)
 
+# a silo that clogs within a few time units: 60 disks, 6 d wide, outlet 2 d
+TINY_SILO = {"protocol.kind": "silo", "bed.n": 60, "bed.width": 6.0, "bed.height": 20.0,
+             "bed.polydispersity": 0.1, "integration.settle_window": 2000,
+             "silo.outlet_width": 2.0, "silo.clog_time": 1.0, "silo.chunk": 500,
+             "silo.clogs": 3, "silo.max_flow_time": 100.0, "seed": 3}
+
+
+def tiny_silo_config(**extra) -> RunConfig:
+    """The tiny silo (:data:`TINY_SILO`, 3 records), with dotted-key changes."""
+    return RunConfig().replace(**{**TINY_SILO, **extra})
+
 
 def contents(path) -> dict:
     """Everything an archive holds, through the archive API (either schema version)."""

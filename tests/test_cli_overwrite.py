@@ -13,6 +13,7 @@ from granarch.cli import main as M
 from granarch.cli.main import UsageError, main
 from granarch.io.archive import n_taps, read_taps
 from granarch.io.config import RunConfig
+from scenes import tiny_silo_config
 
 SMALL = ["--n", "40", "--width", "5"]
 
@@ -210,11 +211,7 @@ def test_a_deposited_bed_is_a_positions_file_for_static(tmp_path, capsys):
 
 
 def test_quiet_silo_still_prints_its_summary(tmp_path, capsys):
-    cfg = RunConfig().replace(**{
-        "protocol.kind": "silo", "bed.n": 60, "bed.width": 6.0, "bed.height": 20.0,
-        "bed.polydispersity": 0.1, "integration.settle_window": 2000,
-        "silo.outlet_width": 2.0, "silo.clog_time": 1.0, "silo.chunk": 500, "silo.clogs": 2,
-        "silo.max_flow_time": 100.0, "seed": 3})
+    cfg = tiny_silo_config(**{"silo.clogs": 2})
     path = tmp_path / "silo.toml"
     path.write_text(cfg.to_toml())
     assert main(["-q", "silo", str(path), "-o", str(tmp_path / "s.h5")]) == 0

@@ -21,16 +21,7 @@ from granarch.io import silo_archive as S
 from granarch.io.archive import ArchiveError
 from granarch.io.config import ConfigError, RunConfig
 from granarch.protocol.silo import Silo, open_outlet
-
-# a silo that clogs within a few time units: 60 disks, 6 d wide, outlet 2 d
-TINY = {"protocol.kind": "silo", "bed.n": 60, "bed.width": 6.0, "bed.height": 20.0,
-        "bed.polydispersity": 0.1,
-        "integration.settle_window": 2000, "silo.outlet_width": 2.0, "silo.clog_time": 1.0,
-        "silo.chunk": 500, "silo.clogs": 3, "silo.max_flow_time": 100.0, "seed": 3}
-
-
-def tiny(**over) -> RunConfig:
-    return RunConfig().replace(**{**TINY, **over})
+from scenes import tiny_silo_config
 
 
 # ---------------------------------------------------------------- the vibration law
@@ -88,14 +79,14 @@ def test_bad_vibration_arguments_are_named(kwargs, name):
 @pytest.fixture(scope="module")
 def clogged():
     """The tiny silo, filled, opened and discharged to its first clog."""
-    silo = ES.fill(tiny())
+    silo = ES.fill(tiny_silo_config())
     av = silo.run(max_time=100.0)
     assert av.clogged
     return silo
 
 
 def _copy(silo, **kw):
-    return Silo.from_state(silo.state(), **{**ES.silo_settings(tiny()), **kw})
+    return Silo.from_state(silo.state(), **{**ES.silo_settings(tiny_silo_config()), **kw})
 
 
 def test_remove_puts_the_disk_back_on_top_or_drops_it(clogged):
@@ -139,7 +130,7 @@ def test_a_ramp_breaks_at_a_recorded_level(clogged):
 def test_a_silo_from_its_state_discharges_bit_for_bit(clogged):
     a, b = _copy(clogged), _copy(clogged)
     a.remove(int(np.argmin(a.sim.positions[:, 1])))
-    b = Silo.from_state(a.state(), **ES.silo_settings(tiny()))
+    b = Silo.from_state(a.state(), **ES.silo_settings(tiny_silo_config()))
     ra, rb = a.run(max_time=50.0), b.run(max_time=50.0)
     assert ra == rb and ra.exit_times.tolist() == rb.exit_times.tolist()
     assert a.sim.positions.tobytes() == b.sim.positions.tobytes()
@@ -148,7 +139,7 @@ def test_a_silo_from_its_state_discharges_bit_for_bit(clogged):
 
 # ---------------------------------------------------------------- config
 def test_silo_config_round_trip_and_errors():
-    cfg = tiny()
+    cfg = tiny_silo_config()
     text = cfg.to_toml()
     assert "[silo]" in text and RunConfig.from_toml(text) == cfg
     assert "[silo]" not in RunConfig().to_toml()  # tapping runs keep their bytes
@@ -171,7 +162,7 @@ def test_silo_config_round_trip_and_errors():
 @pytest.fixture(scope="module")
 def archive(tmp_path_factory):
     path = tmp_path_factory.mktemp("silo") / "silo.h5"
-    ES.run_silo(tiny(), path, progress=False)
+    ES.run_silo(tiny_silo_config(), path, progress=False)
     return path
 
 
@@ -209,7 +200,7 @@ def test_the_archive_holds_every_record(archive):
     # consecutive disks of the chain touch
     d = np.hypot(*np.diff(pos, axis=0).T)
     assert np.all(d < rad[1:] + rad[:-1])
-    assert S.read_silo_config(archive) == tiny()
+    assert S.read_silo_config(archive) == tiny_silo_config()
 
 
 def test_resume_after_an_interrupt_is_bit_identical(archive, tmp_path, monkeypatch):
@@ -225,7 +216,7 @@ def test_resume_after_an_interrupt_is_bit_identical(archive, tmp_path, monkeypat
 
     monkeypatch.setattr(S, "append_clog", append_then_stop)
     with pytest.raises(KeyboardInterrupt) as exc:
-        ES.run_silo(tiny(), path, progress=False)
+        ES.run_silo(tiny_silo_config(), path, progress=False)
     assert "1 of 3" in str(exc.value)
     monkeypatch.setattr(S, "append_clog", real)
     assert S.n_clogs(path) == 1
@@ -265,17 +256,18 @@ def test_an_old_silo_archive_with_tapping_keys_resumes(archive, tmp_path, monkey
                         if self.protocol.kind == "silo" else real_toml(self))
     monkeypatch.setattr(S, "append_clog", append_then_stop)
     with pytest.raises(KeyboardInterrupt):
-        ES.run_silo(tiny(), path, progress=False)
+        ES.run_silo(tiny_silo_config(), path, progress=False)
     monkeypatch.setattr(RunConfig, "to_toml", real_toml)
     monkeypatch.setattr(S, "append_clog", real_append)
     with h5py.File(path, "r") as f:
         stored = f.attrs["config"]
     stored = stored.decode() if isinstance(stored, bytes) else str(stored)
     assert 'kind = "silo"\ngamma_max = 6.41\n' in stored and "taps = 1000" in stored
-    assert S.read_silo_config(path) == tiny() and S.n_clogs(path) == 1
+    assert S.read_silo_config(path) == tiny_silo_config() and S.n_clogs(path) == 1
     with pytest.raises(ArchiveError, match=r"another config \(silo\.clogs: 3 != 4\)"):
-        run_or_continue(tiny(**{"silo.clogs": 4}), path)
-    run_or_continue(tiny(), path)  # the same config: the stored one, compared, is appended to
+        run_or_continue(tiny_silo_config(**{"silo.clogs": 4}), path)
+    # the same config: the stored one, compared, is appended to
+    run_or_continue(tiny_silo_config(), path)
     a, b = _contents(archive), _contents(path)
     for k in ("clogs", "angles", "exits"):
         pd.testing.assert_frame_equal(a.pop(k), b.pop(k), check_exact=True)
@@ -286,7 +278,7 @@ def test_a_torn_tail_is_ignored_and_the_head_does_not_grow(archive, tmp_path):
     """Bytes past the head's extents (a kill during an append) are not read and are cut at
     the next append; the head file's size does not grow with the records stored."""
     path = tmp_path / "s.h5"
-    cfg = tiny(**{"silo.clogs": 5})
+    cfg = tiny_silo_config(**{"silo.clogs": 5})
     silo = _copy_state_silo(archive)
     S.create_silo_archive(path, cfg, silo.sim.radii, {"positions": silo.sim.positions,
                                                        "left": silo.sim.left,
@@ -309,12 +301,12 @@ def test_a_torn_tail_is_ignored_and_the_head_does_not_grow(archive, tmp_path):
     with pytest.raises(ArchiveError, match="cannot append record 2"):
         S.append_clog(path, cfg, _fake_record(2, silo.sim)[0], arrays, silo.state())
     with pytest.raises(ArchiveError, match="different config"):
-        S.append_clog(path, tiny(), _fake_record(5, silo.sim)[0], arrays, silo.state())
+        S.append_clog(path, tiny_silo_config(), _fake_record(5, silo.sim)[0], arrays, silo.state())
 
 
 def _copy_state_silo(archive):
     state, _ = S.load_silo_checkpoint(archive)
-    return Silo.from_state(state, **ES.silo_settings(tiny()))
+    return Silo.from_state(state, **ES.silo_settings(tiny_silo_config()))
 
 
 def _fake_record(k, sim):
@@ -339,7 +331,7 @@ def test_not_a_silo_archive(tmp_path, archive):
 # ---------------------------------------------------------------- the CLI
 def test_cli_silo_analyze_export_resume(tmp_path, capsys):
     cfg = tmp_path / "silo.toml"
-    text = tiny(**{"silo.clogs": 2}).to_toml()
+    text = tiny_silo_config(**{"silo.clogs": 2}).to_toml()
     cfg.write_text(text)
     out = tmp_path / "s.h5"
     assert main(["-q", "silo", str(cfg), "-o", str(out)]) == 0
@@ -367,10 +359,11 @@ def test_cli_silo_analyze_export_resume(tmp_path, capsys):
 def test_ensemble_of_silos(tmp_path):
     from granarch.experiments.ensemble import run_ensemble
 
-    res = run_ensemble(tiny(**{"silo.clogs": 1}), tmp_path, 2, serial=True, progress=False)
+    res = run_ensemble(tiny_silo_config(**{"silo.clogs": 1}), tmp_path, 2, serial=True,
+                       progress=False)
     assert [r["n_records"] for r in res] == [1, 1]
     assert res[0]["seed"] != res[1]["seed"]
-    again = run_ensemble(tiny(**{"silo.clogs": 1}), tmp_path, 2, serial=True,
+    again = run_ensemble(tiny_silo_config(**{"silo.clogs": 1}), tmp_path, 2, serial=True,
                          progress=False)
     assert again[0]["final_step_count"] == res[0]["final_step_count"]  # kept as they were
     assert [r["path"] for r in again] == [r["path"] for r in res]

@@ -512,13 +512,9 @@ def test_silo_archive_is_identical_with_the_full_rules(tmp_path):
 
     from granarch.cli.main import main
     from granarch.io import silo_archive as S
-    from granarch.io.config import RunConfig
+    from scenes import tiny_silo_config
 
-    cfg = RunConfig().replace(**{
-        "protocol.kind": "silo", "bed.n": 60, "bed.width": 6.0, "bed.height": 20.0,
-        "bed.polydispersity": 0.1, "integration.settle_window": 2000,
-        "silo.outlet_width": 2.0, "silo.clog_time": 1.0, "silo.chunk": 500, "silo.clogs": 3,
-        "silo.max_flow_time": 100.0, "seed": 3})
+    cfg = tiny_silo_config()
     toml = tmp_path / "silo.toml"
     toml.write_text(cfg.to_toml())
     paths = [tmp_path / "skip.h5", tmp_path / "full.h5"]
