@@ -120,8 +120,9 @@ def _time_loop(pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, re
         Positions at the last list rebuild (the displacement trigger).
     nb : VerletList
         The list in hand, with the pair history.
-    wall_zeta, wall_since : (N, 3) arrays
-        Shear displacement and start step of each disk's base, left and right wall contact.
+    wall_zeta, wall_since : (N, 3) arrays, (N, 4) with an outlet
+        Shear displacement and start step of each disk's base, left and right wall contact
+        (with an outlet, column 0 is the base's left segment and column 3 its right one).
     left, right : (N,) int64
         The supports, updated in place when ``p.track``.
     istate : (7,) int64

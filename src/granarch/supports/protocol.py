@@ -234,8 +234,9 @@ def update_supports(pos, vel, radius, full_start, full_j, full_p, pair_since, wa
         list (see :func:`granarch.engine.neighbours.build_verlet`).
     pair_since : (M,) int array
         Step at which each pair's contact began (-1 not in contact); the age of a contact.
-    wall_since : (N, 3) int array
-        Start step of the contact with the base, left wall, right wall (-1: not touching).
+    wall_since : (N, 3) int array, (N, 4) with an outlet
+        Start step of the contact with the base, left wall, right wall (-1: not touching);
+        with an outlet, column 0 is the base's left segment and column 3 its right one.
     ncon : (N,) int32 array
         Number of disks each disk touches (the force pass counts them at these positions,
         with the same overlap test): a disk that touches none, or only its support, skips
