@@ -18,6 +18,7 @@ from granarch.cli.main import main
 from granarch.experiments import silo as ES
 from granarch.experiments.driver import run_or_continue
 from granarch.io import silo_archive as S
+from granarch.io import store
 from granarch.io.archive import ArchiveError
 from granarch.io.config import ConfigError, RunConfig
 from granarch.protocol.silo import Silo, open_outlet
@@ -203,8 +204,8 @@ def test_the_archive_holds_every_record(archive):
     assert S.read_silo_config(archive) == tiny_silo_config()
 
 
-def test_resume_after_an_interrupt_is_bit_identical(archive, tmp_path, monkeypatch):
-    path = tmp_path / "cut.h5"
+def _stop_at_the_second_append(monkeypatch):
+    """Ctrl-C at the second record's append (the first is kept); returns the real append."""
     real = S.append_clog
     calls = {"n": 0}
 
@@ -215,16 +216,26 @@ def test_resume_after_an_interrupt_is_bit_identical(archive, tmp_path, monkeypat
         real(*args, **kw)
 
     monkeypatch.setattr(S, "append_clog", append_then_stop)
+    return real
+
+
+def _assert_same_silo_archives(a_path, b_path):
+    a, b = _contents(a_path), _contents(b_path)
+    for k in ("clogs", "angles", "exits"):
+        pd.testing.assert_frame_equal(a.pop(k), b.pop(k), check_exact=True)
+    assert a == b
+
+
+def test_resume_after_an_interrupt_is_bit_identical(archive, tmp_path, monkeypatch):
+    path = tmp_path / "cut.h5"
+    real = _stop_at_the_second_append(monkeypatch)
     with pytest.raises(KeyboardInterrupt) as exc:
         ES.run_silo(tiny_silo_config(), path, progress=False)
     assert "1 of 3" in str(exc.value)
     monkeypatch.setattr(S, "append_clog", real)
     assert S.n_clogs(path) == 1
     ES.resume_silo(path, progress=False)
-    a, b = _contents(archive), _contents(path)
-    for k in ("clogs", "angles", "exits"):
-        pd.testing.assert_frame_equal(a.pop(k), b.pop(k), check_exact=True)
-    assert a == b
+    _assert_same_silo_archives(archive, path)
     ES.resume_silo(path, progress=False)  # complete: a no-op
     assert S.n_clogs(path) == 3
 
@@ -243,35 +254,23 @@ def test_an_old_silo_archive_with_tapping_keys_resumes(archive, tmp_path, monkey
     """An archive whose head holds a silo config with the whole tapping section (as silo
     archives were written) reads as the same config and is appended to bit for bit."""
     path = tmp_path / "old.h5"
-    real_toml, real_append = RunConfig.to_toml, S.append_clog
-    calls = {"n": 0}
-
-    def append_then_stop(*args, **kw):
-        calls["n"] += 1
-        if calls["n"] == 2:
-            raise KeyboardInterrupt
-        real_append(*args, **kw)
-
+    real_toml = RunConfig.to_toml
     monkeypatch.setattr(RunConfig, "to_toml", lambda self: _old_silo_toml(real_toml(self))
                         if self.protocol.kind == "silo" else real_toml(self))
-    monkeypatch.setattr(S, "append_clog", append_then_stop)
+    real_append = _stop_at_the_second_append(monkeypatch)
     with pytest.raises(KeyboardInterrupt):
         ES.run_silo(tiny_silo_config(), path, progress=False)
     monkeypatch.setattr(RunConfig, "to_toml", real_toml)
     monkeypatch.setattr(S, "append_clog", real_append)
     with h5py.File(path, "r") as f:
-        stored = f.attrs["config"]
-    stored = stored.decode() if isinstance(stored, bytes) else str(stored)
+        stored = store.text(f.attrs["config"])
     assert 'kind = "silo"\ngamma_max = 6.41\n' in stored and "taps = 1000" in stored
     assert S.read_silo_config(path) == tiny_silo_config() and S.n_clogs(path) == 1
     with pytest.raises(ArchiveError, match=r"another config \(silo\.clogs: 3 != 4\)"):
         run_or_continue(tiny_silo_config(**{"silo.clogs": 4}), path)
     # the same config: the stored one, compared, is appended to
     run_or_continue(tiny_silo_config(), path)
-    a, b = _contents(archive), _contents(path)
-    for k in ("clogs", "angles", "exits"):
-        pd.testing.assert_frame_equal(a.pop(k), b.pop(k), check_exact=True)
-    assert a == b
+    _assert_same_silo_archives(archive, path)
 
 
 def test_a_torn_tail_is_ignored_and_the_head_does_not_grow(archive, tmp_path):
