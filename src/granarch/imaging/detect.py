@@ -56,6 +56,7 @@ import pandas as pd
 from scipy import ndimage as ndi
 
 from .errors import ImageError
+from .refine import fit_blur, refine_disks
 
 __all__ = ["LIGHTINGS", "detect_disks", "read_image"]
 
@@ -72,6 +73,9 @@ _COARSE_SEED_R_PX = 12.0  # [px] disk radius from which seeds come from a 2x coa
 _RAY_STEP_PX = 0.45  # [px] about the distance between samples on a ray
 # a disk's own coverage 1.5 blur widths inside its edge is Phi(1.5) = 0.93; 0.7 leaves four
 # standard deviations of the smoothed noise at SNR 5 (0.056): lower is a pore
+# Gauss-Seidel sweeps of the model fit after the one that fits the blur: more move the
+# centres of the synthetic beds by under 0.0002 d at 20-40 px per d
+_SWEEPS = 1
 _INTERIOR_BLURS = 1.5
 _INTERIOR_MIN = 0.7
 
@@ -200,8 +204,9 @@ def _window_extreme(f: np.ndarray, stride: int, half: int, fn) -> np.ndarray:
     return fn(a[:, ci.ravel()].reshape(a.shape[0], ci.shape[0], ci.shape[1]), axis=2)
 
 
-def _coverage(f: np.ndarray, name: str) -> tuple[np.ndarray, float]:
-    """Coverage ``c`` (0 field, 1 disk) of the smoothed, polarity-turned image, and the
+def _coverage(f: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """Coverage ``c`` (0 field, 1 disk) of the smoothed, polarity-turned image, the same
+    of the image itself (for the model fit, which wants the noise uncorrelated), and the
     contrast (disk minus field level, median over the image)."""
     from skimage.filters import threshold_otsu
 
@@ -239,7 +244,9 @@ def _coverage(f: np.ndarray, name: str) -> tuple[np.ndarray, float]:
     c = fs
     c -= Bf
     c /= span
-    return c, contrast
+    raw = f - Bf
+    raw /= span
+    return c, raw, contrast
 
 
 def _first_crossing(P: np.ndarray, reach: int, level=0.5):
@@ -528,6 +535,56 @@ def _check_box(box, shape) -> tuple[float, float, float]:
     return x0, x1, yb
 
 
+def _classify(r, sig_r_px, cx, cy, nominal, radius_classes, max_classes, px_per_d, name):
+    """Radius classes of the circles ``r`` [px]: each disk's class (0 = largest), whether
+    its radius is measured rather than its class's, and a scale [px per d] (the given one,
+    or one from the circles). A scale or nominal radii that disagree with the disks by more
+    than 15 % is an :class:`ImageError`."""
+    if nominal is not None:
+        if px_per_d is None:
+            px0 = 2.0 * float(np.percentile(r, 95)) / (2.0 * nominal[0])
+        else:
+            px0 = px_per_d
+        lab = np.argmin(np.abs(r[:, None] / px0 - nominal[None, :]), axis=1)
+        scale = px0
+        if px_per_d is None and np.any(lab == 0):
+            scale = float(np.median(r[lab == 0])) / nominal[0]
+            lab = np.argmin(np.abs(r[:, None] / scale - nominal[None, :]), axis=1)
+        off = np.abs(r / scale / nominal[lab] - 1.0)
+        if np.any(off > _SCALE_TOL):
+            k = int(np.argmax(off))
+            raise ImageError(name, f"a disk at ({cx[k]:.0f}, {cy[k]:.0f}) px measures "
+                             f"{r[k] / scale:.3f} d in radius, {100 * off[k]:.0f} % from the "
+                             f"nearest nominal radius {nominal[lab[k]]:g} d: wrong scale "
+                             f"(px_per_d = {scale:.4g} px) or radius classes")
+        return lab, np.zeros(r.size, bool), float(scale)
+    if radius_classes is None:
+        lab = np.zeros(r.size, np.int64)
+        narrow = np.array([False])
+    else:
+        lab, narrow = _classes_auto(r, sig_r_px, max_classes)
+        narrow = np.asarray(narrow, bool)
+    big = float(np.median(r[lab == 0]))
+    if px_per_d is not None and abs(2.0 * big / px_per_d - 1.0) > _SCALE_TOL:
+        raise ImageError(name, f"wrong scale: the largest disks measure {2 * big:.1f} px "
+                         f"across, but px_per_d = {px_per_d:g} px makes them "
+                         f"{2 * big / px_per_d:.3f} d (d is the diameter of the largest "
+                         "disks)")
+    return lab, ~narrow[lab], float(px_per_d) if px_per_d is not None else 2.0 * big
+
+
+def _class_radii(r, lab, measured, nominal, px):
+    """Each disk's radius [d] (its class's, or its measured ``r`` [px] over ``px``) and the
+    class radii [d]. Without nominal radii d is the largest class's diameter: its radius is
+    0.5 d and the others' follow from the ratio of the medians (an edge bias common to all
+    disks cancels)."""
+    if nominal is not None:
+        return nominal[lab], [float(v) for v in nominal]
+    big = float(np.median(r[lab == 0]))
+    classes = [0.5 * float(np.median(r[lab == k])) / big for k in range(int(lab.max()) + 1)]
+    return np.where(measured, r / px, np.asarray(classes)[lab]), classes
+
+
 # ----------------------------------------------------------------------------- public
 def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto",
                  box=None, radius_classes="auto", max_classes: int = 3, n_rays: int = 64,
@@ -614,7 +671,7 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     given = _check_box(box, (H, W)) if box is not None else None
     light = _auto_lighting(grey, name) if lighting == "auto" else lighting
     f = 1.0 - grey if light == "back" else grey
-    c, _ = _coverage(f, name)
+    c, c_raw, _ = _coverage(f, name)
     x0, x1, yb = given if given is not None else _frame(c, name)
 
     mask = c > 0.5
@@ -725,66 +782,38 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     sig_px = rms * np.sqrt(2.0 / np.maximum(n, 1))
     sig_r_px = rms / np.sqrt(np.maximum(n, 1))
 
-    # radii, classes and the scale
-    if nominal is not None:
-        if px_per_d is None:
-            px0 = 2.0 * float(np.percentile(r, 95)) / (2.0 * nominal[0])
-        else:
-            px0 = px_per_d
-        lab = np.argmin(np.abs(r[:, None] / px0 - nominal[None, :]), axis=1)
-        scale = px0
-        if px_per_d is None and np.any(lab == 0):
-            scale = float(np.median(r[lab == 0])) / nominal[0]
-            lab = np.argmin(np.abs(r[:, None] / scale - nominal[None, :]), axis=1)
-        rd = r / scale
-        off = np.abs(rd / nominal[lab] - 1.0)
-        if np.any(off > _SCALE_TOL):
-            k = int(np.argmax(off))
-            raise ImageError(name, f"a disk at ({cx[k]:.0f}, {cy[k]:.0f}) px measures "
-                             f"{rd[k]:.3f} d in radius, {100 * off[k]:.0f} % from the nearest "
-                             f"nominal radius {nominal[lab[k]]:g} d: wrong scale (px_per_d = "
-                             f"{scale:.4g} px) or radius classes")
-        radius_d = nominal[lab]
-        classes = [float(v) for v in nominal]
-        px = scale * 1.0
-    else:
-        if radius_classes is None:
-            lab = np.zeros(r.size, np.int64)
-            narrow = [False]
-        else:
-            lab, narrow = _classes_auto(r, sig_r_px, int(max_classes))
-        big = float(np.median(r[lab == 0]))
-        if px_per_d is not None:
-            if abs(2.0 * big / px_per_d - 1.0) > _SCALE_TOL:
-                raise ImageError(name, f"wrong scale: the largest disks measure "
-                                 f"{2 * big:.1f} px across, but px_per_d = {px_per_d:g} px "
-                                 f"makes them {2 * big / px_per_d:.3f} d (d is the diameter of "
-                                 "the largest disks)")
-            px = px_per_d
-        else:
-            px = 2.0 * big
-        radius_d = r / px
-        classes = []
-        for k in range(int(lab.max()) + 1):
-            # d is the largest class's diameter: its radius is 0.5 d, the others' follow from
-            # the ratio of the medians (an edge bias common to all disks cancels)
-            rk = 0.5 * float(np.median(r[lab == k])) / big
-            classes.append(rk)
-            if narrow[k]:
-                radius_d = np.where(lab == k, rk, radius_d)
+    # the radius classes and a first scale from the circles; then the model fit
+    # (granarch.imaging.refine): the blur and every radius, the scale from the radii, and
+    # the centres with the classes' radii held
+    lab, measured, px = _classify(r, sig_r_px, cx, cy, nominal, radius_classes,
+                                  int(max_classes), px_per_d, name)
+    blur0 = math.sqrt(max(sig_edge**2 - _SMOOTH_PX**2, 0.25))
+    fb = fit_blur(c_raw, cx, cy, r, (x0, x1, yb), sigma=blur0)
+    rf = np.where(fb["ok"], fb["r_fit"], r)
+    if px_per_d is None:  # d is the largest class's diameter
+        big = float(np.median(rf[lab == 0]))
+        px = 2.0 * big if nominal is None else big / nominal[0]
+    radius_d, classes = _class_radii(rf, lab, measured, nominal, px)
+    fit = refine_disks(c_raw, fb["cx"], fb["cy"], np.where(measured, rf, radius_d * px),
+                       (x0, x1, yb), sigma=fb["sigma"], fit_r=measured, sweeps=_SWEEPS)
+    cx, cy, x0, x1, yb = fit["cx"], fit["cy"], *fit["box_px"]
+    refined = fit["n_px"] > 0
+    radius_d = np.where(measured, fit["r"] / px, radius_d)
+    sig_px = np.where(refined, fit["se"], sig_px)
+    n = np.where(refined, fit["n_px"], n)
 
     x = (cx - x0) / px
     y = (yb - cy) / px
     df = pd.DataFrame({
         "x": x, "y": y, "radius": radius_d, "radius_class": lab.astype(np.int64),
-        "r_measured": r / px, "sigma": sig_px / px,
-        "x_px": cx, "y_px": cy, "r_px": r, "n_edge": n.astype(np.int64),
+        "r_measured": np.where(measured, fit["r"], rf) / px, "sigma": sig_px / px,
+        "x_px": cx, "y_px": cy, "r_px": radius_d * px, "n_edge": n.astype(np.int64),
     })
     df = df.sort_values(["y", "x"], kind="stable").reset_index(drop=True)
     df.attrs.update({
         "px_per_d": float(px), "box_px": (float(x0), float(x1), float(yb)),
         "width": float((x1 - x0) / px), "lighting": light,
         "sigma_pos": float(np.median(df["sigma"])), "radius_classes": classes,
-        "source": name,
+        "blur_px": float(fb["sigma"]), "source": name,
     })
     return df

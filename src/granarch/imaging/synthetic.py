@@ -3,9 +3,11 @@
 :func:`render_bed` draws a packing (positions, radii, box in d) as a camera would see it:
 
 - the disks and the cell frame (two side walls and the base, ``frame`` d thick) with
-  analytic antialiasing: a pixel's coverage is ``clip(0.5 + r - dist, 0, 1)`` from its
-  centre's distance to the disk's centre (the exact area fraction for an edge along the
-  pixel grid, and a 50 % level exactly on the edge for any orientation);
+  analytic antialiasing: a pixel's coverage by a disk is ``clip(0.5 + r - dist, 0, 1)``
+  from its centre's distance to the disk's centre (the exact area fraction for an edge along
+  the pixel grid, and a 50 % level exactly on the edge for any orientation); the coverages
+  of the disks and of the frame add (clipped at 1), as the area fractions of bodies that do
+  not overlap do, so a pixel on a contact is covered by both bodies;
 - ``lighting="back"``: a light box behind the cell, the disks and the frame opaque (they let
   ``transmission`` of the light through); ``"front"``: a dark field, the disks and the frame
   lit from the front, each disk's face slightly darker at its rim and carrying a specular
@@ -67,7 +69,7 @@ def _real(name, value, lo=None, positive=False) -> float:
 
 
 def _paint_disk(cov, cx, cy, r, shade=None):
-    """Max-composite one antialiased disk (optionally shaded) into ``cov``."""
+    """Add one antialiased disk (optionally shaded) to ``cov``."""
     H, W = cov.shape
     i0, i1 = max(0, int(cy - r - 2)), min(H, int(cy + r + 3))
     j0, j1 = max(0, int(cx - r - 2)), min(W, int(cx + r + 3))
@@ -79,7 +81,7 @@ def _paint_disk(cov, cx, cy, r, shade=None):
     a = np.clip(0.5 + r - dist, 0.0, 1.0)
     if shade is not None:
         a = a * shade(xx, yy, r)
-    np.maximum(cov[i0:i1, j0:j1], a, out=cov[i0:i1, j0:j1])
+    cov[i0:i1, j0:j1] += a
 
 
 def render_bed(positions, radii, box, *, px_per_d: float = 30.0, lighting: str = "back",
@@ -187,11 +189,11 @@ def render_bed(positions, radii, box, *, px_per_d: float = 30.0, lighting: str =
     u = cols / max(W - 1, 1) + rows / max(H - 1, 1) - 1.0  # -1 .. 1 along the diagonal
     light = 1.0 + 0.5 * gradient * u
     if lighting == "back":
-        material = np.maximum(cov, frame_cov)
+        material = np.minimum(cov + frame_cov, 1.0)
         img = 0.85 * light * (1.0 - (1.0 - transmission) * material)
         contrast = 0.85 * (1.0 - transmission)
     else:
-        material = np.maximum(cov, 0.8 * frame_cov)
+        material = np.minimum(cov + 0.8 * frame_cov, 1.0)
         img = 0.06 + 0.75 * light * material
         contrast = 0.75 * 0.8
     if blur_px > 0:
