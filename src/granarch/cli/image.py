@@ -21,9 +21,10 @@ def add(p) -> None:
     p.add_argument("--lighting", choices=("auto", "back", "front"), default="auto",
                    help="back = dark disks on a bright field, front = bright disks on a dark "
                    "field (default: auto, from the base and the field above the bed)")
-    p.add_argument("--box", type=float, nargs=3, default=None, metavar=("X0", "X1", "YBASE"),
-                   help="inner edges of the left wall, right wall and base [px] (default: "
-                   "detected from the cell's frame)")
+    p.add_argument("--box", type=float, nargs="+", default=None, metavar="PX",
+                   help="X0 X1 YBASE: inner edges of the left wall, right wall and base [px], "
+                   "and A B, the edges of an outlet in the base, for a silo (default: "
+                   "detected from the cell's frame, an outlet too)")
     p.add_argument("--radius-classes", default="auto", metavar="R,R,...|auto|none",
                    help="nominal radii [d], comma-separated; auto = cluster the measured "
                    "radii; none = keep them (default: auto)")
@@ -49,6 +50,9 @@ def run(args) -> int:
     if args.tie_tol is not None:
         float_option("--tie-tol", args.tie_tol)
     int_option("--seed", args.seed, 0)
+    if args.box is not None and len(args.box) not in (3, 5):
+        raise UsageError(f"--box takes 3 numbers (X0 X1 YBASE) or 5 (X0 X1 YBASE A B, with "
+                         f"an outlet), got {len(args.box)}")
     rc = args.radius_classes.strip().lower()
     if rc == "auto":
         classes = "auto"

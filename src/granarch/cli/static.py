@@ -36,6 +36,12 @@ def add(p) -> None:
                    help="x of the left wall in the file's frame [d] (default: 0)")
     p.add_argument("--base-y", type=float, default=0.0, metavar="Y",
                    help="y of the base in the file's frame [d] (default: 0)")
+    p.add_argument("--outlet-width", type=float, default=0.0, metavar="D",
+                   help="width of an outlet in the base, a silo's [d]: a disk may rest on "
+                   "its corners or hang into it (default: 0, no outlet)")
+    p.add_argument("--outlet-x", type=float, default=None, metavar="X",
+                   help="centre of the outlet, box frame [d] (default: the middle of the "
+                   "base)")
     p.add_argument("-o", "--output", default="static-output", metavar="DIR",
                    help="folder for arches.csv, disks.csv, structure.json (default: "
                    "./static-output)")
@@ -52,10 +58,14 @@ def run(args) -> int:
     float_option("--left-x", args.left_x, lo=None)
     float_option("--base-y", args.base_y, lo=None)
     int_option("--seed", args.seed, 0)
+    float_option("--outlet-width", args.outlet_width)
+    if args.outlet_x is not None:
+        float_option("--outlet-x", args.outlet_x, lo=None)
     r = analyze_positions_file(src, args.width, args.output, criterion=args.criterion,
                                contact_tol=args.contact_tol, seed=args.seed,
                                radius=args.radius, left_x=args.left_x, base_y=args.base_y,
-                               overwrite=args.overwrite, tie_tol=args.tie_tol)
+                               overwrite=args.overwrite, tie_tol=args.tie_tol,
+                               outlet_width=args.outlet_width, outlet_x=args.outlet_x)
     say(args, f"{r['n_disks']} disks, {r['n_arches']} arches "
          f"({r['arches_per_disk']:.4f} per disk)")
     top = len(r["n_s"])

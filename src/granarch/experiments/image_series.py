@@ -6,7 +6,8 @@ output folder:
 - ``STEM_positions.csv``: the detected disks in the positions format of
   :mod:`granarch.io.positions_csv` (``x``, ``y``, ``radius`` [d], box frame), read back by
   ``granarch static STEM_positions.csv --width W`` (``W`` is on the file's first line, a
-  comment); the detection's other columns follow (ignored by the reader);
+  comment, with ``--outlet-width`` and ``--outlet-x`` when the line names an outlet); the
+  detection's other columns follow (ignored by the reader);
 - ``STEM_arches.csv``: the arch table, the columns of ``granarch static``'s ``arches.csv``;
 - ``STEM_overlay.png``: the photograph with the disks outlined and each arch's chain drawn;
 
@@ -49,12 +50,16 @@ def arches_frame(table: pd.DataFrame) -> pd.DataFrame:
 
 def write_positions(path: str | os.PathLike, disks: pd.DataFrame) -> Path:
     """Write detected disks as a positions CSV (``x``, ``y``, ``radius`` first, [d]); its
-    first line is a comment with the box width [d] and the scale [px]."""
+    first line is a comment with the box width [d], the outlet's width and centre [d] if
+    the photograph shows one, and the scale [px]."""
     path = Path(path)
     a = disks.attrs
     cols = ["x", "y", "radius"] + [c for c in disks.columns if c not in ("x", "y", "radius")]
+    outlet = a.get("outlet")
+    hole = ("" if outlet is None else
+            f"outlet_width = {outlet[0]:.6f} d, outlet_x = {outlet[1]:.6f} d, ")
     with open(path, "w", newline="") as fh:
-        fh.write(f"# granarch image: width = {a['width']:.6f} d, px_per_d = "
+        fh.write(f"# granarch image: width = {a['width']:.6f} d, {hole}px_per_d = "
                  f"{a['px_per_d']:.4f} px, box_px = {tuple(round(v, 3) for v in a['box_px'])}"
                  f", lighting = {a['lighting']}, source = {Path(str(a['source'])).name}\n")
         disks[cols].to_csv(fh, index=False)

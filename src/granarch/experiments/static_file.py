@@ -58,6 +58,8 @@ def analyze_positions_file(
     base_y: float = 0.0,
     overwrite: bool = True,
     tie_tol: float = 0.0,
+    outlet_width: float = 0.0,
+    outlet_x: float | None = None,
 ) -> dict:
     """Static-criterion arch analysis of a positions file.
 
@@ -87,6 +89,10 @@ def analyze_positions_file(
         (:func:`granarch.analysis.static.static_supports`); 0, the default, is the plain
         criterion. ``granarch image`` uses its contact tolerance: pass the same value to
         find the same arches from its positions file.
+    outlet_width : float
+        [d] Width of an outlet in the base (a silo's; 0, the default: none).
+    outlet_x : float, optional
+        [d] Centre of the outlet, box frame (default: the middle of the base).
 
     Returns
     -------
@@ -108,6 +114,9 @@ def analyze_positions_file(
     tie_tol = _number("tie_tol", tie_tol, lo=0.0)
     radius = _number("radius", radius, positive=True)
     left_x, base_y = _number("left_x", left_x), _number("base_y", base_y)
+    outlet_width = _number("outlet_width", outlet_width, lo=0.0)
+    if outlet_x is not None:
+        outlet_x = _number("outlet_x", outlet_x)
     if criterion not in ("random", "lowest"):
         raise ValueError(f"criterion must be 'random' or 'lowest', got {criterion!r}")
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
@@ -121,8 +130,8 @@ def analyze_positions_file(
                               "to replace them)")
     # the file is read and checked before the folder is made: a bad file leaves nothing
     pos, rad, box = read_positions_csv(
-        csv_path, radius=radius, left_x=left_x, base_y=base_y, width=width
-    )
+        csv_path, radius=radius, left_x=left_x, base_y=base_y, width=width,
+        outlet_width=outlet_width, outlet_x=outlet_x)
     outdir.mkdir(parents=True, exist_ok=True)
     left, right, labels, table, st = static_arches(pos, rad, box, criterion=criterion,
                                                    seed=seed, contact_tol=contact_tol,

@@ -40,7 +40,7 @@ from ..analysis.structure import static_arches
 from ..engine.params import Box
 from .detect import detect_disks
 
-__all__ = ["ImageArches", "contact_tolerance", "image_arches", "positions_arches",
+__all__ = ["ImageArches", "contact_tolerance", "image_arches", "image_box", "positions_arches",
            "SUMMARY_KEYS"]
 
 #: the statistics of one packing reported per image, as ``granarch static`` reports them
@@ -102,7 +102,8 @@ class ImageArches:
 
     def summary(self) -> dict:
         """The packing's statistics (:data:`SUMMARY_KEYS`, as ``granarch static`` reports
-        them) and the detection's: ``px_per_d`` [px], ``width`` [d], ``sigma_pos`` [d],
+        them) and the detection's: ``px_per_d`` [px], ``width`` [d], ``outlet_width`` [d]
+        (0 without an outlet), ``sigma_pos`` [d],
         ``contact_tol`` [d], ``tie_tol`` [d], ``lighting``, ``criterion``, ``seed``."""
         st = self.structure
         out = {"source": self.source}
@@ -110,6 +111,7 @@ class ImageArches:
             v = st["N"] if k == "n_disks" else st[k]
             out[k] = v.tolist() if isinstance(v, np.ndarray) else v
         out.update({"px_per_d": self.px_per_d, "width": float(self.box.width),
+                    "outlet_width": float(self.box.outlet_width),
                     "sigma_pos": float(self.disks.attrs["sigma_pos"]),
                     "contact_tol": float(self.contact_tol), "tie_tol": float(self.tie_tol),
                     "lighting": self.disks.attrs["lighting"], "criterion": self.criterion,
@@ -131,6 +133,17 @@ def _check_common(criterion, seed, contact_tol, tie_tol=None):
         if isinstance(tie_tol, bool) or not isinstance(tie_tol, numbers.Real) \
                 or not math.isfinite(tie_tol) or tie_tol < 0:
             raise ValueError(f"tie_tol must be a finite number >= 0 [d], got {tie_tol!r}")
+
+
+def image_box(disks: pd.DataFrame) -> Box:
+    """The cell of a detection (:func:`~granarch.imaging.detect.detect_disks`'s table) in
+    d: walls, base at ``y = 0`` and the outlet, if the photograph shows one."""
+    a = disks.attrs
+    outlet = a.get("outlet")
+    if outlet is None:
+        return Box(width=float(a["width"]), walls=True, base=True, base_y=0.0)
+    return Box(width=float(a["width"]), walls=True, base=True, base_y=0.0,
+               outlet_width=float(outlet[0]), outlet_x=float(outlet[1]))
 
 
 #: the arches of a packing known from positions: the one pipeline that ``granarch static``
@@ -179,7 +192,7 @@ def image_arches(image, *, px_per_d: float | None = None, lighting: str = "auto"
     tol = contact_tolerance(disks.attrs["sigma_pos"]) if contact_tol is None \
         else float(contact_tol)
     ties = tol if tie_tol is None else float(tie_tol)
-    bx = Box(width=float(disks.attrs["width"]), walls=True, base=True, base_y=0.0)
+    bx = image_box(disks)
     pos = disks[["x", "y"]].to_numpy()
     rad = disks["radius"].to_numpy()
     left, right, labels, table, st = positions_arches(pos, rad, bx, criterion=criterion,

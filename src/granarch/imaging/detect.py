@@ -269,15 +269,36 @@ def _first_crossing(P: np.ndarray, reach: int, level=0.5):
     return pos, ok & low, a - b, ok & (P[rows[:, None], idx].min(axis=1) < 0.45)
 
 
-def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
-    """Inner edges of the left wall, the right wall and the base [px]."""
+def _longest_run(flags: np.ndarray) -> tuple[int, int]:
+    """``(start, stop)`` of the longest run of True in a 1-D bool array ((0, 0) if none)."""
+    f = np.r_[False, flags, False].astype(np.int8)
+    d = np.diff(f)
+    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    if starts.size == 0:
+        return 0, 0
+    k = int(np.argmax(stops - starts))
+    return int(starts[k]), int(stops[k])
+
+
+def _base_row(row: np.ndarray) -> bool:
+    """A row of the base: covered across the image but for at most one opening (an outlet)
+    narrower than half the image and away from its sides."""
+    W = row.size
+    a, b = _longest_run(~row)
+    if b - a < 3 or a == 0 or b == W or b - a > W // 2:
+        return bool(row.mean() > 0.97)
+    return bool(np.delete(row, np.s_[a:b]).mean() > 0.97)
+
+
+def _frame(c: np.ndarray, name: str):
+    """Inner edges of the left wall, the right wall and the base [px], and the edges
+    ``(a, b)`` [px] of an outlet in the base (None without one)."""
     H, W = c.shape
     hint = ("; is this a photograph of the cell with gravity pointing down the image "
             "columns? rotate it, or pass box=(x0, x1, y_base) in px")
     fgm = c > 0.5
-    rows = fgm.mean(axis=1)
     k = H - 1
-    while k >= 0 and rows[k] > 0.97:
+    while k >= 0 and _base_row(fgm[k]):
         k -= 1
     if k == H - 1 or k < H // 4:
         raise ImageError(name, "no cell found: no base (a band of foreground rows across the "
@@ -294,6 +315,9 @@ def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
                  else "cell (the walls are closer than a quarter of the image)")
         raise ImageError(name, f"no cell found: no {which} (a band of foreground columns "
                          "from the top of the image to the base)" + hint)
+    # an outlet: the columns open in most of the base's rows
+    oa, ob = _longest_run(fgm[k + 1:].mean(axis=0) < 0.5)
+    has_outlet = ob - oa >= 3 and oa > left and ob <= right
     S = 10
     r0, r1 = 0, k - 2
     ys = np.arange(r0, r1 + 1)
@@ -314,6 +338,8 @@ def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
     xl, okl = edge(ys, float(left - 1), +1, True)
     xr, okr = edge(ys, float(right + 1), -1, True)
     xcols = np.arange(left + 2, right - 1)
+    if has_outlet:  # the base's edge away from the outlet's corners
+        xcols = xcols[(xcols < oa - 3) | (xcols >= ob + 3)]
     yb, okb = edge(xcols, float(k + 1), -1, False)
     out = []
     for what, v, ok, t in (("left wall", xl, okl, ys), ("right wall", xr, okr, ys),
@@ -330,7 +356,16 @@ def _frame(c: np.ndarray, name: str) -> tuple[float, float, float]:
                              f"{_TILT_DEG} deg): rotate the photograph so that gravity "
                              "points down the columns")
         out.append(float(np.median(vv)))
-    return out[0], out[1], out[2]
+    outlet = None
+    if has_outlet:
+        # the outlet's sides from the base's rows, 2 px clear of its edge and of the image
+        band = np.arange(int(math.ceil(out[2])) + 2, H - 2)
+        if band.size >= 3:
+            ea, oka = edge(band, float(oa - 1), +1, True)
+            eb, okb2 = edge(band, float(ob), -1, True)
+            if oka.sum() >= 3 and okb2.sum() >= 3:
+                outlet = (float(np.median(ea[oka])), float(np.median(eb[okb2])))
+    return out[0], out[1], out[2], outlet
 
 
 def _fit_circles(c, cy, cx, r0, n_rays, half_px=_RAY_REACH_PX):
@@ -517,14 +552,19 @@ def _positive(name: str, value, lo: float = 0.0) -> float:
     return v
 
 
-def _check_box(box, shape) -> tuple[float, float, float]:
+def _check_box(box, shape):
+    """``(x0, x1, y_base, outlet)`` from a given box of 3 numbers, or of 5 with the
+    outlet's edges ``a < b`` in the base [px]; a bad one is a ``ValueError`` naming it."""
     try:
-        x0, x1, yb = (float(v) for v in box)
+        vals = [float(v) for v in box]
     except (TypeError, ValueError):
-        raise ValueError(f"box must be three numbers (x0, x1, y_base) in px, got {box!r}") \
-            from None
+        vals = []
+    if len(vals) not in (3, 5):
+        raise ValueError(f"box must be three numbers (x0, x1, y_base) in px, or five with the "
+                         f"outlet's edges (x0, x1, y_base, a, b), got {box!r}")
+    x0, x1, yb = vals[:3]
     H, W = shape
-    if not all(math.isfinite(v) for v in (x0, x1, yb)):
+    if not all(math.isfinite(v) for v in vals):
         raise ValueError(f"box must be finite, got {box!r}")
     if not (0 <= x0 < x1 <= W - 1):
         raise ValueError(f"box: need 0 <= x0 < x1 <= {W - 1} px (the image width), got "
@@ -532,7 +572,14 @@ def _check_box(box, shape) -> tuple[float, float, float]:
     if not (0 < yb <= H - 1):
         raise ValueError(f"box: need 0 < y_base <= {H - 1} px (the image height), got "
                          f"y_base = {yb:g}")
-    return x0, x1, yb
+    outlet = None
+    if len(vals) == 5:
+        oa, ob = vals[3:]
+        if not x0 <= oa < ob <= x1:
+            raise ValueError(f"box: the outlet's edges need x0 <= a < b <= x1, got a = {oa:g}, "
+                             f"b = {ob:g}")
+        outlet = (oa, ob)
+    return x0, x1, yb, outlet
 
 
 def _classify(r, sig_r_px, cx, cy, nominal, radius_classes, max_classes, px_per_d, name):
@@ -672,11 +719,13 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     light = _auto_lighting(grey, name) if lighting == "auto" else lighting
     f = 1.0 - grey if light == "back" else grey
     c, c_raw, _ = _coverage(f, name)
-    x0, x1, yb = given if given is not None else _frame(c, name)
+    x0, x1, yb, outlet = given if given is not None else _frame(c, name)
 
     mask = c > 0.5
     inside = np.zeros_like(mask)
     inside[: int(math.floor(yb)) + 1, int(math.ceil(x0)): int(math.floor(x1)) + 1] = True
+    if outlet is not None:  # a disk of a clog may hang into the outlet
+        inside[:, int(math.ceil(outlet[0])): int(math.floor(outlet[1])) + 1] = True
     mask &= inside
     from skimage.feature import peak_local_max
 
@@ -788,15 +837,16 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     lab, measured, px = _classify(r, sig_r_px, cx, cy, nominal, radius_classes,
                                   int(max_classes), px_per_d, name)
     blur0 = math.sqrt(max(sig_edge**2 - _SMOOTH_PX**2, 0.25))
-    fb = fit_blur(c_raw, cx, cy, r, (x0, x1, yb), sigma=blur0)
+    frame = (x0, x1, yb) if outlet is None else (x0, x1, yb, *outlet)
+    fb = fit_blur(c_raw, cx, cy, r, frame, sigma=blur0)
     rf = np.where(fb["ok"], fb["r_fit"], r)
     if px_per_d is None:  # d is the largest class's diameter
         big = float(np.median(rf[lab == 0]))
         px = 2.0 * big if nominal is None else big / nominal[0]
     radius_d, classes = _class_radii(rf, lab, measured, nominal, px)
     fit = refine_disks(c_raw, fb["cx"], fb["cy"], np.where(measured, rf, radius_d * px),
-                       (x0, x1, yb), sigma=fb["sigma"], fit_r=measured, sweeps=_SWEEPS)
-    cx, cy, x0, x1, yb = fit["cx"], fit["cy"], *fit["box_px"]
+                       frame, sigma=fb["sigma"], fit_r=measured, sweeps=_SWEEPS)
+    cx, cy, x0, x1, yb = fit["cx"], fit["cy"], *fit["box_px"][:3]
     refined = fit["n_px"] > 0
     radius_d = np.where(measured, fit["r"] / px, radius_d)
     sig_px = np.where(refined, fit["se"], sig_px)
@@ -813,6 +863,9 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     df.attrs.update({
         "px_per_d": float(px), "box_px": (float(x0), float(x1), float(yb)),
         "width": float((x1 - x0) / px), "lighting": light,
+        "outlet_px": outlet,
+        "outlet": None if outlet is None else (float((outlet[1] - outlet[0]) / px),
+                                               float((0.5 * (outlet[0] + outlet[1]) - x0) / px)),
         "sigma_pos": float(np.median(df["sigma"])), "radius_classes": classes,
         "blur_px": float(fb["sigma"]), "source": name,
     })

@@ -56,7 +56,13 @@ def draw_overlay(grey: np.ndarray, result, path: str | os.PathLike, *,
                                         offset_transform=ax.transData, facecolors="none",
                                         edgecolors="#00bfff", linewidths=lw))
     x0, x1, yb = d.attrs["box_px"]
-    ax.plot([x0, x0, x1, x1], [0, yb, yb, 0], color="#ffb000", lw=lw)
+    outlet = d.attrs.get("outlet_px")
+    if outlet is None:
+        ax.plot([x0, x0, x1, x1], [0, yb, yb, 0], color="#ffb000", lw=lw)
+    else:  # the base's two segments and the outlet's sides, down to the image's bottom
+        a, b = outlet
+        ax.plot([x0, x0, a, a], [0, yb, yb, H - 0.5], color="#ffb000", lw=lw)
+        ax.plot([b, b, x1, x1], [H - 0.5, yb, yb, 0], color="#ffb000", lw=lw)
     chains = [xy[np.asarray(ds, np.int64)] for ds in result.table["disks"]]
     if chains:
         import matplotlib as mpl

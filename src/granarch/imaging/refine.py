@@ -96,8 +96,11 @@ def _gain_ok(b):
 
 @jit
 def _frame_cover(x, y, frame, s):
-    """The blurred cell frame at pixel (x, y): the largest of its three edges' profiles."""
-    return max(_cdf((frame[0] - x) / s), _cdf((x - frame[1]) / s), _cdf((y - frame[2]) / s))
+    """The blurred cell frame at pixel (x, y): the largest of the walls' and the base's
+    profiles; the base's is the blurred step times the blurred opening ``frame[3:5]`` of an
+    outlet (exact for a Gaussian blur, which is separable; infinite without an outlet)."""
+    base = _cdf((y - frame[2]) / s) * (_cdf((frame[3] - x) / s) + _cdf((x - frame[4]) / s))
+    return max(_cdf((frame[0] - x) / s), _cdf((x - frame[1]) / s), base)
 
 
 @jit
@@ -149,6 +152,7 @@ def _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, sigma, fit_sigma, n_sweep
                         continue
                     fr = 0.0
                     if col < frame[0] + w or col > frame[1] - w or row > frame[2] - w:
+                        # near the frame (the outlet's sides lie below the base's edge)
                         fr = _frame_cover(col, row, frame, s)
                         if fr > 0.5:
                             continue
@@ -284,6 +288,8 @@ def _edge_fit(c, which, frame, cx, cy, R, sigma, y_top):
     O = np.empty(m)
     n = 0
     for t in range(o_lo, o_hi + 1):
+        if which == 2 and frame[3] - w < t < frame[4] + w:
+            continue  # the outlet, and its corners
         for k in range(lo, hi + 1):
             x = float(t) if which == 2 else float(k)
             y = float(k) if which == 2 else float(t)
@@ -386,9 +392,12 @@ def _start(c, cx, cy, r, box_px):
     if not (cx.shape == cy.shape == R.shape and cx.ndim == 1):
         raise ValueError(f"cx, cy and r must have one shape (N,), got {cx.shape}, "
                          f"{cy.shape}, {R.shape}")
-    frame = np.array(box_px, np.float64)
-    if frame.shape != (3,):
-        raise ValueError(f"box_px must be (x0, x1, y_base), got {box_px!r}")
+    frame = np.array(box_px, np.float64).ravel()
+    if frame.shape == (3,):  # no outlet: an opening at infinity
+        frame = np.r_[frame, np.inf, np.inf]
+    if frame.shape != (5,):
+        raise ValueError(f"box_px must be (x0, x1, y_base) or (x0, x1, y_base, a, b) with "
+                         f"the outlet's edges, got {box_px!r}")
     return c, cx, cy, R, frame
 
 
@@ -402,8 +411,9 @@ def fit_blur(c, cx, cy, r, box_px, *, sigma: float = 1.0):
         The flat-fielded coverage of the photograph, unsmoothed (0 field, 1 disk).
     cx, cy, r : ndarray, shape (N,)
         [px] Starting centres (image coordinates: x = column, y = row) and radii.
-    box_px : (x0, x1, y_base)
-        [px] Inner edges of the left wall, the right wall and the base.
+    box_px : (x0, x1, y_base) or (x0, x1, y_base, a, b)
+        [px] Inner edges of the left wall, the right wall and the base, and the edges of an
+        outlet in the base.
     sigma : float
         [px] Starting blur.
 
@@ -438,8 +448,9 @@ def refine_disks(c, cx, cy, r, box_px, *, sigma: float, fit_r=None, sweeps: int 
         The flat-fielded coverage of the photograph, unsmoothed (0 field, 1 disk).
     cx, cy, r : ndarray, shape (N,)
         [px] Starting centres (image coordinates: x = column, y = row) and radii.
-    box_px : (x0, x1, y_base)
-        [px] Inner edges of the left wall, the right wall and the base.
+    box_px : (x0, x1, y_base) or (x0, x1, y_base, a, b)
+        [px] Inner edges of the left wall, the right wall and the base, and the edges of an
+        outlet in the base.
     sigma : float
         [px] The blur (:func:`fit_blur`).
     fit_r : ndarray of bool, shape (N,), optional
@@ -456,7 +467,7 @@ def refine_disks(c, cx, cy, r, box_px, *, sigma: float, fit_r=None, sweeps: int 
         ``cx``, ``cy``, ``r`` [px] (refined; a disk whose fit fails keeps its start),
         ``se`` [px] (standard error of each coordinate of the centre; inf where not
         refined), ``n_px`` (band pixels fitted, 0 where not refined), ``box_px`` (the cell's
-        refitted edges [px]).
+        refitted edges [px], the outlet's as given).
     """
     c, cx, cy, R, frame = _start(c, cx, cy, r, box_px)
     N = cx.shape[0]
@@ -473,4 +484,5 @@ def refine_disks(c, cx, cy, r, box_px, *, sigma: float, fit_r=None, sweeps: int 
                  npix, np.full(N, np.nan), np.full(N, np.nan))
     _edges(c, frame, cx, cy, R, float(sigma), float(y_top), reach)
     return {"cx": cx, "cy": cy, "r": R, "se": np.where(npix > 0, se, np.inf), "n_px": npix,
-            "box_px": (float(frame[0]), float(frame[1]), float(frame[2]))}
+            "box_px": tuple(float(v) for v in frame[:3]) + (
+                () if not np.isfinite(frame[3]) else (float(frame[3]), float(frame[4])))}

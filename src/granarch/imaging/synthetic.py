@@ -2,7 +2,8 @@
 
 :func:`render_bed` draws a packing (positions, radii, box in d) as a camera would see it:
 
-- the disks and the cell frame (two side walls and the base, ``frame`` d thick) with
+- the disks and the cell frame (two side walls and the base, ``frame`` d thick; a box with
+  an outlet draws the base as its two segments, the opening between them) with
   analytic antialiasing: a pixel's coverage by a disk is ``clip(0.5 + r - dist, 0, 1)``
   from its centre's distance to the disk's centre (the exact area fraction for an edge along
   the pixel grid, and a 50 % level exactly on the edge for any orientation); the coverages
@@ -45,6 +46,8 @@ class RenderedBed(NamedTuple):
         ``x_px``, ``y_px``, ``r_px`` [px] of every disk, in the input's order.
     box_px : tuple of float
         (x0, x1, y_base) [px]: inner edges of the left wall, the right wall and the base.
+    outlet_px : tuple of float or None
+        (a, b) [px]: the edges of the outlet in the base (None without an outlet).
     px_per_d : float
         [px]
     """
@@ -53,6 +56,7 @@ class RenderedBed(NamedTuple):
     disks: pd.DataFrame
     box_px: tuple[float, float, float]
     px_per_d: float
+    outlet_px: tuple[float, float] | None = None
 
 
 def _real(name, value, lo=None, positive=False) -> float:
@@ -93,11 +97,14 @@ def render_bed(positions, radii, box, *, px_per_d: float = 30.0, lighting: str =
     Parameters
     ----------
     positions : array_like, shape (N, 2)
-        Disk centres [d], box frame (left wall at x = 0, base at y = 0 or ``box.base_y``).
+        Disk centres [d], box frame (left wall at x = 0, base at y = 0 or ``box.base_y``);
+        every disk above the base (a disk that fell through an outlet is not drawn: leave it
+        out).
     radii : float or array_like, shape (N,)
         [d]
     box : granarch.Box
-        The cell; its ``width`` [d] sets the distance between the walls.
+        The cell; its ``width`` [d] sets the distance between the walls, its outlet (if any)
+        the opening in the base.
     px_per_d : float
         [px] Pixels per disk diameter d (> 0; the detection needs >= 10).
     lighting : {"back", "front"}
@@ -139,6 +146,10 @@ def render_bed(positions, radii, box, *, px_per_d: float = 30.0, lighting: str =
         raise ValueError(f"radii must be a number or {pos.shape[0]} numbers") from None
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rad)) and np.all(rad > 0)):
         raise ValueError("positions must be finite and radii finite and > 0")
+    below = np.flatnonzero(pos[:, 1] < float(box.base_y))
+    if below.size:
+        raise ValueError(f"positions: disk {int(below[0])} is below the base (y = "
+                         f"{pos[below[0], 1]:g} d); leave out the disks that left the cell")
     s = _real("px_per_d", px_per_d, positive=True)
     if lighting not in ("back", "front"):
         raise ValueError(f"lighting must be 'back' or 'front', got {lighting!r}")
@@ -173,6 +184,12 @@ def render_bed(positions, radii, box, *, px_per_d: float = 30.0, lighting: str =
     rows = np.arange(H)[:, None]
     walls = np.maximum(np.clip(0.5 + x0 - cols, 0, 1), np.clip(0.5 + cols - x1, 0, 1))
     base = np.clip(0.5 + rows - yb, 0, 1)
+    outlet_px = None
+    if box.has_outlet:  # the base's two segments: covered left of a and right of b
+        a, b = (x0 + e * s for e in box.outlet_edges)
+        base = base * np.minimum(np.clip(0.5 + a - cols, 0, 1) + np.clip(0.5 + cols - b, 0, 1),
+                                 1.0)
+        outlet_px = (float(a), float(b))
     frame_cov = np.maximum(np.broadcast_to(walls, (H, W)), np.broadcast_to(base, (H, W)))
 
     if lighting == "front":
@@ -202,4 +219,4 @@ def render_bed(positions, radii, box, *, px_per_d: float = 30.0, lighting: str =
         img = img + np.random.default_rng(seed).normal(0.0, contrast / snr, img.shape)
     image = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
     disks = pd.DataFrame({"x_px": cx, "y_px": cy, "r_px": rp})
-    return RenderedBed(image, disks, (float(x0), float(x1), float(yb)), s)
+    return RenderedBed(image, disks, (float(x0), float(x1), float(yb)), s, outlet_px)

@@ -55,6 +55,8 @@ def read_positions_csv(
     overlap_tol: float = 0.05,
     *,
     width: float | None = None,
+    outlet_width: float = 0.0,
+    outlet_x: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, Box]:
     """Read disk centres (and radii) from a CSV file.
 
@@ -74,6 +76,11 @@ def read_positions_csv(
         [d] Largest overlap accepted between two disks, or of a disk past a wall or the base.
     width : float, optional
         [d] Box width, instead of ``right_x``.
+    outlet_width : float
+        [d] Width of an outlet in the base (a silo's; 0: none). A disk of a clog may hang
+        into it.
+    outlet_x : float, optional
+        [d] Centre of the outlet, box frame (default: the middle of the base).
 
     Returns
     -------
@@ -82,7 +89,7 @@ def read_positions_csv(
     radii : ndarray, shape (N,)
         [d]
     box : granarch.Box
-        Walls and base present, ``base_y = 0``.
+        Walls and base present, ``base_y = 0``, the outlet if one is given.
 
     Raises
     ------
@@ -91,7 +98,8 @@ def read_positions_csv(
         values, non-positive radius, two disks with the same centre or overlapping by more
         than ``overlap_tol`` (both lines named), a disk outside the box, or no disk at all.
     ValueError
-        Neither or both of ``right_x`` and ``width``, or a non-positive width.
+        Neither or both of ``right_x`` and ``width``, a non-positive width, or an outlet
+        that does not fit the base (its parameter named).
     """
     path = Path(path)
     if (right_x is None) == (width is None):
@@ -99,6 +107,9 @@ def read_positions_csv(
     W = float(width) if width is not None else float(right_x) - float(left_x)
     if not (math.isfinite(W) and W > 0):
         raise ValueError(f"box width must be finite and > 0, got {W!r}")
+    # the box is checked before the file is read (Box names a bad outlet parameter)
+    box = Box(width=W, walls=True, base=True, base_y=0.0, outlet_width=outlet_width,
+              outlet_x=outlet_x)
 
     header: list[str] | None = None
     header_line = None
@@ -170,7 +181,6 @@ def read_positions_csv(
                                  f"({pos[order[k], 0]:g}, {pos[order[k], 1]:g}) (box frame)"
                                  ) from None
     tol = float(overlap_tol)
-    box = Box(width=W, walls=True, base=True, base_y=0.0)
     # the engine's geometry (engine/geometry.py): crossing a wall or overlapping by > tol
     base, lw, rw = wall_contacts(pos, rad, box, tol)
     out = np.flatnonzero(base | lw | rw)
