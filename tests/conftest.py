@@ -61,6 +61,35 @@ def paper_bed() -> ga.Simulation:
     return ga.deposit(n=512, width=13.91, seed=1)
 
 
+@pytest.fixture(scope="session")
+def mono_bed():
+    """The photographs' monodisperse test bed: (positions, radii, box), 150 disks 8 d wide."""
+    sim = ga.deposit(n=150, width=8.0, seed=2, height=40.0, max_time=300.0)
+    return sim.positions.copy(), sim.radii.copy(), sim.box
+
+
+@pytest.fixture(scope="session")
+def bi_bed():
+    """The photographs' bidisperse test bed: 120 disks of radii 0.5 and 0.35 d, 8 d wide."""
+    radii = np.where(np.arange(120) % 2 == 0, 0.5, 0.35)
+    sim = ga.random_initial(120, 8.0, 40.0, seed=4, radii=radii)
+    sim.settle(300.0)
+    return sim.positions.copy(), sim.radii.copy(), sim.box
+
+
+@pytest.fixture(scope="session")
+def silo_clog_bed():
+    """The photographs' silo: 150 disks 8 d wide, an outlet of 2.5 d, discharged until it
+    clogged."""
+    silo = ga.Silo.fill(150, 8.0, 2.5, seed=1)
+    for _ in range(10):
+        if silo.run(100.0).clogged:
+            break
+    else:
+        raise RuntimeError("the test silo did not clog")
+    return silo.sim.positions.copy(), silo.sim.radii.copy(), silo.sim.box
+
+
 def record(sim: ga.Simulation, nsteps: int, every: int = 1) -> dict[str, np.ndarray]:
     """Advance ``sim`` by ``nsteps`` in chunks of ``every`` and keep the trajectory.
 

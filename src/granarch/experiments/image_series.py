@@ -154,8 +154,8 @@ def analyze_images(
         s["n_s"] = " ".join(str(int(v)) for v in s["n_s"])
         row.update(s)
         rows.append(row)
-    cols = ["image", "status", "error", *SUMMARY_KEYS, "px_per_d", "width", "sigma_pos",
-            "contact_tol", "tie_tol", "lighting", "criterion", "seed"]
+    cols = ["image", "status", "error", *SUMMARY_KEYS, "px_per_d", "width", "outlet_width",
+            "sigma_pos", "contact_tol", "tie_tol", "lighting", "criterion", "seed"]
     summary = pd.DataFrame(rows).reindex(columns=cols)
     for c in ("n_disks", "n_arches", "n_without_two_supports", "seed"):
         summary[c] = summary[c].astype("Int64")  # a failed photograph's row stays empty
