@@ -13,7 +13,8 @@ disks, 12 d wide, an outlet of 3 d, discharged until it clogged).
   20 at 30 px per d back-lit; three photographs (noise seeds) of each: rms position error [d]
   (scale given, and scale measured), recall, invented disks, radius classes, the outlet, arch
   agreement (same criterion and seed, disks numbered as the truth, an arch identical when it
-  is the same set of disks; pooled over the three photographs: the arches found over the
+  is the same set of disks; for the silo, whether the chain closing the outlet is the true
+  one; pooled over the three photographs: the arches found over the
   true arches), with the photographs' rule (tie tolerance = contact tolerance,
   ``arch_agreement``) and with the plain criterion (``..._plain``).
 - The arches' tolerance of position noise: Gaussian jitter of 0-0.05 d on the true positions,
@@ -85,7 +86,8 @@ def _pairs(P, R, box, pos, rad, tbox, tol, tie):
 def score(pos, rad, box, ppd, lighting, snr):
     """One setting, :data:`PHOTOS` photographs: the detection's errors and the arches."""
     row = {"px_per_d": ppd, "lighting": lighting, "snr": snr, "photos": len(PHOTOS)}
-    errs, errs_free, recall, invented, cls_ok, ppd_free, sig, outlets = ([] for _ in range(8))
+    errs, errs_free, recall, invented, cls_ok, ppd_free, sig, outlets, blocking = (
+        [] for _ in range(9))
     counts = {"arch_agreement": {}, "arch_agreement_plain": {}}
     nominal = np.unique(rad)[::-1]
     for photo in PHOTOS:
@@ -111,6 +113,13 @@ def score(pos, rad, box, ppd, lighting, snr):
         sig.append(float(df.attrs["sigma_pos"]))
         if box.has_outlet:
             outlets.append(df.attrs["outlet"])
+            # the clog: the chain closing the outlet, from the photograph and from the truth
+            tol_c = ga.imaging.contact_tolerance(df.attrs["sigma_pos"])
+            found = ga.blocking_arch(det, df["radius"].to_numpy(), image_box(df),
+                                     contact_tol=tol_c)
+            m = dict(zip(di.tolist(), ti.tolist(), strict=True))
+            blocking.append([m.get(int(i), -1) for i in found]
+                            == ga.blocking_arch(pos, rad, box).tolist())
         P, R = pos.copy(), rad.copy()
         P[ti], R[ti] = det[di], df["radius"].to_numpy()[di]
         tol = ga.imaging.contact_tolerance(df.attrs["sigma_pos"])
@@ -130,6 +139,7 @@ def score(pos, rad, box, ppd, lighting, snr):
         if outlets:
             row["outlet_width_d"] = [float(o[0]) for o in outlets]
             row["outlet_x_d"] = [float(o[1]) for o in outlets]
+            row["blocking_arch_identical"] = [bool(b) for b in blocking]
         for key, c in counts.items():
             row[key] = {crit: f / t for crit, (f, t) in c.items()}
             row[key]["n_true_arches"] = {crit: t for crit, (_, t) in c.items()}

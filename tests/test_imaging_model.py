@@ -110,6 +110,12 @@ def test_a_silo_photograph(silo_clog_bed, lighting):
     assert np.allclose(d.attrs["outlet_px"], rb.outlet_px, atol=0.3)
     res = image_arches(rb.image, px_per_d=PX)
     assert res.box.has_outlet and res.summary()["outlet_width"] == pytest.approx(width)
+    # the clog: the chain that closes the outlet is the simulation's
+    truth = ga.blocking_arch(pos, rad, box)
+    assert truth.size >= 2
+    m = dict(zip(*match_disks(res.disks[["x", "y"]].to_numpy(), pos, 0.25), strict=True))
+    assert [m[i] for i in res.blocking_arch()] == truth.tolist()
+    assert res.summary()["blocking_arch_size"] == truth.size
     # given instead of detected, the same cell
     given = detect_disks(rb.image, px_per_d=PX, box=(*rb.box_px, *rb.outlet_px))
     assert given.attrs["outlet"] == pytest.approx(

@@ -35,6 +35,7 @@ import numpy as np
 from ..engine.geometry import base_segment_contacts, base_segments, contact_neighbours
 from ..engine.params import Box
 from .arches import arch_labels, arch_table
+from .contacts import contact_tolerance
 
 __all__ = ["ArchShape", "arch_shape", "blocking_arch", "clogging_arch", "vertex_angles"]
 
@@ -117,21 +118,21 @@ def clogging_arch(positions, radii, left, right, box: Box, tol: float = 0.0) -> 
     return np.asarray(best, np.int64)
 
 
-def blocking_arch(positions, radii, box: Box) -> np.ndarray:
+def blocking_arch(positions, radii, box: Box, *, contact_tol: float = 0.0) -> np.ndarray:
     """The chain of touching disks that closes the outlet from above: the boundary, seen
     from below, of the region open under the outlet.
 
-    Geometry only: the contacts (overlap > 0) and the base segments of
-    :mod:`!granarch.engine.geometry`. A walk starts at the disk that touches the left part of
-    the base (``[0, a]``, its corner included) from above closest to the corner ``a``, and
-    goes from disk to touching disk, always taking the first contact counter-clockwise from
-    the one it came from (the region below stays on its right), until it reaches a disk
-    that touches the right part of the base (``[b, width]``). The disks met are the arch,
-    left end first, without the detours around disks that touch only one other; a walk
-    that comes back to a disk on the left part of the base starts the arch again there. So
-    its end disks rest on the base or a corner on either side of the outlet, and no other
-    disk of it does. A walk that finds no way (a lone disk, a closed loop) hands over to
-    the next disk along the left part; none left: empty.
+    Geometry only: the contacts (overlap > 0, or a gap up to ``contact_tol``) and the base
+    segments of :mod:`!granarch.engine.geometry`. A walk starts at the disk that touches the
+    left part of the base (``[0, a]``, its corner included) from above closest to the corner
+    ``a``, and goes from disk to touching disk, always taking the first contact counter-
+    clockwise from the one it came from (the region below stays on its right), until it
+    reaches a disk that touches the right part of the base (``[b, width]``). The disks met
+    are the arch, left end first, without the detours around disks that touch only one
+    other; a walk that comes back to a disk on the left part of the base starts the arch
+    again there. So its end disks rest on the base or a corner on either side of the outlet,
+    and no other disk of it does. A walk that finds no way (a lone disk, a closed loop)
+    hands over to the next disk along the left part; none left: empty.
 
     Unlike :func:`!clogging_arch` this does not need the support rules. A disk that hangs
     below its two neighbours, held by friction (a *defect*: its vertex angle exceeds
@@ -146,6 +147,9 @@ def blocking_arch(positions, radii, box: Box) -> np.ndarray:
         Disk radii [d].
     box : granarch.Box
         The silo, with an outlet.
+    contact_tol : float
+        [d] Largest gap counted as a contact (>= 0): 0 for a simulation's own positions,
+        the contact tolerance for measured ones (a photograph's, ``image_arches``).
 
     Returns
     -------
@@ -161,12 +165,13 @@ def blocking_arch(positions, radii, box: Box) -> np.ndarray:
         The box has no outlet; shapes that do not match.
     """
     pos, rad, _ = _scene(positions, radii, box)
+    tol = contact_tolerance(contact_tol)
     n = len(rad)
     empty = np.zeros(0, np.int64)
     if n == 0:
         return empty
-    nbrs = contact_neighbours(pos, rad)
-    touch, cx = base_segment_contacts(pos, rad, box)
+    nbrs = contact_neighbours(pos, rad, -tol)
+    touch, cx = base_segment_contacts(pos, rad, box, -tol)
     y0 = float(box.base_y)
     # the contact point on each segment, None where the disk does not touch it from above
     left = [(float(cx[i, 0]), y0) if touch[i, 0] else None for i in range(n)]

@@ -155,9 +155,10 @@ def analyze_images(
         row.update(s)
         rows.append(row)
     cols = ["image", "status", "error", *SUMMARY_KEYS, "px_per_d", "width", "outlet_width",
-            "sigma_pos", "contact_tol", "tie_tol", "lighting", "criterion", "seed"]
+            "blocking_arch_size", "sigma_pos", "contact_tol", "tie_tol", "lighting",
+            "criterion", "seed"]
     summary = pd.DataFrame(rows).reindex(columns=cols)
-    for c in ("n_disks", "n_arches", "n_without_two_supports", "seed"):
+    for c in ("n_disks", "n_arches", "n_without_two_supports", "blocking_arch_size", "seed"):
         summary[c] = summary[c].astype("Int64")  # a failed photograph's row stays empty
     write_csv(outdir / "summary.csv", summary)
     return summary, failed

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ..analysis.clog import blocking_arch
 from ..analysis.static import CRITERIA
 from ..analysis.structure import static_arches
 from ..engine.params import Box
@@ -100,10 +101,21 @@ class ImageArches:
         """[px] The scale of the photograph."""
         return float(self.disks.attrs["px_per_d"])
 
+    def blocking_arch(self) -> np.ndarray:
+        """The chain of touching disks that closes a silo's outlet from above
+        (:func:`granarch.analysis.clog.blocking_arch`, contacts within the contact
+        tolerance), as rows of :attr:`disks`; empty without an outlet or when it is open."""
+        if not self.box.has_outlet:
+            return np.zeros(0, np.int64)
+        return blocking_arch(self.disks[["x", "y"]].to_numpy(),
+                             self.disks["radius"].to_numpy(), self.box,
+                             contact_tol=self.contact_tol)
+
     def summary(self) -> dict:
         """The packing's statistics (:data:`SUMMARY_KEYS`, as ``granarch static`` reports
         them) and the detection's: ``px_per_d`` [px], ``width`` [d], ``outlet_width`` [d]
-        (0 without an outlet), ``sigma_pos`` [d],
+        (0 without an outlet), ``blocking_arch_size`` (the disks of the chain that closes
+        the outlet, 0 if it is open; None without an outlet), ``sigma_pos`` [d],
         ``contact_tol`` [d], ``tie_tol`` [d], ``lighting``, ``criterion``, ``seed``."""
         st = self.structure
         out = {"source": self.source}
@@ -112,6 +124,8 @@ class ImageArches:
             out[k] = v.tolist() if isinstance(v, np.ndarray) else v
         out.update({"px_per_d": self.px_per_d, "width": float(self.box.width),
                     "outlet_width": float(self.box.outlet_width),
+                    "blocking_arch_size": (int(self.blocking_arch().size)
+                                           if self.box.has_outlet else None),
                     "sigma_pos": float(self.disks.attrs["sigma_pos"]),
                     "contact_tol": float(self.contact_tol), "tie_tol": float(self.tie_tol),
                     "lighting": self.disks.attrs["lighting"], "criterion": self.criterion,

@@ -1,4 +1,5 @@
-"""The overlay of a photograph: detected disks outlined, each arch's chain drawn."""
+"""The overlay of a photograph: detected disks outlined, each arch's chain drawn (and a
+silo's blocking chain, the one that closes the outlet, under them in magenta)."""
 
 from __future__ import annotations
 
@@ -63,6 +64,10 @@ def draw_overlay(grey: np.ndarray, result, path: str | os.PathLike, *,
         a, b = outlet
         ax.plot([x0, x0, a, a], [0, yb, yb, H - 0.5], color="#ffb000", lw=lw)
         ax.plot([b, b, x1, x1], [H - 0.5, yb, yb, 0], color="#ffb000", lw=lw)
+    block = result.blocking_arch()
+    if block.size > 1:  # a silo's clog: the chain that closes the outlet, under the arches
+        ax.plot(xy[block, 0], xy[block, 1], color="#ff00ff", lw=7 * lw, alpha=0.6,
+                solid_capstyle="round")
     chains = [xy[np.asarray(ds, np.int64)] for ds in result.table["disks"]]
     if chains:
         import matplotlib as mpl
