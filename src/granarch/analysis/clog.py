@@ -125,10 +125,10 @@ def blocking_arch(positions, radii, box: Box, *, contact_tol: float = 0.0) -> np
     Geometry only: the contacts (overlap > 0, or a gap up to ``contact_tol``) and the base
     segments of :mod:`!granarch.engine.geometry`. A walk starts at the disk that touches the
     left part of the base (``[0, a]``, its corner included) from above closest to the corner
-    ``a``, and goes from disk to touching disk, always taking the first contact counter-
-    clockwise from the one it came from (the region below stays on its right), until it
-    reaches a disk that touches the right part of the base (``[b, width]``). The disks met
-    are the arch, left end first, without the detours around disks that touch only one
+    ``a``, and goes from disk to touching disk, always taking the first contact
+    counter-clockwise from the one it came from (the region below stays on its right), until
+    it reaches a disk that touches the right part of the base (``[b, width]``). The disks
+    met are the arch, left end first, without the detours around disks that touch only one
     other; a walk that comes back to a disk on the left part of the base starts the arch
     again there. So its end disks rest on the base or a corner on either side of the outlet,
     and no other disk of it does. A walk that finds no way (a lone disk, a closed loop)
