@@ -17,7 +17,9 @@ The pipeline, every image operation from scikit-image or ``scipy.ndimage``:
    columns covered from top to base, the base the rows covered across the image. Each inner
    edge is refined to sub-pixel as the median of the per-row (per-column) 50 % crossings of
    ``c``, rows where a disk touches the wall left out; a wall or base that drifts across the
-   image by more than 0.5 deg is a tilted photograph and an error.
+   image by more than 0.5 deg is a tilted photograph and an error. An outlet (a silo's) is
+   the one opening in the base's rows, narrower than half the image; its sides come from
+   the crossings along the base's rows.
 4. **Seeds.** The distance transform of ``c > 0.5`` inside the cell
    (:func:`scipy.ndimage.distance_transform_edt`) peaks at each disk centre with a value
    close to its radius, also for touching disks; :func:`skimage.feature.peak_local_max`
@@ -27,17 +29,22 @@ The pipeline, every image operation from scikit-image or ``scipy.ndimage``:
    point. Rays that meet a neighbour or a wall before the field (no crossing, or the field not
    reached within 2 px) are left out. A least-squares circle (algebraic fit, one round of
    outlier rejection) through the edge points gives the centre and radius; the fit is done
-   twice, the second time from the first fit's centre. The scatter of the edge points gives
-   each centre's standard error ``sigma``. A circle whose interior, 1.5 blur widths inside
-   its edge, has a coverage under 0.7 anywhere holds a pore and is not one disk (a circle
-   fitted across two touching disks, or through a neighbour's edge: a risk when few rays
+   twice, the second time from the first fit's centre. A circle whose interior, 1.5 blur
+   widths inside its edge, has a coverage under 0.7 anywhere holds a pore and is not one
+   disk (a circle fitted across two touching disks, or through a neighbour's edge: a risk
+   when few rays
    see the field, at 20 px per d); like a disk with too few edge points it is refitted with
    the radius of its class.
-6. **Radii and scale.** The fitted radii are classified (``radius_classes="auto"``: split at
-   gaps in the sorted radii; or nearest of given nominal radii; or ``None``: measured radii
-   kept). The unit d is the diameter of the largest class: ``px_per_d`` is measured as twice
-   its median radius unless given, and a given one that disagrees with the disks by more
-   than 15 % is an error.
+6. **Radius classes.** The circles' radii are classified (``radius_classes="auto"``: split
+   at gaps in the sorted radii; or nearest of given nominal radii; or ``None``: measured
+   radii kept); a given ``px_per_d`` that disagrees with the disks by more than 15 % is an
+   error.
+7. **Model fit** (:mod:`granarch.imaging.refine`). The circles only start it: the
+   photograph is fitted as the sum of blurred disks and blurred cell edges, disk by disk, its
+   neighbours held. A first sweep fits the blur and every radius: the unit d is the diameter
+   of the largest class, so ``px_per_d`` is twice its median fitted radius unless given; then
+   the centres, with the classes' radii, and the cell's edges. Each centre's standard error
+   ``sigma`` is the fit's.
 
 Coordinates: a pixel ``(row, col)`` has its centre at ``(x, y) = (col, row)`` [px]. The
 output is in the box frame of :mod:`granarch.io.positions_csv`: ``x`` from the left wall's
@@ -651,10 +658,10 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
         ``"back"``: dark disks on a bright field (back-lit); ``"front"``: bright disks, with or
         without a specular highlight, on a dark field; ``"auto"``: from the base and the field
         above the bed (module docstring).
-    box : (x0, x1, y_base), optional
+    box : (x0, x1, y_base) or (x0, x1, y_base, a, b), optional
         [px] Inner edges of the left wall, the right wall and the base, in pixel coordinates
-        (x = column, y = row, pixel centres at integers). Detected from the frame when not
-        given.
+        (x = column, y = row, pixel centres at integers), and the edges ``a < b`` of an
+        outlet in the base (a silo's). Detected from the frame when not given.
     radius_classes : "auto", sequence of float, or None
         ``"auto"``: cluster the measured radii into at most ``max_classes`` classes and give
         every disk its class's radius, 0.5 d times the class's median over the largest
@@ -674,11 +681,15 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     pandas.DataFrame
         One row per disk, sorted by height then x. Columns: ``x``, ``y`` [d] (box frame:
         left wall at x = 0, base at y = 0, y up), ``radius`` [d] (the class radius, or the
-        measured one), ``radius_class`` (0 = largest), ``r_measured`` [d], ``sigma`` [d]
-        (standard error of the centre from the fit), ``x_px``, ``y_px``, ``r_px`` [px]
-        (image coordinates), ``n_edge`` (edge points used). ``attrs``: ``px_per_d`` [px],
-        ``box_px`` (x0, x1, y_base) [px], ``width`` [d], ``lighting``, ``sigma_pos`` [d]
-        (median ``sigma``), ``radius_classes`` (the class radii [d]), ``source``.
+        measured one), ``radius_class`` (0 = largest), ``r_measured`` [d] (the model fit's
+        radius), ``sigma`` [d] (standard error of one coordinate of the centre, from the
+        model fit), ``x_px``, ``y_px``, ``r_px`` [px] (image coordinates; ``r_px`` the radius
+        used), ``n_edge`` (the edge pixels fitted; for a disk the model fit could not take,
+        the edge points of its circle). ``attrs``: ``px_per_d`` [px], ``box_px`` (x0, x1,
+        y_base) [px], ``width`` [d], ``lighting``, ``outlet_px`` ((a, b) [px], None without
+        an outlet), ``outlet`` ((width, centre x) [d], box frame, or None), ``blur_px`` (the
+        fitted blur [px]), ``sigma_pos`` [d] (median ``sigma``), ``radius_classes`` (the
+        class radii [d]), ``source``.
 
     Raises
     ------
