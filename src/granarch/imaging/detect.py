@@ -32,9 +32,8 @@ The pipeline, every image operation from scikit-image or ``scipy.ndimage``:
    twice, the second time from the first fit's centre. A circle whose interior, 1.5 blur
    widths inside its edge, has a coverage under 0.7 anywhere holds a pore and is not one
    disk (a circle fitted across two touching disks, or through a neighbour's edge: a risk
-   when few rays
-   see the field, at 20 px per d); like a disk with too few edge points it is refitted with
-   the radius of its class.
+   when few rays see the field, at 20 px per d); like a disk with too few edge points it is
+   refitted with the radius of its class.
 6. **Radius classes.** The circles' radii are classified (``radius_classes="auto"``: split
    at gaps in the sorted radii; or nearest of given nominal radii; or ``None``: measured
    radii kept); a given ``px_per_d`` that disagrees with the disks by more than 15 % is an
