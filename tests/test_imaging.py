@@ -311,3 +311,25 @@ def test_arguments_named():
         ga.image_arches(img, tie_tol=-0.01)
     with pytest.raises(ValueError, match="snr"):
         render_bed([[1.0, 0.5]], 0.5, ga.Box(width=3.0), snr=0)
+
+
+def test_series_on_dask_writes_the_same_files(mono_bed, tmp_path):
+    """``granarch image --workers 2`` (a Dask LocalCluster) writes what the serial run
+    writes, the bad photograph reported the same way."""
+    from skimage import io
+
+    pos, rad, box = mono_bed
+    photos = []
+    for k in (1, 2):
+        rb = render_bed(pos, rad, box, px_per_d=25, lighting="back", seed=k)
+        io.imsave(tmp_path / f"p{k}.png", rb.image, check_contrast=False)
+        photos.append(str(tmp_path / f"p{k}.png"))
+    (tmp_path / "bad.png").write_text("not an image")
+    photos.append(str(tmp_path / "bad.png"))
+    assert main(["-q", "image", *photos, "-o", str(tmp_path / "serial")]) == 2
+    assert main(["-q", "image", *photos, "-o", str(tmp_path / "dask"), "--workers", "2"]) == 2
+    for name in ("summary.csv", "p1_positions.csv", "p2_positions.csv", "p1_arches.csv",
+                 "p2_arches.csv"):
+        assert (tmp_path / "dask" / name).read_bytes() == \
+            (tmp_path / "serial" / name).read_bytes(), name
+    assert main(["-q", "image", photos[0], "-o", str(tmp_path / "w0"), "--workers", "0"]) == 2

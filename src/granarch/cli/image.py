@@ -25,6 +25,12 @@ def add(p) -> None:
                    help="X0 X1 YBASE: inner edges of the left wall, right wall and base [px], "
                    "and A B, the edges of an outlet in the base, for a silo (default: "
                    "detected from the cell's frame, an outlet too)")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="analyse the photographs on a Dask LocalCluster of W worker "
+                   "processes (default: one after the other in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address tcp://host:port of a running Dask scheduler to analyse the "
+                   "photographs on")
     p.add_argument("--radius-classes", default="auto", metavar="R,R,...|auto|none",
                    help="nominal radii [d], comma-separated; auto = cluster the measured "
                    "radii; none = keep them (default: auto)")
@@ -50,6 +56,8 @@ def run(args) -> int:
     if args.tie_tol is not None:
         float_option("--tie-tol", args.tie_tol)
     int_option("--seed", args.seed, 0)
+    if args.workers is not None:
+        int_option("--workers", args.workers, 1)
     if args.box is not None and len(args.box) not in (3, 5):
         raise UsageError(f"--box takes 3 numbers (X0 X1 YBASE) or 5 (X0 X1 YBASE A B, with "
                          f"an outlet), got {len(args.box)}")
@@ -73,8 +81,8 @@ def run(args) -> int:
         args.photos, args.output, px_per_d=args.px_per_d, lighting=args.lighting,
         box=args.box, radius_classes=classes, contact_tol=args.contact_tol,
         criterion=args.criterion, seed=args.seed, tie_tol=args.tie_tol,
-        overwrite=args.overwrite,
-        progress=progress)
+        overwrite=args.overwrite, progress=progress, scheduler=args.scheduler,
+        n_workers=args.workers)
     ok = summary[summary["status"] == "ok"]
     for _, r in ok.iterrows():
         say(args, f"{r['image']}: {int(r['n_disks'])} disks, {int(r['n_arches'])} arches, "

@@ -32,7 +32,8 @@ from ..imaging.errors import ImageError
 from ..imaging.overlay import draw_overlay
 from ..io.tables import write_csv
 
-__all__ = ["SERIES_SUFFIXES", "analyze_images", "arches_frame", "write_positions"]
+__all__ = ["SERIES_SUFFIXES", "analyze_images", "analyze_one", "arches_frame",
+           "write_positions"]
 
 #: the files written per photograph, after its stem
 SERIES_SUFFIXES = ("_positions.csv", "_arches.csv", "_overlay.png")
@@ -66,6 +67,28 @@ def write_positions(path: str | os.PathLike, disks: pd.DataFrame) -> Path:
     return path
 
 
+def analyze_one(path, outdir, options: dict) -> dict:
+    """One photograph of :func:`analyze_images`: its three files written, its summary row
+    returned (``status`` ``failed`` with the reason for an :class:`ImageError`)."""
+    p, outdir = Path(path), Path(outdir)
+    row = {"image": str(p), "status": "ok", "error": ""}
+    try:
+        grey, name = read_image(p)
+        res = image_arches(grey, path=name, **options)
+    except ImageError as exc:
+        row.update(status="failed", error=exc.problem)
+        return row
+    res.disks.attrs["source"] = str(p)
+    write_positions(outdir / f"{p.stem}_positions.csv", res.disks)
+    write_csv(outdir / f"{p.stem}_arches.csv", arches_frame(res.table))
+    draw_overlay(grey, res, outdir / f"{p.stem}_overlay.png")
+    s = res.summary()
+    s.pop("source")
+    s["n_s"] = " ".join(str(int(v)) for v in s["n_s"])
+    row.update(s)
+    return row
+
+
 def analyze_images(
     images: Sequence[str | os.PathLike],
     outdir: str | os.PathLike,
@@ -80,6 +103,8 @@ def analyze_images(
     tie_tol: float | None = None,
     overwrite: bool = False,
     progress: Callable | None = None,
+    scheduler: str | None = None,
+    n_workers: int | None = None,
 ) -> tuple[pd.DataFrame, list[tuple[str, str]]]:
     """Detect, find the arches of and draw every photograph; write the summary.
 
@@ -96,7 +121,15 @@ def analyze_images(
         Replace output files that exist; without it any of them existing is an error
         raised before anything is written.
     progress : callable, optional
-        Wraps the sequence of photographs (e.g. ``tqdm.tqdm``).
+        Wraps the sequence of photographs (e.g. ``tqdm.tqdm``); on Dask, any value shows
+        a bar of the finished photographs.
+    scheduler : str, optional
+        Address ``tcp://host:port`` of a running Dask scheduler: the photographs are
+        analysed there (:func:`granarch.experiments.ensemble.apply`).
+    n_workers : int, optional
+        Analyse the photographs on a Dask ``LocalCluster`` of this many worker processes
+        (>= 1). Without it or ``scheduler``, in this process. Either way the files are the
+        same.
 
     Returns
     -------
@@ -130,30 +163,22 @@ def analyze_images(
         more = f" and {len(there) - 3} more" if len(there) > 3 else ""
         raise FileExistsError(f"{outdir} already holds {', '.join(there[:3])}{more} (pass "
                               "--overwrite to replace them)")
+    if n_workers is not None and (isinstance(n_workers, bool)
+                                  or not isinstance(n_workers, int) or n_workers < 1):
+        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     outdir.mkdir(parents=True, exist_ok=True)
-    rows, failed = [], []
-    it = progress(paths) if progress is not None else paths
-    for p in it:
-        row = {"image": str(p), "status": "ok", "error": ""}
-        try:
-            grey, name = read_image(p)
-            res = image_arches(grey, px_per_d=px_per_d, lighting=lighting, box=box,
-                               radius_classes=radius_classes, contact_tol=contact_tol,
-                               criterion=criterion, seed=seed, tie_tol=tie_tol, path=name)
-        except ImageError as exc:
-            failed.append((str(p), exc.problem))
-            row.update(status="failed", error=exc.problem)
-            rows.append(row)
-            continue
-        res.disks.attrs["source"] = str(p)
-        write_positions(outdir / f"{p.stem}_positions.csv", res.disks)
-        write_csv(outdir / f"{p.stem}_arches.csv", arches_frame(res.table))
-        draw_overlay(grey, res, outdir / f"{p.stem}_overlay.png")
-        s = res.summary()
-        s.pop("source")
-        s["n_s"] = " ".join(str(int(v)) for v in s["n_s"])
-        row.update(s)
-        rows.append(row)
+    options = {"px_per_d": px_per_d, "lighting": lighting, "box": box,
+               "radius_classes": radius_classes, "contact_tol": contact_tol,
+               "criterion": criterion, "seed": seed, "tie_tol": tie_tol}
+    if scheduler is None and n_workers is None:
+        it = progress(paths) if progress is not None else paths
+        rows = [analyze_one(p, outdir, options) for p in it]
+    else:
+        from .ensemble import apply
+
+        rows = apply(analyze_one, [(p, outdir, options) for p in paths], scheduler=scheduler,
+                     n_workers=n_workers, progress=progress is not None, desc="photographs")
+    failed = [(r["image"], r["error"]) for r in rows if r["status"] == "failed"]
     cols = ["image", "status", "error", *SUMMARY_KEYS, "px_per_d", "width", "outlet_width",
             "blocking_arch_size", "sigma_pos", "contact_tol", "tie_tol", "lighting",
             "criterion", "seed"]

@@ -55,6 +55,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -119,8 +120,12 @@ def read_image(image, path=None) -> tuple[np.ndarray, str]:
         if not p.is_file():
             raise ImageError(name, "file not found")
         try:
-            # from the bytes: a reader that fails on a broken file would leave it open
-            arr = iio.imread(p.read_bytes())
+            # from the bytes: a reader that fails on a broken file would leave it open;
+            # imageio's trials of its legacy plugins warn on the way: the reason a file is
+            # no image is the one failure, however warnings are set
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                arr = iio.imread(p.read_bytes())
         except Exception as exc:  # every reader's failure is the same to the user
             why = " ".join(str(exc).split())
             why = why if len(why) <= 100 else why[:97] + "..."
