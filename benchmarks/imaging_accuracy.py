@@ -17,6 +17,8 @@ disks, 12 d wide, an outlet of 3 d, discharged until it clogged).
   one; pooled over the three photographs: the arches found over the
   true arches), with the photographs' rule (tie tolerance = contact tolerance,
   ``arch_agreement``) and with the plain criterion (``..._plain``).
+- The arches' confidence (redraws of the centres within their errors) against whether they
+  are true, at 30 px per d.
 - The arches' tolerance of position noise: Gaussian jitter of 0-0.05 d on the true positions,
   at several contact tolerances, with the tie tolerance equal to the contact tolerance and
   with the plain criterion: the fraction of the true arches found.
@@ -146,6 +148,45 @@ def score(pos, rad, box, ppd, lighting, snr):
     return row
 
 
+CONF_BINS = (0.0, 0.5, 0.8, 0.95, 1.0 + 1e-9)  # confidence bins of the calibration
+
+
+def confidence_calibration(b, samples=40):
+    """At 30 px per d, SNR 10, back- and front-lit, the photographs of :data:`PHOTOS`, the
+    lowest and the random (seed 0) criterion: each arch of a photograph, by its confidence
+    (:func:`granarch.imaging.arch_confidence`), and whether it is a true arch."""
+    counts = np.zeros(len(CONF_BINS) - 1, int)
+    same = np.zeros(len(CONF_BINS) - 1, int)
+    for pos, rad, box in b.values():
+        for lighting in ("back", "front"):
+            for photo in PHOTOS:
+                rb = ga.render_bed(pos, rad, box, px_per_d=30, lighting=lighting, seed=photo)
+                df = ga.detect_disks(rb.image, px_per_d=30)
+                det = df[["x", "y"]].to_numpy()
+                di, ti = match_disks(det, pos, 0.25)
+                # the photograph's disks in the true numbering (the random criterion draws
+                # in disk order), the undetected ones where they are
+                P, R, S = pos.copy(), rad.copy(), np.full(len(pos), df.attrs["sigma_pos"])
+                P[ti], R[ti] = det[di], df["radius"].to_numpy()[di]
+                S[ti] = df["sigma"].to_numpy()[di]
+                for crit in ("lowest", "random"):
+                    kw = {"criterion": crit, "seed": 0, "contact_tol": 0.02,
+                          "tie_tol": 0.02}
+                    *_, td, _ = positions_arches(P, R, image_box(df), **kw)
+                    *_, tt, _ = positions_arches(pos, rad, box, **kw)
+                    conf = ga.imaging.arch_confidence(P, R, image_box(df), S,
+                                                      samples=samples, **kw)
+                    true = {frozenset(map(int, a)) for a in tt["disks"]}
+                    for a, c in zip(td["disks"], conf, strict=True):
+                        k = int(np.searchsorted(CONF_BINS, c, side="right")) - 1
+                        counts[k] += 1
+                        same[k] += frozenset(map(int, a)) in true
+    return {"bins": list(CONF_BINS[:-1]) + [1.0], "samples": samples,
+            "arches": counts.tolist(),
+            "identical": [float(s / c) if c else None for s, c in zip(same, counts,
+                                                                      strict=True)]}
+
+
 def jitter(pos, rad, box, sigmas, tols, tie: bool, reps=8):
     out = {}
     for tol in tols:
@@ -236,13 +277,15 @@ def main():
                 "rms_error_d", "recall", "invented")}, r.get("arch_agreement"), flush=True)
     sigmas = [0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.04, 0.05]
     tols = [0.005, 0.02, 0.05]
+    calib = confidence_calibration(b)
+    print("confidence", calib, flush=True)
     jit = {name: jitter(*b[name], sigmas, tols, True) for name in b}
     jit_plain = {name: jitter(*b[name], sigmas, tols, False) for name in b}
     info = {name: {"n_disks": int(len(p)), "width_d": float(bx.width),
                    "outlet_width_d": float(bx.outlet_width)} for name, (p, _, bx) in b.items()}
     (OUT / "accuracy.json").write_text(json.dumps(
         {"cpu": _cpu(), "seconds": round(time.perf_counter() - t0, 1), "beds": info,
-         "detection": rows, "jitter": {"sigma_d": sigmas, "agreement": jit,
+         "detection": rows, "confidence": calib, "jitter": {"sigma_d": sigmas, "agreement": jit,
                                        "agreement_plain": jit_plain},
          "notes": "arch agreement: the true arches (sets of disks) found over the true "
                   "arches, pooled over the photographs; 'lowest', 'random' (seed 0) and "

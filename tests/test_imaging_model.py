@@ -167,3 +167,66 @@ def test_positions_with_an_outlet(tmp_path):
     assert box.has_outlet and box.outlet_edges == (2.75, 5.25)
     with pytest.raises(ValueError, match="outlet"):
         read_positions_csv(f, width=8.0, outlet_width=2.5, outlet_x=0.5)
+
+
+def test_arch_confidence_tells_the_true_arches(mono_bed, bi_bed, silo_clog_bed):
+    """The arches of a photograph that survive 95 % of the redraws of the centres within
+    their errors are the true ones: pooled over the three test beds at 30 px per d, two
+    photographs each, >= 99 % of them are identical to an arch of the true positions, and
+    the arches under 0.95 are identical less often."""
+    sure, unsure = [0, 0], [0, 0]
+    for pos, rad, box in (mono_bed, bi_bed, silo_clog_bed):
+        for photo in (1, 2):
+            rb = render_bed(pos, rad, box, px_per_d=PX, seed=photo)
+            res = image_arches(rb.image, px_per_d=PX, criterion="lowest")
+            conf = res.confidence(samples=40)
+            di, ti = match_disks(res.disks[["x", "y"]].to_numpy(), pos, 0.25)
+            m = dict(zip(di.tolist(), ti.tolist(), strict=True))
+            *_, tab_t, _ = ga.static_arches(pos, rad, box, criterion="lowest",
+                                            contact_tol=res.contact_tol,
+                                            tie_tol=res.tie_tol)
+            true = {frozenset(map(int, a)) for a in tab_t["disks"]}
+            for arch, c in zip(res.table["disks"], conf, strict=True):
+                same = frozenset(m.get(int(i), -1) for i in arch) in true
+                tally = sure if c >= 0.95 else unsure
+                tally[0] += same
+                tally[1] += 1
+    assert sure[1] > 100 and unsure[1] >= 1
+    assert sure[0] / sure[1] >= 0.99
+    assert unsure[0] / unsure[1] < sure[0] / sure[1]
+
+
+def test_arch_confidence_of_exact_positions():
+    """Errors far below every gap and margin: each arch is found in every redraw; the
+    same seed gives the same confidences; bad arguments are named."""
+    from granarch.imaging import arch_confidence
+
+    sim = ga.deposit(n=60, width=6.0, seed=3)
+    kw = {"criterion": "random", "seed": 1, "contact_tol": 0.02, "tie_tol": 0.02}
+    c = arch_confidence(sim.positions, sim.radii, sim.box, 1e-9, samples=5, **kw)
+    *_, table, _ = ga.static_arches(sim.positions, sim.radii, sim.box, **kw)
+    assert len(c) == len(table) > 0 and np.all(c == 1.0)
+    a = arch_confidence(sim.positions, sim.radii, sim.box, 0.003, samples=20, **kw)
+    b = arch_confidence(sim.positions, sim.radii, sim.box, 0.003, samples=20, **kw)
+    assert np.array_equal(a, b) and np.all((0 <= a) & (a <= 1))
+    for bad, match in (({"samples": 0}, "samples"), ({"rng_seed": -1}, "rng_seed")):
+        with pytest.raises(ValueError, match=match):
+            arch_confidence(sim.positions, sim.radii, sim.box, 0.001, **bad)
+    with pytest.raises(ValueError, match="sigma"):
+        arch_confidence(sim.positions, sim.radii, sim.box, [0.001, 0.002])
+    with pytest.raises(ValueError, match="sigma"):
+        arch_confidence(sim.positions, sim.radii, sim.box, -0.001)
+
+
+def test_confidence_from_the_command_line(mono_bed, tmp_path):
+    from skimage import io
+
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=PX, seed=4)
+    io.imsave(tmp_path / "a.png", rb.image, check_contrast=False)
+    assert main(["-q", "image", str(tmp_path / "a.png"), "-o", str(tmp_path / "o"),
+                 "--confidence", "10"]) == 0
+    arches = pd.read_csv(tmp_path / "o" / "a_arches.csv")
+    assert len(arches) > 0 and arches["confidence"].between(0, 1).all()
+    assert main(["-q", "image", str(tmp_path / "a.png"), "-o", str(tmp_path / "p"),
+                 "--confidence", "-1"]) == 2

@@ -25,6 +25,10 @@ def add(p) -> None:
                    help="X0 X1 YBASE: inner edges of the left wall, right wall and base [px], "
                    "and A B, the edges of an outlet in the base, for a silo (default: "
                    "detected from the cell's frame, an outlet too)")
+    p.add_argument("--confidence", type=int, default=0, metavar="N",
+                   help="each arch's confidence from N redraws of the centres within their "
+                   "errors: a confidence column in STEM_arches.csv, the arches under 0.95 "
+                   "dashed on the overlay (default: 0, none)")
     p.add_argument("--workers", type=int, default=None, metavar="W",
                    help="analyse the photographs on a Dask LocalCluster of W worker "
                    "processes (default: one after the other in this process)")
@@ -58,6 +62,7 @@ def run(args) -> int:
     int_option("--seed", args.seed, 0)
     if args.workers is not None:
         int_option("--workers", args.workers, 1)
+    int_option("--confidence", args.confidence, 0)
     if args.box is not None and len(args.box) not in (3, 5):
         raise UsageError(f"--box takes 3 numbers (X0 X1 YBASE) or 5 (X0 X1 YBASE A B, with "
                          f"an outlet), got {len(args.box)}")
@@ -82,7 +87,7 @@ def run(args) -> int:
         box=args.box, radius_classes=classes, contact_tol=args.contact_tol,
         criterion=args.criterion, seed=args.seed, tie_tol=args.tie_tol,
         overwrite=args.overwrite, progress=progress, scheduler=args.scheduler,
-        n_workers=args.workers)
+        n_workers=args.workers, confidence=args.confidence)
     ok = summary[summary["status"] == "ok"]
     for _, r in ok.iterrows():
         say(args, f"{r['image']}: {int(r['n_disks'])} disks, {int(r['n_arches'])} arches, "

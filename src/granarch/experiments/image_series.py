@@ -8,7 +8,8 @@ output folder:
   ``granarch static STEM_positions.csv --width W`` (``W`` is on the file's first line, a
   comment, with ``--outlet-width`` and ``--outlet-x`` when the line names an outlet); the
   detection's other columns follow (ignored by the reader);
-- ``STEM_arches.csv``: the arch table, the columns of ``granarch static``'s ``arches.csv``;
+- ``STEM_arches.csv``: the arch table, the columns of ``granarch static``'s ``arches.csv``
+  (and each arch's ``confidence`` when asked for);
 - ``STEM_overlay.png``: the photograph with the disks outlined and each arch's chain drawn;
 
 and ``summary.csv``: one row per photograph, ``status`` ``ok`` or ``failed`` with the error,
@@ -67,9 +68,10 @@ def write_positions(path: str | os.PathLike, disks: pd.DataFrame) -> Path:
     return path
 
 
-def analyze_one(path, outdir, options: dict) -> dict:
+def analyze_one(path, outdir, options: dict, samples: int = 0) -> dict:
     """One photograph of :func:`analyze_images`: its three files written, its summary row
-    returned (``status`` ``failed`` with the reason for an :class:`ImageError`)."""
+    returned (``status`` ``failed`` with the reason for an :class:`ImageError`); with
+    ``samples``, the arches' confidence from that many redraws."""
     p, outdir = Path(path), Path(outdir)
     row = {"image": str(p), "status": "ok", "error": ""}
     try:
@@ -80,8 +82,12 @@ def analyze_one(path, outdir, options: dict) -> dict:
         return row
     res.disks.attrs["source"] = str(p)
     write_positions(outdir / f"{p.stem}_positions.csv", res.disks)
-    write_csv(outdir / f"{p.stem}_arches.csv", arches_frame(res.table))
-    draw_overlay(grey, res, outdir / f"{p.stem}_overlay.png")
+    arches = arches_frame(res.table)
+    conf = res.confidence(samples) if samples else None
+    if conf is not None:
+        arches["confidence"] = conf
+    write_csv(outdir / f"{p.stem}_arches.csv", arches)
+    draw_overlay(grey, res, outdir / f"{p.stem}_overlay.png", confidence=conf)
     s = res.summary()
     s.pop("source")
     s["n_s"] = " ".join(str(int(v)) for v in s["n_s"])
@@ -105,6 +111,7 @@ def analyze_images(
     progress: Callable | None = None,
     scheduler: str | None = None,
     n_workers: int | None = None,
+    confidence: int = 0,
 ) -> tuple[pd.DataFrame, list[tuple[str, str]]]:
     """Detect, find the arches of and draw every photograph; write the summary.
 
@@ -130,6 +137,11 @@ def analyze_images(
         Analyse the photographs on a Dask ``LocalCluster`` of this many worker processes
         (>= 1). Without it or ``scheduler``, in this process. Either way the files are the
         same.
+    confidence : int
+        Redraws of the centres for each arch's confidence
+        (:func:`granarch.imaging.arches.arch_confidence`, seed 0): a ``confidence`` column
+        of ``STEM_arches.csv``, and the arches under 0.95 dashed on the overlay; 0, the
+        default, for none.
 
     Returns
     -------
@@ -163,6 +175,8 @@ def analyze_images(
         more = f" and {len(there) - 3} more" if len(there) > 3 else ""
         raise FileExistsError(f"{outdir} already holds {', '.join(there[:3])}{more} (pass "
                               "--overwrite to replace them)")
+    if isinstance(confidence, bool) or not isinstance(confidence, int) or confidence < 0:
+        raise ValueError(f"confidence must be an integer >= 0 (redraws), got {confidence!r}")
     if n_workers is not None and (isinstance(n_workers, bool)
                                   or not isinstance(n_workers, int) or n_workers < 1):
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
@@ -172,12 +186,13 @@ def analyze_images(
                "criterion": criterion, "seed": seed, "tie_tol": tie_tol}
     if scheduler is None and n_workers is None:
         it = progress(paths) if progress is not None else paths
-        rows = [analyze_one(p, outdir, options) for p in it]
+        rows = [analyze_one(p, outdir, options, confidence) for p in it]
     else:
         from .ensemble import apply
 
-        rows = apply(analyze_one, [(p, outdir, options) for p in paths], scheduler=scheduler,
-                     n_workers=n_workers, progress=progress is not None, desc="photographs")
+        rows = apply(analyze_one, [(p, outdir, options, confidence) for p in paths],
+                     scheduler=scheduler, n_workers=n_workers, progress=progress is not None,
+                     desc="photographs")
     failed = [(r["image"], r["error"]) for r in rows if r["status"] == "failed"]
     cols = ["image", "status", "error", *SUMMARY_KEYS, "px_per_d", "width", "outlet_width",
             "blocking_arch_size", "sigma_pos", "contact_tol", "tie_tol", "lighting",

@@ -6,12 +6,20 @@ Layer: above ``granarch.plots`` (the overlay draws with matplotlib), below
 """
 
 from .accuracy import arch_agreement, match_disks
-from .arches import ImageArches, contact_tolerance, image_arches, image_box, positions_arches
+from .arches import (
+    ImageArches,
+    arch_confidence,
+    contact_tolerance,
+    image_arches,
+    image_box,
+    positions_arches,
+)
 from .detect import LIGHTINGS, detect_disks, read_image
 from .errors import ImageError
 from .overlay import draw_overlay
 from .synthetic import RenderedBed, render_bed
 
 __all__ = ["LIGHTINGS", "ImageArches", "ImageError", "RenderedBed", "arch_agreement",
-           "contact_tolerance", "detect_disks", "draw_overlay", "image_arches", "image_box",
-           "match_disks", "positions_arches", "read_image", "render_bed"]
+           "arch_confidence", "contact_tolerance", "detect_disks", "draw_overlay",
+           "image_arches", "image_box", "match_disks", "positions_arches", "read_image",
+           "render_bed"]

@@ -5,9 +5,9 @@ Contact tolerance rule
 ----------------------
 Two disks (or a disk and a wall or the base) are in contact when the gap between their
 surfaces is at most ``tol`` [d]. A gap is a difference of two measured centres, each with a
-standard error ``sigma_pos`` [d] (the median of the per-disk errors of the circle fits), so
-its error is ``sqrt(2) sigma_pos``; the radii come from the class sizes and add nothing. The
-default is::
+standard error ``sigma_pos`` [d] (the median of the per-disk errors of one coordinate from
+the model fit), so its error is ``sqrt(2) sigma_pos``; the radii come from the class sizes
+and add nothing. The default is::
 
     tol = max(0.02, 3 * sqrt(2) * sigma_pos)
 
@@ -24,6 +24,17 @@ does not resolve lengths under ``tol``; without the margins a disk stacked on an
 ``x`` the deposition makes equal within 1e-4 d, would be paired by the sign of a difference
 far below the detection error. ``tie_tol=0`` gives the plain criterion of
 ``granarch static``; ``tie_tol=`` overrides it.
+
+Confidence of an arch
+---------------------
+A gap within the detection error of the tolerance is decided by the error, not by the
+packing, and so is an arch that holds such a contact. :func:`arch_confidence` carries the
+error into the arches: the centres are drawn again, each coordinate with its own standard
+error (``sigma`` of the detection), ``samples`` times, the arches found with the same
+criterion, seed and tolerances, and each arch of the photograph gets the fraction of the
+draws that hold the same arch (the same set of disks). On the synthetic beds at 30 px per d
+the arches with a confidence of 0.95 or more are 99.8 % identical to the true ones, those
+under 0.95 about 70 % (``docs/imaging.md``).
 """
 
 from __future__ import annotations
@@ -41,8 +52,8 @@ from ..analysis.structure import static_arches
 from ..engine.params import Box
 from .detect import detect_disks
 
-__all__ = ["ImageArches", "contact_tolerance", "image_arches", "image_box", "positions_arches",
-           "SUMMARY_KEYS"]
+__all__ = ["ImageArches", "SUMMARY_KEYS", "arch_confidence", "contact_tolerance",
+           "image_arches", "image_box", "positions_arches"]
 
 #: the statistics of one packing reported per image, as ``granarch static`` reports them
 SUMMARY_KEYS = ("n_disks", "n_arches", "arches_per_disk", "n_s", "n_without_two_supports",
@@ -111,6 +122,14 @@ class ImageArches:
                              self.disks["radius"].to_numpy(), self.box,
                              contact_tol=self.contact_tol)
 
+    def confidence(self, samples: int = 100, rng_seed: int = 0) -> np.ndarray:
+        """Each arch's confidence (:func:`arch_confidence`), in the order of :attr:`table`."""
+        d = self.disks
+        return arch_confidence(d[["x", "y"]].to_numpy(), d["radius"].to_numpy(), self.box,
+                               d["sigma"].to_numpy(), criterion=self.criterion,
+                               seed=self.seed, contact_tol=self.contact_tol,
+                               tie_tol=self.tie_tol, samples=samples, rng_seed=rng_seed)
+
     def summary(self) -> dict:
         """The packing's statistics (:data:`SUMMARY_KEYS`, as ``granarch static`` reports
         them) and the detection's: ``px_per_d`` [px], ``width`` [d], ``outlet_width`` [d]
@@ -131,6 +150,60 @@ class ImageArches:
                     "lighting": self.disks.attrs["lighting"], "criterion": self.criterion,
                     "seed": int(self.seed)})
         return out
+
+
+def arch_confidence(positions, radii, box, sigma, *, criterion: str = "random",
+                    seed: int = 0, contact_tol: float = 0.02, tie_tol: float = 0.0,
+                    samples: int = 100, rng_seed: int = 0) -> np.ndarray:
+    """The confidence of each arch of measured positions: the fraction of redraws of the
+    centres within their errors that hold the same arch (module docstring).
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Measured centres [d], box frame.
+    radii : array_like, shape (N,)
+        [d]
+    box : granarch.Box
+    sigma : float or array_like, shape (N,)
+        [d] Standard error of each coordinate of each centre (> 0, finite).
+    criterion, seed, contact_tol, tie_tol
+        As in :func:`granarch.analysis.structure.static_arches` (the tolerances in d).
+    samples : int
+        Redraws (>= 1).
+    rng_seed : int
+        Seed of the redraws (>= 0): the same seed gives the same confidences.
+
+    Returns
+    -------
+    ndarray of float64, shape (n_arches,)
+        In [0, 1], one per arch of ``static_arches(positions, ...)``, in its table's order.
+    """
+    _check_common(criterion, seed, contact_tol, tie_tol)
+    if isinstance(samples, bool) or not isinstance(samples, numbers.Integral) or samples < 1:
+        raise ValueError(f"samples must be an integer >= 1, got {samples!r}")
+    if isinstance(rng_seed, bool) or not isinstance(rng_seed, numbers.Integral) \
+            or rng_seed < 0:
+        raise ValueError(f"rng_seed must be an integer >= 0, got {rng_seed!r}")
+    pos = np.asarray(positions, float)
+    try:
+        sig = np.broadcast_to(np.asarray(sigma, float), (pos.shape[0],))
+    except ValueError:
+        raise ValueError(f"sigma must be a number or {pos.shape[0]} numbers [d]") from None
+    if not (np.all(np.isfinite(sig)) and np.all(sig > 0)):
+        raise ValueError("sigma must be finite and > 0 [d]")
+    kw = {"criterion": criterion, "seed": seed, "contact_tol": contact_tol,
+          "tie_tol": tie_tol}
+    *_, table, _ = static_arches(pos, radii, box, **kw)
+    arches = [frozenset(map(int, a)) for a in table["disks"]]
+    held = np.zeros(len(arches))
+    rng = np.random.default_rng(int(rng_seed))
+    for _ in range(int(samples)):
+        drawn = pos + rng.standard_normal(pos.shape) * sig[:, None]
+        *_, t, _ = static_arches(drawn, radii, box, **kw)
+        found = {frozenset(map(int, a)) for a in t["disks"]}
+        held += [a in found for a in arches]
+    return held / int(samples)
 
 
 def _check_common(criterion, seed, contact_tol, tie_tol=None):

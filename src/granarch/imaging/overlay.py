@@ -1,5 +1,6 @@
-"""The overlay of a photograph: detected disks outlined, each arch's chain drawn (and a
-silo's blocking chain, the one that closes the outlet, under them in magenta)."""
+"""The overlay of a photograph: detected disks outlined, each arch's chain drawn (dashed
+when its confidence, if given, is under 0.95), and a silo's blocking chain, the one that
+closes the outlet, under them in magenta."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ __all__ = ["draw_overlay"]
 
 
 def draw_overlay(grey: np.ndarray, result, path: str | os.PathLike, *,
-                 max_px: int = 1600) -> str:
+                 max_px: int = 1600, confidence=None) -> str:
     """Write a PNG of the photograph with the detected disks and the arches.
 
     Parameters
@@ -24,6 +25,9 @@ def draw_overlay(grey: np.ndarray, result, path: str | os.PathLike, *,
         The PNG written.
     max_px : int
         [px] Longest side of the PNG (the photograph is shown whole, scaled down if larger).
+    confidence : array_like, optional
+        Each arch's confidence (:meth:`ImageArches.confidence`, in the order of its table):
+        the arches under 0.95 are drawn dashed.
 
     Returns
     -------
@@ -69,12 +73,20 @@ def draw_overlay(grey: np.ndarray, result, path: str | os.PathLike, *,
         ax.plot(xy[block, 0], xy[block, 1], color="#ff00ff", lw=7 * lw, alpha=0.6,
                 solid_capstyle="round")
     chains = [xy[np.asarray(ds, np.int64)] for ds in result.table["disks"]]
+    if confidence is not None:
+        confidence = np.asarray(confidence, float)
+        if confidence.shape != (len(chains),):
+            raise ValueError(f"confidence must have one value per arch ({len(chains)}), got "
+                             f"shape {confidence.shape}")
     if chains:
         import matplotlib as mpl
 
         cmap = mpl.colormaps["tab10"]
         colors = [cmap(k % 10) for k in range(len(chains))]
-        ax.add_collection(LineCollection(chains, colors=colors, linewidths=3 * lw))
+        styles = (["solid"] * len(chains) if confidence is None else
+                  ["solid" if c >= 0.95 else (0, (1.5, 1.0)) for c in confidence])
+        ax.add_collection(LineCollection(chains, colors=colors, linewidths=3 * lw,
+                                         linestyles=styles))
         sizes = np.concatenate([np.asarray(ds) for ds in result.table["disks"]])
         ax.scatter(xy[sizes, 0], xy[sizes, 1], s=(4 * lw) ** 2, c="#ff3030", zorder=3,
                    linewidths=0)
