@@ -493,8 +493,8 @@ def _wall_speed_rule(d: dict, dt: float) -> None:
         need = top * dt / (0.5 * WALL_STEP_BOUND * 2 * math.pi)  # the frequency it needs
         silo["frequency"] = f = min(max(need, f), 0.5 / (20 * dt))
         most = 0.5 * WALL_STEP_BOUND * 2 * math.pi * f / dt
-        for key in ("gamma", "gamma_max"):
-            if silo.get(key, 1.0) > most:
+        for key, default in (("gamma", 1.0), ("gamma_max", 10.0)):  # defaults checked too
+            if silo.get(key, default) > most:
                 silo[key] = most
 
 

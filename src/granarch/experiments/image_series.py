@@ -132,7 +132,7 @@ def analyze_images(
         a bar of the finished photographs.
     scheduler : str, optional
         Address ``tcp://host:port`` of a running Dask scheduler: the photographs are
-        analysed there (:func:`granarch.experiments.ensemble.apply`).
+        analysed there (:func:`!granarch.experiments.ensemble.apply`).
     n_workers : int, optional
         Analyse the photographs on a Dask ``LocalCluster`` of this many worker processes
         (>= 1). Without it or ``scheduler``, in this process. Either way the files are the
