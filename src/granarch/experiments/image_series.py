@@ -139,7 +139,7 @@ def analyze_images(
         same.
     confidence : int
         Redraws of the centres for each arch's confidence
-        (:func:`granarch.imaging.arches.arch_confidence`, seed 0): a ``confidence`` column
+        (:func:`!granarch.imaging.arches.arch_confidence`, seed 0): a ``confidence`` column
         of ``STEM_arches.csv``, and the arches under 0.95 dashed on the overlay; 0, the
         default, for none.
 

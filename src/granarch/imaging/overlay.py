@@ -26,7 +26,7 @@ def draw_overlay(grey: np.ndarray, result, path: str | os.PathLike, *,
     max_px : int
         [px] Longest side of the PNG (the photograph is shown whole, scaled down if larger).
     confidence : array_like, optional
-        Each arch's confidence (:meth:`ImageArches.confidence`, in the order of its table):
+        Each arch's confidence (:meth:`!ImageArches.confidence`, in the order of its table):
         the arches under 0.95 are drawn dashed.
 
     Returns
