@@ -111,7 +111,7 @@ def _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, sigma, fit_sigma, n_sweep
     fitted blur and radius (``fit_sigma``: the first sweep fits both for every disk)."""
     H, W = c.shape
     N = cx.shape[0]
-    w_max = _BAND_SIGMAS * 4.0 + _BAND_PX
+    w_max = _BAND_SIGMAS * sigma + _BAND_PX  # every band's half width: the buffers' size
     r_max = 0.0
     for i in range(N):
         r_max = max(r_max, R[i])
