@@ -47,6 +47,19 @@ def test_the_blur_is_measured(blur):
     assert d.attrs["blur_px"] == pytest.approx(math.sqrt(blur**2 + 1 / 12), rel=0.03)
 
 
+def test_a_blurred_photograph():
+    """A blur of 4.5 px (the cell given: its edges are too soft to find) keeps every disk
+    and their centres within 0.01 d (0.4 px), the detection's target: the fit's bands widen
+    with the blur."""
+    rb = render_bed(SCENE, 0.5, BOX, px_per_d=40, blur_px=4.5, snr=math.inf)
+    d = detect_disks(rb.image, px_per_d=40, box=rb.box_px)
+    true = rb.disks[["x_px", "y_px"]].to_numpy()
+    di, ti = match_disks(d[["x_px", "y_px"]].to_numpy(), true, 5.0)
+    assert len(di) == len(SCENE) == len(d)
+    assert np.abs(d[["x_px", "y_px"]].to_numpy()[di] - true[ti]).max() < 0.4
+    assert d.attrs["blur_px"] > 3.5
+
+
 def test_centres_and_cell_without_noise():
     """Without noise the fit is exact to a hundredth of a pixel (0.0003 d), for the disks
     that touch each other, the base and the wall too; so is the cell."""
