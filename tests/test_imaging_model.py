@@ -243,3 +243,24 @@ def test_confidence_from_the_command_line(mono_bed, tmp_path):
     assert len(arches) > 0 and arches["confidence"].between(0, 1).all()
     assert main(["-q", "image", str(tmp_path / "a.png"), "-o", str(tmp_path / "p"),
                  "--confidence", "-1"]) == 2
+
+
+@pytest.mark.parametrize("lighting", ["back", "front"])
+def test_polydisperse_radii_measured(lighting):
+    """Radii spread uniformly over 0.4-0.5 d: no class holds them, so each disk keeps its
+    measured radius (``radius_classes="auto"`` finds the spread, ``None`` asks for it); the
+    radii within 0.005 d rms (a quarter of the contact tolerance), the centres within the
+    0.01 d target."""
+    radii = np.random.default_rng(5).uniform(0.4, 0.5, 120)
+    sim = ga.random_initial(120, 8.0, 40.0, seed=6, radii=radii)
+    sim.settle(300.0)
+    rb = render_bed(sim.positions, sim.radii, sim.box, px_per_d=PX, lighting=lighting,
+                    seed=1)
+    for classes in (None, "auto"):
+        d = detect_disks(rb.image, px_per_d=PX, radius_classes=classes)
+        di, ti = match_disks(d[["x", "y"]].to_numpy(), sim.positions, 0.25)
+        assert len(di) == len(d) == sim.n
+        err = np.hypot(*(d[["x", "y"]].to_numpy()[di] - sim.positions[ti]).T)
+        assert np.sqrt(np.mean(err**2)) <= 0.01
+        r_err = d["radius"].to_numpy()[di] - sim.radii[ti]
+        assert np.sqrt(np.mean(r_err**2)) <= 0.005
