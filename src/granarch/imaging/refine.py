@@ -88,6 +88,33 @@ def _solve(A, g, n):
 
 
 @jit
+def _level(R, rho, s):
+    """The argument ``u`` of a blurred disk's profile ``Phi(u)`` at ``rho`` [px] from its
+    centre: ``(R' - rho) / s``, ``R' = R - s^2 / (2 R)`` (radius ``R``, blur ``s`` [px])."""
+    return (R - s * s / (2.0 * R) - rho) / s
+
+
+@jit
+def _disks_on(x, y, cx, cy, R, idx, lo, hi, s, w):
+    """What the disks ``idx[lo:hi]`` put on pixel (x, y): the sum of their blurred profiles
+    where it lies in their edge bands (half width ``w``), and whether it lies deeper inside
+    one of them (then no other disk's fit may use it)."""
+    o = 0.0
+    for q in range(lo, hi):
+        j = idx[q]
+        dx = x - cx[j]
+        dy = y - cy[j]
+        if abs(dx) > R[j] + w or abs(dy) > R[j] + w:
+            continue
+        rj = math.sqrt(dx * dx + dy * dy)
+        if rj < R[j] - w:
+            return o, True
+        if rj < R[j] + w:
+            o += _cdf(_level(R[j], rj, s))
+    return o, False
+
+
+@jit
 def _gain_ok(b):
     """A band's fitted gain is a disk's or an edge's: between a fifth and five times the
     flat field's."""
@@ -111,11 +138,14 @@ def _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, sigma, fit_sigma, n_sweep
     fitted blur and radius (``fit_sigma``: the first sweep fits both for every disk)."""
     H, W = c.shape
     N = cx.shape[0]
-    w_max = _BAND_SIGMAS * sigma + _BAND_PX  # every band's half width: the buffers' size
+    s = sigma
+    w = _BAND_SIGMAS * s + _BAND_PX  # every band's half width
     r_max = 0.0
     for i in range(N):
         r_max = max(r_max, R[i])
-    m = int(2.0 * math.pi * (r_max + w_max) * (2.0 * w_max + 2.0)) + 64
+    # an annulus of half width w around the largest radius a fit may reach (1.5 R); a band
+    # that still would not fit (a measured radius grown over sweeps) keeps its first pixels
+    m = int(2.0 * math.pi * (1.5 * r_max + w) * (2.0 * w + 2.0)) + 64
     PX = np.empty(m)
     PY = np.empty(m)
     V = np.empty(m)
@@ -127,8 +157,6 @@ def _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, sigma, fit_sigma, n_sweep
     for sweep in range(n_sweeps):
         full = fit_sigma and sweep == 0
         for i in range(N):
-            s = sigma
-            w = _BAND_SIGMAS * s + _BAND_PX
             Ri = R[i]
             xi = cx[i]
             yi = cy[i]
@@ -156,24 +184,13 @@ def _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, sigma, fit_sigma, n_sweep
                         fr = _frame_cover(col, row, frame, s)
                         if fr > 0.5:
                             continue
-                    o = fr
-                    inside = False
-                    for q in range(ptr[i], ptr[i + 1]):
-                        j = nbr[q]
-                        ex = col - cx[j]
-                        ey = row - cy[j]
-                        rj = math.sqrt(ex * ex + ey * ey)
-                        if rj < R[j] - w:
-                            inside = True
-                            break
-                        if rj < R[j] + w:
-                            o += _cdf((R[j] - s * s / (2.0 * R[j]) - rj) / s)
-                    if inside:
+                    o, inside = _disks_on(col, row, cx, cy, R, nbr, ptr[i], ptr[i + 1], s, w)
+                    if inside or n == m:
                         continue
                     PX[n] = col
                     PY[n] = row
                     V[n] = c[row, col]
-                    O[n] = o
+                    O[n] = fr + o
                     n += 1
             npix[i] = n
             if n < _MIN_PIXELS:
@@ -198,7 +215,7 @@ def _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, sigma, fit_sigma, n_sweep
                     ex = PX[k] - x
                     ey = PY[k] - y
                     rho = math.sqrt(ex * ex + ey * ey) + 1e-12
-                    u = (ri - si * si / (2.0 * ri) - rho) / si
+                    u = _level(ri, rho, si)
                     ph = _INV_SQRT_2PI * math.exp(-0.5 * u * u)
                     cov = _cdf(u) + O[k]
                     res = V[k] - (ai + bi * cov)
@@ -246,33 +263,33 @@ def _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, sigma, fit_sigma, n_sweep
             r_out[i] = ri
             if fit_r[i] and not full:
                 R[i] = ri
-            # the centre's standard error from the 4 x 4 block of x, y, a, b
+            # the centre's standard error: the x and y entries of (J^T J)^-1, times s^2
             s2 = ss / max(n - p, 1)
-            for u1 in range(4):
-                g[u1] = 0.0
-            g[0] = 1.0
-            A[:4, :4] = Ak[:4, :4]
-            vx = _solve(A, g, 4)
-            var_x = g[0]
-            for u1 in range(4):
-                g[u1] = 0.0
-            g[1] = 1.0
-            A[:4, :4] = Ak[:4, :4]
-            vy = _solve(A, g, 4)
-            var_y = g[1]
-            if vx and vy and var_x > 0.0 and var_y > 0.0:
+            var_x = var_y = 0.0
+            solved = True
+            for axis in range(2):
+                for u1 in range(p):
+                    g[u1] = 0.0
+                g[axis] = 1.0
+                A[:p, :p] = Ak[:p, :p]
+                solved = _solve(A, g, p) and solved
+                if axis == 0:
+                    var_x = g[0]
+                else:
+                    var_y = g[1]
+            if solved and var_x > 0.0 and var_y > 0.0:
                 se[i] = math.sqrt(0.5 * (var_x + var_y) * s2)
 
 
 @jit
-def _edge_fit(c, which, frame, cx, cy, R, sigma, y_top):
+def _edge_fit(c, which, frame, cx, cy, R, sigma):
     """Refit one edge of the cell (0 left wall, 1 right wall, 2 base) to its band of pixels,
     the disks held; returns the edge [px] (unchanged when the fit fails)."""
     H, W = c.shape
     s = sigma
     w = _BAND_SIGMAS * s + _BAND_PX
     e0 = frame[which]
-    N = cx.shape[0]
+    every = np.arange(cx.shape[0])
     # the band: across the edge from e0 - w to e0 + w, along it between the other edges
     lo, hi = max(int(math.ceil(e0 - w)), 0), int(math.floor(e0 + w))
     if which == 2:
@@ -280,7 +297,7 @@ def _edge_fit(c, which, frame, cx, cy, R, sigma, y_top):
         o_lo, o_hi = int(math.ceil(frame[0] + w)), min(int(math.floor(frame[1] - w)), W - 1)
     else:
         hi = min(hi, W - 1)
-        o_lo, o_hi = int(max(y_top, 0.0)), min(int(math.floor(frame[2] - w)), H - 1)
+        o_lo, o_hi = 0, min(int(math.floor(frame[2] - w)), H - 1)
     o_lo = max(o_lo, 0)
     m = max((hi - lo + 1) * (o_hi - o_lo + 1), 1)
     T = np.empty(m)  # [px] across the edge
@@ -293,20 +310,7 @@ def _edge_fit(c, which, frame, cx, cy, R, sigma, y_top):
         for k in range(lo, hi + 1):
             x = float(t) if which == 2 else float(k)
             y = float(k) if which == 2 else float(t)
-            # the disks on this pixel (in a disk's edge band: added; inside it: left out)
-            o = 0.0
-            inside = False
-            for j in range(N):
-                dx = x - cx[j]
-                dy = y - cy[j]
-                if abs(dx) > R[j] + w or abs(dy) > R[j] + w:
-                    continue
-                rj = math.sqrt(dx * dx + dy * dy)
-                if rj < R[j] - w:
-                    inside = True
-                    break
-                if rj < R[j] + w:
-                    o += _cdf((R[j] - s * s / (2.0 * R[j]) - rj) / s)
+            o, inside = _disks_on(x, y, cx, cy, R, every, 0, every.shape[0], s, w)
             if inside:
                 continue
             T[n] = k
@@ -376,12 +380,12 @@ def _neighbours(cx, cy, R, reach):
     return ptr, j[order].astype(np.int64)
 
 
-def _edges(c, frame, cx, cy, R, sigma, y_top, reach):
+def _edges(c, frame, cx, cy, R, sigma, reach):
     """Refit the cell's three edges in place, each with the disks that reach its band."""
     gaps = (cx - R - frame[0], frame[1] - cx - R, frame[2] - cy - R)
     for which in range(3):
         near = gaps[which] < 2.0 * reach + 1.0
-        frame[which] = _edge_fit(c, which, frame, cx[near], cy[near], R[near], sigma, y_top)
+        frame[which] = _edge_fit(c, which, frame, cx[near], cy[near], R[near], sigma)
 
 
 def _start(c, cx, cy, r, box_px):
@@ -437,8 +441,7 @@ def fit_blur(c, cx, cy, r, box_px, *, sigma: float = 1.0):
             "sigma": float(np.median(sig[ok])) if ok.any() else float(sigma), "ok": ok}
 
 
-def refine_disks(c, cx, cy, r, box_px, *, sigma: float, fit_r=None, sweeps: int = 3,
-                 y_top: float = 0.0):
+def refine_disks(c, cx, cy, r, box_px, *, sigma: float, fit_r=None, sweeps: int = 3):
     """Centres (and measured radii) refined against the model of the photograph, the blur
     held; the cell's edges refitted before and after.
 
@@ -458,8 +461,6 @@ def refine_disks(c, cx, cy, r, box_px, *, sigma: float, fit_r=None, sweeps: int 
         ``r`` (their class's radius). Default: none.
     sweeps : int
         Gauss-Seidel sweeps (>= 1).
-    y_top : float
-        [px] The walls' bands start at this row.
 
     Returns
     -------
@@ -479,10 +480,10 @@ def refine_disks(c, cx, cy, r, box_px, *, sigma: float, fit_r=None, sweeps: int 
     se, npix = np.full(N, np.inf), np.zeros(N, np.int64)
     reach = _band(sigma)
     ptr, nbr = _neighbours(cx, cy, R, reach)
-    _edges(c, frame, cx, cy, R, float(sigma), float(y_top), reach)
+    _edges(c, frame, cx, cy, R, float(sigma), reach)
     _disk_sweeps(c, cx, cy, R, fit_r, ptr, nbr, frame, float(sigma), False, int(sweeps), se,
                  npix, np.full(N, np.nan), np.full(N, np.nan))
-    _edges(c, frame, cx, cy, R, float(sigma), float(y_top), reach)
+    _edges(c, frame, cx, cy, R, float(sigma), reach)
     return {"cx": cx, "cy": cy, "r": R, "se": np.where(npix > 0, se, np.inf), "n_px": npix,
             "box_px": tuple(float(v) for v in frame[:3]) + (
                 () if not np.isfinite(frame[3]) else (float(frame[3]), float(frame[4])))}
