@@ -78,11 +78,11 @@ _MIN_EDGE_FREE = 10  # edge points for a free circle (centre and radius)
 _MIN_EDGE_FIXED = 5  # edge points for a circle of known radius (a caged disk)
 _COARSE_SEED_R_PX = 12.0  # [px] disk radius from which seeds come from a 2x coarser grid
 _RAY_STEP_PX = 0.45  # [px] about the distance between samples on a ray
-# a disk's own coverage 1.5 blur widths inside its edge is Phi(1.5) = 0.93; 0.7 leaves four
-# standard deviations of the smoothed noise at SNR 5 (0.056): lower is a pore
 # Gauss-Seidel sweeps of the model fit after the one that fits the blur: more move the
 # centres of the synthetic beds by under 0.0002 d at 20-40 px per d
 _SWEEPS = 1
+# a disk's own coverage 1.5 blur widths inside its edge is Phi(1.5) = 0.93; 0.7 leaves four
+# standard deviations of the smoothed noise at SNR 5 (0.056): lower is a pore
 _INTERIOR_BLURS = 1.5
 _INTERIOR_MIN = 0.7
 
@@ -594,10 +594,9 @@ def _check_box(box, shape):
 
 
 def _classify(r, sig_r_px, cx, cy, nominal, radius_classes, max_classes, px_per_d, name):
-    """Radius classes of the circles ``r`` [px]: each disk's class (0 = largest), whether
-    its radius is measured rather than its class's, and a scale [px per d] (the given one,
-    or one from the circles). A scale or nominal radii that disagree with the disks by more
-    than 15 % is an :class:`ImageError`."""
+    """Radius classes of the circles ``r`` [px]: each disk's class (0 = largest) and
+    whether its radius is measured rather than its class's. A given scale or nominal radii
+    that disagree with the disks by more than 15 % is an :class:`ImageError`."""
     if nominal is not None:
         if px_per_d is None:
             px0 = 2.0 * float(np.percentile(r, 95)) / (2.0 * nominal[0])
@@ -615,7 +614,7 @@ def _classify(r, sig_r_px, cx, cy, nominal, radius_classes, max_classes, px_per_
                              f"{r[k] / scale:.3f} d in radius, {100 * off[k]:.0f} % from the "
                              f"nearest nominal radius {nominal[lab[k]]:g} d: wrong scale "
                              f"(px_per_d = {scale:.4g} px) or radius classes")
-        return lab, np.zeros(r.size, bool), float(scale)
+        return lab, np.zeros(r.size, bool)
     if radius_classes is None:
         lab = np.zeros(r.size, np.int64)
         narrow = np.array([False])
@@ -628,7 +627,7 @@ def _classify(r, sig_r_px, cx, cy, nominal, radius_classes, max_classes, px_per_
                          f"across, but px_per_d = {px_per_d:g} px makes them "
                          f"{2 * big / px_per_d:.3f} d (d is the diameter of the largest "
                          "disks)")
-    return lab, ~narrow[lab], float(px_per_d) if px_per_d is not None else 2.0 * big
+    return lab, ~narrow[lab]
 
 
 def _class_radii(r, lab, measured, nominal, px):
@@ -846,16 +845,17 @@ def detect_disks(image, *, px_per_d: float | None = None, lighting: str = "auto"
     sig_px = rms * np.sqrt(2.0 / np.maximum(n, 1))
     sig_r_px = rms / np.sqrt(np.maximum(n, 1))
 
-    # the radius classes and a first scale from the circles; then the model fit
+    # the radius classes from the circles; then the model fit
     # (granarch.imaging.refine): the blur and every radius, the scale from the radii, and
     # the centres with the classes' radii held
-    lab, measured, px = _classify(r, sig_r_px, cx, cy, nominal, radius_classes,
-                                  int(max_classes), px_per_d, name)
+    lab, measured = _classify(r, sig_r_px, cx, cy, nominal, radius_classes, int(max_classes),
+                              px_per_d, name)
     blur0 = math.sqrt(max(sig_edge**2 - _SMOOTH_PX**2, 0.25))
     frame = (x0, x1, yb) if outlet is None else (x0, x1, yb, *outlet)
     fb = fit_blur(c_raw, cx, cy, r, frame, sigma=blur0)
     rf = np.where(fb["ok"], fb["r_fit"], r)
-    if px_per_d is None:  # d is the largest class's diameter
+    px = px_per_d
+    if px is None:  # d is the largest class's diameter
         big = float(np.median(rf[lab == 0]))
         px = 2.0 * big if nominal is None else big / nominal[0]
     radius_d, classes = _class_radii(rf, lab, measured, nominal, px)
