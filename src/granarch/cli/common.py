@@ -82,16 +82,23 @@ def add_overwrite_option(p, what: str) -> None:
                    help=f"replace {what} if they exist (default: refuse and exit with 2)")
 
 
-def add_dask_options(p, runs: str, serial_help: str) -> None:
+def add_dask_options(p, runs: str, serial_help: str | None = None) -> None:
     """``--scheduler``, ``--workers`` and ``--serial``: where the independent runs go
-    (``runs`` names how many there are, for the default of ``--workers``)."""
+    (``runs`` names how many there are, for the default of ``--workers``). Without
+    ``serial_help`` there is no ``--serial``: the runs go to Dask only when ``--workers`` or
+    ``--scheduler`` is given, and otherwise run one after the other in this process."""
+    local = ("a LocalCluster on this machine" if serial_help is not None else
+             "in this process, unless --workers is given")
     p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="address tcp://host:port of a running Dask scheduler (default: a "
-                   "LocalCluster on this machine)")
-    p.add_argument("--workers", type=int,
-                   help="worker processes of the LocalCluster (default: the smaller of "
-                   f"{runs} and the number of cores)")
-    p.add_argument("--serial", action="store_true", help=serial_help)
+                   help=f"address tcp://host:port of a running Dask scheduler (default: "
+                   f"{local})")
+    workers = (f"worker processes of the LocalCluster (default: the smaller of {runs} and "
+               "the number of cores)" if serial_help is not None else
+               f"the {runs} on a Dask LocalCluster of this many worker processes (default: "
+               "none, one after the other in this process)")
+    p.add_argument("--workers", type=int, help=workers)
+    if serial_help is not None:
+        p.add_argument("--serial", action="store_true", help=serial_help)
 
 
 def not_its_own_start(start: Path, output: str) -> None:

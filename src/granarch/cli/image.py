@@ -5,7 +5,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import PROG, UsageError, float_option, int_option, say, show_progress
+from .common import (
+    PROG,
+    UsageError,
+    add_dask_options,
+    float_option,
+    int_option,
+    say,
+    show_progress,
+)
 
 
 def add(p) -> None:
@@ -29,12 +37,7 @@ def add(p) -> None:
                    help="each arch's confidence from N redraws of the centres within their "
                    "errors: a confidence column in STEM_arches.csv, the arches under 0.95 "
                    "dashed on the overlay (default: 0, none)")
-    p.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="analyse the photographs on a Dask LocalCluster of W worker "
-                   "processes (default: one after the other in this process)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="address tcp://host:port of a running Dask scheduler to analyse the "
-                   "photographs on")
+    add_dask_options(p, "photographs")
     p.add_argument("--radius-classes", default="auto", metavar="R,R,...|auto|none",
                    help="nominal radii [d], comma-separated; auto = cluster the measured "
                    "radii; none = keep them (default: auto)")

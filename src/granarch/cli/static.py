@@ -59,8 +59,7 @@ def run(args) -> int:
     float_option("--base-y", args.base_y, lo=None)
     int_option("--seed", args.seed, 0)
     float_option("--outlet-width", args.outlet_width)
-    if args.outlet_x is not None:
-        float_option("--outlet-x", args.outlet_x, lo=None)
+    float_option("--outlet-x", args.outlet_x, lo=None)
     r = analyze_positions_file(src, args.width, args.output, criterion=args.criterion,
                                contact_tol=args.contact_tol, seed=args.seed,
                                radius=args.radius, left_x=args.left_x, base_y=args.base_y,
