@@ -461,7 +461,7 @@ def _step_rule(d: dict) -> None:
     integ["dt"] = dt
     if _kind(d) == "silo":
         silo = d.setdefault("silo", {})
-        if silo.get("frequency", 0.5) * dt * 20 >= 1:
+        if silo.get("frequency", SiloConfig().frequency) * dt * 20 >= 1:
             silo["frequency"] = 0.5 / (20 * dt)
     _wall_speed_rule(d, dt)
 
@@ -485,16 +485,18 @@ def _wall_speed_rule(d: dict, dt: float) -> None:
                 prot[key] = most
         return
     silo = d.setdefault("silo", {})
-    if silo.get("restart", "remove") == "remove":
+    given = {k: silo.get(k, getattr(SiloConfig(), k))  # a default too is checked
+             for k in ("restart", "gamma", "gamma_max", "frequency")}
+    if given["restart"] == "remove":
         return  # the library checks a silo's vibration only when it vibrates
-    top = max(silo.get("gamma", 1.0), silo.get("gamma_max", 10.0))
-    f = silo.get("frequency", 0.5)
+    top = max(given["gamma"], given["gamma_max"])
+    f = given["frequency"]
     if wall_speed_problem("g", top, 1 / (2 * math.pi * f), dt) is not None:
         need = top * dt / (0.5 * WALL_STEP_BOUND * 2 * math.pi)  # the frequency it needs
         silo["frequency"] = f = min(max(need, f), 0.5 / (20 * dt))
         most = 0.5 * WALL_STEP_BOUND * 2 * math.pi * f / dt
-        for key, default in (("gamma", 1.0), ("gamma_max", 10.0)):  # defaults checked too
-            if silo.get(key, default) > most:
+        for key in ("gamma", "gamma_max"):
+            if given[key] > most:
                 silo[key] = most
 
 
