@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import granarch as ga
-from granarch.imaging import image_box, match_disks, positions_arches
+from granarch.imaging import arches_held, image_box, match_disks, positions_arches
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "imaging"
@@ -77,10 +77,9 @@ def _pairs(P, R, box, pos, rad, tbox, tol, tie):
                   "contact_tol": tol, "tie_tol": tie}
             *_, td, _ = positions_arches(P, R, box, **kw)
             *_, tt, _ = positions_arches(pos, rad, tbox, **kw)
-            sd = {frozenset(map(int, d)) for d in td["disks"]}
-            st = {frozenset(map(int, d)) for d in tt["disks"]}
-            found += len(sd & st)
-            total += len(st)
+            held = arches_held(tt["disks"], td["disks"])
+            found += int(held.sum())
+            total += held.size
         out[crit] = (found, total)
     return out
 
@@ -176,11 +175,11 @@ def confidence_calibration(b, samples=40):
                     *_, tt, _ = positions_arches(pos, rad, box, **kw)
                     conf = ga.imaging.arch_confidence(P, R, image_box(df), S,
                                                       samples=samples, **kw)
-                    true = {frozenset(map(int, a)) for a in tt["disks"]}
-                    for a, c in zip(td["disks"], conf, strict=True):
+                    true = arches_held(td["disks"], tt["disks"])
+                    for t, c in zip(true, conf, strict=True):
                         k = int(np.searchsorted(CONF_BINS, c, side="right")) - 1
                         counts[k] += 1
-                        same[k] += frozenset(map(int, a)) in true
+                        same[k] += t
     return {"bins": list(CONF_BINS[:-1]) + [1.0], "samples": samples,
             "arches": counts.tolist(),
             "identical": [float(s / c) if c else None for s, c in zip(same, counts,
@@ -192,7 +191,6 @@ def jitter(pos, rad, box, sigmas, tols, tie: bool, reps=8):
     for tol in tols:
         kw = {"contact_tol": tol, "tie_tol": tol if tie else 0.0}
         *_, tt, _ = positions_arches(pos, rad, box, **kw)
-        st = {frozenset(map(int, d)) for d in tt["disks"]}
         vals = []
         for s in sigmas:
             if s == 0:
@@ -202,8 +200,8 @@ def jitter(pos, rad, box, sigmas, tols, tie: bool, reps=8):
             for k in range(reps):
                 P = pos + np.random.default_rng(k).normal(0, s, pos.shape)
                 *_, td, _ = positions_arches(P, rad, box, **kw)
-                found += len({frozenset(map(int, d)) for d in td["disks"]} & st)
-            vals.append(found / (reps * len(st)))
+                found += int(arches_held(tt["disks"], td["disks"]).sum())
+            vals.append(found / (reps * len(tt["disks"])))
         out[f"{tol:g}"] = vals
     return out
 

@@ -18,6 +18,7 @@ from granarch.experiments.static_file import analyze_positions_file
 from granarch.imaging import (
     ImageError,
     arch_agreement,
+    arches_held,
     contact_tolerance,
     detect_disks,
     image_box,
@@ -131,10 +132,25 @@ def _arches_found(bed, ppd, lighting, photo, criterion):
         kw = {"criterion": criterion, "seed": seed, "contact_tol": 0.02, "tie_tol": 0.02}
         *_, tab_d, _ = positions_arches(P, R, image_box(d), **kw)
         *_, tab_t, _ = positions_arches(pos, rad, box, **kw)
-        true = {frozenset(map(int, s)) for s in tab_t["disks"]}
-        found += len(true & {frozenset(map(int, s)) for s in tab_d["disks"]})
-        total += len(true)
+        held = arches_held(tab_t["disks"], tab_d["disks"])
+        found += int(held.sum())
+        total += held.size
     return found, total
+
+
+@pytest.mark.parametrize("criterion", ["random", "lowest"])
+def test_arches_of_one_photograph_at_30_px_per_d(mono_bed, criterion):
+    """One back-lit photograph of the monodisperse test bed at 30 px per d (noise seed 3):
+    >= 98 % of its true arches found (same criterion, seed 0, contact and tie tolerance
+    0.02 d)."""
+    pos, rad, box = mono_bed
+    rb = render_bed(pos, rad, box, px_per_d=30, lighting="back", seed=3)
+    d = detect_disks(rb.image, px_per_d=30)
+    P, R = _detected_in_true_numbering(d, pos, rad)
+    kw = {"criterion": criterion, "contact_tol": 0.02, "tie_tol": 0.02}
+    *_, tab_d, _ = positions_arches(P, R, image_box(d), **kw)
+    *_, tab_t, _ = positions_arches(pos, rad, box, **kw)
+    assert arch_agreement(tab_d["disks"], tab_t["disks"]) >= 0.98
 
 
 @pytest.mark.parametrize("ppd", [30, 40])
@@ -333,3 +349,14 @@ def test_series_on_dask_writes_the_same_files(mono_bed, tmp_path):
         assert (tmp_path / "dask" / name).read_bytes() == \
             (tmp_path / "serial" / name).read_bytes(), name
     assert main(["-q", "image", photos[0], "-o", str(tmp_path / "w0"), "--workers", "0"]) == 2
+
+
+def test_arches_compared_as_sets_of_disks():
+    """Worked by hand: an arch is the same when its disks are, in any order."""
+    a = [[3, 1, 2], [7, 8]]
+    b = [[1, 2, 3], [7, 9], [4, 5]]
+    assert arches_held(a, b).tolist() == [True, False]
+    assert arches_held(b, a).tolist() == [True, False, False]
+    assert arch_agreement(a, b) == pytest.approx(1 / 3)
+    assert arch_agreement(b, a) == 0.5
+    assert arch_agreement([], []) == 1.0 and arch_agreement(a, []) == 0.0

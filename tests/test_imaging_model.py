@@ -16,7 +16,7 @@ import pytest
 
 import granarch as ga
 from granarch.cli.main import main
-from granarch.imaging import detect_disks, image_arches, match_disks, render_bed
+from granarch.imaging import arches_held, detect_disks, image_arches, match_disks, render_bed
 from granarch.imaging.refine import fit_blur, refine_disks
 from granarch.io.positions_csv import PositionsFileError, read_positions_csv
 
@@ -198,9 +198,8 @@ def test_arch_confidence_tells_the_true_arches(mono_bed, bi_bed, silo_clog_bed):
             *_, tab_t, _ = ga.static_arches(pos, rad, box, criterion="lowest",
                                             contact_tol=res.contact_tol,
                                             tie_tol=res.tie_tol)
-            true = {frozenset(map(int, a)) for a in tab_t["disks"]}
-            for arch, c in zip(res.table["disks"], conf, strict=True):
-                same = frozenset(m.get(int(i), -1) for i in arch) in true
+            renumbered = [[m.get(int(i), -1) for i in arch] for arch in res.table["disks"]]
+            for same, c in zip(arches_held(renumbered, tab_t["disks"]), conf, strict=True):
                 tally = sure if c >= 0.95 else unsure
                 tally[0] += same
                 tally[1] += 1

@@ -5,7 +5,7 @@ Layer: above ``granarch.plots`` (the overlay draws with matplotlib), below
 ``granarch.experiments`` (the series of photographs, ``granarch image``).
 """
 
-from .accuracy import arch_agreement, match_disks
+from .accuracy import arch_agreement, arches_held, match_disks
 from .arches import (
     ImageArches,
     arch_confidence,
@@ -20,6 +20,6 @@ from .overlay import draw_overlay
 from .synthetic import RenderedBed, render_bed
 
 __all__ = ["LIGHTINGS", "ImageArches", "ImageError", "RenderedBed", "arch_agreement",
-           "arch_confidence", "contact_tolerance", "detect_disks", "draw_overlay",
+           "arch_confidence", "arches_held", "contact_tolerance", "detect_disks", "draw_overlay",
            "image_arches", "image_box", "match_disks", "positions_arches", "read_image",
            "render_bed"]

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-__all__ = ["arch_agreement", "match_disks"]
+__all__ = ["arch_agreement", "arches_held", "match_disks"]
 
 
 def match_disks(detected, true, max_dist: float = 0.25):
@@ -38,6 +38,22 @@ def match_disks(detected, true, max_dist: float = 0.25):
     return r[ok].astype(np.int64), c[ok].astype(np.int64)
 
 
+def arches_held(arches, among) -> np.ndarray:
+    """Whether each arch of ``arches`` is an arch of ``among``: the same set of disks.
+
+    Parameters
+    ----------
+    arches, among : iterable of iterables of int
+        Each arch as its disk indices (one numbering for both; ``arch_table(...)["disks"]``).
+
+    Returns
+    -------
+    ndarray of bool, shape (len(arches),)
+    """
+    sets = {frozenset(int(i) for i in a) for a in among}
+    return np.array([frozenset(int(i) for i in a) in sets for a in arches], bool)
+
+
 def arch_agreement(arches_a, arches_b) -> float:
     """Fraction of the arches of ``b`` that are arches of ``a``: the same set of disks.
 
@@ -51,8 +67,8 @@ def arch_agreement(arches_a, arches_b) -> float:
     float
         In [0, 1]; 1.0 when ``b`` has no arch and ``a`` none either, 0.0 when only ``a`` has.
     """
-    sa = {frozenset(int(i) for i in s) for s in arches_a}
-    sb = {frozenset(int(i) for i in s) for s in arches_b}
-    if not sb:
-        return 1.0 if not sa else 0.0
-    return len(sa & sb) / len(sb)
+    a = list(arches_a)
+    b = {frozenset(int(i) for i in s) for s in arches_b}
+    if not b:
+        return 1.0 if not a else 0.0
+    return float(arches_held(b, a).mean())

@@ -50,6 +50,7 @@ from ..analysis.clog import blocking_arch
 from ..analysis.static import CRITERIA
 from ..analysis.structure import static_arches
 from ..engine.params import Box
+from .accuracy import arches_held
 from .detect import detect_disks
 
 __all__ = ["ImageArches", "SUMMARY_KEYS", "arch_confidence", "contact_tolerance",
@@ -195,14 +196,13 @@ def arch_confidence(positions, radii, box, sigma, *, criterion: str = "random",
     kw = {"criterion": criterion, "seed": seed, "contact_tol": contact_tol,
           "tie_tol": tie_tol}
     *_, table, _ = static_arches(pos, radii, box, **kw)
-    arches = [frozenset(map(int, a)) for a in table["disks"]]
+    arches = list(table["disks"])
     held = np.zeros(len(arches))
     rng = np.random.default_rng(int(rng_seed))
     for _ in range(int(samples)):
         drawn = pos + rng.standard_normal(pos.shape) * sig[:, None]
         *_, t, _ = static_arches(drawn, radii, box, **kw)
-        found = {frozenset(map(int, a)) for a in t["disks"]}
-        held += [a in found for a in arches]
+        held += arches_held(arches, t["disks"])
     return held / int(samples)
 
 
